@@ -11,8 +11,15 @@
 //! installs the engine's systems into its own `World` and `Schedule`
 //! (see [`plugin`]).
 
+pub mod compare;
 pub mod components;
+pub mod gather;
+pub mod gpu;
 pub mod mesh;
+pub mod plugin;
 pub mod texture;
 pub mod transform;
 pub mod view;
+pub mod reference;
+pub mod scene;
+pub mod shader;

@@ -1,0 +1,1250 @@
+//! The GPU side: device context, the counting uploader, GPU copies of
+//! meshes, textures, object and view uniforms, pipelines, and the forward
+//! pass.
+//!
+//! Data comes from the ECS (through [`prepare_gpu`], a change-detected
+//! system) and from [`GatheredLights`]; it goes to a host-provided target
+//! view ([`Renderer::render`]) or to an [`OffscreenTarget`] that is read back
+//! for PNGs and tests. The engine never creates the device for a host:
+//! [`GpuContext::headless`] exists for the command line and tests.
+//!
+//! Every byte written to the GPU goes through [`Uploader`], which counts
+//! writes and bytes, so tests can assert that an unchanged frame writes
+//! nothing.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Weak};
+
+use bevy_ecs::prelude::*;
+use bytemuck::{Pod, Zeroable};
+use glam::{DMat3, DVec3, Mat4};
+use thiserror::Error;
+
+use crate::components::{
+    AlphaMode, GlobalTransform, Mesh, MeshData, PhongMaterial, RenderSettings, SceneSettings,
+    TextureData, TextureRef, ToneMapping,
+};
+use crate::gather::{ActiveView, GatheredLights, LIGHT_HEADER_SIZE, LIGHT_STRIDE};
+use crate::shader::{ShaderError, ShaderKey};
+use crate::view::View;
+
+/// Tone-mapping code for none (shared with WGSL).
+pub const TONE_MAP_NONE: u32 = 0;
+/// Tone-mapping code for Reinhard (shared with WGSL).
+pub const TONE_MAP_REINHARD: u32 = 1;
+/// Depth format: 32-bit float with reversed Z (near = 1, far = 0).
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// GPU errors, typed.
+#[derive(Debug, Error)]
+pub enum GpuError {
+    /// No adapter: on a machine without a GPU, lavapipe is missing.
+    #[error(
+        "no GPU adapter found ({0}). On a machine without a GPU install Mesa's software Vulkan \
+         driver: `apt-get install mesa-vulkan-drivers libvulkan1` (lavapipe)"
+    )]
+    NoAdapter(String),
+    /// The device could not be created.
+    #[error("cannot create a wgpu device: {0}")]
+    Device(String),
+    /// A validation or out-of-memory error caught by an error scope.
+    #[error("wgpu error during {during}: {message}")]
+    Wgpu {
+        /// What the engine was doing.
+        during: &'static str,
+        /// wgpu's message.
+        message: String,
+    },
+    /// A shader permutation did not compose.
+    #[error(transparent)]
+    Shader(#[from] ShaderError),
+    /// The target does not have the size the view was set up for.
+    #[error("target is {got:?} but RenderSettings say {want:?}")]
+    TargetSize {
+        /// Target size.
+        got: (u32, u32),
+        /// Configured size.
+        want: (u32, u32),
+    },
+    /// Reading a frame back failed.
+    #[error("read-back failed: {0}")]
+    Readback(String),
+}
+
+/// The device and queue a host lends the engine (a resource). Cloning is
+/// cheap: wgpu handles are reference counted.
+#[derive(Resource, Clone, Debug)]
+pub struct GpuContext {
+    /// The device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+    /// The adapter's name, driver and type, for reports.
+    pub adapter_info: wgpu::AdapterInfo,
+}
+
+impl GpuContext {
+    /// Wraps a host's device and queue.
+    pub fn new(device: wgpu::Device, queue: wgpu::Queue, adapter_info: wgpu::AdapterInfo) -> Self {
+        Self {
+            device,
+            queue,
+            adapter_info,
+        }
+    }
+
+    /// Creates a device with no window (for the command line and tests).
+    /// Limits are the adapter's own, so the light UBO gets the full uniform
+    /// binding size.
+    pub fn headless() -> Result<Self, GpuError> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+            backends: wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY),
+            ..wgpu::InstanceDescriptor::new_without_display_handle()
+        });
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: None,
+            apply_limit_buckets: false,
+        }))
+        .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
+        let adapter_info = adapter.get_info();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("phong_engine"),
+            required_features: wgpu::Features::empty(),
+            required_limits: adapter.limits(),
+            ..Default::default()
+        }))
+        .map_err(|e| GpuError::Device(e.to_string()))?;
+        Ok(Self {
+            device,
+            queue,
+            adapter_info,
+        })
+    }
+
+    /// "name (driver, type)" for reports.
+    pub fn describe(&self) -> String {
+        let i = &self.adapter_info;
+        format!(
+            "{} ({} {}, {:?}, {:?})",
+            i.name, i.driver, i.driver_info, i.device_type, i.backend
+        )
+    }
+
+    /// Runs `f` inside validation and out-of-memory error scopes and returns
+    /// the first error as a typed error.
+    pub fn scoped<T>(&self, during: &'static str, f: impl FnOnce() -> T) -> Result<T, GpuError> {
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let validation = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let value = f();
+        let v = pollster::block_on(validation.pop());
+        let o = pollster::block_on(oom.pop());
+        match v.or(o) {
+            Some(e) => Err(GpuError::Wgpu {
+                during,
+                message: e.to_string(),
+            }),
+            None => Ok(value),
+        }
+    }
+}
+
+/// The one path for every GPU write; counts writes and bytes.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct UploadStats {
+    /// Number of write calls.
+    pub writes: u64,
+    /// Bytes written.
+    pub bytes: u64,
+}
+
+/// Counting uploader: buffer and texture writes go through here only.
+#[derive(Debug, Default)]
+pub struct Uploader {
+    stats: UploadStats,
+}
+
+impl Uploader {
+    /// Writes `data` into `buffer` at `offset`.
+    pub fn write_buffer(
+        &mut self,
+        queue: &wgpu::Queue,
+        buffer: &wgpu::Buffer,
+        offset: u64,
+        data: &[u8],
+    ) {
+        if data.is_empty() {
+            return;
+        }
+        queue.write_buffer(buffer, offset, data);
+        self.stats.writes += 1;
+        self.stats.bytes += data.len() as u64;
+    }
+
+    /// Writes one RGBA8 mip level.
+    pub fn write_texture_level(
+        &mut self,
+        queue: &wgpu::Queue,
+        texture: &wgpu::Texture,
+        level: u32,
+        width: u32,
+        height: u32,
+        rgba8: &[u8],
+    ) {
+        queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture,
+                mip_level: level,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            rgba8,
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(4 * width),
+                rows_per_image: Some(height),
+            },
+            wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+        );
+        self.stats.writes += 1;
+        self.stats.bytes += rgba8.len() as u64;
+    }
+
+    /// Totals since creation.
+    pub fn stats(&self) -> UploadStats {
+        self.stats
+    }
+}
+
+/// The view uniform (WGSL `ViewUniform`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ViewUniform {
+    /// `clip_from_relative`, relative = world - camera position.
+    pub clip_from_relative: [[f32; 4]; 4],
+    /// Camera forward, world axes.
+    pub forward: [f32; 3],
+    /// 1 for an orthographic camera.
+    pub orthographic: u32,
+    /// Exposure.
+    pub exposure: f32,
+    /// Tone-mapping code.
+    pub tone_mapping: u32,
+    /// Padding.
+    pub _pad: [f32; 2],
+}
+
+/// Per-object uniform (WGSL `ObjectUniform`): camera-relative transform,
+/// normal matrix and material parameters.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ObjectUniform {
+    /// Camera-relative `world_from_local`.
+    pub world_from_local: [[f32; 4]; 4],
+    /// Normal matrix, three columns padded to vec4.
+    pub normal_from_local: [[f32; 4]; 3],
+    /// c_a.
+    pub ambient: [f32; 3],
+    /// n.
+    pub shininess: f32,
+    /// c_d.
+    pub diffuse: [f32; 3],
+    /// Material alpha.
+    pub alpha: f32,
+    /// c_s.
+    pub specular: [f32; 3],
+    /// Mask cutoff.
+    pub alpha_cutoff: f32,
+    /// Emission.
+    pub emission: [f32; 3],
+    /// Padding.
+    pub _pad: f32,
+    /// Diffuse map UV transform row 0 (w = UV set).
+    pub diffuse_uv_u: [f32; 4],
+    /// Diffuse map UV transform row 1.
+    pub diffuse_uv_v: [f32; 4],
+    /// Specular map UV transform row 0 (w = UV set).
+    pub specular_uv_u: [f32; 4],
+    /// Specular map UV transform row 1.
+    pub specular_uv_v: [f32; 4],
+    /// Emission map UV transform row 0 (w = UV set).
+    pub emission_uv_u: [f32; 4],
+    /// Emission map UV transform row 1.
+    pub emission_uv_v: [f32; 4],
+}
+
+fn uv_rows(map: &Option<TextureRef>) -> ([f32; 4], [f32; 4]) {
+    match map {
+        None => ([1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]),
+        Some(t) => {
+            let m = t.transform.to_mat3();
+            let set = if t.uv_set == 1 { 1.0 } else { 0.0 };
+            (
+                [m.x_axis.x, m.y_axis.x, m.z_axis.x, set],
+                [m.x_axis.y, m.y_axis.y, m.z_axis.y, 0.0],
+            )
+        }
+    }
+}
+
+impl ObjectUniform {
+    /// Packs an object: `world_from_local` made camera-relative in f64, then
+    /// narrowed; the normal matrix from [`crate::transform::normal_from_local`].
+    pub fn new(global: &GlobalTransform, camera_position: DVec3, m: &PhongMaterial) -> Self {
+        let mut rel = global.0;
+        rel.translation -= camera_position;
+        let world_from_local = Mat4::from(rel.as_affine3a()).to_cols_array_2d();
+        let n: DMat3 = crate::transform::normal_from_local(&global.0);
+        let col = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
+        let (du, dv) = uv_rows(&m.diffuse_map);
+        let (su, sv) = uv_rows(&m.specular_map);
+        let (eu, ev) = uv_rows(&m.emission_map);
+        Self {
+            world_from_local,
+            normal_from_local: [col(n.x_axis), col(n.y_axis), col(n.z_axis)],
+            ambient: m.ambient.to_array(),
+            shininess: m.shininess,
+            diffuse: m.diffuse.to_array(),
+            alpha: m.alpha,
+            specular: m.specular.to_array(),
+            alpha_cutoff: match m.alpha_mode {
+                AlphaMode::Mask { cutoff } => cutoff,
+                _ => 0.0,
+            },
+            emission: m.emission.to_array(),
+            _pad: 0.0,
+            diffuse_uv_u: du,
+            diffuse_uv_v: dv,
+            specular_uv_u: su,
+            specular_uv_v: sv,
+            emission_uv_u: eu,
+            emission_uv_v: ev,
+        }
+    }
+}
+
+/// Everything that selects a render pipeline.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct PipelineKey {
+    /// Shader permutation.
+    pub shader: ShaderKey,
+    /// Mirrored object (negative determinant): front faces wind clockwise.
+    pub mirrored: bool,
+    /// MSAA samples.
+    pub samples: u32,
+    /// Colour target format.
+    pub format: wgpu::TextureFormat,
+}
+
+/// Which shader permutation a material on a mesh needs.
+pub fn shader_key(material: &PhongMaterial, mesh: &MeshData) -> ShaderKey {
+    ShaderKey {
+        diffuse_map: material.diffuse_map.is_some(),
+        specular_map: material.specular_map.is_some(),
+        emission_map: material.emission_map.is_some(),
+        vertex_colors: mesh.colors.is_some(),
+        gloss_from_specular_alpha: material.gloss_from_specular_alpha
+            && material.specular_map.is_some(),
+        alpha_mask: matches!(material.alpha_mode, AlphaMode::Mask { .. }),
+        alpha_blend: matches!(material.alpha_mode, AlphaMode::Blend),
+        two_sided: material.two_sided,
+    }
+}
+
+struct GpuMesh {
+    _source: Weak<MeshData>,
+    positions: wgpu::Buffer,
+    normals: wgpu::Buffer,
+    uv0: wgpu::Buffer,
+    uv1: Option<wgpu::Buffer>,
+    colors: Option<wgpu::Buffer>,
+    indices: wgpu::Buffer,
+    index_count: u32,
+    sphere: ([f32; 3], f32),
+}
+
+struct GpuTexture {
+    source: Weak<TextureData>,
+    view: wgpu::TextureView,
+}
+
+struct GpuObject {
+    uniform: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    mesh: usize,
+    key: ShaderKey,
+    mirrored: bool,
+    textures: [Option<(usize, bool)>; 3],
+    /// Camera-relative bounding sphere centre and radius.
+    sphere: (DVec3, f64),
+    /// View-space depth of the centre (for back-to-front sorting).
+    view_depth: f64,
+}
+
+struct Targets {
+    size: (u32, u32),
+    samples: u32,
+    format: wgpu::TextureFormat,
+    depth: wgpu::TextureView,
+    msaa: Option<wgpu::TextureView>,
+}
+
+/// What one frame draws, in order.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DrawList {
+    /// Opaque and mask objects, in entity order.
+    pub opaque: Vec<Entity>,
+    /// Blend objects, back to front.
+    pub blend: Vec<Entity>,
+    /// Objects outside the view frustum this frame.
+    pub culled: usize,
+}
+
+/// The forward renderer (a resource): GPU copies of everything the scene
+/// uses, the pipelines its materials reach, and the draw list.
+#[derive(Resource)]
+pub struct Renderer {
+    ctx: GpuContext,
+    color_format: wgpu::TextureFormat,
+    capacity: u32,
+    view_buffer: wgpu::Buffer,
+    light_buffer: wgpu::Buffer,
+    frame_bind_group: wgpu::BindGroup,
+    object_layout: wgpu::BindGroupLayout,
+    pipeline_layout: wgpu::PipelineLayout,
+    sampler: wgpu::Sampler,
+    white: wgpu::TextureView,
+    modules: HashMap<ShaderKey, wgpu::ShaderModule>,
+    pipelines: HashMap<PipelineKey, wgpu::RenderPipeline>,
+    meshes: HashMap<usize, GpuMesh>,
+    textures: HashMap<(usize, bool), GpuTexture>,
+    objects: HashMap<Entity, GpuObject>,
+    targets: Option<Targets>,
+    light_version: u64,
+    view_uniform: Option<ViewUniform>,
+    background: wgpu::Color,
+    samples: u32,
+    target_size_hint: (u32, u32),
+    /// This frame's draw list.
+    pub draws: DrawList,
+    uploader: Uploader,
+    error: Option<GpuError>,
+}
+
+impl Renderer {
+    /// Creates the renderer for a colour format; the light capacity follows
+    /// from the device's `max_uniform_buffer_binding_size`.
+    pub fn new(ctx: GpuContext, color_format: wgpu::TextureFormat) -> Result<Self, GpuError> {
+        let limits = ctx.device.limits();
+        let capacity =
+            crate::gather::capacity_for_binding_size(limits.max_uniform_buffer_binding_size as u64);
+        let device = &ctx.device;
+        ctx.scoped("renderer creation", || {
+            let uniform_entry = |binding, visibility| wgpu::BindGroupLayoutEntry {
+                binding,
+                visibility,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            };
+            let vf = wgpu::ShaderStages::VERTEX_FRAGMENT;
+            let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("frame"),
+                entries: &[uniform_entry(0, vf), uniform_entry(1, wgpu::ShaderStages::FRAGMENT)],
+            });
+            let tex_entry = |binding| wgpu::BindGroupLayoutEntry {
+                binding,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            };
+            let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("object"),
+                entries: &[
+                    uniform_entry(0, vf),
+                    wgpu::BindGroupLayoutEntry {
+                        binding: 1,
+                        visibility: wgpu::ShaderStages::FRAGMENT,
+                        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                        count: None,
+                    },
+                    tex_entry(2),
+                    tex_entry(3),
+                    tex_entry(4),
+                ],
+            });
+            let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("forward"),
+                bind_group_layouts: &[Some(&frame_layout), Some(&object_layout)],
+                immediate_size: 0,
+            });
+            let view_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("view"),
+                size: std::mem::size_of::<ViewUniform>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let light_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("lights"),
+                size: (LIGHT_HEADER_SIZE + capacity as usize * LIGHT_STRIDE) as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let frame_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("frame"),
+                layout: &frame_layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: view_buffer.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: light_buffer.as_entire_binding(),
+                    },
+                ],
+            });
+            let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some("material"),
+                address_mode_u: wgpu::AddressMode::Repeat,
+                address_mode_v: wgpu::AddressMode::Repeat,
+                address_mode_w: wgpu::AddressMode::Repeat,
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                mipmap_filter: wgpu::MipmapFilterMode::Linear,
+                ..Default::default()
+            });
+            // Bound in unused texture slots; never sampled (the permutation
+            // without a map has no sampling code).
+            let white = device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("unused slot"),
+                size: wgpu::Extent3d {
+                    width: 1,
+                    height: 1,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::Rgba8Unorm,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            });
+            Self {
+                color_format,
+                capacity,
+                view_buffer,
+                light_buffer,
+                frame_bind_group,
+                object_layout,
+                pipeline_layout,
+                sampler,
+                white: white.create_view(&Default::default()),
+                modules: HashMap::new(),
+                pipelines: HashMap::new(),
+                meshes: HashMap::new(),
+                textures: HashMap::new(),
+                objects: HashMap::new(),
+                targets: None,
+                light_version: 0,
+                view_uniform: None,
+                background: wgpu::Color::BLACK,
+                samples: 1,
+                target_size_hint: (0, 0),
+                draws: DrawList::default(),
+                uploader: Uploader::default(),
+                error: None,
+                ctx: ctx.clone(),
+            }
+        })
+    }
+
+    /// The light capacity of this device's UBO.
+    pub fn light_capacity(&self) -> u32 {
+        self.capacity
+    }
+
+    /// Upload totals (every GPU write of the engine goes through them).
+    pub fn upload_stats(&self) -> UploadStats {
+        self.uploader.stats()
+    }
+
+    /// Number of pipelines built so far (one per reachable permutation).
+    pub fn pipeline_count(&self) -> usize {
+        self.pipelines.len()
+    }
+
+    /// The shader permutations built so far.
+    pub fn built_shader_keys(&self) -> Vec<ShaderKey> {
+        let mut v: Vec<_> = self.modules.keys().copied().collect();
+        v.sort();
+        v
+    }
+
+    fn ensure_pipeline(&mut self, key: PipelineKey) -> Result<(), GpuError> {
+        if self.pipelines.contains_key(&key) {
+            return Ok(());
+        }
+        if !self.modules.contains_key(&key.shader) {
+            let source = crate::shader::compose_forward(&key.shader, self.capacity)?;
+            let device = &self.ctx.device;
+            let module = self.ctx.scoped("shader creation", || {
+                device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some("forward"),
+                    source: wgpu::ShaderSource::Wgsl(source.into()),
+                })
+            })?;
+            self.modules.insert(key.shader, module);
+        }
+        let module = &self.modules[&key.shader];
+        let attr = |location, format| wgpu::VertexAttribute {
+            format,
+            offset: 0,
+            shader_location: location,
+        };
+        let attrs = [
+            [attr(0, wgpu::VertexFormat::Float32x3)],
+            [attr(1, wgpu::VertexFormat::Float32x3)],
+            [attr(2, wgpu::VertexFormat::Float32x2)],
+            [attr(3, wgpu::VertexFormat::Float32x2)],
+            [attr(4, wgpu::VertexFormat::Float32x4)],
+        ];
+        let strides = [12, 12, 8, 8, 16];
+        let n = if key.shader.vertex_colors { 5 } else { 4 };
+        let buffers: Vec<_> = (0..n)
+            .map(|i| {
+                Some(wgpu::VertexBufferLayout {
+                    array_stride: strides[i],
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &attrs[i],
+                })
+            })
+            .collect();
+        let blend = key.shader.alpha_blend;
+        let device = &self.ctx.device;
+        let layout = &self.pipeline_layout;
+        let pipeline = self.ctx.scoped("pipeline creation", || {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("forward"),
+                layout: Some(layout),
+                vertex: wgpu::VertexState {
+                    module,
+                    entry_point: Some("vs_main"),
+                    compilation_options: Default::default(),
+                    buffers: &buffers,
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleList,
+                    front_face: if key.mirrored {
+                        wgpu::FrontFace::Cw
+                    } else {
+                        wgpu::FrontFace::Ccw
+                    },
+                    cull_mode: if key.shader.two_sided {
+                        None
+                    } else {
+                        Some(wgpu::Face::Back)
+                    },
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(!blend),
+                    // Reversed Z: nearer is greater.
+                    depth_compare: Some(wgpu::CompareFunction::Greater),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: wgpu::MultisampleState {
+                    count: key.samples,
+                    ..Default::default()
+                },
+                fragment: Some(wgpu::FragmentState {
+                    module,
+                    entry_point: Some("fs_main"),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: key.format,
+                        // "Over": c = a*src + (1-a)*dst.
+                        blend: blend.then_some(wgpu::BlendState::ALPHA_BLENDING),
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        })?;
+        self.pipelines.insert(key, pipeline);
+        Ok(())
+    }
+
+    fn upload_mesh(&mut self, mesh: &Arc<MeshData>) -> usize {
+        let id = Arc::as_ptr(mesh) as usize;
+        if self.meshes.get(&id).is_some_and(|m| m._source.strong_count() > 0) {
+            return id;
+        }
+        let device = &self.ctx.device;
+        let queue = &self.ctx.queue;
+        let mut make = |label: &str, usage: wgpu::BufferUsages, bytes: &[u8]| {
+            // Buffers are at least 4 bytes and a multiple of 4.
+            let size = (bytes.len().max(4) as u64).next_multiple_of(4);
+            let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage: usage | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            self.uploader.write_buffer(queue, &buffer, 0, bytes);
+            buffer
+        };
+        let v = wgpu::BufferUsages::VERTEX;
+        let gpu = GpuMesh {
+            _source: Arc::downgrade(mesh),
+            positions: make("positions", v, bytemuck::cast_slice(&mesh.positions)),
+            normals: make("normals", v, bytemuck::cast_slice(&mesh.normals)),
+            uv0: make("uv0", v, bytemuck::cast_slice(&mesh.uv0)),
+            uv1: mesh
+                .uv1
+                .as_ref()
+                .map(|uv| make("uv1", v, bytemuck::cast_slice(uv))),
+            colors: mesh
+                .colors
+                .as_ref()
+                .map(|c| make("colors", v, bytemuck::cast_slice(c))),
+            indices: make(
+                "indices",
+                wgpu::BufferUsages::INDEX,
+                bytemuck::cast_slice(&mesh.indices),
+            ),
+            index_count: mesh.indices.len() as u32,
+            sphere: mesh.bounding_sphere(),
+        };
+        self.meshes.insert(id, gpu);
+        id
+    }
+
+    fn upload_texture(&mut self, t: &TextureRef) -> (usize, bool) {
+        let key = (Arc::as_ptr(&t.data) as usize, t.srgb);
+        if self.textures.get(&key).is_some_and(|g| g.source.strong_count() > 0) {
+            return key;
+        }
+        let levels = crate::texture::mip_chain(&t.data, t.srgb);
+        let texture = self.ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(&t.data.label),
+            size: wgpu::Extent3d {
+                width: t.data.width,
+                height: t.data.height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: levels.len() as u32,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: if t.srgb {
+                wgpu::TextureFormat::Rgba8UnormSrgb
+            } else {
+                wgpu::TextureFormat::Rgba8Unorm
+            },
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        for (i, l) in levels.iter().enumerate() {
+            self.uploader.write_texture_level(
+                &self.ctx.queue,
+                &texture,
+                i as u32,
+                l.width,
+                l.height,
+                &l.rgba8,
+            );
+        }
+        self.textures.insert(
+            key,
+            GpuTexture {
+                source: Arc::downgrade(&t.data),
+                view: texture.create_view(&Default::default()),
+            },
+        );
+        key
+    }
+
+    fn bind_object(&self, uniform: &wgpu::Buffer, textures: &[Option<(usize, bool)>; 3]) -> wgpu::BindGroup {
+        let view = |slot: usize| {
+            textures[slot]
+                .and_then(|k| self.textures.get(&k))
+                .map_or(&self.white, |t| &t.view)
+        };
+        self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("object"),
+            layout: &self.object_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: uniform.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::TextureView(view(0)),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(view(1)),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::TextureView(view(2)),
+                },
+            ],
+        })
+    }
+
+    fn prepare_object(
+        &mut self,
+        entity: Entity,
+        mesh: &Mesh,
+        material: &PhongMaterial,
+        global: &GlobalTransform,
+        view: &View,
+    ) -> Result<(), GpuError> {
+        let mesh_id = self.upload_mesh(&mesh.0);
+        let textures = [
+            material.diffuse_map.as_ref().map(|t| self.upload_texture(t)),
+            material.specular_map.as_ref().map(|t| self.upload_texture(t)),
+            material.emission_map.as_ref().map(|t| self.upload_texture(t)),
+        ];
+        let key = shader_key(material, &mesh.0);
+        let mirrored = global.0.matrix3.determinant() < 0.0;
+        let uniform = ObjectUniform::new(global, view.camera_position, material);
+        let needs_bind = match self.objects.get(&entity) {
+            Some(o) => o.textures != textures,
+            None => true,
+        };
+        let (buffer, bind_group) = match self.objects.remove(&entity) {
+            Some(o) if !needs_bind => (o.uniform, o.bind_group),
+            old => {
+                let buffer = old.map(|o| o.uniform).unwrap_or_else(|| {
+                    self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                        label: Some("object"),
+                        size: std::mem::size_of::<ObjectUniform>() as u64,
+                        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                        mapped_at_creation: false,
+                    })
+                });
+                let bg = self.bind_object(&buffer, &textures);
+                (buffer, bg)
+            }
+        };
+        self.uploader
+            .write_buffer(&self.ctx.queue, &buffer, 0, bytemuck::bytes_of(&uniform));
+        let (c, r) = self.meshes[&mesh_id].sphere;
+        let center = global.0.transform_point3(DVec3::from(c.map(f64::from))) - view.camera_position;
+        let m = global.0.matrix3;
+        let scale = m.x_axis.length().max(m.y_axis.length()).max(m.z_axis.length());
+        let view_depth = -(view.view_from_relative.transform_point3(center)).z;
+        self.objects.insert(
+            entity,
+            GpuObject {
+                uniform: buffer,
+                bind_group,
+                mesh: mesh_id,
+                key,
+                mirrored,
+                textures,
+                sphere: (center, r as f64 * scale),
+                view_depth,
+            },
+        );
+        self.ensure_pipeline(PipelineKey {
+            shader: key,
+            mirrored,
+            samples: self.samples,
+            format: self.color_format,
+        })
+    }
+
+    fn build_draw_list(&mut self, view: Option<&View>) {
+        let mut draws = DrawList::default();
+        let mut blend = Vec::new();
+        for (&e, o) in &self.objects {
+            if let Some(v) = view
+                && !v.sphere_visible(o.sphere.0, o.sphere.1)
+            {
+                draws.culled += 1;
+                continue;
+            }
+            if o.key.alpha_blend {
+                blend.push((o.view_depth, e));
+            } else {
+                draws.opaque.push(e);
+            }
+        }
+        draws.opaque.sort();
+        // Back to front: farthest first; ties by entity.
+        blend.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        draws.blend = blend.into_iter().map(|(_, e)| e).collect();
+        self.draws = draws;
+    }
+
+    /// Renders the prepared frame into `target` (a view of a texture of
+    /// `size` pixels and format `format`, owned by the host). Errors from
+    /// preparation and from wgpu validation come back typed.
+    pub fn render(
+        &mut self,
+        target: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+        size: (u32, u32),
+    ) -> Result<(), GpuError> {
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        let want = self.target_size_hint;
+        if want != (0, 0) && want != size {
+            return Err(GpuError::TargetSize { got: size, want });
+        }
+        let samples = self.samples;
+        if !self
+            .targets
+            .as_ref()
+            .is_some_and(|t| t.size == size && t.samples == samples && t.format == format)
+        {
+            self.targets = Some(self.create_targets(size, samples, format)?);
+        }
+        // Pipelines for this target format (a host may render one scene to
+        // several formats).
+        let mut needed: Vec<PipelineKey> = self
+            .draws
+            .opaque
+            .iter()
+            .chain(&self.draws.blend)
+            .map(|e| {
+                let o = &self.objects[e];
+                PipelineKey {
+                    shader: o.key,
+                    mirrored: o.mirrored,
+                    samples,
+                    format,
+                }
+            })
+            .collect();
+        needed.dedup();
+        for key in needed {
+            self.ensure_pipeline(key)?;
+        }
+        let targets = self.targets.as_ref().expect("targets created above");
+        let ctx = &self.ctx;
+        ctx.scoped("forward pass", || {
+            let mut encoder = ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("forward"),
+                });
+            {
+                let (view, resolve) = match &targets.msaa {
+                    Some(msaa) => (msaa, Some(target)),
+                    None => (target, None),
+                };
+                let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("forward"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view,
+                        depth_slice: None,
+                        resolve_target: resolve,
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(self.background),
+                            store: wgpu::StoreOp::Store,
+                        },
+                    })],
+                    depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                        view: &targets.depth,
+                        depth_ops: Some(wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(0.0),
+                            store: wgpu::StoreOp::Discard,
+                        }),
+                        stencil_ops: None,
+                    }),
+                    timestamp_writes: None,
+                    occlusion_query_set: None,
+                    multiview_mask: None,
+                });
+                pass.set_bind_group(0, &self.frame_bind_group, &[]);
+                for e in self.draws.opaque.iter().chain(&self.draws.blend) {
+                    let o = &self.objects[e];
+                    let m = &self.meshes[&o.mesh];
+                    let key = PipelineKey {
+                        shader: o.key,
+                        mirrored: o.mirrored,
+                        samples,
+                        format,
+                    };
+                    pass.set_pipeline(&self.pipelines[&key]);
+                    pass.set_bind_group(1, &o.bind_group, &[]);
+                    pass.set_vertex_buffer(0, m.positions.slice(..));
+                    pass.set_vertex_buffer(1, m.normals.slice(..));
+                    pass.set_vertex_buffer(2, m.uv0.slice(..));
+                    // A mesh without uv1 reads uv0 for maps on UV set 1.
+                    pass.set_vertex_buffer(3, m.uv1.as_ref().unwrap_or(&m.uv0).slice(..));
+                    if o.key.vertex_colors
+                        && let Some(c) = &m.colors
+                    {
+                        pass.set_vertex_buffer(4, c.slice(..));
+                    }
+                    pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
+                    pass.draw_indexed(0..m.index_count, 0, 0..1);
+                }
+            }
+            ctx.queue.submit([encoder.finish()]);
+        })
+    }
+
+    fn create_targets(
+        &self,
+        size: (u32, u32),
+        samples: u32,
+        format: wgpu::TextureFormat,
+    ) -> Result<Targets, GpuError> {
+        let device = &self.ctx.device;
+        self.ctx.scoped("target creation", || {
+            let extent = wgpu::Extent3d {
+                width: size.0,
+                height: size.1,
+                depth_or_array_layers: 1,
+            };
+            let make = |label, format| {
+                device
+                    .create_texture(&wgpu::TextureDescriptor {
+                        label: Some(label),
+                        size: extent,
+                        mip_level_count: 1,
+                        sample_count: samples,
+                        dimension: wgpu::TextureDimension::D2,
+                        format,
+                        usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                        view_formats: &[],
+                    })
+                    .create_view(&Default::default())
+            };
+            Targets {
+                size,
+                samples,
+                format,
+                depth: make("depth", DEPTH_FORMAT),
+                msaa: (samples > 1).then(|| make("msaa colour", format)),
+            }
+        })
+    }
+}
+
+/// The change-detected preparation system: uploads the view uniform, the
+/// light block, and each object whose mesh, material or transform changed
+/// (all objects when the camera moved: their transforms are camera-relative),
+/// builds pipelines for new permutations, drops despawned objects, and
+/// builds the frustum-culled draw list.
+#[allow(clippy::too_many_arguments)]
+pub fn prepare_gpu(
+    mut renderer: ResMut<Renderer>,
+    view: Res<ActiveView>,
+    scene: Option<Res<SceneSettings>>,
+    render_settings: Option<Res<RenderSettings>>,
+    gathered: Res<GatheredLights>,
+    objects: Query<(Entity, Ref<Mesh>, Ref<PhongMaterial>, Ref<GlobalTransform>)>,
+    mut removed_mesh: RemovedComponents<Mesh>,
+    mut removed_material: RemovedComponents<PhongMaterial>,
+) {
+    let r = &mut *renderer;
+    let settings = render_settings.map(|s| *s).unwrap_or_default();
+    if settings.msaa != r.samples {
+        r.samples = settings.msaa.max(1);
+    }
+    r.target_size_hint = (settings.width, settings.height);
+    let scene = scene.map(|s| *s).unwrap_or_default();
+    r.background = wgpu::Color {
+        r: scene.background.x.clamp(0.0, 1.0) as f64,
+        g: scene.background.y.clamp(0.0, 1.0) as f64,
+        b: scene.background.z.clamp(0.0, 1.0) as f64,
+        a: 1.0,
+    };
+    // View uniform.
+    if let Some(v) = view.0.as_ref() {
+        let uniform = ViewUniform {
+            clip_from_relative: v.clip_from_relative.as_mat4().to_cols_array_2d(),
+            forward: v.forward.as_vec3().to_array(),
+            orthographic: v.projection.is_orthographic() as u32,
+            exposure: scene.exposure,
+            tone_mapping: match scene.tone_mapping {
+                ToneMapping::None => TONE_MAP_NONE,
+                ToneMapping::Reinhard => TONE_MAP_REINHARD,
+            },
+            _pad: [0.0; 2],
+        };
+        if r.view_uniform != Some(uniform) {
+            r.uploader
+                .write_buffer(&r.ctx.queue, &r.view_buffer, 0, bytemuck::bytes_of(&uniform));
+            r.view_uniform = Some(uniform);
+        }
+    }
+    // Lights: header + count * stride, only when the block changed.
+    if gathered.version != r.light_version {
+        let bytes = gathered.bytes();
+        r.uploader.write_buffer(&r.ctx.queue, &r.light_buffer, 0, &bytes);
+        r.light_version = gathered.version;
+    }
+    for e in removed_mesh.read().chain(removed_material.read()) {
+        r.objects.remove(&e);
+    }
+    let Some(v) = view.0.as_ref() else {
+        r.build_draw_list(None);
+        return;
+    };
+    let view_changed = view.is_changed();
+    for (entity, mesh, material, global) in &objects {
+        let stale = view_changed
+            || mesh.is_changed()
+            || material.is_changed()
+            || global.is_changed()
+            || !r.objects.contains_key(&entity);
+        if !stale {
+            continue;
+        }
+        if let Err(e) = mesh.0.validate() {
+            log::error!("mesh on {entity:?} not drawn: {e}");
+            r.objects.remove(&entity);
+            continue;
+        }
+        if let Err(e) = r.prepare_object(entity, &mesh, &material, &global, v)
+            && r.error.is_none()
+        {
+            r.error = Some(e);
+        }
+    }
+    // Forget GPU copies whose source data is gone.
+    r.meshes.retain(|_, m| m._source.strong_count() > 0);
+    r.textures.retain(|_, t| t.source.strong_count() > 0);
+    r.build_draw_list(Some(v));
+}
+
+/// An offscreen colour target that can be read back (no window needed).
+pub struct OffscreenTarget {
+    /// The texture.
+    pub texture: wgpu::Texture,
+    /// Its view (pass to [`Renderer::render`]).
+    pub view: wgpu::TextureView,
+    /// Its format: `Rgba8UnormSrgb` or `Rgba32Float`.
+    pub format: wgpu::TextureFormat,
+    /// Size in pixels.
+    pub size: (u32, u32),
+}
+
+impl OffscreenTarget {
+    /// Creates a target of `size` and `format`.
+    pub fn new(ctx: &GpuContext, size: (u32, u32), format: wgpu::TextureFormat) -> Self {
+        let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("offscreen"),
+            size: wgpu::Extent3d {
+                width: size.0,
+                height: size.1,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let view = texture.create_view(&Default::default());
+        Self {
+            texture,
+            view,
+            format,
+            size,
+        }
+    }
+
+    /// Reads the texture back as tightly packed rows (top to bottom).
+    pub fn read_bytes(&self, ctx: &GpuContext) -> Result<Vec<u8>, GpuError> {
+        let bpp = self
+            .format
+            .block_copy_size(None)
+            .ok_or_else(|| GpuError::Readback(format!("format {:?} cannot be copied", self.format)))?;
+        let (w, h) = self.size;
+        let row = w * bpp;
+        let padded = row.next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
+        let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("read-back"),
+            size: (padded * h) as u64,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        ctx.scoped("read-back copy", || {
+            let mut encoder = ctx.device.create_command_encoder(&Default::default());
+            encoder.copy_texture_to_buffer(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &self.texture,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &buffer,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(padded),
+                        rows_per_image: Some(h),
+                    },
+                },
+                wgpu::Extent3d {
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: 1,
+                },
+            );
+            ctx.queue.submit([encoder.finish()]);
+        })?;
+        let slice = buffer.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        ctx.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        rx.recv()
+            .map_err(|e| GpuError::Readback(e.to_string()))?
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let data = slice
+            .get_mapped_range()
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let mut out = Vec::with_capacity((row * h) as usize);
+        for y in 0..h as usize {
+            let start = y * padded as usize;
+            out.extend_from_slice(&data[start..start + row as usize]);
+        }
+        drop(data);
+        buffer.unmap();
+        Ok(out)
+    }
+
+    /// Reads an `Rgba32Float` target as linear RGBA floats.
+    pub fn read_rgba32f(&self, ctx: &GpuContext) -> Result<Vec<[f32; 4]>, GpuError> {
+        if self.format != wgpu::TextureFormat::Rgba32Float {
+            return Err(GpuError::Readback(format!("{:?} is not Rgba32Float", self.format)));
+        }
+        let bytes = self.read_bytes(ctx)?;
+        Ok(bytemuck::cast_slice::<u8, [f32; 4]>(&bytes).to_vec())
+    }
+}

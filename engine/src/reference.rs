@@ -1,0 +1,1345 @@
+//! CPU reference renderer (f64): the accuracy oracle that GPU frames are
+//! compared against.
+//!
+//! Where the data comes from: the ECS [`World`]: the active camera (through
+//! [`View::from_world`]), every entity with [`Mesh`], [`PhongMaterial`] and
+//! [`GlobalTransform`], every enabled [`Light`] with a [`GlobalTransform`],
+//! and the [`SceneSettings`] resource. Transforms are read as they are (the
+//! caller runs propagation first). Where it goes: a [`ReferenceImage`] of
+//! final linear colours, a coverage map and a discontinuity mask, used by the
+//! image tests (and written to PNG for debugging with
+//! [`ReferenceImage::to_srgb8`] and [`ReferenceImage::mask_rgba8`]).
+//!
+//! The renderer follows the lighting model of `docs/lighting-model.md`
+//! directly, in f64 throughout; it shares no code with the shaders. It
+//! rasterises with the same conventions as the GPU pass: homogeneous near/far
+//! clipping with reversed depth, pixel centres at `(i + 0.5, j + 0.5)`, a
+//! top-left-style tie rule on shared edges, depth test "greater" (ties keep
+//! the first fragment drawn), perspective-correct interpolation, back-face
+//! culling by NDC winding (flipped for mirrored transforms), opaque and
+//! alpha-masked objects in entity order, then blended objects sorted back to
+//! front.
+//!
+//! ## The discontinuity mask
+//! A GPU rasteriser snaps vertices to a sub-pixel grid, so a pixel centre that
+//! lies within a fraction of a pixel of a place where the shaded function is
+//! discontinuous may land on either side. [`ReferenceImage::mask`] marks the
+//! pixels that comparisons must skip:
+//! - both pixels of every 8-neighbour pair whose fragment stacks differ: a
+//!   different number of fragments (geometry vs background, blended
+//!   coverage), a different object or facing, two triangles of one object
+//!   that share no vertex (self-occlusion, interpenetration), or a different
+//!   discrete lighting state (inside/outside an exponent spot cone, inside or
+//!   beyond a hard range, either side of the specular gate `N.L > 1e-4`)
+//!   where that state changes the colour by more than [`JUMP_EPS`];
+//! - every pixel within [`EDGE_RADIUS`] pixels of a drawn triangle edge that
+//!   is not shared (by vertex indices, with the same facing) with exactly one
+//!   other drawn triangle of the same object: creases, UV seams, silhouettes
+//!   and mesh borders, where attributes need not be continuous;
+//! - pixels where an alpha-masked fragment lies within [`ALPHA_EPS`] of its
+//!   cutoff and is not hidden by nearer geometry, and pixels where the
+//!   interpolated normal is almost zero (its direction is ill-conditioned).
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use bevy_ecs::prelude::*;
+use glam::{DMat3, DVec2, DVec3, DVec4};
+use rayon::prelude::*;
+
+use crate::components::{
+    AlphaMode, GlobalTransform, Light, LightKind, Mesh, MeshData, PhongMaterial, RangeWindow,
+    SceneSettings, SpotCone, TextureData, TextureRef, ToneMapping,
+};
+use crate::mesh::MeshError;
+use crate::texture::{linear_to_srgb8, mip_chain, srgb_to_linear};
+use crate::transform::normal_from_local;
+use crate::view::View;
+
+/// Specular gate of the model: highlights only where `dot(N, L) > SPEC_GATE`.
+pub const SPEC_GATE: f64 = 1e-4;
+/// Floor of the attenuation denominator `kc + kl d + kq d^2`.
+pub const ATTENUATION_FLOOR: f64 = 1e-4;
+/// A discrete lighting state (cone, hard range, specular gate) enters the
+/// mask only where flipping it changes a channel of the exposed colour by more
+/// than this.
+pub const JUMP_EPS: f64 = 1.0 / 2048.0;
+/// Alpha-masked fragments this close to their cutoff are masked (GPU texture
+/// filtering is not exact).
+pub const ALPHA_EPS: f64 = 2.0 / 255.0;
+/// Pixels whose centre is within this many pixels of a discontinuity edge are
+/// masked (more than the sqrt(2) reach of an 8-neighbour pair).
+pub const EDGE_RADIUS: f64 = 1.5;
+/// Interpolated normals shorter than this are ill-conditioned: masked.
+const SHORT_NORMAL: f64 = 1e-3;
+/// Rows per parallel band.
+const BAND: usize = 4;
+/// "No object / triangle".
+const NONE: u32 = u32::MAX;
+
+/// The result of [`render_reference`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReferenceImage {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Final linear RGB per pixel, row-major top to bottom: exposure applied,
+    /// tone mapped, clamped to [0,1]. Background pixels hold
+    /// `SceneSettings.background` (clamped, no exposure).
+    pub color: Vec<[f64; 3]>,
+    /// true where comparisons must skip the pixel (within 1 pixel of a
+    /// discontinuity of the shaded function; see the module docs).
+    pub mask: Vec<bool>,
+    /// true where some geometry was drawn (not background).
+    pub covered: Vec<bool>,
+}
+
+impl ReferenceImage {
+    /// The colours as RGBA8 (sRGB-encoded through
+    /// [`crate::texture::linear_to_srgb8`], alpha 255), row-major.
+    pub fn to_srgb8(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(self.color.len() * 4);
+        for c in &self.color {
+            out.extend_from_slice(&[
+                linear_to_srgb8(c[0]),
+                linear_to_srgb8(c[1]),
+                linear_to_srgb8(c[2]),
+                255,
+            ]);
+        }
+        out
+    }
+
+    /// The mask as RGBA8: white where masked, black elsewhere (for debugging
+    /// PNGs).
+    pub fn mask_rgba8(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(self.mask.len() * 4);
+        for &m in &self.mask {
+            let v = if m { 255 } else { 0 };
+            out.extend_from_slice(&[v, v, v, 255]);
+        }
+        out
+    }
+
+    /// The fraction of all pixels that are masked.
+    pub fn masked_fraction(&self) -> f64 {
+        if self.mask.is_empty() {
+            return 0.0;
+        }
+        self.mask.iter().filter(|&&m| m).count() as f64 / self.mask.len() as f64
+    }
+
+    /// The colour of pixel `(x, y)` (x right, y down).
+    pub fn pixel(&self, x: u32, y: u32) -> [f64; 3] {
+        self.color[(y * self.width + x) as usize]
+    }
+}
+
+/// Why a reference frame could not be rendered.
+#[derive(Debug, thiserror::Error)]
+pub enum ReferenceError {
+    /// No active camera with a `GlobalTransform`.
+    #[error("no active camera with a GlobalTransform in the world")]
+    NoCamera,
+    /// A drawn entity's mesh failed validation.
+    #[error("mesh of entity {entity}: {source}")]
+    Mesh {
+        /// The entity, as text.
+        entity: String,
+        /// What is wrong with the mesh.
+        source: MeshError,
+    },
+}
+
+// ---------------------------------------------------------------------------
+// Textures
+
+/// One mip level decoded to linear f64 RGBA.
+struct Level {
+    w: usize,
+    h: usize,
+    texels: Vec<DVec4>,
+}
+
+/// A mip chain decoded to linear values.
+struct Mips {
+    levels: Vec<Level>,
+}
+
+impl Mips {
+    fn new(data: &TextureData, srgb: bool) -> Self {
+        let lut: Vec<f64> = (0..256)
+            .map(|i| {
+                let c = i as f64 / 255.0;
+                if srgb { srgb_to_linear(c) } else { c }
+            })
+            .collect();
+        let levels = mip_chain(data, srgb)
+            .into_iter()
+            .map(|l| Level {
+                w: l.width as usize,
+                h: l.height as usize,
+                texels: l
+                    .rgba8
+                    .chunks_exact(4)
+                    .map(|c| {
+                        DVec4::new(
+                            lut[c[0] as usize],
+                            lut[c[1] as usize],
+                            lut[c[2] as usize],
+                            c[3] as f64 / 255.0,
+                        )
+                    })
+                    .collect(),
+            })
+            .collect();
+        Mips { levels }
+    }
+
+    /// Bilinear sample of one level, repeat wrap, texel centres at
+    /// `(i + 0.5) / w`.
+    fn bilinear(&self, level: usize, uv: DVec2) -> DVec4 {
+        let l = &self.levels[level];
+        let x = uv.x * l.w as f64 - 0.5;
+        let y = uv.y * l.h as f64 - 0.5;
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let wrap = |i: f64, n: usize| -> usize {
+            let n = n as f64;
+            let r = i.rem_euclid(n);
+            // rem_euclid of a huge value may round to n.
+            if r >= n { 0 } else { r as usize }
+        };
+        let (i0, i1) = (wrap(x0, l.w), wrap(x0 + 1.0, l.w));
+        let (j0, j1) = (wrap(y0, l.h), wrap(y0 + 1.0, l.h));
+        let t = |i: usize, j: usize| l.texels[j * l.w + i];
+        let top = t(i0, j0) * (1.0 - fx) + t(i1, j0) * fx;
+        let bottom = t(i0, j1) * (1.0 - fx) + t(i1, j1) * fx;
+        top * (1.0 - fy) + bottom * fy
+    }
+
+    /// Trilinear sample with the level of detail from the screen-space UV
+    /// derivatives (`d(uv)/dx`, `d(uv)/dy`, one pixel apart).
+    fn sample(&self, uv: DVec2, duv_dx: DVec2, duv_dy: DVec2) -> DVec4 {
+        let size = DVec2::new(self.levels[0].w as f64, self.levels[0].h as f64);
+        let rho = (duv_dx * size).length().max((duv_dy * size).length());
+        let lambda = rho.log2();
+        if !(lambda > 0.0) {
+            return self.bilinear(0, uv);
+        }
+        let last = (self.levels.len() - 1) as f64;
+        if lambda >= last {
+            return self.bilinear(self.levels.len() - 1, uv);
+        }
+        let l0 = lambda.floor();
+        let t = lambda - l0;
+        let a = self.bilinear(l0 as usize, uv);
+        if t == 0.0 {
+            return a;
+        }
+        let b = self.bilinear(l0 as usize + 1, uv);
+        a * (1.0 - t) + b * t
+    }
+}
+
+/// A texture slot ready to sample.
+struct SlotTex {
+    mips: Arc<Mips>,
+    uv_set: u8,
+    /// `(u, v, 1)` -> transformed UV (KHR_texture_transform).
+    transform: DMat3,
+}
+
+/// Decoded mip chains shared by every slot that uses the same data and
+/// colour space.
+#[derive(Default)]
+struct TextureCache(HashMap<(usize, bool), Arc<Mips>>);
+
+impl TextureCache {
+    fn slot(&mut self, t: &Option<TextureRef>) -> Option<SlotTex> {
+        let t = t.as_ref()?;
+        let key = (Arc::as_ptr(&t.data) as usize, t.srgb);
+        let mips = self
+            .0
+            .entry(key)
+            .or_insert_with(|| Arc::new(Mips::new(&t.data, t.srgb)))
+            .clone();
+        let m = t.transform.to_mat3().to_cols_array().map(|x| x as f64);
+        Some(SlotTex {
+            mips,
+            uv_set: t.uv_set,
+            transform: DMat3::from_cols_array(&m),
+        })
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Lights
+
+#[derive(Clone, Copy)]
+enum Cone {
+    None,
+    Exponent { cos_cutoff: f64, exponent: f64 },
+    Smooth { cos_outer: f64, cos_inner: f64 },
+}
+
+#[derive(Clone, Copy)]
+enum Kind {
+    /// `l` = unit vector towards the light (-direction).
+    Directional { l: DVec3 },
+    Point,
+    Spot { dir: DVec3, cone: Cone },
+}
+
+/// A light in camera-relative f64, ready to evaluate.
+struct PLight {
+    kind: Kind,
+    pos: DVec3,
+    i_d: DVec3,
+    i_s: DVec3,
+    kc: f64,
+    kl: f64,
+    kq: f64,
+    range: Option<(f64, RangeWindow)>,
+}
+
+fn v3(v: glam::Vec3) -> DVec3 {
+    v.as_dvec3()
+}
+
+/// `x^e` for `x >= 0` with `x^0 := 1` (so `0^0 = 1`).
+fn pow0(x: f64, e: f64) -> f64 {
+    if e == 0.0 {
+        1.0
+    } else if x <= 0.0 {
+        0.0
+    } else {
+        x.powf(e)
+    }
+}
+
+fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
+    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+fn max_channel(v: DVec3) -> f64 {
+    v.x.max(v.y).max(v.z)
+}
+
+/// Bit sets per pixel layer: for each light, (state, relevant) for the
+/// exponent cone, the hard range and the specular gate.
+#[derive(Clone, Copy)]
+struct BitLayout {
+    words: usize,
+}
+
+impl BitLayout {
+    const SETS: usize = 6;
+    fn len(self) -> usize {
+        self.words * Self::SETS
+    }
+    fn set(self, bits: &mut [u64], set: usize, light: usize) {
+        bits[set * self.words + light / 64] |= 1u64 << (light % 64);
+    }
+    /// Whether two layers' discrete states differ where either says the
+    /// difference matters.
+    fn differ(self, a: &[u64], b: &[u64]) -> bool {
+        let w = self.words;
+        (0..3).any(|cat| {
+            (0..w).any(|k| {
+                let s = (2 * cat) * w + k;
+                let r = (2 * cat + 1) * w + k;
+                (a[s] ^ b[s]) & (a[r] | b[r]) != 0
+            })
+        })
+    }
+}
+
+/// The lit surface point.
+struct Surface {
+    p: DVec3,
+    n: DVec3,
+    v: DVec3,
+    c_a: DVec3,
+    c_d: DVec3,
+    c_s: DVec3,
+    emission: DVec3,
+    shininess: f64,
+    alpha: f64,
+    short_normal: bool,
+}
+
+/// `I_tot` of the model at a surface point; records the discrete states in
+/// `bits` (when given).
+fn shade(
+    lights: &[PLight],
+    ambient: DVec3,
+    exposure: f64,
+    s: &Surface,
+    layout: BitLayout,
+    mut bits: Option<&mut [u64]>,
+) -> DVec3 {
+    let mut total = s.emission + s.c_a * ambient;
+    let relevant = |jump: f64| (exposure.abs() * jump) > JUMP_EPS;
+    for (m, light) in lights.iter().enumerate() {
+        let (l, d) = match light.kind {
+            Kind::Directional { l } => (l, None),
+            _ => {
+                let to = light.pos - s.p;
+                let d = to.length();
+                if d == 0.0 {
+                    (s.n, Some(0.0))
+                } else {
+                    (to / d, Some(d))
+                }
+            }
+        };
+        let att = match d {
+            Some(d) => {
+                1.0 / (light.kc + light.kl * d + light.kq * d * d).max(ATTENUATION_FLOOR)
+            }
+            None => 1.0,
+        };
+        let (win, in_range, hard) = match (d, light.range) {
+            (Some(d), Some((r, RangeWindow::Smooth))) => {
+                let q = d / r;
+                let w = (1.0 - q * q * q * q).clamp(0.0, 1.0);
+                (w * w, true, false)
+            }
+            (Some(d), Some((r, RangeWindow::Hard))) => (1.0, d <= r, true),
+            _ => (1.0, true, false),
+        };
+        // spot: the factor; cone_value: the factor as if inside the cone.
+        let (spot, cone_inside, cone_value, exp_cone) = match light.kind {
+            Kind::Spot { dir, cone } => {
+                let sdot = dir.dot(-l).min(1.0);
+                match cone {
+                    Cone::None => (1.0, true, 1.0, false),
+                    Cone::Exponent {
+                        cos_cutoff,
+                        exponent,
+                    } => {
+                        let value = pow0(sdot.max(0.0), exponent);
+                        let inside = sdot > cos_cutoff;
+                        (if inside { value } else { 0.0 }, inside, value, true)
+                    }
+                    Cone::Smooth {
+                        cos_outer,
+                        cos_inner,
+                    } => (smoothstep(cos_outer, cos_inner, sdot), true, 1.0, false),
+                }
+            }
+            _ => (1.0, true, 1.0, false),
+        };
+        let ndl = s.n.dot(l);
+        let diff = ndl.max(0.0);
+        let r = 2.0 * ndl * s.n - l;
+        let spec_raw = pow0(r.dot(s.v).max(0.0), s.shininess);
+        let spec_on = ndl > SPEC_GATE;
+        let spec = if spec_on { spec_raw } else { 0.0 };
+        let base = att * win;
+        let k = if in_range { base * spot } else { 0.0 };
+        let dcol = s.c_d * light.i_d * diff;
+        let scol = s.c_s * light.i_s * spec;
+        total += k * (dcol + scol);
+        if let Some(bits) = bits.as_deref_mut() {
+            if exp_cone {
+                if cone_inside {
+                    layout.set(bits, 0, m);
+                }
+                let in_r = if in_range { 1.0 } else { 0.0 };
+                if relevant(base * cone_value * in_r * max_channel(dcol + scol)) {
+                    layout.set(bits, 1, m);
+                }
+            }
+            if hard {
+                if in_range {
+                    layout.set(bits, 2, m);
+                }
+                if relevant(base * spot * max_channel(dcol + scol)) {
+                    layout.set(bits, 3, m);
+                }
+            }
+            if spec_on {
+                layout.set(bits, 4, m);
+            }
+            let jump = if in_range { base * spot } else { 0.0 }
+                * max_channel(s.c_s * light.i_s)
+                * spec_raw;
+            if relevant(jump) {
+                layout.set(bits, 5, m);
+            }
+        }
+    }
+    total
+}
+
+// ---------------------------------------------------------------------------
+// Objects and triangles
+
+/// A material in f64 with its texture slots.
+struct PMat {
+    c_a: DVec3,
+    c_d: DVec3,
+    c_s: DVec3,
+    emission: DVec3,
+    shininess: f64,
+    alpha: f64,
+    mode: AlphaMode,
+    diffuse: Option<SlotTex>,
+    specular: Option<SlotTex>,
+    emissive: Option<SlotTex>,
+    gloss_from_specular_alpha: bool,
+    two_sided: bool,
+}
+
+impl PMat {
+    fn textured(&self) -> bool {
+        self.diffuse.is_some() || self.specular.is_some() || self.emissive.is_some()
+    }
+}
+
+/// Per-triangle screen setup.
+#[derive(Clone)]
+struct Tri {
+    idx: [u32; 3],
+    /// `u_k(px, py) = rows[k] . (px, py, 1)`: unnormalised perspective-correct
+    /// barycentrics at a pixel position.
+    rows: [DVec3; 3],
+    /// Clip z and w of the three vertices.
+    z: DVec3,
+    w: DVec3,
+    /// World face normal (flipped on a back face), or zero if degenerate.
+    face: DVec3,
+    back: bool,
+    /// The clipped polygon in pixel coordinates.
+    poly: [DVec2; 5],
+    npoly: usize,
+    /// Inclusive pixel bounding box.
+    x0: i64,
+    x1: i64,
+    y0: i64,
+    y1: i64,
+}
+
+impl Tri {
+    fn bary(&self, px: f64, py: f64) -> DVec3 {
+        let q = DVec3::new(px, py, 1.0);
+        let u = DVec3::new(self.rows[0].dot(q), self.rows[1].dot(q), self.rows[2].dot(q));
+        let s = u.x + u.y + u.z;
+        if s != 0.0 {
+            u / s
+        } else {
+            DVec3::splat(1.0 / 3.0)
+        }
+    }
+
+    fn depth(&self, b: DVec3) -> f64 {
+        b.dot(self.z) / b.dot(self.w)
+    }
+
+    /// Whether the pixel centre is inside the clipped polygon (tie rule on
+    /// edges so that a shared edge belongs to exactly one triangle).
+    fn covers(&self, p: DVec2) -> bool {
+        let a = self.poly[0];
+        for k in 1..self.npoly - 1 {
+            let (b, c) = (self.poly[k], self.poly[k + 1]);
+            let area = edge(a, b, c);
+            if area == 0.0 {
+                continue;
+            }
+            let sigma = area.signum();
+            if inside_edge(a, b, p, sigma) && inside_edge(b, c, p, sigma) && inside_edge(c, a, p, sigma)
+            {
+                return true;
+            }
+        }
+        false
+    }
+}
+
+fn edge(a: DVec2, b: DVec2, p: DVec2) -> f64 {
+    (b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x)
+}
+
+/// Edge test with the endpoints in a canonical order, so that the two
+/// triangles sharing an edge compute exactly opposite values; a point on the
+/// edge belongs to the triangle lying on the positive side of the canonical
+/// edge function (a half-plane of edge directions: a top-left-style rule).
+fn inside_edge(a: DVec2, b: DVec2, p: DVec2, sigma: f64) -> bool {
+    let (c0, c1, flip) = if (a.x, a.y) < (b.x, b.y) {
+        (a, b, 1.0)
+    } else {
+        (b, a, -1.0)
+    };
+    let e = edge(c0, c1, p) * flip * sigma;
+    e > 0.0 || (e == 0.0 && flip * sigma > 0.0)
+}
+
+/// A clip-space vertex carrying nothing else (attributes come from the
+/// original triangle's barycentrics).
+fn lerp4(a: DVec4, b: DVec4, da: f64, db: f64) -> DVec4 {
+    // Canonical order so that a shared edge is cut at exactly the same point.
+    let (a, b, da, db) = if a.to_array() <= b.to_array() {
+        (a, b, da, db)
+    } else {
+        (b, a, db, da)
+    };
+    let t = da / (da - db);
+    a + (b - a) * t
+}
+
+/// Clips a convex polygon against `dist(v) >= 0`.
+fn clip_plane(poly: &[DVec4], dist: impl Fn(DVec4) -> f64, out: &mut Vec<DVec4>) {
+    out.clear();
+    let n = poly.len();
+    for i in 0..n {
+        let a = poly[i];
+        let b = poly[(i + 1) % n];
+        let (da, db) = (dist(a), dist(b));
+        if da >= 0.0 {
+            out.push(a);
+        }
+        if (da >= 0.0) != (db >= 0.0) {
+            out.push(lerp4(a, b, da, db));
+        }
+    }
+}
+
+/// Near (`z <= w`) and far (`z >= 0`) clipping of a triangle.
+fn clip_near_far(tri: [DVec4; 3]) -> Vec<DVec4> {
+    let near = |v: DVec4| v.w - v.z;
+    let far = |v: DVec4| v.z;
+    if tri.iter().all(|&v| near(v) >= 0.0 && far(v) >= 0.0) {
+        return tri.to_vec();
+    }
+    let mut a = Vec::with_capacity(5);
+    let mut b = Vec::with_capacity(5);
+    clip_plane(&tri, near, &mut a);
+    clip_plane(&a, far, &mut b);
+    b
+}
+
+/// Maps a clip-space position to pixel coordinates.
+struct Screen {
+    w: f64,
+    h: f64,
+}
+
+impl Screen {
+    fn to_pixel(&self, c: DVec4) -> DVec2 {
+        let x = c.x / c.w;
+        let y = c.y / c.w;
+        DVec2::new((x * 0.5 + 0.5) * self.w, (0.5 - y * 0.5) * self.h)
+    }
+
+    /// `(x_ndc, y_ndc, 1)` from `(px, py, 1)`.
+    fn ndc_from_pixel(&self) -> DMat3 {
+        DMat3::from_cols(
+            DVec3::new(2.0 / self.w, 0.0, 0.0),
+            DVec3::new(0.0, -2.0 / self.h, 0.0),
+            DVec3::new(-1.0, 1.0, 1.0),
+        )
+    }
+}
+
+/// An entity ready to rasterise.
+struct Obj {
+    entity: Entity,
+    mesh: Arc<MeshData>,
+    mat: PMat,
+    pos: Vec<DVec3>,
+    nrm: Vec<DVec3>,
+    /// Drawn triangles (`None`: culled, degenerate or clipped away).
+    tris: Vec<Option<Tri>>,
+    /// View depth of the bounding sphere's centre (blend sorting).
+    sort_depth: f64,
+}
+
+impl Obj {
+    fn prepare(
+        entity: Entity,
+        mesh: Arc<MeshData>,
+        material: &PhongMaterial,
+        global: &GlobalTransform,
+        view: &View,
+        textures: &mut TextureCache,
+        screen: &Screen,
+    ) -> Obj {
+        let affine = global.0;
+        let normal_matrix = normal_from_local(&affine);
+        let mirrored = affine.matrix3.determinant() < 0.0;
+        let cam = view.camera_position;
+        let pos: Vec<DVec3> = mesh
+            .positions
+            .iter()
+            .map(|p| affine.transform_point3(DVec3::from(p.map(f64::from))) - cam)
+            .collect();
+        let nrm: Vec<DVec3> = mesh
+            .normals
+            .iter()
+            .map(|n| (normal_matrix * DVec3::from(n.map(f64::from))).normalize_or_zero())
+            .collect();
+        let clip: Vec<DVec4> = pos
+            .iter()
+            .map(|p| view.clip_from_relative * p.extend(1.0))
+            .collect();
+        let ndc_from_pixel = screen.ndc_from_pixel();
+        let tris = mesh
+            .indices
+            .chunks_exact(3)
+            .map(|t| {
+                let idx = [t[0], t[1], t[2]];
+                let c = idx.map(|i| clip[i as usize]);
+                let poly4 = clip_near_far(c);
+                if poly4.len() < 3 {
+                    return None;
+                }
+                let mut poly = [DVec2::ZERO; 5];
+                let npoly = poly4.len().min(5);
+                for (k, v) in poly4.iter().take(5).enumerate() {
+                    poly[k] = screen.to_pixel(*v);
+                }
+                let mut area = 0.0;
+                for k in 0..npoly {
+                    let (a, b) = (poly[k], poly[(k + 1) % npoly]);
+                    area += a.x * b.y - b.x * a.y;
+                }
+                if area == 0.0 || !area.is_finite() {
+                    return None;
+                }
+                // Pixel y points down: counter-clockwise in NDC is a negative
+                // pixel-space area.
+                let ccw = area < 0.0;
+                let front = ccw != mirrored;
+                if !front && !material.two_sided {
+                    return None;
+                }
+                let m = DMat3::from_cols(
+                    DVec3::new(c[0].x, c[0].y, c[0].w),
+                    DVec3::new(c[1].x, c[1].y, c[1].w),
+                    DVec3::new(c[2].x, c[2].y, c[2].w),
+                );
+                if m.determinant() == 0.0 {
+                    return None;
+                }
+                let a = m.inverse() * ndc_from_pixel;
+                let rows = [a.row(0), a.row(1), a.row(2)];
+                let lp = idx.map(|i| DVec3::from(mesh.positions[i as usize].map(f64::from)));
+                let face_local = (lp[1] - lp[0]).cross(lp[2] - lp[0]).normalize_or_zero();
+                let mut face = (normal_matrix * face_local).normalize_or_zero();
+                if !front {
+                    face = -face;
+                }
+                let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+                for p in &poly[..npoly] {
+                    lo = lo.min(*p);
+                    hi = hi.max(*p);
+                }
+                let clampi = |v: f64, max: f64| v.clamp(-1.0, max) as i64;
+                Some(Tri {
+                    idx,
+                    rows,
+                    z: DVec3::new(c[0].z, c[1].z, c[2].z),
+                    w: DVec3::new(c[0].w, c[1].w, c[2].w),
+                    face,
+                    back: !front,
+                    poly,
+                    npoly,
+                    x0: clampi((lo.x - 0.5).ceil(), screen.w),
+                    x1: clampi((hi.x - 0.5).floor(), screen.w - 1.0),
+                    y0: clampi((lo.y - 0.5).ceil(), screen.h),
+                    y1: clampi((hi.y - 0.5).floor(), screen.h - 1.0),
+                })
+            })
+            .collect();
+        let (centre, _) = mesh.bounding_sphere();
+        let centre = affine.transform_point3(DVec3::from(centre.map(f64::from))) - cam;
+        let mat = PMat {
+            c_a: v3(material.ambient),
+            c_d: v3(material.diffuse),
+            c_s: v3(material.specular),
+            emission: v3(material.emission),
+            shininess: material.shininess as f64,
+            alpha: material.alpha as f64,
+            mode: material.alpha_mode,
+            diffuse: textures.slot(&material.diffuse_map),
+            specular: textures.slot(&material.specular_map),
+            emissive: textures.slot(&material.emission_map),
+            gloss_from_specular_alpha: material.gloss_from_specular_alpha,
+            two_sided: material.two_sided,
+        };
+        Obj {
+            entity,
+            mesh,
+            mat,
+            pos,
+            nrm,
+            tris,
+            sort_depth: centre.dot(view.forward),
+        }
+    }
+
+    fn uv(&self, set: u8, idx: [u32; 3], b: DVec3) -> DVec2 {
+        let uvs = match (&self.mesh.uv1, set) {
+            (Some(uv1), 1) => uv1,
+            _ => &self.mesh.uv0,
+        };
+        let t = idx.map(|i| DVec2::from(uvs[i as usize].map(f64::from)));
+        t[0] * b.x + t[1] * b.y + t[2] * b.z
+    }
+
+    fn sample(&self, slot: &Option<SlotTex>, t: &Tri, bs: &[DVec3; 3]) -> DVec4 {
+        let Some(slot) = slot else {
+            return DVec4::ONE;
+        };
+        let uv = bs.map(|b| {
+            let uv = self.uv(slot.uv_set, t.idx, b);
+            (slot.transform * uv.extend(1.0)).truncate()
+        });
+        slot.mips.sample(uv[0], uv[1] - uv[0], uv[2] - uv[0])
+    }
+
+    /// The surface at pixel position `(px, py)` of triangle `t`. With
+    /// `alpha_only`, only `alpha` is meaningful.
+    fn surface(&self, t: &Tri, px: f64, py: f64, ortho_v: Option<DVec3>, alpha_only: bool) -> Surface {
+        let b = t.bary(px, py);
+        let bs = if self.mat.textured() {
+            [b, t.bary(px + 1.0, py), t.bary(px, py + 1.0)]
+        } else {
+            [b; 3]
+        };
+        let vcol = match &self.mesh.colors {
+            Some(c) => {
+                let v = t.idx.map(|i| DVec4::from(c[i as usize].map(f64::from)));
+                v[0] * b.x + v[1] * b.y + v[2] * b.z
+            }
+            None => DVec4::ONE,
+        };
+        let tex_d = self.sample(&self.mat.diffuse, t, &bs) * vcol;
+        let alpha = self.mat.alpha * tex_d.w;
+        let m = &self.mat;
+        if alpha_only {
+            return Surface {
+                p: DVec3::ZERO,
+                n: DVec3::ZERO,
+                v: DVec3::ZERO,
+                c_a: DVec3::ZERO,
+                c_d: DVec3::ZERO,
+                c_s: DVec3::ZERO,
+                emission: DVec3::ZERO,
+                shininess: 0.0,
+                alpha,
+                short_normal: false,
+            };
+        }
+        let tex_s = self.sample(&m.specular, t, &bs);
+        let tex_e = self.sample(&m.emissive, t, &bs);
+        let [i0, i1, i2] = t.idx.map(|i| i as usize);
+        let p = self.pos[i0] * b.x + self.pos[i1] * b.y + self.pos[i2] * b.z;
+        let v = match ortho_v {
+            Some(v) => v,
+            None => (-p).normalize_or_zero(),
+        };
+        let mut n = self.nrm[i0] * b.x + self.nrm[i1] * b.y + self.nrm[i2] * b.z;
+        if t.back {
+            n = -n;
+        }
+        let len = n.length();
+        let short_normal = len < SHORT_NORMAL;
+        let n = if len > 0.0 && len.is_finite() {
+            n / len
+        } else if t.face != DVec3::ZERO {
+            t.face
+        } else {
+            v
+        };
+        Surface {
+            p,
+            n,
+            v,
+            c_a: m.c_a * tex_d.truncate(),
+            c_d: m.c_d * tex_d.truncate(),
+            c_s: m.c_s * tex_s.truncate(),
+            emission: m.emission * tex_e.truncate(),
+            shininess: if m.gloss_from_specular_alpha {
+                m.shininess * tex_s.w
+            } else {
+                m.shininess
+            },
+            alpha,
+            short_normal,
+        }
+    }
+}
+
+/// Whether two triangles share at least one vertex index.
+fn share_vertex(a: [u32; 3], b: [u32; 3]) -> bool {
+    a.iter().any(|i| b.contains(i))
+}
+
+// ---------------------------------------------------------------------------
+// Frame
+
+/// One fragment in a pixel's stack (opaque first, then blended ones in draw
+/// order), for the discontinuity mask.
+#[derive(Clone, Debug)]
+struct Layer {
+    obj: u32,
+    tri: u32,
+    back: bool,
+    bits: Vec<u64>,
+}
+
+#[derive(Clone)]
+struct Px {
+    depth: f64,
+    obj: u32,
+    tri: u32,
+    /// Largest depth of an alpha-masked fragment near its cutoff.
+    cut_depth: f64,
+    color: DVec3,
+    layers: Vec<Layer>,
+    marked: bool,
+}
+
+/// Everything shading needs.
+struct Ctx {
+    lights: Vec<PLight>,
+    ambient: DVec3,
+    exposure: f64,
+    tone: ToneMapping,
+    ortho_v: Option<DVec3>,
+    layout: BitLayout,
+}
+
+impl Ctx {
+    fn output(&self, i_tot: DVec3) -> DVec3 {
+        let c = i_tot * self.exposure;
+        let c = match self.tone {
+            ToneMapping::None => c,
+            ToneMapping::Reinhard => {
+                let c = c.max(DVec3::ZERO);
+                c / (DVec3::ONE + c)
+            }
+        };
+        c.clamp(DVec3::ZERO, DVec3::ONE)
+    }
+
+    /// Shades a fragment: the output colour, its alpha, and its layer.
+    fn fragment(&self, o: &Obj, oi: u32, ti: u32, t: &Tri, px: f64, py: f64) -> (DVec3, f64, Layer, bool) {
+        let s = o.surface(t, px, py, self.ortho_v, false);
+        let mut bits = vec![0u64; self.layout.len()];
+        let i_tot = shade(
+            &self.lights,
+            self.ambient,
+            self.exposure,
+            &s,
+            self.layout,
+            Some(&mut bits),
+        );
+        let layer = Layer {
+            obj: oi,
+            tri: ti,
+            back: t.back,
+            bits,
+        };
+        (self.output(i_tot), s.alpha, layer, s.short_normal)
+    }
+}
+
+/// Triangles (object, triangle) overlapping each band of rows, in draw order.
+fn bin(objs: &[Obj], order: &[usize], bands: usize) -> Vec<Vec<(u32, u32)>> {
+    let mut bins = vec![Vec::new(); bands];
+    for &oi in order {
+        for (ti, t) in objs[oi].tris.iter().enumerate() {
+            let Some(t) = t else { continue };
+            if t.x0 > t.x1 || t.y0 > t.y1 {
+                continue;
+            }
+            for band in (t.y0 as usize / BAND)..=(t.y1 as usize / BAND) {
+                bins[band].push((oi as u32, ti as u32));
+            }
+        }
+    }
+    bins
+}
+
+/// Renders the world on the CPU in f64 (see the module docs for what is read
+/// and the conventions). `width` and `height` must be non-zero.
+pub fn render_reference(
+    world: &mut World,
+    width: u32,
+    height: u32,
+) -> Result<ReferenceImage, ReferenceError> {
+    let view = View::from_world(world, width, height).ok_or(ReferenceError::NoCamera)?;
+    let settings = world
+        .get_resource::<SceneSettings>()
+        .copied()
+        .unwrap_or_default();
+    let cam = view.camera_position;
+
+    // Lights.
+    let mut ambient = v3(settings.ambient);
+    let mut lights = Vec::new();
+    let mut light_query = world.query::<(Entity, &Light, &GlobalTransform)>();
+    let mut found: Vec<_> = light_query
+        .iter(world)
+        .filter(|(_, l, _)| l.enabled)
+        .map(|(e, l, g)| (e, l.clone(), *g))
+        .collect();
+    found.sort_by_key(|(e, _, _)| *e);
+    for (_, l, g) in &found {
+        ambient += v3(l.ambient);
+        let rotate = |d: glam::Vec3| (g.0.matrix3 * v3(d)).normalize_or_zero();
+        let kind = match l.kind {
+            LightKind::Directional { direction } => Kind::Directional {
+                l: -rotate(direction),
+            },
+            LightKind::Point => Kind::Point,
+            LightKind::Spot { direction, cone } => Kind::Spot {
+                dir: rotate(direction),
+                cone: match cone {
+                    // The valid cutoffs are [0, 90] degrees or exactly 180:
+                    // anything past 90 is the "no cone" value.
+                    SpotCone::Exponent { cutoff, .. } if cutoff > std::f32::consts::FRAC_PI_2 => {
+                        Cone::None
+                    }
+                    SpotCone::Exponent { cutoff, exponent } => Cone::Exponent {
+                        cos_cutoff: (cutoff as f64).cos(),
+                        exponent: exponent as f64,
+                    },
+                    SpotCone::Smooth { inner, outer } => Cone::Smooth {
+                        cos_outer: (outer as f64).cos(),
+                        cos_inner: (inner as f64).cos(),
+                    },
+                },
+            },
+        };
+        lights.push(PLight {
+            kind,
+            pos: g.translation() - cam,
+            i_d: v3(l.diffuse),
+            i_s: v3(l.specular),
+            kc: l.attenuation.constant as f64,
+            kl: l.attenuation.linear as f64,
+            kq: l.attenuation.quadratic as f64,
+            range: l.range.map(|r| (r.radius as f64, r.window)),
+        });
+    }
+
+    // Objects, in entity order.
+    let screen = Screen {
+        w: width as f64,
+        h: height as f64,
+    };
+    let mut object_query = world.query::<(Entity, &Mesh, &PhongMaterial, &GlobalTransform)>();
+    let mut found: Vec<_> = object_query
+        .iter(world)
+        .map(|(e, m, mat, g)| (e, m.0.clone(), mat.clone(), *g))
+        .collect();
+    found.sort_by_key(|(e, _, _, _)| *e);
+    let mut textures = TextureCache::default();
+    let mut objs = Vec::with_capacity(found.len());
+    for (e, mesh, mat, g) in found {
+        mesh.validate().map_err(|source| ReferenceError::Mesh {
+            entity: format!("{e}"),
+            source,
+        })?;
+        objs.push((e, mesh, mat, g));
+    }
+    let objs: Vec<Obj> = objs
+        .into_iter()
+        .map(|(e, mesh, mat, g)| Obj::prepare(e, mesh, &mat, &g, &view, &mut textures, &screen))
+        .collect();
+
+    let ctx = Ctx {
+        layout: BitLayout {
+            words: lights.len().div_ceil(64),
+        },
+        lights,
+        ambient,
+        exposure: settings.exposure as f64,
+        tone: settings.tone_mapping,
+        ortho_v: view.projection.is_orthographic().then_some(-view.forward),
+    };
+
+    let (w, h) = (width as usize, height as usize);
+    let bands = h.div_ceil(BAND);
+    let background = v3(settings.background).clamp(DVec3::ZERO, DVec3::ONE);
+    let mut px = vec![
+        Px {
+            depth: 0.0,
+            obj: NONE,
+            tri: NONE,
+            cut_depth: f64::NEG_INFINITY,
+            color: background,
+            layers: Vec::new(),
+            marked: false,
+        };
+        w * h
+    ];
+
+    // Opaque and masked objects: visibility.
+    let opaque: Vec<usize> = (0..objs.len())
+        .filter(|&i| objs[i].mat.mode != AlphaMode::Blend)
+        .collect();
+    let bins = bin(&objs, &opaque, bands);
+    px.par_chunks_mut(BAND * w)
+        .zip(bins.par_iter())
+        .enumerate()
+        .for_each(|(band, (rows, list))| {
+            let y_base = (band * BAND) as i64;
+            let y_end = y_base + (rows.len() / w) as i64 - 1;
+            for &(oi, ti) in list {
+                let o = &objs[oi as usize];
+                let t = o.tris[ti as usize].as_ref().unwrap();
+                let cutoff = match o.mat.mode {
+                    AlphaMode::Mask { cutoff } => Some(cutoff as f64),
+                    _ => None,
+                };
+                for y in t.y0.max(y_base)..=t.y1.min(y_end) {
+                    let pyf = y as f64 + 0.5;
+                    let row = &mut rows[((y - y_base) as usize) * w..][..w];
+                    for x in t.x0..=t.x1 {
+                        let pxf = x as f64 + 0.5;
+                        if !t.covers(DVec2::new(pxf, pyf)) {
+                            continue;
+                        }
+                        let z = t.depth(t.bary(pxf, pyf));
+                        let p = &mut row[x as usize];
+                        if !(z > p.depth) {
+                            continue;
+                        }
+                        if let Some(cutoff) = cutoff {
+                            let alpha = o.surface(t, pxf, pyf, ctx.ortho_v, true).alpha;
+                            if (alpha - cutoff).abs() < ALPHA_EPS {
+                                p.cut_depth = p.cut_depth.max(z);
+                            }
+                            if alpha < cutoff {
+                                continue;
+                            }
+                        }
+                        p.depth = z;
+                        p.obj = oi;
+                        p.tri = ti;
+                    }
+                }
+            }
+        });
+
+    // Opaque shading.
+    px.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (x, p) in row.iter_mut().enumerate() {
+            if p.cut_depth > f64::NEG_INFINITY && p.cut_depth >= p.depth {
+                p.marked = true;
+            }
+            if p.obj == NONE {
+                continue;
+            }
+            let o = &objs[p.obj as usize];
+            let t = o.tris[p.tri as usize].as_ref().unwrap();
+            let (c, _, layer, short) =
+                ctx.fragment(o, p.obj, p.tri, t, x as f64 + 0.5, y as f64 + 0.5);
+            p.color = c;
+            p.layers.push(layer);
+            p.marked |= short;
+        }
+    });
+
+    // Blended objects, back to front.
+    let mut blend: Vec<usize> = (0..objs.len())
+        .filter(|&i| objs[i].mat.mode == AlphaMode::Blend)
+        .collect();
+    blend.sort_by(|&a, &b| {
+        objs[b]
+            .sort_depth
+            .total_cmp(&objs[a].sort_depth)
+            .then(objs[a].entity.cmp(&objs[b].entity))
+    });
+    for &oi in &blend {
+        let bins = bin(&objs, &[oi], bands);
+        let o = &objs[oi];
+        px.par_chunks_mut(BAND * w)
+            .zip(bins.par_iter())
+            .enumerate()
+            .for_each(|(band, (rows, list))| {
+                let y_base = (band * BAND) as i64;
+                let y_end = y_base + (rows.len() / w) as i64 - 1;
+                for &(_, ti) in list {
+                    let t = o.tris[ti as usize].as_ref().unwrap();
+                    for y in t.y0.max(y_base)..=t.y1.min(y_end) {
+                        let pyf = y as f64 + 0.5;
+                        let row = &mut rows[((y - y_base) as usize) * w..][..w];
+                        for x in t.x0..=t.x1 {
+                            let pxf = x as f64 + 0.5;
+                            if !t.covers(DVec2::new(pxf, pyf)) {
+                                continue;
+                            }
+                            let z = t.depth(t.bary(pxf, pyf));
+                            let p = &mut row[x as usize];
+                            if !(z > p.depth) {
+                                continue;
+                            }
+                            let (src, alpha, layer, short) =
+                                ctx.fragment(o, oi as u32, ti, t, pxf, pyf);
+                            let a = alpha.clamp(0.0, 1.0);
+                            p.color = src * a + p.color * (1.0 - a);
+                            p.layers.push(layer);
+                            p.marked |= short;
+                        }
+                    }
+                }
+            });
+    }
+
+    // Discontinuity edges: drawn edges not shared, with the same facing, by
+    // exactly two drawn triangles of the object.
+    let mut segments: Vec<(u32, DVec2, DVec2)> = Vec::new();
+    for (oi, o) in objs.iter().enumerate() {
+        let mut edges: HashMap<(u32, u32), (u32, bool, bool)> = HashMap::new();
+        for t in o.tris.iter().flatten() {
+            for k in 0..3 {
+                let (a, b) = (t.idx[k], t.idx[(k + 1) % 3]);
+                let key = (a.min(b), a.max(b));
+                let e = edges.entry(key).or_insert((0, t.back, true));
+                e.0 += 1;
+                if e.1 != t.back {
+                    e.2 = false;
+                }
+            }
+        }
+        for (&(a, b), &(count, _, same_facing)) in &edges {
+            if count == 2 && same_facing {
+                continue;
+            }
+            let ca = view.clip_from_relative * o.pos[a as usize].extend(1.0);
+            let cb = view.clip_from_relative * o.pos[b as usize].extend(1.0);
+            let Some((ca, cb)) = clip_segment(ca, cb) else {
+                continue;
+            };
+            let (pa, pb) = (screen.to_pixel(ca), screen.to_pixel(cb));
+            if pa.is_finite() && pb.is_finite() {
+                segments.push((oi as u32, pa, pb));
+            }
+        }
+    }
+    px.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        let pyf = y as f64 + 0.5;
+        for &(oi, a, b) in &segments {
+            let Some((xa, xb)) = segment_row_span(a, b, pyf, EDGE_RADIUS) else {
+                continue;
+            };
+            let x0 = (xa - 0.5).ceil().clamp(0.0, w as f64) as usize;
+            let x1 = ((xb - 0.5).floor().clamp(-1.0, w as f64 - 1.0) + 1.0) as usize;
+            for x in x0..x1 {
+                let p = &mut row[x];
+                if p.marked || !p.layers.iter().any(|l| l.obj == oi) {
+                    continue;
+                }
+                if distance_to_segment(DVec2::new(x as f64 + 0.5, pyf), a, b) <= EDGE_RADIUS {
+                    p.marked = true;
+                }
+            }
+        }
+    });
+
+    // Pairs of 8-neighbours with different fragment stacks.
+    let layout = ctx.layout;
+    let compatible = |a: &[Layer], b: &[Layer]| -> bool {
+        a.len() == b.len()
+            && a.iter().zip(b).all(|(x, y)| {
+                x.obj == y.obj
+                    && x.back == y.back
+                    && (x.tri == y.tri || {
+                        let o = &objs[x.obj as usize];
+                        let tx = o.tris[x.tri as usize].as_ref().unwrap().idx;
+                        let ty = o.tris[y.tri as usize].as_ref().unwrap().idx;
+                        share_vertex(tx, ty)
+                    })
+                    && !layout.differ(&x.bits, &y.bits)
+            })
+    };
+    let mask: Vec<bool> = (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let p = &px[i];
+            if p.marked {
+                return true;
+            }
+            let (x, y) = ((i % w) as i64, (i / w) as i64);
+            for dy in -1..=1i64 {
+                for dx in -1..=1i64 {
+                    let (nx, ny) = (x + dx, y + dy);
+                    if (dx == 0 && dy == 0) || nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                        continue;
+                    }
+                    let q = &px[ny as usize * w + nx as usize];
+                    if !compatible(&p.layers, &q.layers) {
+                        return true;
+                    }
+                }
+            }
+            false
+        })
+        .collect();
+
+    Ok(ReferenceImage {
+        width,
+        height,
+        color: px.iter().map(|p| p.color.to_array()).collect(),
+        covered: px.iter().map(|p| !p.layers.is_empty()).collect(),
+        mask,
+    })
+}
+
+/// Clips a clip-space segment to `0 <= z <= w`.
+fn clip_segment(a: DVec4, b: DVec4) -> Option<(DVec4, DVec4)> {
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for dist in [|v: DVec4| v.w - v.z, |v: DVec4| v.z] {
+        let (da, db) = (dist(a), dist(b));
+        if da < 0.0 && db < 0.0 {
+            return None;
+        }
+        if da < 0.0 {
+            t0 = t0.max(da / (da - db));
+        } else if db < 0.0 {
+            t1 = t1.min(da / (da - db));
+        }
+    }
+    if t0 > t1 {
+        return None;
+    }
+    Some((a + (b - a) * t0, a + (b - a) * t1))
+}
+
+/// The x range of points within `r` of segment `ab` on the row `y` (a
+/// superset), or `None`.
+fn segment_row_span(a: DVec2, b: DVec2, y: f64, r: f64) -> Option<(f64, f64)> {
+    if y < a.y.min(b.y) - r || y > a.y.max(b.y) + r {
+        return None;
+    }
+    let dy = b.y - a.y;
+    let (xa, xb) = if dy.abs() < 1e-12 {
+        (a.x.min(b.x), a.x.max(b.x))
+    } else {
+        let t0 = ((y - r - a.y) / dy).clamp(0.0, 1.0);
+        let t1 = ((y + r - a.y) / dy).clamp(0.0, 1.0);
+        let (x0, x1) = (a.x + (b.x - a.x) * t0, a.x + (b.x - a.x) * t1);
+        (x0.min(x1), x0.max(x1))
+    };
+    Some((xa - r, xb + r))
+}
+
+fn distance_to_segment(p: DVec2, a: DVec2, b: DVec2) -> f64 {
+    let ab = b - a;
+    let l2 = ab.length_squared();
+    let t = if l2 > 0.0 {
+        ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * t)).length()
+}

@@ -1,0 +1,2511 @@
+//! Scene files: a RON format describing a camera, scene and render settings,
+//! named Phong materials, objects built from the primitives of
+//! [`crate::mesh`], and lights, with a parent hierarchy.
+//!
+//! Data comes from `.ron` files (the format is documented in
+//! `docs/scene-format.md`; examples live in `assets/scenes/`). It goes, as a
+//! [`LoadedScene`], into a `bevy_ecs` World through [`LoadedScene::spawn`],
+//! which creates the components of [`crate::components`] and the `ChildOf`
+//! hierarchy that [`crate::transform`] propagates.
+//!
+//! Loading is two-phase: [`load_scene`] parses, validates every value,
+//! builds and validates meshes and decodes textures without touching any
+//! World; only a fully valid scene can be spawned, so a failed load leaves
+//! the World unchanged. Files use degrees for angles; the components use
+//! radians. Every error names the scene file, the item (camera, settings,
+//! render, material, object or light, by name) and the field path.
+
+use std::collections::HashMap;
+use std::fmt;
+use std::marker::PhantomData;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use bevy_ecs::hierarchy::ChildOf;
+use bevy_ecs::name::Name;
+use bevy_ecs::prelude::*;
+use glam::{DQuat, DVec3, Vec2, Vec3};
+use serde::Deserialize;
+use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
+use thiserror::Error;
+
+use crate::components::Light;
+use crate::components::{
+    AlphaMode, Attenuation, BakeMode, Camera, LightKind, LightLayer, LightRange, Mesh, MeshData,
+    Mobility, PhongMaterial, Projection, RangeWindow, RenderSettings, SceneSettings, ShadingMethod,
+    SpotCone, TextureData, TextureRef, ToneMapping, Transform, UvTransform,
+};
+use crate::mesh::{self, MeshError};
+use crate::texture::{self, TextureError};
+
+/// Largest accepted render width or height, pixels.
+pub const MAX_RENDER_EDGE: u32 = 16384;
+/// Largest accepted plane subdivision count (per side).
+pub const MAX_PLANE_SUBDIVISIONS: u32 = 1024;
+/// Largest accepted sphere segment count.
+pub const MAX_SPHERE_SEGMENTS: u32 = 1024;
+/// Largest accepted sphere ring count.
+pub const MAX_SPHERE_RINGS: u32 = 1024;
+/// Deepest accepted parent chain (the depth transform propagation follows).
+pub const MAX_HIERARCHY_DEPTH: usize = 256;
+
+/// Directions and axis vectors shorter than this are "zero-length".
+const MIN_DIRECTION_LENGTH: f64 = 1e-6;
+
+// ---------------------------------------------------------------------------
+// Errors
+// ---------------------------------------------------------------------------
+
+/// Why a scene file could not be loaded. Every message starts with the scene
+/// file's path.
+#[derive(Debug, Error)]
+pub enum SceneError {
+    /// The scene file could not be read.
+    #[error("{file}: cannot read scene file: {source}")]
+    Io {
+        /// The scene file.
+        file: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The file is not valid RON for the scene format (syntax, unknown or
+    /// missing field, wrong type).
+    #[error("{file}:{line}:{column}: {message}")]
+    Parse {
+        /// The scene file.
+        file: String,
+        /// 1-based line of the error.
+        line: usize,
+        /// 1-based column of the error.
+        column: usize,
+        /// The parser's message.
+        message: String,
+    },
+    /// A value is out of range or inconsistent.
+    #[error("{file}: {item}: {field} = {value}: {reason}")]
+    Invalid {
+        /// The scene file.
+        file: String,
+        /// The item holding the value: `camera`, `settings`, `render`,
+        /// `material "name"`, `object "name"` or `light "name"`.
+        item: String,
+        /// Field path inside the item, e.g. `attenuation.kc`.
+        field: String,
+        /// The offending value as written.
+        value: String,
+        /// What is required.
+        reason: String,
+    },
+    /// A material's texture could not be read or decoded.
+    #[error("{file}: material \"{material}\": {field}.path = \"{path}\": {source}")]
+    Texture {
+        /// The scene file.
+        file: String,
+        /// The material name.
+        material: String,
+        /// The slot: `diffuse_map`, `specular_map` or `emission_map`.
+        field: &'static str,
+        /// The texture path as written in the scene file.
+        path: String,
+        /// The decoder's error (names the resolved path).
+        source: TextureError,
+    },
+    /// A generated mesh failed validation.
+    #[error("{file}: object \"{object}\": mesh: {source}")]
+    Mesh {
+        /// The scene file.
+        file: String,
+        /// The object name.
+        object: String,
+        /// What is wrong with the mesh.
+        source: MeshError,
+    },
+}
+
+// ---------------------------------------------------------------------------
+// The loaded (validated) scene
+// ---------------------------------------------------------------------------
+
+/// A validated scene: every value checked, meshes built, textures decoded.
+/// Nothing here refers to a World until [`LoadedScene::spawn`].
+#[derive(Clone, Debug)]
+pub struct LoadedScene {
+    /// The scene file it came from.
+    pub path: PathBuf,
+    /// The camera.
+    pub camera: SceneCamera,
+    /// Scene-wide lighting settings.
+    pub settings: SceneSettings,
+    /// Output settings.
+    pub render: RenderSettings,
+    /// Named materials, in file order (textures loaded).
+    pub materials: Vec<SceneMaterial>,
+    /// Objects, in file order.
+    pub objects: Vec<SceneObject>,
+    /// Lights, in file order.
+    pub lights: Vec<SceneLight>,
+}
+
+/// The scene's camera.
+#[derive(Clone, Debug)]
+pub struct SceneCamera {
+    /// Its transform (world space; the camera has no parent).
+    pub transform: Transform,
+    /// Projection and active flag.
+    pub camera: Camera,
+}
+
+/// A named material.
+#[derive(Clone, Debug)]
+pub struct SceneMaterial {
+    /// Its name in the file.
+    pub name: String,
+    /// The material, textures loaded.
+    pub material: PhongMaterial,
+}
+
+/// An object: a mesh with a material and a transform.
+#[derive(Clone, Debug)]
+pub struct SceneObject {
+    /// Unique name (objects and lights share one namespace).
+    pub name: String,
+    /// Local transform (relative to the parent, if any).
+    pub transform: Transform,
+    /// The mesh (identical primitives share one `MeshData`).
+    pub mesh: Mesh,
+    /// The material (the default material when the file names none).
+    pub material: PhongMaterial,
+    /// The material's name in the file, if one was named.
+    pub material_name: Option<String>,
+    /// The parent's name (an object or light), if any.
+    pub parent: Option<String>,
+}
+
+/// A light.
+#[derive(Clone, Debug)]
+pub struct SceneLight {
+    /// Unique name (objects and lights share one namespace).
+    pub name: String,
+    /// Local transform (relative to the parent, if any).
+    pub transform: Transform,
+    /// The light, angles in radians, directions unit length.
+    pub light: Light,
+    /// The parent's name (an object or light), if any.
+    pub parent: Option<String>,
+}
+
+/// The entities [`LoadedScene::spawn`] created.
+#[derive(Clone, Debug)]
+pub struct SpawnedScene {
+    /// The camera entity.
+    pub camera: Entity,
+    /// Object entities, in file order.
+    pub objects: Vec<Entity>,
+    /// Light entities, in file order.
+    pub lights: Vec<Entity>,
+    /// Every object and light entity by name.
+    pub by_name: HashMap<String, Entity>,
+}
+
+impl SpawnedScene {
+    /// The entity of the object or light with this name.
+    pub fn entity(&self, name: &str) -> Option<Entity> {
+        self.by_name.get(name).copied()
+    }
+}
+
+impl LoadedScene {
+    /// Spawns the camera (`Transform`, `Camera`), every object (`Transform`,
+    /// `Mesh`, `PhongMaterial`, `Name`, `ChildOf`) and light (`Transform`,
+    /// `Light`, `Name`, `ChildOf`), and inserts the [`SceneSettings`] and
+    /// [`RenderSettings`] resources (replacing existing ones).
+    pub fn spawn(&self, world: &mut World) -> SpawnedScene {
+        let camera = world
+            .spawn((
+                self.camera.transform,
+                self.camera.camera,
+                Name::new("camera"),
+            ))
+            .id();
+        let mut by_name = HashMap::new();
+        let mut objects = Vec::with_capacity(self.objects.len());
+        for o in &self.objects {
+            let e = world
+                .spawn((
+                    o.transform,
+                    o.mesh.clone(),
+                    o.material.clone(),
+                    Name::new(o.name.clone()),
+                ))
+                .id();
+            by_name.insert(o.name.clone(), e);
+            objects.push(e);
+        }
+        let mut lights = Vec::with_capacity(self.lights.len());
+        for l in &self.lights {
+            let e = world
+                .spawn((l.transform, l.light.clone(), Name::new(l.name.clone())))
+                .id();
+            by_name.insert(l.name.clone(), e);
+            lights.push(e);
+        }
+        // Parents after every entity exists. Names were validated on load;
+        // a caller who edited the fields gets a warning, not a panic.
+        let links = self
+            .objects
+            .iter()
+            .map(|o| (&o.name, &o.parent))
+            .chain(self.lights.iter().map(|l| (&l.name, &l.parent)));
+        for (name, parent) in links {
+            let Some(parent) = parent else { continue };
+            match (by_name.get(name), by_name.get(parent)) {
+                (Some(&child), Some(&p)) if child != p => {
+                    world.entity_mut(child).insert(ChildOf(p));
+                }
+                _ => {
+                    log::warn!("scene: \"{name}\": parent \"{parent}\" not found; left unparented")
+                }
+            }
+        }
+        world.insert_resource(self.settings);
+        world.insert_resource(self.render);
+        SpawnedScene {
+            camera,
+            objects,
+            lights,
+            by_name,
+        }
+    }
+}
+
+/// Reads, parses and validates a scene file, builds its meshes and loads
+/// its textures (paths relative to the scene file). Touches no World.
+pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+        file: path.display().to_string(),
+        source,
+    })?;
+    parse_scene_str(&text, path)
+}
+
+/// Parses and validates scene text as if read from `file` (used in error
+/// messages and to resolve texture paths).
+pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneError> {
+    let file_label = file.display().to_string();
+    let options =
+        ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+    let def: SceneDef = options.from_str(text).map_err(|e| SceneError::Parse {
+        file: file_label.clone(),
+        line: e.span.start.line,
+        column: e.span.start.col,
+        message: e.code.to_string(),
+    })?;
+    Builder {
+        file: &file_label,
+        dir: file.parent().map(Path::to_path_buf).unwrap_or_default(),
+    }
+    .build(def, file)
+}
+
+/// Loads a scene and spawns it; on any error the World is left unchanged.
+pub fn load_into(path: &Path, world: &mut World) -> Result<SpawnedScene, SceneError> {
+    Ok(load_scene(path)?.spawn(world))
+}
+
+// ---------------------------------------------------------------------------
+// File format (serde)
+// ---------------------------------------------------------------------------
+
+/// A fixed-length list written as `[a, b, c]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Arr<T, const N: usize>([T; N]);
+
+impl<'de, T: Deserialize<'de> + Copy + Default, const N: usize> Deserialize<'de> for Arr<T, N> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V<T, const N: usize>(PhantomData<T>);
+        impl<'de, T: Deserialize<'de> + Copy + Default, const N: usize> Visitor<'de> for V<T, N> {
+            type Value = Arr<T, N>;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                write!(f, "a list of {N} numbers `[...]`")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+                let mut out = [T::default(); N];
+                for (i, slot) in out.iter_mut().enumerate() {
+                    *slot = seq
+                        .next_element()?
+                        .ok_or_else(|| de::Error::invalid_length(i, &self))?;
+                }
+                if seq.next_element::<de::IgnoredAny>()?.is_some() {
+                    return Err(de::Error::invalid_length(N + 1, &self));
+                }
+                Ok(Arr(out))
+            }
+        }
+        d.deserialize_seq(V::<T, N>(PhantomData))
+    }
+}
+
+type F3 = Arr<f32, 3>;
+type D3 = Arr<f64, 3>;
+
+/// A map `{ "name": value }` kept in file order, duplicates preserved (so
+/// that validation can name them).
+#[derive(Debug)]
+struct NamedMap<T>(Vec<(String, T)>);
+
+impl<T> Default for NamedMap<T> {
+    fn default() -> Self {
+        Self(Vec::new())
+    }
+}
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for NamedMap<T> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V<T>(PhantomData<T>);
+        impl<'de, T: Deserialize<'de>> Visitor<'de> for V<T> {
+            type Value = NamedMap<T>;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a map { \"name\": (...) }")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+                let mut out = Vec::new();
+                while let Some((k, v)) = map.next_entry::<String, T>()? {
+                    out.push((k, v));
+                }
+                Ok(NamedMap(out))
+            }
+        }
+        d.deserialize_map(V(PhantomData))
+    }
+}
+
+fn yes() -> bool {
+    true
+}
+fn ones() -> F3 {
+    Arr([1.0; 3])
+}
+fn up_y() -> D3 {
+    Arr([0.0, 1.0, 0.0])
+}
+fn d_fov() -> f64 {
+    60.0
+}
+fn d_near() -> f64 {
+    0.1
+}
+fn d_far() -> f64 {
+    100.0
+}
+fn d_one_u32() -> u32 {
+    1
+}
+fn d_segments() -> u32 {
+    32
+}
+fn d_rings() -> u32 {
+    16
+}
+fn d_cutoff() -> f32 {
+    0.5
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "Scene", deny_unknown_fields)]
+struct SceneDef {
+    #[serde(default)]
+    camera: CameraDef,
+    #[serde(default)]
+    settings: SettingsDef,
+    #[serde(default)]
+    render: RenderDef,
+    #[serde(default)]
+    materials: NamedMap<MaterialDef>,
+    #[serde(default)]
+    objects: Vec<ObjectDef>,
+    #[serde(default)]
+    lights: Vec<LightDef>,
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "Camera", deny_unknown_fields, default)]
+struct CameraDef {
+    position: Option<D3>,
+    look_at: Option<D3>,
+    up: Option<D3>,
+    transform: Option<TransformDef>,
+    projection: ProjectionDef,
+    active: bool,
+}
+
+impl Default for CameraDef {
+    fn default() -> Self {
+        Self {
+            position: None,
+            look_at: None,
+            up: None,
+            transform: None,
+            projection: ProjectionDef::default(),
+            active: true,
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+enum ProjectionDef {
+    Perspective {
+        #[serde(default = "d_fov")]
+        fov_y: f64,
+        #[serde(default = "d_near")]
+        near: f64,
+        #[serde(default = "d_far")]
+        far: f64,
+    },
+    Orthographic {
+        height: f64,
+        #[serde(default = "d_near")]
+        near: f64,
+        #[serde(default = "d_far")]
+        far: f64,
+    },
+}
+
+impl Default for ProjectionDef {
+    fn default() -> Self {
+        Self::Perspective {
+            fov_y: d_fov(),
+            near: d_near(),
+            far: d_far(),
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "Transform", deny_unknown_fields, default)]
+struct TransformDef {
+    translation: D3,
+    rotation: RotationDef,
+    scale: D3,
+}
+
+impl Default for TransformDef {
+    fn default() -> Self {
+        Self {
+            translation: Arr([0.0; 3]),
+            rotation: RotationDef::Euler(0.0, 0.0, 0.0),
+            scale: Arr([1.0; 3]),
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+enum RotationDef {
+    /// Degrees about the parent's X, then Y, then Z axes.
+    Euler(f64, f64, f64),
+    /// Local -Z towards `target` (parent space), local +Y towards `up`.
+    LookAt {
+        target: D3,
+        #[serde(default = "up_y")]
+        up: D3,
+    },
+    /// A quaternion (x, y, z, w), normalised on load.
+    Quat(f64, f64, f64, f64),
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "Settings", deny_unknown_fields, default)]
+struct SettingsDef {
+    ambient: F3,
+    exposure: f32,
+    background: F3,
+    tone_mapping: ToneMappingDef,
+}
+
+impl Default for SettingsDef {
+    fn default() -> Self {
+        Self {
+            ambient: Arr([0.0; 3]),
+            exposure: 1.0,
+            background: Arr([0.0; 3]),
+            tone_mapping: ToneMappingDef::None,
+        }
+    }
+}
+
+#[derive(Deserialize, Default)]
+enum ToneMappingDef {
+    #[default]
+    None,
+    Reinhard,
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "Render", deny_unknown_fields, default)]
+struct RenderDef {
+    width: u32,
+    height: u32,
+    shading: ShadingDef,
+    msaa: u32,
+}
+
+impl Default for RenderDef {
+    fn default() -> Self {
+        Self {
+            width: 320,
+            height: 240,
+            shading: ShadingDef::Phong,
+            msaa: 1,
+        }
+    }
+}
+
+#[derive(Deserialize, Default)]
+enum ShadingDef {
+    #[default]
+    Phong,
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "Material", deny_unknown_fields, default)]
+struct MaterialDef {
+    ambient: F3,
+    diffuse: F3,
+    specular: F3,
+    shininess: f32,
+    emission: F3,
+    alpha: f32,
+    alpha_mode: AlphaModeDef,
+    diffuse_map: Option<MapDef>,
+    specular_map: Option<MapDef>,
+    emission_map: Option<MapDef>,
+    gloss_from_specular_alpha: bool,
+    two_sided: bool,
+}
+
+impl Default for MaterialDef {
+    fn default() -> Self {
+        let d = PhongMaterial::default();
+        Self {
+            ambient: Arr(d.ambient.to_array()),
+            diffuse: Arr(d.diffuse.to_array()),
+            specular: Arr(d.specular.to_array()),
+            shininess: d.shininess,
+            emission: Arr(d.emission.to_array()),
+            alpha: d.alpha,
+            alpha_mode: AlphaModeDef::Opaque,
+            diffuse_map: None,
+            specular_map: None,
+            emission_map: None,
+            gloss_from_specular_alpha: d.gloss_from_specular_alpha,
+            two_sided: d.two_sided,
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+enum AlphaModeDef {
+    Opaque,
+    Mask {
+        #[serde(default = "d_cutoff")]
+        cutoff: f32,
+    },
+    Blend,
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "Map", deny_unknown_fields)]
+struct MapDef {
+    path: String,
+    #[serde(default)]
+    uv_set: u32,
+    #[serde(default)]
+    transform: UvTransformDef,
+    #[serde(default = "yes")]
+    srgb: bool,
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "UvTransform", deny_unknown_fields, default)]
+struct UvTransformDef {
+    offset: Arr<f32, 2>,
+    rotation: f32,
+    scale: Arr<f32, 2>,
+}
+
+impl Default for UvTransformDef {
+    fn default() -> Self {
+        Self {
+            offset: Arr([0.0; 2]),
+            rotation: 0.0,
+            scale: Arr([1.0; 2]),
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "Object", deny_unknown_fields)]
+struct ObjectDef {
+    name: String,
+    mesh: MeshDef,
+    #[serde(default)]
+    material: Option<String>,
+    #[serde(default)]
+    transform: TransformDef,
+    #[serde(default)]
+    parent: Option<String>,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(deny_unknown_fields)]
+enum MeshDef {
+    Plane {
+        size: f32,
+        #[serde(default = "d_one_u32")]
+        subdivisions: u32,
+    },
+    Cube {
+        size: f32,
+    },
+    Sphere {
+        radius: f32,
+        #[serde(default = "d_segments")]
+        segments: u32,
+        #[serde(default = "d_rings")]
+        rings: u32,
+    },
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "Light", deny_unknown_fields)]
+struct LightDef {
+    name: String,
+    kind: LightKindDef,
+    #[serde(default)]
+    ambient: F3Zero,
+    #[serde(default = "ones")]
+    diffuse: F3,
+    #[serde(default = "ones")]
+    specular: F3,
+    #[serde(default)]
+    attenuation: AttenuationDef,
+    #[serde(default)]
+    range: Option<RangeDef>,
+    #[serde(default = "yes")]
+    enabled: bool,
+    #[serde(default)]
+    mobility: MobilityDef,
+    #[serde(default)]
+    position: Option<D3>,
+    #[serde(default)]
+    transform: Option<TransformDef>,
+    #[serde(default)]
+    parent: Option<String>,
+}
+
+/// `[f32; 3]` defaulting to zero.
+#[derive(Deserialize, Clone, Copy)]
+#[serde(transparent)]
+struct F3Zero(F3);
+
+impl Default for F3Zero {
+    fn default() -> Self {
+        Self(Arr([0.0; 3]))
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+enum LightKindDef {
+    Directional { direction: F3 },
+    Point,
+    Spot { direction: F3, cone: ConeDef },
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+enum ConeDef {
+    Exponent {
+        cutoff: f32,
+        #[serde(default)]
+        exponent: f32,
+    },
+    Smooth {
+        inner: f32,
+        outer: f32,
+    },
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "Attenuation", deny_unknown_fields, default)]
+struct AttenuationDef {
+    kc: f32,
+    kl: f32,
+    kq: f32,
+}
+
+impl Default for AttenuationDef {
+    fn default() -> Self {
+        Self {
+            kc: 1.0,
+            kl: 0.0,
+            kq: 0.0,
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "Range", deny_unknown_fields)]
+struct RangeDef {
+    radius: f32,
+    #[serde(default)]
+    window: WindowDef,
+}
+
+#[derive(Deserialize, Default)]
+enum WindowDef {
+    #[default]
+    Hard,
+    Smooth,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+enum MobilityDef {
+    #[default]
+    Dynamic,
+    Static {
+        #[serde(default)]
+        mode: BakeModeDef,
+        #[serde(default)]
+        layer: LayerDef,
+    },
+}
+
+#[derive(Deserialize, Default)]
+enum BakeModeDef {
+    #[default]
+    Baked,
+    Mixed,
+}
+
+#[derive(Deserialize, Default)]
+enum LayerDef {
+    #[default]
+    Base,
+    Group(String),
+}
+
+// ---------------------------------------------------------------------------
+// Validation and building
+// ---------------------------------------------------------------------------
+
+/// Formats a list of numbers as written in files: `[1, 0.5, -2]`.
+fn list<T: fmt::Display>(v: &[T]) -> String {
+    let parts: Vec<String> = v.iter().map(|x| x.to_string()).collect();
+    format!("[{}]", parts.join(", "))
+}
+
+/// Degrees to radians for an f32 angle, via f64.
+fn rad(deg: f32) -> f32 {
+    (deg as f64).to_radians() as f32
+}
+
+/// Names the item values belong to, for error messages.
+struct At<'a> {
+    file: &'a str,
+    item: String,
+}
+
+impl At<'_> {
+    fn err(&self, field: &str, value: impl fmt::Display, reason: impl Into<String>) -> SceneError {
+        SceneError::Invalid {
+            file: self.file.to_string(),
+            item: self.item.clone(),
+            field: field.to_string(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
+
+    fn finite32(&self, field: &str, v: f32) -> Result<f32, SceneError> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.err(field, v, "must be a finite number"))
+        }
+    }
+
+    fn finite64(&self, field: &str, v: f64) -> Result<f64, SceneError> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.err(field, v, "must be a finite number"))
+        }
+    }
+
+    fn vec32<const N: usize>(&self, field: &str, v: Arr<f32, N>) -> Result<[f32; N], SceneError> {
+        if v.0.iter().all(|x| x.is_finite()) {
+            Ok(v.0)
+        } else {
+            Err(self.err(field, list(&v.0), "every component must be a finite number"))
+        }
+    }
+
+    fn vec64(&self, field: &str, v: D3) -> Result<DVec3, SceneError> {
+        if v.0.iter().all(|x| x.is_finite()) {
+            Ok(DVec3::from_array(v.0))
+        } else {
+            Err(self.err(field, list(&v.0), "every component must be a finite number"))
+        }
+    }
+
+    /// A linear RGB colour: finite, every channel >= 0.
+    fn colour(&self, field: &str, v: F3) -> Result<Vec3, SceneError> {
+        let c = self.vec32(field, v)?;
+        if c.iter().any(|&x| x < 0.0) {
+            return Err(self.err(field, list(&c), "colour channels must be >= 0"));
+        }
+        Ok(Vec3::from_array(c))
+    }
+
+    /// A finite value >= 0.
+    fn non_negative(&self, field: &str, v: f32, reason: &str) -> Result<f32, SceneError> {
+        let v = self.finite32(field, v)?;
+        if v < 0.0 {
+            return Err(self.err(field, v, reason));
+        }
+        Ok(v)
+    }
+
+    /// A finite value > 0.
+    fn positive(&self, field: &str, v: f32) -> Result<f32, SceneError> {
+        let v = self.finite32(field, v)?;
+        if v <= 0.0 {
+            return Err(self.err(field, v, "must be > 0"));
+        }
+        Ok(v)
+    }
+
+    /// A value in [0, 1].
+    fn unit_interval(&self, field: &str, v: f32) -> Result<f32, SceneError> {
+        let v = self.finite32(field, v)?;
+        if !(0.0..=1.0).contains(&v) {
+            return Err(self.err(field, v, "must be in [0, 1]"));
+        }
+        Ok(v)
+    }
+
+    /// A direction: finite and not zero-length; returned normalised.
+    fn direction(&self, field: &str, v: F3) -> Result<Vec3, SceneError> {
+        let d = self.vec32(field, v)?;
+        let d64 = DVec3::new(d[0] as f64, d[1] as f64, d[2] as f64);
+        if d64.length() < MIN_DIRECTION_LENGTH {
+            return Err(self.err(field, list(&d), "direction must not be zero-length"));
+        }
+        Ok((d64 / d64.length()).as_vec3())
+    }
+
+    fn name_ok(&self, field: &str, name: &str) -> Result<(), SceneError> {
+        if name.is_empty() {
+            return Err(self.err(field, "\"\"", "must not be empty"));
+        }
+        Ok(())
+    }
+
+    /// A transform; `field` is the path of the transform itself.
+    fn transform(&self, field: &str, t: &TransformDef) -> Result<Transform, SceneError> {
+        let translation = self.vec64(&format!("{field}.translation"), t.translation)?;
+        let scale = self.vec64(&format!("{field}.scale"), t.scale)?;
+        if scale.to_array().contains(&0.0) {
+            return Err(self.err(
+                &format!("{field}.scale"),
+                list(&t.scale.0),
+                "scale components must be non-zero",
+            ));
+        }
+        let rotation = self.rotation(&format!("{field}.rotation"), &t.rotation, translation)?;
+        Ok(Transform {
+            translation,
+            rotation,
+            scale,
+        })
+    }
+
+    fn rotation(&self, field: &str, r: &RotationDef, from: DVec3) -> Result<DQuat, SceneError> {
+        match *r {
+            RotationDef::Euler(x, y, z) => {
+                let [x, y, z] = self
+                    .vec64(field, Arr([x, y, z]))
+                    .map_err(|_| {
+                        self.err(
+                            field,
+                            format!("Euler({x}, {y}, {z})"),
+                            "every angle must be a finite number",
+                        )
+                    })?
+                    .to_array();
+                Ok(DQuat::from_rotation_z(z.to_radians())
+                    * DQuat::from_rotation_y(y.to_radians())
+                    * DQuat::from_rotation_x(x.to_radians()))
+            }
+            RotationDef::Quat(x, y, z, w) => {
+                let q = [x, y, z, w];
+                let shown = format!("Quat({x}, {y}, {z}, {w})");
+                if !q.iter().all(|v| v.is_finite()) {
+                    return Err(self.err(field, shown, "every component must be a finite number"));
+                }
+                let q = DQuat::from_xyzw(x, y, z, w);
+                if q.length() < MIN_DIRECTION_LENGTH {
+                    return Err(self.err(field, shown, "quaternion must not be zero-length"));
+                }
+                Ok(q.normalize())
+            }
+            RotationDef::LookAt { target, up } => {
+                let target_v = self.vec64(&format!("{field}.target"), target)?;
+                let up_v = self.vec64(&format!("{field}.up"), up)?;
+                self.look_at(
+                    &format!("{field}.target"),
+                    &format!("{field}.up"),
+                    from,
+                    target_v,
+                    target,
+                    up_v,
+                    up,
+                )
+            }
+        }
+    }
+
+    /// The rotation of [`Transform::looking_at`], with the degenerate cases
+    /// rejected instead of patched.
+    #[allow(clippy::too_many_arguments)]
+    fn look_at(
+        &self,
+        target_field: &str,
+        up_field: &str,
+        from: DVec3,
+        target: DVec3,
+        target_raw: D3,
+        up: DVec3,
+        up_raw: D3,
+    ) -> Result<DQuat, SceneError> {
+        let forward = target - from;
+        if forward.length() < MIN_DIRECTION_LENGTH {
+            return Err(self.err(
+                target_field,
+                list(&target_raw.0),
+                "look-at target must differ from the position",
+            ));
+        }
+        if up.length() < MIN_DIRECTION_LENGTH {
+            return Err(self.err(up_field, list(&up_raw.0), "up must not be zero-length"));
+        }
+        if forward.normalize().cross(up.normalize()).length() < MIN_DIRECTION_LENGTH {
+            return Err(self.err(
+                up_field,
+                list(&up_raw.0),
+                "up must not be parallel to the viewing direction",
+            ));
+        }
+        Ok(Transform::from_translation(from)
+            .looking_at(target, up)
+            .rotation)
+    }
+
+    fn map(&self, field: &'static str, m: &MapDef) -> Result<MapSpec, SceneError> {
+        if m.path.is_empty() {
+            return Err(self.err(&format!("{field}.path"), "\"\"", "must not be empty"));
+        }
+        if m.uv_set > 1 {
+            return Err(self.err(&format!("{field}.uv_set"), m.uv_set, "must be 0 or 1"));
+        }
+        let offset = self.vec32(&format!("{field}.transform.offset"), m.transform.offset)?;
+        let rotation =
+            self.finite32(&format!("{field}.transform.rotation"), m.transform.rotation)?;
+        let scale = self.vec32(&format!("{field}.transform.scale"), m.transform.scale)?;
+        Ok(MapSpec {
+            field,
+            path: m.path.clone(),
+            uv_set: m.uv_set as u8,
+            transform: UvTransform {
+                offset: Vec2::from_array(offset),
+                rotation: rad(rotation),
+                scale: Vec2::from_array(scale),
+            },
+            srgb: m.srgb,
+        })
+    }
+}
+
+/// A validated texture slot, not yet loaded.
+struct MapSpec {
+    field: &'static str,
+    path: String,
+    uv_set: u8,
+    transform: UvTransform,
+    srgb: bool,
+}
+
+/// A validated primitive, usable as a sharing key.
+#[derive(Clone, Copy, PartialEq, Eq, Hash)]
+enum MeshKey {
+    Plane {
+        size: u32,
+        subdivisions: u32,
+    },
+    Cube {
+        size: u32,
+    },
+    Sphere {
+        radius: u32,
+        segments: u32,
+        rings: u32,
+    },
+}
+
+impl MeshKey {
+    fn build(self) -> MeshData {
+        match self {
+            MeshKey::Plane { size, subdivisions } => {
+                mesh::plane(f32::from_bits(size), subdivisions)
+            }
+            MeshKey::Cube { size } => mesh::cube(f32::from_bits(size)),
+            MeshKey::Sphere {
+                radius,
+                segments,
+                rings,
+            } => mesh::uv_sphere(f32::from_bits(radius), segments, rings),
+        }
+    }
+}
+
+struct Builder<'a> {
+    file: &'a str,
+    dir: PathBuf,
+}
+
+impl Builder<'_> {
+    fn at(&self, item: String) -> At<'_> {
+        At {
+            file: self.file,
+            item,
+        }
+    }
+
+    fn build(&self, def: SceneDef, file: &Path) -> Result<LoadedScene, SceneError> {
+        let camera = self.camera(&def.camera)?;
+        let settings = self.settings(&def.settings)?;
+        let render = self.render(&def.render)?;
+
+        // Materials: values first, textures after everything validates.
+        let mut materials: Vec<(String, PhongMaterial, Vec<MapSpec>)> = Vec::new();
+        let mut material_index: HashMap<String, usize> = HashMap::new();
+        for (i, (name, m)) in def.materials.0.iter().enumerate() {
+            let at = self.at(if name.is_empty() {
+                format!("material #{i}")
+            } else {
+                format!("material \"{name}\"")
+            });
+            at.name_ok("name", name)?;
+            if material_index.contains_key(name) {
+                return Err(at.err("name", format!("\"{name}\""), "duplicate material name"));
+            }
+            let (material, maps) = self.material(&at, m)?;
+            material_index.insert(name.clone(), materials.len());
+            materials.push((name.clone(), material, maps));
+        }
+
+        // Objects and lights share one namespace.
+        #[derive(Clone, Copy)]
+        enum Node {
+            Object(usize),
+            Light(usize),
+        }
+        let mut names: HashMap<String, Node> = HashMap::new();
+        let mut object_parts = Vec::new();
+        for (i, o) in def.objects.iter().enumerate() {
+            let at = self.item_at("object", i, &o.name);
+            at.name_ok("name", &o.name)?;
+            if let Some(prev) = names.get(&o.name) {
+                return Err(at.err(
+                    "name",
+                    format!("\"{}\"", o.name),
+                    duplicate(prev_kind(*prev)),
+                ));
+            }
+            names.insert(o.name.clone(), Node::Object(i));
+            let key = self.mesh(&at, o.mesh)?;
+            let transform = at.transform("transform", &o.transform)?;
+            let material = match &o.material {
+                None => None,
+                Some(m) => match material_index.get(m) {
+                    Some(&k) => Some(k),
+                    None => {
+                        return Err(at.err(
+                            "material",
+                            format!("\"{m}\""),
+                            "no material has this name",
+                        ));
+                    }
+                },
+            };
+            object_parts.push((key, transform, material));
+        }
+        fn prev_kind(n: Node) -> &'static str {
+            match n {
+                Node::Object(_) => "an object",
+                Node::Light(_) => "a light",
+            }
+        }
+        fn duplicate(kind: &str) -> String {
+            format!("duplicate name (already used by {kind})")
+        }
+
+        let mut lights = Vec::new();
+        for (i, l) in def.lights.iter().enumerate() {
+            let at = self.item_at("light", i, &l.name);
+            at.name_ok("name", &l.name)?;
+            if let Some(prev) = names.get(&l.name) {
+                return Err(at.err(
+                    "name",
+                    format!("\"{}\"", l.name),
+                    duplicate(prev_kind(*prev)),
+                ));
+            }
+            names.insert(l.name.clone(), Node::Light(i));
+            lights.push(self.light(&at, l)?);
+        }
+
+        // Parents: known names, no cycles, bounded depth.
+        let parent_of = |n: Node| -> Option<&String> {
+            match n {
+                Node::Object(i) => def.objects[i].parent.as_ref(),
+                Node::Light(i) => def.lights[i].parent.as_ref(),
+            }
+        };
+        let nodes = (0..def.objects.len())
+            .map(|i| (Node::Object(i), &def.objects[i].name, "object"))
+            .chain((0..def.lights.len()).map(|i| (Node::Light(i), &def.lights[i].name, "light")));
+        for (node, name, kind) in nodes {
+            let Some(parent) = parent_of(node) else {
+                continue;
+            };
+            let at = self.at(format!("{kind} \"{name}\""));
+            let shown = format!("\"{parent}\"");
+            if !names.contains_key(parent) {
+                return Err(at.err("parent", shown, "no object or light has this name"));
+            }
+            let mut chain = vec![name.as_str()];
+            let mut cur = parent;
+            loop {
+                chain.push(cur.as_str());
+                if cur == name {
+                    return Err(at.err(
+                        "parent",
+                        shown,
+                        format!("parent cycle: {}", chain.join(" -> ")),
+                    ));
+                }
+                if chain.len() > MAX_HIERARCHY_DEPTH + 1 {
+                    return Err(at.err(
+                        "parent",
+                        shown,
+                        format!("parent chain deeper than {MAX_HIERARCHY_DEPTH}"),
+                    ));
+                }
+                // Every parent name on the chain is known: checked above for
+                // the first, and for the rest when their own node is visited
+                // (an unknown one ends the walk here and errors there).
+                match names.get(cur).and_then(|&n| parent_of(n)) {
+                    Some(next) if names.contains_key(next) => cur = next,
+                    _ => break,
+                }
+            }
+        }
+
+        // Meshes (shared per distinct primitive), validated.
+        let mut meshes: HashMap<MeshKey, Arc<MeshData>> = HashMap::new();
+        let mut object_meshes = Vec::with_capacity(object_parts.len());
+        for (o, (key, _, _)) in def.objects.iter().zip(&object_parts) {
+            let data = match meshes.get(key) {
+                Some(d) => d.clone(),
+                None => {
+                    let data = key.build();
+                    data.validate().map_err(|source| SceneError::Mesh {
+                        file: self.file.to_string(),
+                        object: o.name.clone(),
+                        source,
+                    })?;
+                    let data = Arc::new(data);
+                    meshes.insert(*key, data.clone());
+                    data
+                }
+            };
+            object_meshes.push(Mesh(data));
+        }
+
+        // Textures, relative to the scene file; one decode per file.
+        let mut cache: HashMap<PathBuf, Arc<TextureData>> = HashMap::new();
+        for (name, material, maps) in &mut materials {
+            for spec in maps.drain(..) {
+                let resolved = self.dir.join(&spec.path);
+                let key = std::fs::canonicalize(&resolved).unwrap_or_else(|_| resolved.clone());
+                let data = match cache.get(&key) {
+                    Some(d) => d.clone(),
+                    None => {
+                        let d = Arc::new(texture::load_texture(&resolved).map_err(|source| {
+                            SceneError::Texture {
+                                file: self.file.to_string(),
+                                material: name.clone(),
+                                field: spec.field,
+                                path: spec.path.clone(),
+                                source,
+                            }
+                        })?);
+                        cache.insert(key, d.clone());
+                        d
+                    }
+                };
+                let tex = Some(TextureRef {
+                    data,
+                    uv_set: spec.uv_set,
+                    transform: spec.transform,
+                    srgb: spec.srgb,
+                });
+                match spec.field {
+                    "diffuse_map" => material.diffuse_map = tex,
+                    "specular_map" => material.specular_map = tex,
+                    _ => material.emission_map = tex,
+                }
+            }
+        }
+
+        let objects = def
+            .objects
+            .iter()
+            .zip(object_parts)
+            .zip(object_meshes)
+            .map(|((o, (_, transform, material)), mesh)| SceneObject {
+                name: o.name.clone(),
+                transform,
+                mesh,
+                material: material.map(|k| materials[k].1.clone()).unwrap_or_default(),
+                material_name: o.material.clone(),
+                parent: o.parent.clone(),
+            })
+            .collect();
+        let lights = def
+            .lights
+            .iter()
+            .zip(lights)
+            .map(|(l, (transform, light))| SceneLight {
+                name: l.name.clone(),
+                transform,
+                light,
+                parent: l.parent.clone(),
+            })
+            .collect();
+        Ok(LoadedScene {
+            path: file.to_path_buf(),
+            camera,
+            settings,
+            render,
+            materials: materials
+                .into_iter()
+                .map(|(name, material, _)| SceneMaterial { name, material })
+                .collect(),
+            objects,
+            lights,
+        })
+    }
+
+    fn item_at(&self, kind: &str, index: usize, name: &str) -> At<'_> {
+        self.at(if name.is_empty() {
+            format!("{kind} #{index}")
+        } else {
+            format!("{kind} \"{name}\"")
+        })
+    }
+
+    fn camera(&self, c: &CameraDef) -> Result<SceneCamera, SceneError> {
+        let at = self.at("camera".into());
+        let transform = match &c.transform {
+            Some(t) => {
+                if c.position.is_some() || c.look_at.is_some() || c.up.is_some() {
+                    return Err(at.err(
+                        "transform",
+                        "(...)",
+                        "give either transform or position/look_at/up, not both",
+                    ));
+                }
+                at.transform("transform", t)?
+            }
+            None => {
+                let position = match c.position {
+                    Some(p) => at.vec64("position", p)?,
+                    None => DVec3::ZERO,
+                };
+                let mut t = Transform::from_translation(position);
+                match c.look_at {
+                    Some(target) => {
+                        let target_v = at.vec64("look_at", target)?;
+                        let up = c.up.unwrap_or(up_y());
+                        let up_v = at.vec64("up", up)?;
+                        t.rotation =
+                            at.look_at("look_at", "up", position, target_v, target, up_v, up)?;
+                    }
+                    None => {
+                        if let Some(up) = c.up {
+                            return Err(at.err("up", list(&up.0), "up needs look_at"));
+                        }
+                    }
+                }
+                t
+            }
+        };
+        let projection = match c.projection {
+            ProjectionDef::Perspective { fov_y, near, far } => {
+                let fov_y = at.finite64("projection.fov_y", fov_y)?;
+                let near = at.finite64("projection.near", near)?;
+                let far = at.finite64("projection.far", far)?;
+                if !(fov_y > 0.0 && fov_y < 180.0) {
+                    return Err(at.err("projection.fov_y", fov_y, "must be in (0, 180) degrees"));
+                }
+                if near <= 0.0 {
+                    return Err(at.err(
+                        "projection.near",
+                        near,
+                        "must be > 0 for a perspective camera",
+                    ));
+                }
+                if far <= near {
+                    return Err(at.err("projection.far", far, format!("must be > near ({near})")));
+                }
+                Projection::Perspective {
+                    fov_y: fov_y.to_radians(),
+                    near,
+                    far,
+                }
+            }
+            ProjectionDef::Orthographic { height, near, far } => {
+                let height = at.finite64("projection.height", height)?;
+                let near = at.finite64("projection.near", near)?;
+                let far = at.finite64("projection.far", far)?;
+                if height <= 0.0 {
+                    return Err(at.err("projection.height", height, "must be > 0"));
+                }
+                if far <= near {
+                    return Err(at.err("projection.far", far, format!("must be > near ({near})")));
+                }
+                Projection::Orthographic { height, near, far }
+            }
+        };
+        Ok(SceneCamera {
+            transform,
+            camera: Camera {
+                projection,
+                active: c.active,
+            },
+        })
+    }
+
+    fn settings(&self, s: &SettingsDef) -> Result<SceneSettings, SceneError> {
+        let at = self.at("settings".into());
+        let ambient = at.colour("ambient", s.ambient)?;
+        let exposure = at.finite32("exposure", s.exposure)?;
+        if exposure <= 0.0 {
+            return Err(at.err("exposure", exposure, "must be > 0"));
+        }
+        let background = at.colour("background", s.background)?;
+        Ok(SceneSettings {
+            ambient,
+            exposure,
+            background,
+            tone_mapping: match s.tone_mapping {
+                ToneMappingDef::None => ToneMapping::None,
+                ToneMappingDef::Reinhard => ToneMapping::Reinhard,
+            },
+        })
+    }
+
+    fn render(&self, r: &RenderDef) -> Result<RenderSettings, SceneError> {
+        let at = self.at("render".into());
+        for (field, v) in [("width", r.width), ("height", r.height)] {
+            if v == 0 || v > MAX_RENDER_EDGE {
+                return Err(at.err(field, v, format!("must be in 1..={MAX_RENDER_EDGE}")));
+            }
+        }
+        if r.msaa != 1 && r.msaa != 4 {
+            return Err(at.err("msaa", r.msaa, "must be 1 or 4"));
+        }
+        Ok(RenderSettings {
+            width: r.width,
+            height: r.height,
+            shading: match r.shading {
+                ShadingDef::Phong => ShadingMethod::Phong,
+            },
+            msaa: r.msaa,
+        })
+    }
+
+    fn material(
+        &self,
+        at: &At<'_>,
+        m: &MaterialDef,
+    ) -> Result<(PhongMaterial, Vec<MapSpec>), SceneError> {
+        let ambient = at.colour("ambient", m.ambient)?;
+        let diffuse = at.colour("diffuse", m.diffuse)?;
+        let specular = at.colour("specular", m.specular)?;
+        let shininess = at.non_negative("shininess", m.shininess, "shininess must be >= 0")?;
+        let emission = at.colour("emission", m.emission)?;
+        let alpha = at.unit_interval("alpha", m.alpha)?;
+        let alpha_mode = match m.alpha_mode {
+            AlphaModeDef::Opaque => AlphaMode::Opaque,
+            AlphaModeDef::Mask { cutoff } => AlphaMode::Mask {
+                cutoff: at.unit_interval("alpha_mode.cutoff", cutoff)?,
+            },
+            AlphaModeDef::Blend => AlphaMode::Blend,
+        };
+        let mut maps = Vec::new();
+        for (field, map) in [
+            ("diffuse_map", &m.diffuse_map),
+            ("specular_map", &m.specular_map),
+            ("emission_map", &m.emission_map),
+        ] {
+            if let Some(map) = map {
+                maps.push(at.map(field, map)?);
+            }
+        }
+        Ok((
+            PhongMaterial {
+                ambient,
+                diffuse,
+                specular,
+                shininess,
+                emission,
+                alpha,
+                alpha_mode,
+                diffuse_map: None,
+                specular_map: None,
+                emission_map: None,
+                gloss_from_specular_alpha: m.gloss_from_specular_alpha,
+                two_sided: m.two_sided,
+            },
+            maps,
+        ))
+    }
+
+    fn mesh(&self, at: &At<'_>, m: MeshDef) -> Result<MeshKey, SceneError> {
+        let count = |field: &str, v: u32, lo: u32, hi: u32| {
+            if v < lo || v > hi {
+                Err(at.err(field, v, format!("must be in {lo}..={hi}")))
+            } else {
+                Ok(v)
+            }
+        };
+        Ok(match m {
+            MeshDef::Plane { size, subdivisions } => MeshKey::Plane {
+                size: at.positive("mesh.size", size)?.to_bits(),
+                subdivisions: count("mesh.subdivisions", subdivisions, 1, MAX_PLANE_SUBDIVISIONS)?,
+            },
+            MeshDef::Cube { size } => MeshKey::Cube {
+                size: at.positive("mesh.size", size)?.to_bits(),
+            },
+            MeshDef::Sphere {
+                radius,
+                segments,
+                rings,
+            } => MeshKey::Sphere {
+                radius: at.positive("mesh.radius", radius)?.to_bits(),
+                segments: count("mesh.segments", segments, 3, MAX_SPHERE_SEGMENTS)?,
+                rings: count("mesh.rings", rings, 2, MAX_SPHERE_RINGS)?,
+            },
+        })
+    }
+
+    fn light(&self, at: &At<'_>, l: &LightDef) -> Result<(Transform, Light), SceneError> {
+        let kind = match &l.kind {
+            LightKindDef::Directional { direction } => LightKind::Directional {
+                direction: at.direction("kind.direction", *direction)?,
+            },
+            LightKindDef::Point => LightKind::Point,
+            LightKindDef::Spot { direction, cone } => {
+                let direction = at.direction("kind.direction", *direction)?;
+                let cone = match *cone {
+                    ConeDef::Exponent { cutoff, exponent } => {
+                        let cutoff = at.finite32("kind.cone.cutoff", cutoff)?;
+                        if !((0.0..=90.0).contains(&cutoff) || cutoff == 180.0) {
+                            return Err(at.err(
+                                "kind.cone.cutoff",
+                                cutoff,
+                                "cutoff must be in [0, 90] degrees or exactly 180",
+                            ));
+                        }
+                        let exponent = at.non_negative(
+                            "kind.cone.exponent",
+                            exponent,
+                            "exponent must be >= 0",
+                        )?;
+                        SpotCone::Exponent {
+                            cutoff: if cutoff == 180.0 {
+                                std::f32::consts::PI
+                            } else {
+                                rad(cutoff)
+                            },
+                            exponent,
+                        }
+                    }
+                    ConeDef::Smooth { inner, outer } => {
+                        let inner =
+                            at.non_negative("kind.cone.inner", inner, "inner angle must be >= 0")?;
+                        let outer = at.finite32("kind.cone.outer", outer)?;
+                        if outer > 90.0 {
+                            return Err(at.err(
+                                "kind.cone.outer",
+                                outer,
+                                "outer angle must be <= 90 degrees",
+                            ));
+                        }
+                        if inner >= outer {
+                            return Err(at.err(
+                                "kind.cone.inner",
+                                inner,
+                                format!("inner angle must be < outer ({outer})"),
+                            ));
+                        }
+                        SpotCone::Smooth {
+                            inner: rad(inner),
+                            outer: rad(outer),
+                        }
+                    }
+                };
+                LightKind::Spot { direction, cone }
+            }
+        };
+        let ambient = at.colour("ambient", l.ambient.0)?;
+        let diffuse = at.colour("diffuse", l.diffuse)?;
+        let specular = at.colour("specular", l.specular)?;
+        let a = &l.attenuation;
+        let coef = "coefficients must be >= 0";
+        let attenuation = Attenuation {
+            constant: at.non_negative("attenuation.kc", a.kc, coef)?,
+            linear: at.non_negative("attenuation.kl", a.kl, coef)?,
+            quadratic: at.non_negative("attenuation.kq", a.kq, coef)?,
+        };
+        if attenuation.constant == 0.0 && attenuation.linear == 0.0 && attenuation.quadratic == 0.0
+        {
+            return Err(at.err(
+                "attenuation",
+                "(kc: 0, kl: 0, kq: 0)",
+                "at least one coefficient must be > 0",
+            ));
+        }
+        let range = match &l.range {
+            None => None,
+            Some(r) => {
+                if matches!(kind, LightKind::Directional { .. }) {
+                    return Err(at.err(
+                        "range",
+                        format!("(radius: {})", r.radius),
+                        "a directional light has no range",
+                    ));
+                }
+                Some(LightRange {
+                    radius: at.positive("range.radius", r.radius)?,
+                    window: match r.window {
+                        WindowDef::Hard => RangeWindow::Hard,
+                        WindowDef::Smooth => RangeWindow::Smooth,
+                    },
+                })
+            }
+        };
+        let mobility = match &l.mobility {
+            MobilityDef::Dynamic => Mobility::Dynamic,
+            MobilityDef::Static { mode, layer } => Mobility::Static {
+                mode: match mode {
+                    BakeModeDef::Baked => BakeMode::Baked,
+                    BakeModeDef::Mixed => BakeMode::Mixed,
+                },
+                layer: match layer {
+                    LayerDef::Base => LightLayer::Base,
+                    LayerDef::Group(g) => {
+                        at.name_ok("mobility.layer", g)?;
+                        LightLayer::Group(g.clone())
+                    }
+                },
+            },
+        };
+        let transform = match (&l.transform, l.position) {
+            (Some(_), Some(p)) => {
+                return Err(at.err(
+                    "position",
+                    list(&p.0),
+                    "give either position or transform, not both",
+                ));
+            }
+            (Some(t), None) => at.transform("transform", t)?,
+            (None, Some(p)) => Transform::from_translation(at.vec64("position", p)?),
+            (None, None) => Transform::IDENTITY,
+        };
+        Ok((
+            transform,
+            Light {
+                kind,
+                ambient,
+                diffuse,
+                specular,
+                attenuation,
+                range,
+                enabled: l.enabled,
+                mobility,
+            },
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The label of scenes parsed from strings in these tests.
+    const FILE: &str = "virtual/test_scene.ron";
+
+    fn scenes_dir() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes")
+    }
+
+    fn parse(text: &str) -> Result<LoadedScene, SceneError> {
+        parse_scene_str(text, Path::new(FILE))
+    }
+
+    /// Asserts that `text` is rejected as an invalid value of `item`'s
+    /// `field`, and that the message names the file, the item and the field.
+    #[track_caller]
+    fn assert_invalid(text: &str, want_item: &str, want_field: &str) -> String {
+        let e = match parse(text) {
+            Ok(_) => panic!("accepted an invalid scene:\n{text}"),
+            Err(e) => e,
+        };
+        let msg = e.to_string();
+        match &e {
+            SceneError::Invalid {
+                file, item, field, ..
+            } => {
+                assert_eq!(file, FILE, "{msg}");
+                assert_eq!(item, want_item, "{msg}");
+                assert_eq!(field, want_field, "{msg}");
+            }
+            other => panic!("expected an invalid-value error, got: {other}"),
+        }
+        assert!(
+            msg.starts_with(&format!("{FILE}: {want_item}: {want_field} = ")),
+            "{msg}"
+        );
+        msg
+    }
+
+    fn light(fields: &str) -> String {
+        format!("Scene(lights: [(name: \"lamp\", {fields})])")
+    }
+    fn spot(cone: &str) -> String {
+        light(&format!("kind: Spot(direction: [0, -1, 0], cone: {cone})"))
+    }
+    fn material(fields: &str) -> String {
+        format!(
+            "Scene(materials: {{ \"mat\": ({fields}) }}, \
+             objects: [(name: \"obj\", mesh: Cube(size: 1), material: \"mat\")])"
+        )
+    }
+    fn object(fields: &str) -> String {
+        format!("Scene(objects: [(name: \"obj\", {fields})])")
+    }
+    fn camera(fields: &str) -> String {
+        format!("Scene(camera: ({fields}))")
+    }
+
+    const LIGHT: &str = "light \"lamp\"";
+    const MAT: &str = "material \"mat\"";
+    const OBJ: &str = "object \"obj\"";
+
+    #[test]
+    fn every_shipped_scene_loads_and_spawns() {
+        let mut paths: Vec<PathBuf> = std::fs::read_dir(scenes_dir())
+            .expect("assets/scenes exists")
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+            .collect();
+        paths.sort();
+        let names: Vec<_> = paths
+            .iter()
+            .map(|p| p.file_name().unwrap().to_owned())
+            .collect();
+        for want in ["showcase.ron", "lights.ron", "textures.ron"] {
+            assert!(names.iter().any(|n| n == want), "missing {want}");
+        }
+        for path in &paths {
+            let scene = load_scene(path).unwrap_or_else(|e| panic!("{e}"));
+            assert!(
+                !scene.objects.is_empty() && !scene.lights.is_empty(),
+                "{}",
+                path.display()
+            );
+            assert_eq!((scene.render.width, scene.render.height), (320, 240));
+            let mut world = World::new();
+            let spawned = scene.spawn(&mut world);
+            let mut objects = world.query::<(&Transform, &Mesh, &PhongMaterial)>();
+            assert_eq!(objects.iter(&world).count(), scene.objects.len());
+            let mut lights = world.query::<(&Transform, &Light)>();
+            assert_eq!(lights.iter(&world).count(), scene.lights.len());
+            assert!(world.get::<Camera>(spawned.camera).is_some());
+            assert!(world.contains_resource::<SceneSettings>());
+            assert_eq!(*world.resource::<RenderSettings>(), scene.render);
+            for o in &scene.objects {
+                let e = spawned.entity(&o.name).unwrap();
+                let parent = world.get::<ChildOf>(e).map(|c| c.0);
+                assert_eq!(
+                    parent,
+                    o.parent.as_ref().map(|p| spawned.entity(p).unwrap())
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn showcase_has_what_the_readme_promises() {
+        let s = load_scene(&scenes_dir().join("showcase.ron")).unwrap();
+        let kinds: Vec<_> = s.lights.iter().map(|l| l.light.kind).collect();
+        assert!(
+            kinds
+                .iter()
+                .any(|k| matches!(k, LightKind::Directional { .. }))
+        );
+        assert!(kinds.iter().any(|k| matches!(k, LightKind::Point)));
+        assert!(kinds.iter().any(|k| matches!(k, LightKind::Spot { .. })));
+        assert!(s.objects.iter().any(|o| o.parent.is_some()));
+        assert!(s.objects.iter().any(|o| o.material.emission != Vec3::ZERO));
+        let floor = s.objects.iter().find(|o| o.name == "floor").unwrap();
+        assert!(floor.material.diffuse_map.is_some());
+        assert!(
+            s.objects
+                .iter()
+                .any(|o| o.material.diffuse_map.is_some() && o.material.specular_map.is_some())
+        );
+        // The spot is aimed with LookAt: its world direction points at the cube.
+        let spot = s.lights.iter().find(|l| l.name == "spot").unwrap();
+        let LightKind::Spot { direction, .. } = spot.light.kind else {
+            unreachable!()
+        };
+        let world_dir = spot.transform.rotation * direction.as_dvec3();
+        let to_cube = (DVec3::new(-1.7, 0.6, -0.2) - spot.transform.translation).normalize();
+        assert!(world_dir.dot(to_cube) > 0.9999, "{world_dir} vs {to_cube}");
+    }
+
+    #[test]
+    fn textures_scene_uses_uv_transform_and_uv_set_1() {
+        let s = load_scene(&scenes_dir().join("textures.ron")).unwrap();
+        let maps: Vec<&TextureRef> = s
+            .materials
+            .iter()
+            .flat_map(|m| {
+                [
+                    &m.material.diffuse_map,
+                    &m.material.specular_map,
+                    &m.material.emission_map,
+                ]
+            })
+            .flatten()
+            .collect();
+        assert!(maps.iter().any(|t| t.uv_set == 1));
+        assert!(maps.iter().any(|t| t.transform.rotation != 0.0));
+        assert!(maps.iter().any(|t| !t.srgb));
+        let m = &s
+            .materials
+            .iter()
+            .find(|m| m.name == "checker_floor")
+            .unwrap()
+            .material;
+        let t = m.diffuse_map.as_ref().unwrap().transform;
+        assert!((t.rotation - 30f32.to_radians()).abs() < 1e-6);
+        assert_eq!(t.offset, Vec2::new(0.25, 0.0));
+        assert_eq!(t.scale, Vec2::splat(3.0));
+    }
+
+    #[test]
+    fn defaults_fill_an_almost_empty_scene() {
+        let s = parse("Scene(objects: [(name: \"a\", mesh: Cube(size: 1))], lights: [(name: \"l\", kind: Point)])")
+            .unwrap();
+        assert_eq!(s.render, RenderSettings::default());
+        assert_eq!(s.settings, SceneSettings::default());
+        assert_eq!(s.objects[0].material, PhongMaterial::default());
+        assert_eq!(s.objects[0].transform, Transform::IDENTITY);
+        assert_eq!(s.lights[0].light, Light::point());
+        assert_eq!(
+            s.camera.camera.projection,
+            Projection::Perspective {
+                fov_y: 60f64.to_radians(),
+                near: 0.1,
+                far: 100.0
+            }
+        );
+        // The struct name is optional; `Some(..)` and the bare value both work.
+        let s = parse(
+            "Scene(objects: [(name: \"a\", mesh: Cube(size: 1)), \
+             (name: \"b\", mesh: Cube(size: 1), parent: Some(\"a\")), \
+             (name: \"c\", mesh: Cube(size: 1), parent: \"b\")])",
+        )
+        .unwrap();
+        assert_eq!(s.objects[2].parent.as_deref(), Some("b"));
+        assert_eq!(s.objects[1].parent.as_deref(), Some("a"));
+        // Identical primitives share one MeshData.
+        assert!(Arc::ptr_eq(&s.objects[0].mesh.0, &s.objects[1].mesh.0));
+    }
+
+    #[test]
+    fn light_fields_convert() {
+        let s = parse(&light(
+            "kind: Spot(direction: [0, -2, 0], cone: Smooth(inner: 10, outer: 20)), \
+             attenuation: (kq: 1, kc: 0), range: (radius: 4, window: Smooth), enabled: false, \
+             mobility: Static(mode: Mixed, layer: Group(\"bank\")), position: [1, 2, 3]",
+        ))
+        .unwrap();
+        let l = &s.lights[0];
+        assert_eq!(l.transform.translation, DVec3::new(1.0, 2.0, 3.0));
+        let LightKind::Spot { direction, cone } = l.light.kind else {
+            panic!()
+        };
+        assert_eq!(direction, Vec3::new(0.0, -1.0, 0.0));
+        let SpotCone::Smooth { inner, outer } = cone else {
+            panic!()
+        };
+        assert!(
+            (inner - 10f32.to_radians()).abs() < 1e-7 && (outer - 20f32.to_radians()).abs() < 1e-7
+        );
+        assert_eq!(l.light.attenuation, Attenuation::INVERSE_SQUARE);
+        assert_eq!(
+            l.light.range,
+            Some(LightRange {
+                radius: 4.0,
+                window: RangeWindow::Smooth
+            })
+        );
+        assert!(!l.light.enabled);
+        assert_eq!(
+            l.light.mobility,
+            Mobility::Static {
+                mode: BakeMode::Mixed,
+                layer: LightLayer::Group("bank".into())
+            }
+        );
+    }
+
+    #[test]
+    fn spot_cutoff_round_trips_degrees_to_radians() {
+        for deg in [0.0f32, 12.5, 30.0, 45.0, 89.9, 90.0] {
+            let s = parse(&spot(&format!("Exponent(cutoff: {deg}, exponent: 2)"))).unwrap();
+            let LightKind::Spot {
+                cone: SpotCone::Exponent { cutoff, exponent },
+                ..
+            } = s.lights[0].light.kind
+            else {
+                panic!()
+            };
+            assert_eq!(exponent, 2.0);
+            assert!((cutoff - deg.to_radians()).abs() <= 1e-7, "{deg}: {cutoff}");
+            assert!((cutoff.to_degrees() - deg).abs() <= 1e-4, "{deg}: {cutoff}");
+        }
+        let s = parse(&spot("Exponent(cutoff: 180)")).unwrap();
+        assert_eq!(
+            s.lights[0].light.kind,
+            LightKind::Spot {
+                direction: Vec3::NEG_Y,
+                cone: SpotCone::Exponent {
+                    cutoff: std::f32::consts::PI,
+                    exponent: 0.0
+                }
+            }
+        );
+    }
+
+    #[test]
+    fn euler_and_look_at_rotations() {
+        let s = parse(&object(
+            "mesh: Cube(size: 1), transform: (translation: [1, 0, 0], rotation: Euler(90, 0, 0), scale: [2, 2, 2])",
+        ))
+        .unwrap();
+        let t = s.objects[0].transform;
+        assert!((t.rotation * DVec3::Y - DVec3::Z).length() < 1e-12);
+        assert_eq!(t.scale, DVec3::splat(2.0));
+        // X first, then Y, about the parent's axes: +Y -> +Z -> +X.
+        let s = parse(&object(
+            "mesh: Cube(size: 1), transform: (rotation: Euler(90, 90, 0))",
+        ))
+        .unwrap();
+        assert!((s.objects[0].transform.rotation * DVec3::Y - DVec3::X).length() < 1e-12);
+        let s = parse(&camera("position: [0, 0, 5], look_at: [0, 0, 0]")).unwrap();
+        let fwd = s.camera.transform.rotation * DVec3::NEG_Z;
+        assert!((fwd - DVec3::NEG_Z).length() < 1e-12);
+        assert_eq!(s.camera.transform.translation, DVec3::new(0.0, 0.0, 5.0));
+    }
+
+    #[test]
+    fn parse_errors_carry_line_and_column() {
+        let text = "Scene(\n  render: (width: 320, colour: 3),\n)";
+        let e = parse(text).unwrap_err();
+        let SceneError::Parse { ref file, line, .. } = e else {
+            panic!("{e}")
+        };
+        assert_eq!(file, FILE);
+        assert_eq!(line, 2, "{e}");
+        assert!(e.to_string().starts_with(&format!("{FILE}:2:")), "{e}");
+        assert!(e.to_string().contains("colour"), "{e}");
+        // Unknown fields inside enum variants are rejected too.
+        let e = parse(&spot("Exponent(cutoff: 30, sharpness: 2)")).unwrap_err();
+        assert!(matches!(e, SceneError::Parse { .. }), "{e}");
+        assert!(matches!(
+            parse("Scene(").unwrap_err(),
+            SceneError::Parse { .. }
+        ));
+        let e = load_scene(Path::new("no/such/scene.ron")).unwrap_err();
+        assert!(e.to_string().starts_with("no/such/scene.ron: "), "{e}");
+    }
+
+    // --- one test per invalid input -------------------------------------
+
+    #[test]
+    fn rejects_non_finite_numbers() {
+        let m = assert_invalid(
+            &light("kind: Point, diffuse: [1, inf, 1]"),
+            LIGHT,
+            "diffuse",
+        );
+        assert!(m.contains("finite"), "{m}");
+        assert_invalid(
+            &light("kind: Point, position: [0, NaN, 0]"),
+            LIGHT,
+            "position",
+        );
+        assert_invalid(
+            &light("kind: Point, attenuation: (kl: 1e999)"),
+            LIGHT,
+            "attenuation.kl",
+        );
+        assert_invalid(
+            &object("mesh: Cube(size: 1), transform: (translation: [1e400, 0, 0])"),
+            OBJ,
+            "transform.translation",
+        );
+        assert_invalid(&object("mesh: Sphere(radius: NaN)"), OBJ, "mesh.radius");
+        assert_invalid(&material("shininess: inf"), MAT, "shininess");
+        assert_invalid(
+            &camera("projection: Perspective(fov_y: NaN)"),
+            "camera",
+            "projection.fov_y",
+        );
+        assert_invalid("Scene(settings: (exposure: inf))", "settings", "exposure");
+        assert_invalid(
+            &material("diffuse_map: (path: \"x.png\", transform: (rotation: inf))"),
+            MAT,
+            "diffuse_map.transform.rotation",
+        );
+    }
+
+    #[test]
+    fn rejects_negative_attenuation_coefficient() {
+        let m = assert_invalid(
+            &light("kind: Point, attenuation: (kc: -1)"),
+            LIGHT,
+            "attenuation.kc",
+        );
+        assert_eq!(
+            m,
+            format!("{FILE}: light \"lamp\": attenuation.kc = -1: coefficients must be >= 0")
+        );
+        assert_invalid(
+            &light("kind: Point, attenuation: (kq: -0.5)"),
+            LIGHT,
+            "attenuation.kq",
+        );
+    }
+
+    #[test]
+    fn rejects_all_attenuation_coefficients_zero() {
+        assert_invalid(
+            &light("kind: Point, attenuation: (kc: 0, kl: 0, kq: 0)"),
+            LIGHT,
+            "attenuation",
+        );
+        assert!(parse(&light("kind: Point, attenuation: (kc: 0, kl: 0, kq: 1)")).is_ok());
+    }
+
+    #[test]
+    fn rejects_spot_cutoff_outside_0_90_and_not_180() {
+        for bad in ["90.5", "-1", "120", "179.9", "180.1"] {
+            assert_invalid(
+                &spot(&format!("Exponent(cutoff: {bad})")),
+                LIGHT,
+                "kind.cone.cutoff",
+            );
+        }
+    }
+
+    #[test]
+    fn rejects_negative_spot_exponent() {
+        assert_invalid(
+            &spot("Exponent(cutoff: 30, exponent: -1)"),
+            LIGHT,
+            "kind.cone.exponent",
+        );
+    }
+
+    #[test]
+    fn rejects_negative_shininess() {
+        assert_invalid(&material("shininess: -1"), MAT, "shininess");
+        assert!(parse(&material("shininess: 0")).is_ok());
+    }
+
+    #[test]
+    fn rejects_smooth_cone_inner_not_below_outer() {
+        assert_invalid(
+            &spot("Smooth(inner: 30, outer: 30)"),
+            LIGHT,
+            "kind.cone.inner",
+        );
+        assert_invalid(
+            &spot("Smooth(inner: 40, outer: 30)"),
+            LIGHT,
+            "kind.cone.inner",
+        );
+    }
+
+    #[test]
+    fn rejects_smooth_cone_outer_above_90() {
+        assert_invalid(
+            &spot("Smooth(inner: 10, outer: 91)"),
+            LIGHT,
+            "kind.cone.outer",
+        );
+    }
+
+    #[test]
+    fn rejects_range_not_positive() {
+        assert_invalid(
+            &light("kind: Point, range: (radius: 0)"),
+            LIGHT,
+            "range.radius",
+        );
+        assert_invalid(
+            &light("kind: Point, range: Some((radius: -2))"),
+            LIGHT,
+            "range.radius",
+        );
+    }
+
+    #[test]
+    fn rejects_zero_length_light_direction() {
+        assert_invalid(
+            &light("kind: Directional(direction: [0, 0, 0])"),
+            LIGHT,
+            "kind.direction",
+        );
+    }
+
+    #[test]
+    fn rejects_zero_length_spot_direction() {
+        assert_invalid(
+            &light("kind: Spot(direction: [0, 0, 0], cone: Exponent(cutoff: 30))"),
+            LIGHT,
+            "kind.direction",
+        );
+    }
+
+    #[test]
+    fn rejects_alpha_outside_0_1() {
+        assert_invalid(&material("alpha: 1.5"), MAT, "alpha");
+        assert_invalid(&material("alpha: -0.1"), MAT, "alpha");
+    }
+
+    #[test]
+    fn rejects_alpha_cutoff_outside_0_1() {
+        assert_invalid(
+            &material("alpha_mode: Mask(cutoff: 2)"),
+            MAT,
+            "alpha_mode.cutoff",
+        );
+        assert_invalid(
+            &material("alpha_mode: Mask(cutoff: -0.5)"),
+            MAT,
+            "alpha_mode.cutoff",
+        );
+    }
+
+    #[test]
+    fn rejects_exposure_not_positive() {
+        assert_invalid("Scene(settings: (exposure: 0))", "settings", "exposure");
+        assert_invalid("Scene(settings: (exposure: -1))", "settings", "exposure");
+    }
+
+    #[test]
+    fn rejects_negative_colours() {
+        assert_invalid(&material("diffuse: [0.5, -0.1, 0.5]"), MAT, "diffuse");
+        assert_invalid(&material("emission: [-1, 0, 0]"), MAT, "emission");
+        assert_invalid(
+            &light("kind: Point, specular: [0, 0, -1]"),
+            LIGHT,
+            "specular",
+        );
+        assert_invalid(
+            "Scene(settings: (ambient: [-0.1, 0, 0]))",
+            "settings",
+            "ambient",
+        );
+        assert_invalid(
+            "Scene(settings: (background: [0, 0, -1]))",
+            "settings",
+            "background",
+        );
+    }
+
+    #[test]
+    fn rejects_fov_outside_0_180() {
+        for bad in ["0", "180", "-10", "200"] {
+            assert_invalid(
+                &camera(&format!("projection: Perspective(fov_y: {bad})")),
+                "camera",
+                "projection.fov_y",
+            );
+        }
+    }
+
+    #[test]
+    fn rejects_perspective_near_not_positive() {
+        assert_invalid(
+            &camera("projection: Perspective(near: 0)"),
+            "camera",
+            "projection.near",
+        );
+        // Orthographic cameras may have a negative near plane.
+        assert!(
+            parse(&camera(
+                "projection: Orthographic(height: 4, near: -1, far: 10)"
+            ))
+            .is_ok()
+        );
+    }
+
+    #[test]
+    fn rejects_far_not_beyond_near() {
+        assert_invalid(
+            &camera("projection: Perspective(near: 1, far: 1)"),
+            "camera",
+            "projection.far",
+        );
+        assert_invalid(
+            &camera("projection: Orthographic(height: 2, near: 5, far: 1)"),
+            "camera",
+            "projection.far",
+        );
+        assert_invalid(
+            &camera("projection: Orthographic(height: 0)"),
+            "camera",
+            "projection.height",
+        );
+    }
+
+    #[test]
+    fn rejects_render_size_zero_or_too_large() {
+        assert_invalid("Scene(render: (width: 0))", "render", "width");
+        assert_invalid("Scene(render: (height: 16385))", "render", "height");
+        assert!(parse("Scene(render: (width: 16384, height: 1))").is_ok());
+    }
+
+    #[test]
+    fn rejects_msaa_not_1_or_4() {
+        assert_invalid("Scene(render: (msaa: 2))", "render", "msaa");
+        assert_invalid("Scene(render: (msaa: 0))", "render", "msaa");
+    }
+
+    #[test]
+    fn rejects_uv_set_not_0_or_1() {
+        assert_invalid(
+            &material("specular_map: (path: \"x.png\", uv_set: 2)"),
+            MAT,
+            "specular_map.uv_set",
+        );
+    }
+
+    #[test]
+    fn rejects_sphere_segments_below_3() {
+        assert_invalid(
+            &object("mesh: Sphere(radius: 1, segments: 2)"),
+            OBJ,
+            "mesh.segments",
+        );
+    }
+
+    #[test]
+    fn rejects_sphere_rings_below_2() {
+        assert_invalid(
+            &object("mesh: Sphere(radius: 1, rings: 1)"),
+            OBJ,
+            "mesh.rings",
+        );
+    }
+
+    #[test]
+    fn rejects_size_or_radius_not_positive() {
+        assert_invalid(&object("mesh: Plane(size: 0)"), OBJ, "mesh.size");
+        assert_invalid(&object("mesh: Cube(size: -1)"), OBJ, "mesh.size");
+        assert_invalid(&object("mesh: Sphere(radius: 0)"), OBJ, "mesh.radius");
+        assert_invalid(
+            &object("mesh: Plane(size: 1, subdivisions: 0)"),
+            OBJ,
+            "mesh.subdivisions",
+        );
+    }
+
+    #[test]
+    fn rejects_unknown_parent() {
+        let m = assert_invalid(
+            &object("mesh: Cube(size: 1), parent: \"nobody\""),
+            OBJ,
+            "parent",
+        );
+        assert!(m.contains("\"nobody\""), "{m}");
+        assert_invalid(&light("kind: Point, parent: \"nobody\""), LIGHT, "parent");
+    }
+
+    #[test]
+    fn rejects_duplicate_names() {
+        let text = "Scene(objects: [(name: \"obj\", mesh: Cube(size: 1)), (name: \"obj\", mesh: Cube(size: 2))])";
+        assert_invalid(text, OBJ, "name");
+        let text = "Scene(objects: [(name: \"lamp\", mesh: Cube(size: 1))], lights: [(name: \"lamp\", kind: Point)])";
+        assert_invalid(text, LIGHT, "name");
+        let text = "Scene(materials: { \"mat\": (), \"mat\": (shininess: 2) })";
+        assert_invalid(text, MAT, "name");
+    }
+
+    #[test]
+    fn rejects_unknown_material() {
+        let m = assert_invalid(
+            &object("mesh: Cube(size: 1), material: \"gold\""),
+            OBJ,
+            "material",
+        );
+        assert!(m.contains("\"gold\""), "{m}");
+    }
+
+    #[test]
+    fn rejects_parent_cycles() {
+        let text = "Scene(objects: [\
+            (name: \"a\", mesh: Cube(size: 1), parent: \"c\"), \
+            (name: \"b\", mesh: Cube(size: 1), parent: \"a\"), \
+            (name: \"c\", mesh: Cube(size: 1), parent: \"b\")])";
+        let m = assert_invalid(text, "object \"a\"", "parent");
+        assert!(m.contains("cycle: a -> c -> b -> a"), "{m}");
+        assert_invalid(
+            &object("mesh: Cube(size: 1), parent: \"obj\""),
+            OBJ,
+            "parent",
+        );
+        let text = "Scene(objects: [(name: \"o\", mesh: Cube(size: 1), parent: \"l\")], \
+                    lights: [(name: \"l\", kind: Point, parent: \"o\")])";
+        assert_invalid(text, "object \"o\"", "parent");
+    }
+
+    #[test]
+    fn rejects_other_degenerate_values() {
+        assert_invalid(
+            &object("mesh: Cube(size: 1), transform: (scale: [1, 0, 1])"),
+            OBJ,
+            "transform.scale",
+        );
+        assert_invalid(
+            &object("mesh: Cube(size: 1), transform: (rotation: Quat(0, 0, 0, 0))"),
+            OBJ,
+            "transform.rotation",
+        );
+        assert_invalid(
+            &camera("position: [1, 2, 3], look_at: [1, 2, 3]"),
+            "camera",
+            "look_at",
+        );
+        assert_invalid(
+            &camera("position: [0, 5, 0], look_at: [0, 0, 0]"),
+            "camera",
+            "up",
+        );
+        assert_invalid(
+            &light(
+                "kind: Point, transform: (translation: [0, 1, 0], rotation: LookAt(target: [0, 1, 0]))",
+            ),
+            LIGHT,
+            "transform.rotation.target",
+        );
+        assert_invalid(
+            &light("kind: Directional(direction: [0, -1, 0]), range: (radius: 3)"),
+            LIGHT,
+            "range",
+        );
+        assert_invalid(
+            &light("kind: Point, mobility: Static(layer: Group(\"\"))"),
+            LIGHT,
+            "mobility.layer",
+        );
+        assert_invalid(
+            &material("diffuse_map: (path: \"\")"),
+            MAT,
+            "diffuse_map.path",
+        );
+        assert_invalid(
+            "Scene(objects: [(name: \"\", mesh: Cube(size: 1))])",
+            "object #0",
+            "name",
+        );
+        assert_invalid(
+            &object("mesh: Sphere(radius: 1, segments: 100000)"),
+            OBJ,
+            "mesh.segments",
+        );
+    }
+
+    // --- textures ---------------------------------------------------------
+
+    fn temp_dir(tag: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("phong_scene_{tag}_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn missing_texture_names_file_material_field_and_path() {
+        let file = Path::new("virtual/dir/scene.ron");
+        let text = material("emission_map: (path: \"no_such/missing.png\")");
+        let e = parse_scene_str(&text, file).unwrap_err();
+        let msg = e.to_string();
+        let SceneError::Texture {
+            field,
+            ref path,
+            ref material,
+            ..
+        } = e
+        else {
+            panic!("{msg}")
+        };
+        assert_eq!(
+            (field, path.as_str(), material.as_str()),
+            ("emission_map", "no_such/missing.png", "mat")
+        );
+        assert!(
+            msg.starts_with("virtual/dir/scene.ron: material \"mat\": emission_map.path = \"no_such/missing.png\": "),
+            "{msg}"
+        );
+        // The resolved path (relative to the scene file) is named too.
+        let resolved = Path::new("virtual/dir").join("no_such/missing.png");
+        assert!(msg.contains(&resolved.display().to_string()), "{msg}");
+    }
+
+    #[test]
+    fn undecodable_texture_names_the_path() {
+        let dir = temp_dir("garbage");
+        std::fs::write(
+            dir.join("garbage.png"),
+            b"this is not a png at all \x00\x01\x02",
+        )
+        .unwrap();
+        let file = dir.join("scene.ron");
+        let e =
+            parse_scene_str(&material("diffuse_map: (path: \"garbage.png\")"), &file).unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            matches!(
+                e,
+                SceneError::Texture {
+                    field: "diffuse_map",
+                    ..
+                }
+            ),
+            "{msg}"
+        );
+        assert!(
+            msg.starts_with(&format!(
+                "{}: material \"mat\": diffuse_map",
+                file.display()
+            )),
+            "{msg}"
+        );
+        assert!(msg.contains("garbage.png"), "{msg}");
+        assert!(msg.contains("decode"), "{msg}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn same_texture_file_is_decoded_once() {
+        let file = scenes_dir().join("virtual.ron");
+        let text = "Scene(materials: { \
+            \"a\": (diffuse_map: (path: \"../textures/bricks_diffuse.png\")), \
+            \"b\": (emission_map: (path: \"../textures/../textures/bricks_diffuse.png\", srgb: false)), \
+            \"c\": (diffuse_map: (path: \"../textures/planks_diffuse.png\")) })";
+        let s = parse_scene_str(text, &file).unwrap();
+        let a = s.materials[0].material.diffuse_map.as_ref().unwrap();
+        let b = s.materials[1].material.emission_map.as_ref().unwrap();
+        let c = s.materials[2].material.diffuse_map.as_ref().unwrap();
+        assert!(Arc::ptr_eq(&a.data, &b.data));
+        assert!(!Arc::ptr_eq(&a.data, &c.data));
+        assert!(a.srgb && !b.srgb);
+        assert_eq!((a.data.width, a.data.height), (64, 64));
+    }
+
+    #[test]
+    fn failed_load_leaves_the_world_unchanged() {
+        let dir = temp_dir("failed_load");
+        let path = dir.join("broken.ron");
+        // Valid up to a texture that does not exist: every other part of the
+        // scene validates before the load fails.
+        let text = "Scene(materials: { \"m\": (diffuse_map: (path: \"missing.png\")) }, \
+            objects: [(name: \"a\", mesh: Cube(size: 1), material: \"m\")], \
+            lights: [(name: \"l\", kind: Point)])";
+        std::fs::write(&path, text).unwrap();
+        let mut world = World::new();
+        world.spawn(Transform::IDENTITY);
+        let before = world.entity_count();
+        let e = load_into(&path, &mut world).unwrap_err();
+        assert!(matches!(e, SceneError::Texture { .. }), "{e}");
+        assert_eq!(world.entity_count(), before);
+        assert!(!world.contains_resource::<SceneSettings>());
+        assert!(!world.contains_resource::<RenderSettings>());
+        // The same scene without the texture spawns.
+        std::fs::write(
+            &path,
+            text.replace("diffuse_map: (path: \"missing.png\")", ""),
+        )
+        .unwrap();
+        let spawned = load_into(&path, &mut world).unwrap();
+        assert!(world.entity_count() >= before + 3);
+        assert!(world.get::<Light>(spawned.entity("l").unwrap()).is_some());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn arbitrary_bytes_never_panic() {
+        // Truncations of a real scene and a few hostile inputs.
+        let text = std::fs::read_to_string(scenes_dir().join("showcase.ron")).unwrap();
+        let file = scenes_dir().join("showcase.ron");
+        for cut in (0..text.len()).step_by(97) {
+            if text.is_char_boundary(cut) {
+                let _ = parse_scene_str(&text[..cut], &file);
+            }
+        }
+        for hostile in [
+            "",
+            "Scene(objects: [(name: \"a\", mesh: Plane(size: 1, subdivisions: 4294967295))])",
+            "Scene(render: (width: -1))",
+            "Scene(materials: [1, 2])",
+            &"[".repeat(10000),
+        ] {
+            assert!(parse(hostile).is_err(), "{hostile:.60}");
+        }
+    }
+}

@@ -1,0 +1,158 @@
+// The forward pass: per-fragment (Phong-shaded) multitextured Phong lighting.
+// Permutations come from `#ifdef` defs set by the pipeline key
+// (engine/src/shader.rs); the lighting itself is in phong.wgsl.
+
+// Rust: gpu::ViewUniform.
+struct ViewUniform {
+    clip_from_relative: mat4x4<f32>, // relative = world - camera position
+    forward: vec3<f32>,              // unit camera forward (world axes)
+    orthographic: u32,
+    exposure: f32,
+    tone_mapping: u32,
+    _pad: vec2<f32>,
+}
+
+// Rust: gpu::ObjectUniform. UV transforms are two rows of a 2x3 matrix; each
+// row's w holds the UV set (0 or 1) of that map.
+struct ObjectUniform {
+    world_from_local: mat4x4<f32>,   // camera-relative world_from_local
+    normal_from_local: mat3x3<f32>,
+    ambient: vec3<f32>,
+    shininess: f32,
+    diffuse: vec3<f32>,
+    alpha: f32,
+    specular: vec3<f32>,
+    alpha_cutoff: f32,
+    emission: vec3<f32>,
+    _pad: f32,
+    diffuse_uv_u: vec4<f32>,
+    diffuse_uv_v: vec4<f32>,
+    specular_uv_u: vec4<f32>,
+    specular_uv_v: vec4<f32>,
+    emission_uv_u: vec4<f32>,
+    emission_uv_v: vec4<f32>,
+}
+
+@group(0) @binding(0) var<uniform> view: ViewUniform;
+@group(1) @binding(0) var<uniform> object: ObjectUniform;
+@group(1) @binding(1) var material_sampler: sampler;
+#ifdef DIFFUSE_MAP
+@group(1) @binding(2) var diffuse_map: texture_2d<f32>;
+#endif
+#ifdef SPECULAR_MAP
+@group(1) @binding(3) var specular_map: texture_2d<f32>;
+#endif
+#ifdef EMISSION_MAP
+@group(1) @binding(4) var emission_map: texture_2d<f32>;
+#endif
+
+struct VertexIn {
+    @location(0) position: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) uv0: vec2<f32>,
+    @location(3) uv1: vec2<f32>,
+#ifdef VERTEX_COLORS
+    @location(4) color: vec4<f32>,
+#endif
+}
+
+struct VertexOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) relative: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) uv0: vec2<f32>,
+    @location(3) uv1: vec2<f32>,
+#ifdef VERTEX_COLORS
+    @location(4) color: vec4<f32>,
+#endif
+}
+
+@vertex
+fn vs_main(in: VertexIn) -> VertexOut {
+    var out: VertexOut;
+    let relative = object.world_from_local * vec4<f32>(in.position, 1.0);
+    out.clip = view.clip_from_relative * relative;
+    out.relative = relative.xyz;
+    out.normal = object.normal_from_local * in.normal;
+    out.uv0 = in.uv0;
+    out.uv1 = in.uv1;
+#ifdef VERTEX_COLORS
+    out.color = in.color;
+#endif
+    return out;
+}
+
+// The UV a map reads: its set, then its transform.
+fn map_uv(row_u: vec4<f32>, row_v: vec4<f32>, uv0: vec2<f32>, uv1: vec2<f32>) -> vec2<f32> {
+    let uv = vec3<f32>(select(uv0, uv1, row_u.w > 0.5), 1.0);
+    return vec2<f32>(dot(row_u.xyz, uv), dot(row_v.xyz, uv));
+}
+
+@fragment
+fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @location(0) vec4<f32> {
+    let p = in.relative;
+    // V: to the eye, or the constant -forward for an orthographic camera.
+    let dist = length(p);
+    var v = -view.forward;
+    if view.orthographic == 0u && dist > 0.0 {
+        v = -p / dist;
+    }
+    // Face normal from screen derivatives (computed in uniform control flow),
+    // turned to face the viewer: used when the interpolated normal vanishes.
+    let face = cross(dpdx(p), dpdy(p));
+    let face_len = length(face);
+    var n = in.normal;
+    let n_len = length(n);
+    if n_len > 1e-12 {
+        n = n / n_len;
+    } else if face_len > 0.0 {
+        n = face / face_len;
+        n = select(-n, n, dot(n, v) >= 0.0);
+    } else {
+        n = v;
+    }
+#ifdef TWO_SIDED
+    if !front_facing {
+        n = -n;
+    }
+#endif
+
+    var tex_d = vec4<f32>(1.0);
+#ifdef DIFFUSE_MAP
+    tex_d = textureSample(diffuse_map, material_sampler, map_uv(object.diffuse_uv_u, object.diffuse_uv_v, in.uv0, in.uv1));
+#endif
+#ifdef VERTEX_COLORS
+    tex_d = tex_d * in.color;
+#endif
+    var tex_s = vec4<f32>(1.0);
+#ifdef SPECULAR_MAP
+    tex_s = textureSample(specular_map, material_sampler, map_uv(object.specular_uv_u, object.specular_uv_v, in.uv0, in.uv1));
+#endif
+    var tex_e = vec3<f32>(1.0);
+#ifdef EMISSION_MAP
+    tex_e = textureSample(emission_map, material_sampler, map_uv(object.emission_uv_u, object.emission_uv_v, in.uv0, in.uv1)).rgb;
+#endif
+
+    let alpha = object.alpha * tex_d.a;
+#ifdef ALPHA_MASK
+    if alpha < object.alpha_cutoff {
+        discard;
+    }
+#endif
+
+    var shininess = object.shininess;
+#ifdef GLOSS_FROM_SPECULAR_ALPHA
+    shininess = shininess * tex_s.a;
+#endif
+    let terms = sum_lights(p, n, v, shininess);
+    let c_a = object.ambient * tex_d.rgb;
+    let c_d = object.diffuse * tex_d.rgb;
+    let c_s = object.specular * tex_s.rgb;
+    let total = object.emission * tex_e + c_a * lights.ambient + c_d * terms.diffuse + c_s * terms.specular;
+    let color = finish_color(total, view.exposure, view.tone_mapping);
+#ifdef ALPHA_BLEND
+    return vec4<f32>(color, alpha);
+#else
+    return vec4<f32>(color, 1.0);
+#endif
+}

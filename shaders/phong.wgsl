@@ -1,0 +1,111 @@
+// The Phong terms of docs/lighting-model.md, written once and shared by every
+// entry point. The constants used here (MAX_LIGHTS, LIGHT_*, RANGE_*, CONE_*)
+// are generated from the Rust definitions and prepended by the composer
+// (engine/src/shader.rs); nothing here repeats a Rust value by hand.
+
+// One light (Rust: gather::GpuLight; checked against naga's reflection).
+struct Light {
+    position: vec3<f32>,     // camera-relative (point, spot)
+    kind: u32,
+    direction: vec3<f32>,    // unit travel direction (directional, spot)
+    range: f32,
+    diffuse: vec3<f32>,      // i_d
+    range_mode: u32,
+    specular: vec3<f32>,     // i_s
+    cone_mode: u32,
+    attenuation: vec3<f32>,  // kc, kl, kq
+    spot_exponent: f32,
+    cos_outer: f32,          // cos(cutoff) or cos(outer)
+    cos_inner: f32,          // cos(inner)
+    _pad: vec2<f32>,
+}
+
+// The light UBO (Rust: gather::LightHeader followed by `count` lights).
+struct LightBlock {
+    ambient: vec3<f32>,      // A = scene ambient + sum of enabled i_a
+    count: u32,
+    dynamic_count: u32,
+    static_count: u32,
+    _pad: vec2<u32>,
+    lights: array<Light, MAX_LIGHTS>,
+}
+
+// The light block is part of the shared lighting module: every entry point
+// that lights reads it here.
+@group(0) @binding(1) var<uniform> lights: LightBlock;
+
+// Light-only sums D = sum D_m and S = sum S_m.
+struct LightTerms {
+    diffuse: vec3<f32>,
+    specular: vec3<f32>,
+}
+
+// x^n with x >= 0 and x^0 := 1 for every x (so n = 0 is legal).
+fn pow0(x: f32, n: f32) -> f32 {
+    if n == 0.0 {
+        return 1.0;
+    }
+    if x <= 0.0 {
+        return 0.0;
+    }
+    return pow(x, n);
+}
+
+// D_m and S_m of one light at camera-relative point p with unit normal n,
+// unit view vector v and shininess `shininess`.
+fn light_terms(light: Light, p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> LightTerms {
+    var l = -light.direction;
+    var att = 1.0;
+    if light.kind != LIGHT_DIRECTIONAL {
+        let to_light = light.position - p;
+        let d = length(to_light);
+        // The lecture's "source too far -> skip".
+        if light.range_mode == RANGE_HARD && d > light.range {
+            return LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
+        }
+        l = select(n, to_light / d, d > 0.0);
+        let k = light.attenuation;
+        att = 1.0 / max(k.x + k.y * d + k.z * d * d, 1e-4);
+        if light.range_mode == RANGE_SMOOTH {
+            let q = d / light.range;
+            let w = clamp(1.0 - q * q * q * q, 0.0, 1.0);
+            att = att * w * w;
+        }
+    }
+    if light.kind == LIGHT_SPOT {
+        let s = min(dot(light.direction, -l), 1.0);
+        if light.cone_mode == CONE_EXPONENT {
+            att = att * select(0.0, pow0(max(s, 0.0), light.spot_exponent), s > light.cos_outer);
+        } else if light.cone_mode == CONE_SMOOTH {
+            att = att * smoothstep(light.cos_outer, light.cos_inner, s);
+        }
+    }
+    let n_dot_l = dot(n, l);
+    var spec = 0.0;
+    if n_dot_l > 1e-4 {
+        let r = 2.0 * n_dot_l * n - l;
+        spec = pow0(max(dot(r, v), 0.0), shininess);
+    }
+    return LightTerms(att * max(n_dot_l, 0.0) * light.diffuse, att * spec * light.specular);
+}
+
+// Sums D and S over every uploaded light (the loop runs to the count only).
+fn sum_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> LightTerms {
+    var total = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
+    let count = min(lights.count, MAX_LIGHTS);
+    for (var i = 0u; i < count; i = i + 1u) {
+        let t = light_terms(lights.lights[i], p, n, v, shininess);
+        total.diffuse = total.diffuse + t.diffuse;
+        total.specular = total.specular + t.specular;
+    }
+    return total;
+}
+
+// Exposure, optional tone mapping, clamp: the last step of every method.
+fn finish_color(c: vec3<f32>, exposure: f32, tone_mapping: u32) -> vec3<f32> {
+    var x = c * exposure;
+    if tone_mapping == TONE_MAP_REINHARD {
+        x = x / (vec3<f32>(1.0) + x);
+    }
+    return clamp(x, vec3<f32>(0.0), vec3<f32>(1.0));
+}
