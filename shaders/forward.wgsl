@@ -73,7 +73,12 @@ fn vs_main(in: VertexIn) -> VertexOut {
     let relative = object.world_from_local * vec4<f32>(in.position, 1.0);
     out.clip = view.clip_from_relative * relative;
     out.relative = relative.xyz;
-    out.normal = object.normal_from_local * in.normal;
+    // Normals leave the vertex stage unit length (then are interpolated and
+    // renormalised per fragment); a zero normal stays zero so the fragment
+    // stage falls back to the face normal.
+    let n = object.normal_from_local * in.normal;
+    let n2 = dot(n, n);
+    out.normal = select(vec3<f32>(0.0), n * inverseSqrt(n2), n2 > 0.0);
     out.uv0 = in.uv0;
     out.uv1 = in.uv1;
 #ifdef VERTEX_COLORS

@@ -21,6 +21,8 @@ pub struct ImageDiff {
     pub flip_mean: f64,
     /// Pixels compared.
     pub compared: usize,
+    /// Index of the pixel with the largest error (row-major).
+    pub worst: usize,
     /// Pixels skipped by the mask.
     pub masked: usize,
 }
@@ -53,6 +55,7 @@ pub fn compare_rgba8(
     let mut sq = 0u64;
     let mut max = 0u8;
     let mut compared = 0;
+    let mut worst = 0;
     let mut ref_rgb = Vec::with_capacity(n * 3);
     let mut test_rgb = Vec::with_capacity(n * 3);
     for i in 0..n {
@@ -66,7 +69,10 @@ pub fn compare_rgba8(
                 let d = r.abs_diff(t);
                 sum += d as u64;
                 sq += (d as u64) * (d as u64);
-                max = max.max(d);
+                if d > max {
+                    max = d;
+                    worst = i;
+                }
             }
         }
         if !skip {
@@ -94,6 +100,7 @@ pub fn compare_rgba8(
         psnr,
         flip_mean,
         compared,
+        worst,
         masked: n - compared,
     }
 }

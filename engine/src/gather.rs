@@ -206,13 +206,13 @@ pub fn importance(light: &Light, relative_position: DVec3, view: Option<&View>) 
     }
     let d = view.map_or(0.0, |v| v.distance_to_frustum(relative_position));
     let a = light.attenuation;
-    let att = 1.0
-        / (a.constant as f64 + a.linear as f64 * d + a.quadratic as f64 * d * d).max(1e-4);
+    let att =
+        1.0 / (a.constant as f64 + a.linear as f64 * d + a.quadratic as f64 * d * d).max(1e-4);
     let win = match light.range {
         Some(r) if d > r.radius as f64 => 0.0,
-        Some(r) if r.window == RangeWindow::Smooth => {
-            (1.0 - (d / r.radius as f64).powi(4)).clamp(0.0, 1.0).powi(2)
-        }
+        Some(r) if r.window == RangeWindow::Smooth => (1.0 - (d / r.radius as f64).powi(4))
+            .clamp(0.0, 1.0)
+            .powi(2),
         _ => 1.0,
     };
     intensity * att * win
@@ -228,9 +228,14 @@ pub fn pack_light(light: &Light, global: &GlobalTransform, camera_position: DVec
             .to_array()
     };
     let (kind, direction, cone_mode, exponent, cos_outer, cos_inner) = match light.kind {
-        LightKind::Directional { direction } => {
-            (kind::DIRECTIONAL, world_dir(direction), cone_mode::NONE, 0.0, -1.0, -1.0)
-        }
+        LightKind::Directional { direction } => (
+            kind::DIRECTIONAL,
+            world_dir(direction),
+            cone_mode::NONE,
+            0.0,
+            -1.0,
+            -1.0,
+        ),
         LightKind::Point => (kind::POINT, [0.0; 3], cone_mode::NONE, 0.0, -1.0, -1.0),
         LightKind::Spot { direction, cone } => {
             let dir = world_dir(direction);
@@ -240,12 +245,22 @@ pub fn pack_light(light: &Light, global: &GlobalTransform, camera_position: DVec
                 {
                     (kind::SPOT, dir, cone_mode::NONE, exponent, -1.0, -1.0)
                 }
-                SpotCone::Exponent { cutoff, exponent } => {
-                    (kind::SPOT, dir, cone_mode::EXPONENT, exponent, cutoff.cos(), 1.0)
-                }
-                SpotCone::Smooth { inner, outer } => {
-                    (kind::SPOT, dir, cone_mode::SMOOTH, 0.0, outer.cos(), inner.cos())
-                }
+                SpotCone::Exponent { cutoff, exponent } => (
+                    kind::SPOT,
+                    dir,
+                    cone_mode::EXPONENT,
+                    exponent,
+                    cutoff.cos(),
+                    1.0,
+                ),
+                SpotCone::Smooth { inner, outer } => (
+                    kind::SPOT,
+                    dir,
+                    cone_mode::SMOOTH,
+                    0.0,
+                    outer.cos(),
+                    inner.cos(),
+                ),
             }
         }
     };
@@ -311,7 +326,9 @@ pub fn gather_lights(
     }
     let settings = settings.map(|s| *s).unwrap_or_default();
     rebuild(
-        lights.iter().map(|(e, l, g)| (e, l.into_inner(), g.into_inner())),
+        lights
+            .iter()
+            .map(|(e, l, g)| (e, l.into_inner(), g.into_inner())),
         view.0.as_ref(),
         &settings,
         capacity.0 as usize,
@@ -502,10 +519,17 @@ mod tests {
         let g = world.resource::<GatheredLights>();
         assert_eq!(g.entities, vec![d0, d1, s], "dynamic (by kind) then static");
         assert_eq!(
-            (g.header.count, g.header.dynamic_count, g.header.static_count),
+            (
+                g.header.count,
+                g.header.dynamic_count,
+                g.header.static_count
+            ),
             (3, 2, 1)
         );
-        assert_eq!(g.header.ambient, [0.0; 3], "a disabled light adds no ambient");
+        assert_eq!(
+            g.header.ambient, [0.0; 3],
+            "a disabled light adds no ambient"
+        );
     }
 
     #[test]
@@ -555,10 +579,9 @@ mod tests {
         let mut last: Option<Vec<Entity>> = None;
         for step in 0..=300 {
             let x = step as f64 * 0.1;
-            *world.get_mut::<Transform>(cam).unwrap() = Transform::from_translation(DVec3::new(
-                x, 0.0, 0.0,
-            ))
-            .looking_at(DVec3::new(x, 0.0, -1.0), DVec3::Y);
+            *world.get_mut::<Transform>(cam).unwrap() =
+                Transform::from_translation(DVec3::new(x, 0.0, 0.0))
+                    .looking_at(DVec3::new(x, 0.0, -1.0), DVec3::Y);
             schedule.run(&mut world);
             let mut kept = world.resource::<GatheredLights>().entities.clone();
             kept.sort();

@@ -375,6 +375,7 @@ struct GpuTexture {
 
 struct GpuObject {
     uniform: wgpu::Buffer,
+    written: ObjectUniform,
     bind_group: wgpu::BindGroup,
     mesh: usize,
     key: ShaderKey,
@@ -442,7 +443,7 @@ impl Renderer {
     pub fn new(ctx: GpuContext, color_format: wgpu::TextureFormat) -> Result<Self, GpuError> {
         let limits = ctx.device.limits();
         let capacity =
-            crate::gather::capacity_for_binding_size(limits.max_uniform_buffer_binding_size as u64);
+            crate::gather::capacity_for_binding_size(limits.max_uniform_buffer_binding_size);
         let device = &ctx.device;
         ctx.scoped("renderer creation", || {
             let uniform_entry = |binding, visibility| wgpu::BindGroupLayoutEntry {
@@ -458,7 +459,10 @@ impl Renderer {
             let vf = wgpu::ShaderStages::VERTEX_FRAGMENT;
             let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("frame"),
-                entries: &[uniform_entry(0, vf), uniform_entry(1, wgpu::ShaderStages::FRAGMENT)],
+                entries: &[
+                    uniform_entry(0, vf),
+                    uniform_entry(1, wgpu::ShaderStages::FRAGMENT),
+                ],
             });
             let tex_entry = |binding| wgpu::BindGroupLayoutEntry {
                 binding,
@@ -692,7 +696,11 @@ impl Renderer {
 
     fn upload_mesh(&mut self, mesh: &Arc<MeshData>) -> usize {
         let id = Arc::as_ptr(mesh) as usize;
-        if self.meshes.get(&id).is_some_and(|m| m._source.strong_count() > 0) {
+        if self
+            .meshes
+            .get(&id)
+            .is_some_and(|m| m._source.strong_count() > 0)
+        {
             return id;
         }
         let device = &self.ctx.device;
@@ -737,7 +745,11 @@ impl Renderer {
 
     fn upload_texture(&mut self, t: &TextureRef) -> (usize, bool) {
         let key = (Arc::as_ptr(&t.data) as usize, t.srgb);
-        if self.textures.get(&key).is_some_and(|g| g.source.strong_count() > 0) {
+        if self
+            .textures
+            .get(&key)
+            .is_some_and(|g| g.source.strong_count() > 0)
+        {
             return key;
         }
         let levels = crate::texture::mip_chain(&t.data, t.srgb);
@@ -779,38 +791,44 @@ impl Renderer {
         key
     }
 
-    fn bind_object(&self, uniform: &wgpu::Buffer, textures: &[Option<(usize, bool)>; 3]) -> wgpu::BindGroup {
+    fn bind_object(
+        &self,
+        uniform: &wgpu::Buffer,
+        textures: &[Option<(usize, bool)>; 3],
+    ) -> wgpu::BindGroup {
         let view = |slot: usize| {
             textures[slot]
                 .and_then(|k| self.textures.get(&k))
                 .map_or(&self.white, |t| &t.view)
         };
-        self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("object"),
-            layout: &self.object_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: uniform.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::Sampler(&self.sampler),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::TextureView(view(0)),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: wgpu::BindingResource::TextureView(view(1)),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 4,
-                    resource: wgpu::BindingResource::TextureView(view(2)),
-                },
-            ],
-        })
+        self.ctx
+            .device
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("object"),
+                layout: &self.object_layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: uniform.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::Sampler(&self.sampler),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: wgpu::BindingResource::TextureView(view(0)),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: wgpu::BindingResource::TextureView(view(1)),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 4,
+                        resource: wgpu::BindingResource::TextureView(view(2)),
+                    },
+                ],
+            })
     }
 
     fn prepare_object(
@@ -823,9 +841,18 @@ impl Renderer {
     ) -> Result<(), GpuError> {
         let mesh_id = self.upload_mesh(&mesh.0);
         let textures = [
-            material.diffuse_map.as_ref().map(|t| self.upload_texture(t)),
-            material.specular_map.as_ref().map(|t| self.upload_texture(t)),
-            material.emission_map.as_ref().map(|t| self.upload_texture(t)),
+            material
+                .diffuse_map
+                .as_ref()
+                .map(|t| self.upload_texture(t)),
+            material
+                .specular_map
+                .as_ref()
+                .map(|t| self.upload_texture(t)),
+            material
+                .emission_map
+                .as_ref()
+                .map(|t| self.upload_texture(t)),
         ];
         let key = shader_key(material, &mesh.0);
         let mirrored = global.0.matrix3.determinant() < 0.0;
@@ -834,6 +861,7 @@ impl Renderer {
             Some(o) => o.textures != textures,
             None => true,
         };
+        let previous = self.objects.get(&entity).map(|o| o.written);
         let (buffer, bind_group) = match self.objects.remove(&entity) {
             Some(o) if !needs_bind => (o.uniform, o.bind_group),
             old => {
@@ -849,17 +877,28 @@ impl Renderer {
                 (buffer, bg)
             }
         };
-        self.uploader
-            .write_buffer(&self.ctx.queue, &buffer, 0, bytemuck::bytes_of(&uniform));
+        // A change that leaves the packed bytes equal (e.g. a camera
+        // rotation: transforms are relative to the camera's position only)
+        // writes nothing.
+        if previous != Some(uniform) {
+            self.uploader
+                .write_buffer(&self.ctx.queue, &buffer, 0, bytemuck::bytes_of(&uniform));
+        }
         let (c, r) = self.meshes[&mesh_id].sphere;
-        let center = global.0.transform_point3(DVec3::from(c.map(f64::from))) - view.camera_position;
+        let center =
+            global.0.transform_point3(DVec3::from(c.map(f64::from))) - view.camera_position;
         let m = global.0.matrix3;
-        let scale = m.x_axis.length().max(m.y_axis.length()).max(m.z_axis.length());
+        let scale = m
+            .x_axis
+            .length()
+            .max(m.y_axis.length())
+            .max(m.z_axis.length());
         let view_depth = -(view.view_from_relative.transform_point3(center)).z;
         self.objects.insert(
             entity,
             GpuObject {
                 uniform: buffer,
+                written: uniform,
                 bind_group,
                 mesh: mesh_id,
                 key,
@@ -1049,6 +1088,14 @@ impl Renderer {
     }
 }
 
+/// What [`prepare_gpu`] reads of each drawable object.
+pub type ObjectQuery = (
+    Entity,
+    Ref<'static, Mesh>,
+    Ref<'static, PhongMaterial>,
+    Ref<'static, GlobalTransform>,
+);
+
 /// The change-detected preparation system: uploads the view uniform, the
 /// light block, and each object whose mesh, material or transform changed
 /// (all objects when the camera moved: their transforms are camera-relative),
@@ -1061,7 +1108,7 @@ pub fn prepare_gpu(
     scene: Option<Res<SceneSettings>>,
     render_settings: Option<Res<RenderSettings>>,
     gathered: Res<GatheredLights>,
-    objects: Query<(Entity, Ref<Mesh>, Ref<PhongMaterial>, Ref<GlobalTransform>)>,
+    objects: Query<ObjectQuery>,
     mut removed_mesh: RemovedComponents<Mesh>,
     mut removed_material: RemovedComponents<PhongMaterial>,
 ) {
@@ -1092,15 +1139,20 @@ pub fn prepare_gpu(
             _pad: [0.0; 2],
         };
         if r.view_uniform != Some(uniform) {
-            r.uploader
-                .write_buffer(&r.ctx.queue, &r.view_buffer, 0, bytemuck::bytes_of(&uniform));
+            r.uploader.write_buffer(
+                &r.ctx.queue,
+                &r.view_buffer,
+                0,
+                bytemuck::bytes_of(&uniform),
+            );
             r.view_uniform = Some(uniform);
         }
     }
     // Lights: header + count * stride, only when the block changed.
     if gathered.version != r.light_version {
         let bytes = gathered.bytes();
-        r.uploader.write_buffer(&r.ctx.queue, &r.light_buffer, 0, &bytes);
+        r.uploader
+            .write_buffer(&r.ctx.queue, &r.light_buffer, 0, &bytes);
         r.light_version = gathered.version;
     }
     for e in removed_mesh.read().chain(removed_material.read()) {
@@ -1177,10 +1229,9 @@ impl OffscreenTarget {
 
     /// Reads the texture back as tightly packed rows (top to bottom).
     pub fn read_bytes(&self, ctx: &GpuContext) -> Result<Vec<u8>, GpuError> {
-        let bpp = self
-            .format
-            .block_copy_size(None)
-            .ok_or_else(|| GpuError::Readback(format!("format {:?} cannot be copied", self.format)))?;
+        let bpp = self.format.block_copy_size(None).ok_or_else(|| {
+            GpuError::Readback(format!("format {:?} cannot be copied", self.format))
+        })?;
         let (w, h) = self.size;
         let row = w * bpp;
         let padded = row.next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
@@ -1242,7 +1293,10 @@ impl OffscreenTarget {
     /// Reads an `Rgba32Float` target as linear RGBA floats.
     pub fn read_rgba32f(&self, ctx: &GpuContext) -> Result<Vec<[f32; 4]>, GpuError> {
         if self.format != wgpu::TextureFormat::Rgba32Float {
-            return Err(GpuError::Readback(format!("{:?} is not Rgba32Float", self.format)));
+            return Err(GpuError::Readback(format!(
+                "{:?} is not Rgba32Float",
+                self.format
+            )));
         }
         let bytes = self.read_bytes(ctx)?;
         Ok(bytemuck::cast_slice::<u8, [f32; 4]>(&bytes).to_vec())

@@ -87,7 +87,7 @@ impl MeshData {
         if self.indices.is_empty() {
             return Err(MeshError::Empty);
         }
-        if self.indices.len() % 3 != 0 {
+        if !self.indices.len().is_multiple_of(3) {
             return Err(MeshError::IndexCount(self.indices.len()));
         }
         if let Some((at, &index)) = self

@@ -49,11 +49,13 @@ pub fn install_cpu(world: &mut World, schedule: &mut Schedule, light_capacity: u
     if !world.contains_resource::<RenderSettings>() {
         world.init_resource::<RenderSettings>();
     }
-    schedule.configure_sets(
-        (EngineSet::Transforms, EngineSet::Gather, EngineSet::Prepare).chain(),
-    );
+    schedule.configure_sets((EngineSet::Transforms, EngineSet::Gather, EngineSet::Prepare).chain());
     schedule.add_systems(propagate_transforms.in_set(EngineSet::Transforms));
-    schedule.add_systems((update_active_view, gather_lights).chain().in_set(EngineSet::Gather));
+    schedule.add_systems(
+        (update_active_view, gather_lights)
+            .chain()
+            .in_set(EngineSet::Gather),
+    );
 }
 
 /// Installs everything: the CPU side plus the [`Renderer`] for targets of

@@ -287,9 +287,14 @@ enum Cone {
 #[derive(Clone, Copy)]
 enum Kind {
     /// `l` = unit vector towards the light (-direction).
-    Directional { l: DVec3 },
+    Directional {
+        l: DVec3,
+    },
     Point,
-    Spot { dir: DVec3, cone: Cone },
+    Spot {
+        dir: DVec3,
+        cone: Cone,
+    },
 }
 
 /// A light in camera-relative f64, ready to evaluate.
@@ -397,9 +402,7 @@ fn shade(
             }
         };
         let att = match d {
-            Some(d) => {
-                1.0 / (light.kc + light.kl * d + light.kq * d * d).max(ATTENUATION_FLOOR)
-            }
+            Some(d) => 1.0 / (light.kc + light.kl * d + light.kq * d * d).max(ATTENUATION_FLOOR),
             None => 1.0,
         };
         let (win, in_range, hard) = match (d, light.range) {
@@ -408,7 +411,7 @@ fn shade(
                 let w = (1.0 - q * q * q * q).clamp(0.0, 1.0);
                 (w * w, true, false)
             }
-            (Some(d), Some((r, RangeWindow::Hard))) => (1.0, d <= r, true),
+            (Some(d), Some((r, RangeWindow::Hard))) => (1.0, d <= r * 100.0, true),
             _ => (1.0, true, false),
         };
         // spot: the factor; cone_value: the factor as if inside the cone.
@@ -433,14 +436,27 @@ fn shade(
             }
             _ => (1.0, true, 1.0, false),
         };
+        let base = att * win;
+        if !in_range || spot == 0.0 || base == 0.0 {
+            // No light here. Only the states are recorded: wherever a state
+            // flips, the pixel on the lit side decides whether it matters.
+            if let Some(bits) = bits.as_deref_mut() {
+                if exp_cone && cone_inside {
+                    layout.set(bits, 0, m);
+                }
+                if hard && in_range {
+                    layout.set(bits, 2, m);
+                }
+            }
+            continue;
+        }
         let ndl = s.n.dot(l);
         let diff = ndl.max(0.0);
         let r = 2.0 * ndl * s.n - l;
         let spec_raw = pow0(r.dot(s.v).max(0.0), s.shininess);
         let spec_on = ndl > SPEC_GATE;
         let spec = if spec_on { spec_raw } else { 0.0 };
-        let base = att * win;
-        let k = if in_range { base * spot } else { 0.0 };
+        let k = base * spot;
         let dcol = s.c_d * light.i_d * diff;
         let scol = s.c_s * light.i_s * spec;
         total += k * (dcol + scol);
@@ -449,8 +465,7 @@ fn shade(
                 if cone_inside {
                     layout.set(bits, 0, m);
                 }
-                let in_r = if in_range { 1.0 } else { 0.0 };
-                if relevant(base * cone_value * in_r * max_channel(dcol + scol)) {
+                if relevant(base * cone_value * max_channel(dcol + scol)) {
                     layout.set(bits, 1, m);
                 }
             }
@@ -465,9 +480,7 @@ fn shade(
             if spec_on {
                 layout.set(bits, 4, m);
             }
-            let jump = if in_range { base * spot } else { 0.0 }
-                * max_channel(s.c_s * light.i_s)
-                * spec_raw;
+            let jump = k * max_channel(s.c_s * light.i_s) * spec_raw;
             if relevant(jump) {
                 layout.set(bits, 5, m);
             }
@@ -492,7 +505,6 @@ struct PMat {
     specular: Option<SlotTex>,
     emissive: Option<SlotTex>,
     gloss_from_specular_alpha: bool,
-    two_sided: bool,
 }
 
 impl PMat {
@@ -527,7 +539,11 @@ struct Tri {
 impl Tri {
     fn bary(&self, px: f64, py: f64) -> DVec3 {
         let q = DVec3::new(px, py, 1.0);
-        let u = DVec3::new(self.rows[0].dot(q), self.rows[1].dot(q), self.rows[2].dot(q));
+        let u = DVec3::new(
+            self.rows[0].dot(q),
+            self.rows[1].dot(q),
+            self.rows[2].dot(q),
+        );
         let s = u.x + u.y + u.z;
         if s != 0.0 {
             u / s
@@ -551,7 +567,9 @@ impl Tri {
                 continue;
             }
             let sigma = area.signum();
-            if inside_edge(a, b, p, sigma) && inside_edge(b, c, p, sigma) && inside_edge(c, a, p, sigma)
+            if inside_edge(a, b, p, sigma)
+                && inside_edge(b, c, p, sigma)
+                && inside_edge(c, a, p, sigma)
             {
                 return true;
             }
@@ -733,12 +751,13 @@ impl Obj {
                 if !front {
                     face = -face;
                 }
-                let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+                let (mut lo, mut hi) =
+                    (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
                 for p in &poly[..npoly] {
                     lo = lo.min(*p);
                     hi = hi.max(*p);
                 }
-                let clampi = |v: f64, max: f64| v.clamp(-1.0, max) as i64;
+                let clampi = |v: f64, lo: f64, hi: f64| v.clamp(lo, hi) as i64;
                 Some(Tri {
                     idx,
                     rows,
@@ -748,10 +767,10 @@ impl Obj {
                     back: !front,
                     poly,
                     npoly,
-                    x0: clampi((lo.x - 0.5).ceil(), screen.w),
-                    x1: clampi((hi.x - 0.5).floor(), screen.w - 1.0),
-                    y0: clampi((lo.y - 0.5).ceil(), screen.h),
-                    y1: clampi((hi.y - 0.5).floor(), screen.h - 1.0),
+                    x0: clampi((lo.x - 0.5).ceil(), 0.0, screen.w),
+                    x1: clampi((hi.x - 0.5).floor(), -1.0, screen.w - 1.0),
+                    y0: clampi((lo.y - 0.5).ceil(), 0.0, screen.h),
+                    y1: clampi((hi.y - 0.5).floor(), -1.0, screen.h - 1.0),
                 })
             })
             .collect();
@@ -769,7 +788,6 @@ impl Obj {
             specular: textures.slot(&material.specular_map),
             emissive: textures.slot(&material.emission_map),
             gloss_from_specular_alpha: material.gloss_from_specular_alpha,
-            two_sided: material.two_sided,
         };
         Obj {
             entity,
@@ -804,7 +822,14 @@ impl Obj {
 
     /// The surface at pixel position `(px, py)` of triangle `t`. With
     /// `alpha_only`, only `alpha` is meaningful.
-    fn surface(&self, t: &Tri, px: f64, py: f64, ortho_v: Option<DVec3>, alpha_only: bool) -> Surface {
+    fn surface(
+        &self,
+        t: &Tri,
+        px: f64,
+        py: f64,
+        ortho_v: Option<DVec3>,
+        alpha_only: bool,
+    ) -> Surface {
         let b = t.bary(px, py);
         let bs = if self.mat.textured() {
             [b, t.bary(px + 1.0, py), t.bary(px, py + 1.0)]
@@ -848,7 +873,9 @@ impl Obj {
             n = -n;
         }
         let len = n.length();
-        let short_normal = len < SHORT_NORMAL;
+        // Exactly zero (a vertex without a normal) is the consistent face
+        // normal fallback; merely short is ill-conditioned.
+        let short_normal = len > 0.0 && len < SHORT_NORMAL;
         let n = if len > 0.0 && len.is_finite() {
             n / len
         } else if t.face != DVec3::ZERO {
@@ -929,7 +956,15 @@ impl Ctx {
     }
 
     /// Shades a fragment: the output colour, its alpha, and its layer.
-    fn fragment(&self, o: &Obj, oi: u32, ti: u32, t: &Tri, px: f64, py: f64) -> (DVec3, f64, Layer, bool) {
+    fn fragment(
+        &self,
+        o: &Obj,
+        oi: u32,
+        ti: u32,
+        t: &Tri,
+        px: f64,
+        py: f64,
+    ) -> (DVec3, f64, Layer, bool) {
         let s = o.surface(t, px, py, self.ortho_v, false);
         let mut bits = vec![0u64; self.layout.len()];
         let i_tot = shade(
@@ -1201,12 +1236,15 @@ pub fn render_reference(
     for (oi, o) in objs.iter().enumerate() {
         let mut edges: HashMap<(u32, u32), (u32, bool, bool)> = HashMap::new();
         for t in o.tris.iter().flatten() {
+            // A vertex without a normal falls back to the face normal, which
+            // differs between neighbours: such triangles share no edge.
+            let flat = t.idx.iter().any(|&i| o.nrm[i as usize] == DVec3::ZERO);
             for k in 0..3 {
                 let (a, b) = (t.idx[k], t.idx[(k + 1) % 3]);
                 let key = (a.min(b), a.max(b));
                 let e = edges.entry(key).or_insert((0, t.back, true));
                 e.0 += 1;
-                if e.1 != t.back {
+                if e.1 != t.back || flat {
                     e.2 = false;
                 }
             }
@@ -1273,7 +1311,8 @@ pub fn render_reference(
             for dy in -1..=1i64 {
                 for dx in -1..=1i64 {
                     let (nx, ny) = (x + dx, y + dy);
-                    if (dx == 0 && dy == 0) || nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                    if (dx == 0 && dy == 0) || nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64
+                    {
                         continue;
                     }
                     let q = &px[ny as usize * w + nx as usize];
@@ -1342,4 +1381,712 @@ fn distance_to_segment(p: DVec2, a: DVec2, b: DVec2) -> f64 {
         0.0
     };
     (p - (a + ab * t)).length()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::components::{
+        Attenuation, Camera, LightRange, Projection, TextureData, Transform, UvTransform,
+    };
+    use crate::mesh::{cube, plane, uv_sphere};
+    use glam::{DQuat, Vec3};
+
+    /// 0.1 as the renderer sees it (an f32 input).
+    const A01: f64 = 0.1f32 as f64;
+
+    fn settings(ambient: f32) -> SceneSettings {
+        SceneSettings {
+            ambient: Vec3::splat(ambient),
+            ..SceneSettings::default()
+        }
+    }
+
+    fn world(s: SceneSettings) -> World {
+        let mut w = World::new();
+        w.insert_resource(s);
+        w
+    }
+
+    fn ortho_camera(world: &mut World, eye: DVec3, up: DVec3, height: f64) {
+        world.spawn((
+            Camera {
+                projection: Projection::Orthographic {
+                    height,
+                    near: 0.1,
+                    far: 100.0,
+                },
+                active: true,
+            },
+            Transform::from_translation(eye).looking_at(DVec3::ZERO, up),
+        ));
+    }
+
+    fn perspective_camera(world: &mut World, eye: DVec3, target: DVec3, up: DVec3) {
+        world.spawn((
+            Camera::perspective(60f64.to_radians(), 0.1, 100.0),
+            Transform::from_translation(eye).looking_at(target, up),
+        ));
+    }
+
+    fn render(world: &mut World, w: u32, h: u32) -> ReferenceImage {
+        let mut schedule = Schedule::default();
+        schedule.add_systems(crate::transform::propagate_transforms);
+        schedule.run(world);
+        render_reference(world, w, h).unwrap()
+    }
+
+    fn material() -> PhongMaterial {
+        PhongMaterial {
+            ambient: Vec3::new(0.2, 0.3, 0.4),
+            diffuse: Vec3::new(0.5, 0.4, 0.3),
+            specular: Vec3::new(0.3, 0.25, 0.2),
+            shininess: 8.0,
+            ..PhongMaterial::default()
+        }
+    }
+
+    fn d(v: Vec3) -> DVec3 {
+        v.as_dvec3()
+    }
+
+    fn assert_close(got: [f64; 3], want: DVec3, tol: f64, what: &str) {
+        let g = DVec3::from(got);
+        assert!(
+            (g - want).abs().max_element() <= tol,
+            "{what}: got {g:?}, want {want:?}"
+        );
+    }
+
+    /// World point on the y = 0 plane seen at pixel centre (x, y) by the
+    /// orthographic camera above the origin with screen-up = -Z.
+    fn ortho_down_point(x: u32, y: u32, w: u32, h: u32, height: f64) -> DVec3 {
+        let half_h = height * 0.5;
+        let half_w = half_h * w as f64 / h as f64;
+        let xn = 2.0 * (x as f64 + 0.5) / w as f64 - 1.0;
+        let yn = 1.0 - 2.0 * (y as f64 + 0.5) / h as f64;
+        DVec3::new(xn * half_w, 0.0, -yn * half_h)
+    }
+
+    fn pixel_of(view: &View, p: DVec3) -> (u32, u32) {
+        let c = view.clip_from_relative * (p - view.camera_position).extend(1.0);
+        let (w, h) = (view.size.0 as f64, view.size.1 as f64);
+        let x = (c.x / c.w * 0.5 + 0.5) * w;
+        let y = (0.5 - c.y / c.w * 0.5) * h;
+        (x as u32, y as u32)
+    }
+
+    #[test]
+    fn orthographic_plane_under_directional_light_matches_hand_computation() {
+        let mut w = world(settings(0.1));
+        ortho_camera(&mut w, DVec3::new(0.0, 10.0, 0.0), DVec3::NEG_Z, 6.0);
+        w.spawn((Mesh::new(plane(4.0, 2)), material(), Transform::default()));
+        let dir = Vec3::new(0.3, -1.0, 0.5);
+        w.spawn((
+            Light {
+                ambient: Vec3::splat(0.05),
+                diffuse: Vec3::new(0.9, 0.8, 0.7),
+                ..Light::directional(dir)
+            },
+            Transform::default(),
+        ));
+        let img = render(&mut w, 64, 48);
+        let m = material();
+        let l = -d(dir.normalize()).normalize();
+        let ndl = l.y; // N = +Y
+        let r = 2.0 * ndl * DVec3::Y - l;
+        let spec = r.dot(DVec3::Y).powf(8.0); // V = +Y
+        let want = d(m.ambient) * (A01 + 0.05f32 as f64)
+            + d(m.diffuse) * d(Vec3::new(0.9, 0.8, 0.7)) * ndl
+            + d(m.specular) * spec;
+        let covered = img.covered.iter().filter(|&&c| c).count();
+        assert_eq!(covered, 32 * 32, "the plane covers 32 x 32 pixels");
+        let mut checked = 0;
+        for i in 0..img.color.len() {
+            if img.covered[i] && !img.mask[i] {
+                assert_close(img.color[i], want, 1e-12, "lit plane");
+                checked += 1;
+            } else if !img.covered[i] && !img.mask[i] {
+                assert_close(img.color[i], DVec3::ZERO, 0.0, "background");
+            }
+        }
+        // Pixels within a pixel of the plane's border (x in 16..48, y in
+        // 8..40) are masked, those 2 px inside are not: the internal edges of
+        // the subdivided plane are continuous.
+        for y in 0..48u32 {
+            for x in 0..64u32 {
+                let (cx, cy) = (x as f64 + 0.5, y as f64 + 0.5);
+                let inside = (cx - 16.0).min(48.0 - cx).min(cy - 8.0).min(40.0 - cy);
+                let i = (y * 64 + x) as usize;
+                if inside.abs() <= 1.0 {
+                    assert!(img.mask[i], "border pixel {x},{y} masked");
+                } else if inside >= 2.0 {
+                    assert!(!img.mask[i], "interior pixel {x},{y} not masked");
+                }
+            }
+        }
+        assert!(checked >= 28 * 28, "{checked}");
+    }
+
+    #[test]
+    fn point_light_attenuation_matches_hand_computation() {
+        let mut w = world(settings(0.1));
+        perspective_camera(
+            &mut w,
+            DVec3::new(0.0, 10.0, 0.0),
+            DVec3::ZERO,
+            DVec3::NEG_Z,
+        );
+        w.spawn((Mesh::new(plane(20.0, 3)), material(), Transform::default()));
+        let pos = DVec3::new(0.0, 2.0, 0.0);
+        let (kc, kl, kq) = (0.5, 0.25, 1.0);
+        w.spawn((
+            Light {
+                attenuation: Attenuation {
+                    constant: kc as f32,
+                    linear: kl as f32,
+                    quadratic: kq as f32,
+                },
+                ..Light::point()
+            },
+            Transform::from_translation(pos),
+        ));
+        let img = render(&mut w, 65, 65);
+        let view = View::from_world(&mut w, 65, 65).unwrap();
+        let m = material();
+        // Directly under the light: d = 2, N.L = 1, R = N = V: spec = 1.
+        let att = 1.0 / (kc + kl * 2.0 + kq * 4.0);
+        let want = d(m.ambient) * A01 + att * (d(m.diffuse) + d(m.specular));
+        let i = 32 * 65 + 32;
+        assert!(img.covered[i] && !img.mask[i]);
+        assert_close(img.color[i], want, 1e-9, "under the light");
+        // Elsewhere: intersect the pixel's ray with the plane by hand.
+        let inv = view.clip_from_relative.inverse();
+        for (x, y) in [(5u32, 9u32), (50, 20), (12, 60), (40, 33)] {
+            let xn = 2.0 * (x as f64 + 0.5) / 65.0 - 1.0;
+            let yn = 1.0 - 2.0 * (y as f64 + 0.5) / 65.0;
+            let a = inv * DVec4::new(xn, yn, 1.0, 1.0);
+            let b = inv * DVec4::new(xn, yn, 0.5, 1.0);
+            let (a, b) = (a.truncate() / a.w, b.truncate() / b.w);
+            let t = (-10.0 - a.y) / (b.y - a.y);
+            let p = a + (b - a) * t + view.camera_position;
+            let to = pos - p;
+            let dist = to.length();
+            let l = to / dist;
+            let v = (view.camera_position - p).normalize();
+            let r = 2.0 * l.y * DVec3::Y - l;
+            let att = 1.0 / (kc + kl * dist + kq * dist * dist);
+            let want = d(m.ambient) * A01
+                + att * (d(m.diffuse) * l.y + d(m.specular) * r.dot(v).max(0.0).powf(8.0));
+            let i = (y * 65 + x) as usize;
+            assert!(img.covered[i] && !img.mask[i]);
+            assert_close(img.color[i], want, 1e-9, "off-centre pixel");
+        }
+    }
+
+    #[test]
+    fn back_faces_are_culled_unless_two_sided_and_then_lit_with_the_flipped_normal() {
+        let build = |two_sided: bool, mirror: bool| {
+            let mut w = world(settings(0.1));
+            ortho_camera(&mut w, DVec3::new(0.0, -10.0, 0.0), DVec3::Z, 6.0);
+            let scale = if mirror {
+                DVec3::new(1.0, -1.0, 1.0)
+            } else {
+                DVec3::ONE
+            };
+            w.spawn((
+                Mesh::new(plane(4.0, 1)),
+                PhongMaterial {
+                    two_sided,
+                    ..material()
+                },
+                Transform {
+                    scale,
+                    ..Transform::default()
+                },
+            ));
+            // Travels up: lights the underside.
+            w.spawn((Light::directional(Vec3::Y), Transform::default()));
+            render(&mut w, 32, 32)
+        };
+        let one_sided = build(false, false);
+        assert!(one_sided.covered.iter().all(|&c| !c), "back face culled");
+        let m = material();
+        // N flipped to -Y, L = -Y, V = -Y: diff = 1, spec = 1.
+        let want = d(m.ambient) * A01 + d(m.diffuse) + d(m.specular);
+        for img in [build(true, false), build(false, true)] {
+            let i = 16 * 32 + 16;
+            assert!(img.covered[i] && !img.mask[i]);
+            assert_close(img.color[i], want, 1e-12, "underside");
+        }
+    }
+
+    #[test]
+    fn hard_range_leaves_only_ambient_beyond_the_radius() {
+        let mut w = world(settings(0.1));
+        ortho_camera(&mut w, DVec3::new(0.0, 10.0, 0.0), DVec3::NEG_Z, 8.0);
+        w.spawn((Mesh::new(plane(8.0, 4)), material(), Transform::default()));
+        let r = 2.0;
+        w.spawn((
+            Light {
+                range: Some(LightRange {
+                    radius: r as f32,
+                    window: RangeWindow::Hard,
+                }),
+                ..Light::point()
+            },
+            Transform::from_translation(DVec3::new(0.0, 1.0, 0.0)),
+        ));
+        let (iw, ih) = (96, 96);
+        let img = render(&mut w, iw, ih);
+        let ambient = d(material().ambient) * A01;
+        let (mut outside, mut inside, mut ring_masked) = (0, 0, 0);
+        for y in 0..ih {
+            for x in 0..iw {
+                let i = (y * iw + x) as usize;
+                let p = ortho_down_point(x, y, iw, ih, 8.0);
+                let dist = (p - DVec3::Y).length();
+                if (dist - r).abs() < 0.02 && img.mask[i] {
+                    ring_masked += 1;
+                }
+                if img.mask[i] || !img.covered[i] {
+                    continue;
+                }
+                if dist > r + 0.02 {
+                    assert_close(img.color[i], ambient, 1e-12, "beyond the range");
+                    outside += 1;
+                } else if dist < r - 0.02 {
+                    let c = DVec3::from(img.color[i]);
+                    assert!(c.x > ambient.x + 0.01, "inside the range is lit: {c:?}");
+                    inside += 1;
+                }
+            }
+        }
+        assert!(outside > 1000 && inside > 500, "{outside} {inside}");
+        assert!(
+            ring_masked > 20,
+            "the range boundary is masked: {ring_masked}"
+        );
+    }
+
+    #[test]
+    fn mask_covers_cube_silhouette_and_creases_but_not_face_centres() {
+        let mut w = world(settings(0.2));
+        perspective_camera(&mut w, DVec3::new(3.0, 2.5, 4.0), DVec3::ZERO, DVec3::Y);
+        w.spawn((Mesh::new(cube(1.0)), material(), Transform::default()));
+        w.spawn((
+            Light::directional(Vec3::new(-0.4, -1.0, -0.3)),
+            Transform::default(),
+        ));
+        let (iw, ih) = (96u32, 96u32);
+        let img = render(&mut w, iw, ih);
+        let view = View::from_world(&mut w, iw, ih).unwrap();
+        let (wi, hi) = (iw as i64, ih as i64);
+        let mut silhouette = 0;
+        for y in 0..hi {
+            for x in 0..wi {
+                let i = (y * wi + x) as usize;
+                for (dx, dy) in [(1, 0), (0, 1), (1, 1), (-1, 1)] {
+                    let (nx, ny) = (x + dx, y + dy);
+                    if nx < 0 || nx >= wi || ny >= hi {
+                        continue;
+                    }
+                    let j = (ny * wi + nx) as usize;
+                    if img.covered[i] != img.covered[j] {
+                        assert!(img.mask[i] && img.mask[j], "silhouette at {x},{y}");
+                        silhouette += 1;
+                    }
+                }
+            }
+        }
+        assert!(silhouette > 50);
+        for centre in [DVec3::X * 0.5, DVec3::Y * 0.5, DVec3::Z * 0.5] {
+            let (x, y) = pixel_of(&view, centre);
+            let i = (y * iw + x) as usize;
+            assert!(img.covered[i] && !img.mask[i], "face centre {centre:?}");
+        }
+        for crease in [DVec3::new(0.5, 0.0, 0.5), DVec3::new(0.0, 0.5, 0.5)] {
+            let (x, y) = pixel_of(&view, crease);
+            assert!(img.mask[(y * iw + x) as usize], "crease {crease:?}");
+        }
+        let f = img.masked_fraction();
+        assert!(f > 0.01 && f < 0.2, "masked fraction {f}");
+    }
+
+    #[test]
+    fn alpha_mask_discards_below_the_cutoff() {
+        let mut w = world(settings(0.5));
+        ortho_camera(&mut w, DVec3::new(0.0, 10.0, 0.0), DVec3::NEG_Z, 4.0);
+        let mut mesh = plane(4.0, 1);
+        // Alpha 0 at x = -2, 1 at x = +2.
+        mesh.colors = Some(
+            mesh.positions
+                .iter()
+                .map(|p| [1.0, 1.0, 1.0, if p[0] > 0.0 { 1.0 } else { 0.0 }])
+                .collect(),
+        );
+        w.spawn((
+            Mesh::new(mesh),
+            PhongMaterial {
+                alpha_mode: AlphaMode::Mask { cutoff: 0.5 },
+                ..material()
+            },
+            Transform::default(),
+        ));
+        let (iw, ih) = (64, 64);
+        let img = render(&mut w, iw, ih);
+        let (mut kept, mut near_masked) = (0, 0);
+        for y in 0..ih {
+            for x in 0..iw {
+                let i = (y * iw + x) as usize;
+                let p = ortho_down_point(x, y, iw, ih, 4.0);
+                if p.x < -0.05 {
+                    assert!(!img.covered[i], "discarded at x = {}", p.x);
+                } else if p.x > 0.05 {
+                    assert!(img.covered[i]);
+                    kept += 1;
+                } else {
+                    assert!(img.mask[i], "cutoff boundary masked at x = {}", p.x);
+                    near_masked += 1;
+                }
+            }
+        }
+        assert!(kept > 1500 && near_masked > 0);
+    }
+
+    #[test]
+    fn light_on_the_surface_with_shininess_zero_gives_no_nan() {
+        let mut w = world(settings(0.1));
+        perspective_camera(&mut w, DVec3::new(0.0, 5.0, 0.0), DVec3::ZERO, DVec3::NEG_Z);
+        w.spawn((
+            Mesh::new(plane(10.0, 2)),
+            PhongMaterial {
+                shininess: 0.0,
+                ..material()
+            },
+            Transform::default(),
+        ));
+        w.spawn((Light::point(), Transform::default()));
+        let img = render(&mut w, 33, 33);
+        assert!(img.color.iter().flatten().all(|c| c.is_finite()));
+        // Away from the light, N.L = 0: no diffuse, and the gate keeps the
+        // n = 0 highlight (0^0 = 1) off.
+        let ambient = d(material().ambient) * A01;
+        assert_close(img.pixel(3, 5), ambient, 1e-12, "in the light's plane");
+
+        // Exactly at the light (d == 0): L = N, so diffuse and specular are
+        // full (spec = 0^0... = 1 with n = 0).
+        let light = PLight {
+            kind: Kind::Point,
+            pos: DVec3::new(1.0, 2.0, 3.0),
+            i_d: DVec3::ONE,
+            i_s: DVec3::ONE,
+            kc: 1.0,
+            kl: 0.0,
+            kq: 0.0,
+            range: None,
+        };
+        let s = Surface {
+            p: light.pos,
+            n: DVec3::Y,
+            v: DVec3::X,
+            c_a: DVec3::splat(0.1),
+            c_d: DVec3::splat(0.5),
+            c_s: DVec3::splat(0.25),
+            emission: DVec3::ZERO,
+            shininess: 0.0,
+            alpha: 1.0,
+            short_normal: false,
+        };
+        let layout = BitLayout { words: 1 };
+        let got = shade(&[light], DVec3::ONE, 1.0, &s, layout, None);
+        assert_close(
+            got.to_array(),
+            DVec3::splat(0.1 + 0.5 + 0.25),
+            1e-15,
+            "d = 0",
+        );
+        assert_eq!(pow0(0.0, 0.0), 1.0);
+        assert_eq!(pow0(0.0, 2.0), 0.0);
+    }
+
+    #[test]
+    fn exponent_spot_cone_is_hard_and_its_edge_is_masked() {
+        let mut w = world(settings(0.1));
+        ortho_camera(&mut w, DVec3::new(0.0, 10.0, 0.0), DVec3::NEG_Z, 8.0);
+        w.spawn((Mesh::new(plane(8.0, 2)), material(), Transform::default()));
+        let cutoff = 30f64.to_radians();
+        w.spawn((
+            Light {
+                specular: Vec3::ZERO,
+                ..Light::spot(Vec3::NEG_Y, cutoff as f32, 2.0)
+            },
+            Transform::from_translation(DVec3::new(0.0, 2.0, 0.0)),
+        ));
+        let (iw, ih) = (80, 80);
+        let img = render(&mut w, iw, ih);
+        let m = material();
+        let ambient = d(m.ambient) * A01;
+        let (mut inside, mut edge_masked) = (0, 0);
+        for y in 0..ih {
+            for x in 0..iw {
+                let i = (y * iw + x) as usize;
+                let p = ortho_down_point(x, y, iw, ih, 8.0);
+                let l = (DVec3::new(0.0, 2.0, 0.0) - p).normalize();
+                let s = l.y; // dot(spot_dir, -L) with spot_dir = -Y
+                let edge = (s.acos() - cutoff).abs() < 0.01;
+                if edge && img.mask[i] {
+                    edge_masked += 1;
+                }
+                if img.mask[i] || edge {
+                    continue;
+                }
+                let want = if s > cutoff.cos() {
+                    inside += 1;
+                    ambient + d(m.diffuse) * s * s * l.y
+                } else {
+                    ambient
+                };
+                assert_close(img.color[i], want, 1e-9, "spot");
+            }
+        }
+        assert!(inside > 200 && edge_masked > 10, "{inside} {edge_masked}");
+    }
+
+    #[test]
+    fn blended_objects_draw_back_to_front_over_opaque() {
+        let mut w = world(settings(1.0));
+        ortho_camera(&mut w, DVec3::new(0.0, 10.0, 0.0), DVec3::NEG_Z, 4.0);
+        let flat = |c: f32, alpha: f32, mode: AlphaMode| PhongMaterial {
+            ambient: Vec3::splat(c),
+            diffuse: Vec3::ZERO,
+            specular: Vec3::ZERO,
+            alpha,
+            alpha_mode: mode,
+            ..PhongMaterial::default()
+        };
+        w.spawn((
+            Mesh::new(plane(4.0, 1)),
+            flat(0.8, 1.0, AlphaMode::Opaque),
+            Transform::default(),
+        ));
+        // Spawned nearest first: the sort must still draw the farther one first.
+        w.spawn((
+            Mesh::new(plane(2.0, 1)),
+            flat(0.1, 0.5, AlphaMode::Blend),
+            Transform::from_translation(DVec3::new(0.0, 1.0, 0.0)),
+        ));
+        w.spawn((
+            Mesh::new(plane(2.0, 1)),
+            flat(0.6, 0.25, AlphaMode::Blend),
+            Transform::from_translation(DVec3::new(0.0, 0.5, 0.0)),
+        ));
+        let img = render(&mut w, 32, 32);
+        let f = |c: f32| c as f64;
+        let under = 0.25 * f(0.6) + 0.75 * f(0.8);
+        let want = 0.5 * f(0.1) + 0.5 * under;
+        let i = 16 * 32 + 16;
+        assert!(img.covered[i] && !img.mask[i]);
+        assert_close(img.color[i], DVec3::splat(want), 1e-12, "blended");
+        assert_close(img.pixel(2, 2), DVec3::splat(f(0.8)), 1e-12, "opaque only");
+        // The blended quads' borders are masked.
+        assert!(img.mask[8 * 32 + 16] || img.mask[7 * 32 + 16]);
+    }
+
+    fn texture(w: u32, h: u32, f: impl Fn(u32, u32) -> [u8; 4]) -> Arc<TextureData> {
+        let mut rgba8 = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                rgba8.extend_from_slice(&f(x, y));
+            }
+        }
+        Arc::new(TextureData {
+            label: "test".into(),
+            width: w,
+            height: h,
+            rgba8,
+        })
+    }
+
+    fn textured_plane_image(tex: Arc<TextureData>, srgb: bool, size: u32) -> ReferenceImage {
+        let mut w = world(settings(1.0));
+        ortho_camera(&mut w, DVec3::new(0.0, 10.0, 0.0), DVec3::NEG_Z, 4.0);
+        w.spawn((
+            Mesh::new(plane(4.0, 1)),
+            PhongMaterial {
+                ambient: Vec3::splat(0.5),
+                diffuse_map: Some(TextureRef {
+                    data: tex,
+                    uv_set: 0,
+                    transform: UvTransform::default(),
+                    srgb,
+                }),
+                ..PhongMaterial::default()
+            },
+            Transform::default(),
+        ));
+        render(&mut w, size, size)
+    }
+
+    #[test]
+    fn textures_decode_srgb_filter_bilinear_and_use_mips() {
+        // sRGB decoding.
+        let img = textured_plane_image(texture(4, 4, |_, _| [128, 64, 200, 255]), true, 16);
+        let lin = DVec3::new(128.0, 64.0, 200.0).map(|c| srgb_to_linear(c / 255.0));
+        assert_close(img.pixel(8, 8), 0.5 * lin, 1e-12, "srgb texel");
+
+        // Magnification: a 2 x 1 black/white linear texture, bilinear with
+        // repeat. u = px / 64 across the plane.
+        let img = textured_plane_image(
+            texture(2, 1, |x, _| if x == 0 { [0, 0, 0, 255] } else { [255; 4] }),
+            false,
+            64,
+        );
+        for x in [20u32, 32, 40] {
+            let u = (x as f64 + 0.5) / 64.0;
+            let want = 0.5 * (u * 2.0 - 0.5);
+            assert_close(img.pixel(x, 30), DVec3::splat(want), 1e-12, "bilinear");
+        }
+        // Repeat wrap at u < 0.25: between the wrapped white texel and black.
+        let u = 4.5 / 64.0;
+        assert_close(
+            img.pixel(4, 30),
+            DVec3::splat(0.5 * (0.5 - u * 2.0)),
+            1e-12,
+            "wrap",
+        );
+
+        // Minification: a 64 x 64 one-texel checker on 16 x 16 pixels:
+        // lambda = 2, levels 1 and 2 are flat 128/255.
+        let img = textured_plane_image(
+            texture(64, 64, |x, y| {
+                if (x + y) % 2 == 0 {
+                    [0, 0, 0, 255]
+                } else {
+                    [255; 4]
+                }
+            }),
+            false,
+            16,
+        );
+        assert_close(
+            img.pixel(8, 8),
+            DVec3::splat(0.5 * 128.0 / 255.0),
+            1e-12,
+            "mip",
+        );
+    }
+
+    #[test]
+    fn errors_name_the_problem() {
+        let mut w = world(settings(0.1));
+        assert!(matches!(
+            render_reference(&mut w, 8, 8),
+            Err(ReferenceError::NoCamera)
+        ));
+        ortho_camera(&mut w, DVec3::new(0.0, 10.0, 0.0), DVec3::NEG_Z, 4.0);
+        let mut mesh = plane(1.0, 1);
+        mesh.indices.push(0);
+        w.spawn((Mesh::new(mesh), material(), Transform::default()));
+        let e = render_reference(&mut w, 8, 8).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                ReferenceError::Mesh {
+                    source: MeshError::IndexCount(7),
+                    ..
+                }
+            ),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn sphere_and_plane_with_four_lights_at_320x240() {
+        let mut w = world(settings(0.05));
+        perspective_camera(
+            &mut w,
+            DVec3::new(0.0, 2.0, 5.0),
+            DVec3::new(0.0, 0.5, 0.0),
+            DVec3::Y,
+        );
+        w.spawn((
+            Mesh::new(uv_sphere(1.0, 32, 16)),
+            material(),
+            Transform {
+                translation: DVec3::new(0.0, 1.0, 0.0),
+                rotation: DQuat::from_rotation_y(0.3),
+                scale: DVec3::ONE,
+            },
+        ));
+        w.spawn((Mesh::new(plane(10.0, 4)), material(), Transform::default()));
+        w.spawn((
+            Light::directional(Vec3::new(-0.3, -1.0, -0.2)),
+            Transform::default(),
+        ));
+        w.spawn((
+            Light {
+                attenuation: Attenuation::INVERSE_SQUARE,
+                diffuse: Vec3::splat(4.0),
+                ..Light::point()
+            },
+            Transform::from_translation(DVec3::new(2.0, 2.0, 1.0)),
+        ));
+        w.spawn((
+            Light::spot(Vec3::new(0.0, -1.0, -0.3), 25f32.to_radians(), 4.0),
+            Transform::from_translation(DVec3::new(-1.5, 3.0, 1.0)),
+        ));
+        w.spawn((
+            Light {
+                range: Some(LightRange {
+                    radius: 3.0,
+                    window: RangeWindow::Hard,
+                }),
+                ..Light::point()
+            },
+            Transform::from_translation(DVec3::new(1.0, 0.5, 2.0)),
+        ));
+        let mut schedule = Schedule::default();
+        schedule.add_systems(crate::transform::propagate_transforms);
+        schedule.run(&mut w);
+        let start = std::time::Instant::now();
+        let img = render_reference(&mut w, 320, 240).unwrap();
+        let elapsed = start.elapsed();
+        eprintln!(
+            "reference 320x240, sphere 32x16 + plane, 4 lights: {:?}, masked {:.3}",
+            elapsed,
+            img.masked_fraction()
+        );
+        assert!(
+            img.color
+                .iter()
+                .flatten()
+                .all(|c| c.is_finite() && (0.0..=1.0).contains(c))
+        );
+        let covered = img.covered.iter().filter(|&&c| c).count() as f64 / img.covered.len() as f64;
+        assert!(covered > 0.5, "covered {covered}");
+        let f = img.masked_fraction();
+        assert!(f > 0.005 && f < 0.25, "masked fraction {f}");
+        assert_eq!(img.to_srgb8().len(), 320 * 240 * 4);
+        assert_eq!(img.mask_rgba8().len(), 320 * 240 * 4);
+        if std::env::var_os("REFERENCE_PNG").is_some() {
+            let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../target");
+            image::save_buffer(
+                dir.join("reference.png"),
+                &img.to_srgb8(),
+                320,
+                240,
+                image::ColorType::Rgba8,
+            )
+            .unwrap();
+            image::save_buffer(
+                dir.join("reference_mask.png"),
+                &img.mask_rgba8(),
+                320,
+                240,
+                image::ColorType::Rgba8,
+            )
+            .unwrap();
+        }
+    }
 }

@@ -108,7 +108,7 @@ pub enum SceneError {
         /// The texture path as written in the scene file.
         path: String,
         /// The decoder's error (names the resolved path).
-        source: TextureError,
+        source: Box<TextureError>,
     },
     /// A generated mesh failed validation.
     #[error("{file}: object \"{object}\": mesh: {source}")]
@@ -1209,6 +1209,11 @@ impl Builder<'_> {
                         format!("parent cycle: {}", chain.join(" -> ")),
                     ));
                 }
+                if chain[1..chain.len() - 1].contains(&cur.as_str()) {
+                    // A cycle above this node, not through it: reported when
+                    // one of its members is visited.
+                    break;
+                }
                 if chain.len() > MAX_HIERARCHY_DEPTH + 1 {
                     return Err(at.err(
                         "parent",
@@ -1262,7 +1267,7 @@ impl Builder<'_> {
                                 material: name.clone(),
                                 field: spec.field,
                                 path: spec.path.clone(),
-                                source,
+                                source: Box::new(source),
                             }
                         })?);
                         cache.insert(key, d.clone());
@@ -1834,6 +1839,47 @@ mod tests {
     }
 
     #[test]
+    fn the_documented_example_loads() {
+        let doc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/scene-format.md");
+        let doc = std::fs::read_to_string(doc).unwrap();
+        let start = doc.rfind("```ron\n").expect("a ron block") + "```ron\n".len();
+        let len = doc[start..].find("```").unwrap();
+        // Resolved as if it sat in assets/scenes/, like the shipped scenes.
+        let s = parse_scene_str(
+            &doc[start..start + len],
+            &scenes_dir().join("doc_example.ron"),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.objects.len(), 4);
+        assert_eq!(s.lights.len(), 3);
+        assert_eq!(s.settings.tone_mapping, ToneMapping::Reinhard);
+    }
+
+    #[test]
+    fn struct_names_are_optional() {
+        let s = parse(
+            "Scene(camera: Camera(transform: Transform(translation: [0, 0, 1])), \
+             settings: Settings(exposure: 2), render: Render(msaa: 4), \
+             materials: { \"m\": Material(alpha_mode: Blend) }, \
+             objects: [Object(name: \"o\", mesh: Cube(size: 1), material: \"m\")], \
+             lights: [Light(name: \"l\", kind: Point, attenuation: Attenuation(kl: 1), \
+                            range: Range(radius: 2), mobility: Static()) ])",
+        )
+        .unwrap();
+        assert_eq!(s.settings.exposure, 2.0);
+        assert_eq!(s.render.msaa, 4);
+        assert_eq!(s.objects[0].material.alpha_mode, AlphaMode::Blend);
+        assert_eq!(
+            s.lights[0].light.mobility,
+            Mobility::Static {
+                mode: BakeMode::Baked,
+                layer: LightLayer::Base
+            }
+        );
+        assert!(parse("Scene(render: Camera(msaa: 4))").is_err());
+    }
+
+    #[test]
     fn defaults_fill_an_almost_empty_scene() {
         let s = parse("Scene(objects: [(name: \"a\", mesh: Cube(size: 1))], lights: [(name: \"l\", kind: Point)])")
             .unwrap();
@@ -2313,6 +2359,34 @@ mod tests {
         let text = "Scene(objects: [(name: \"o\", mesh: Cube(size: 1), parent: \"l\")], \
                     lights: [(name: \"l\", kind: Point, parent: \"o\")])";
         assert_invalid(text, "object \"o\"", "parent");
+        // A cycle above a node is reported on a member of the cycle.
+        let text = "Scene(objects: [\
+            (name: \"leaf\", mesh: Cube(size: 1), parent: \"x\"), \
+            (name: \"x\", mesh: Cube(size: 1), parent: \"y\"), \
+            (name: \"y\", mesh: Cube(size: 1), parent: \"x\")])";
+        let m = assert_invalid(text, "object \"x\"", "parent");
+        assert!(m.contains("cycle: x -> y -> x"), "{m}");
+    }
+
+    #[test]
+    fn rejects_hierarchies_deeper_than_propagation_follows() {
+        let deep = |n: usize| {
+            let mut objects = vec!["(name: \"o0\", mesh: Cube(size: 1))".to_string()];
+            for i in 1..=n {
+                objects.push(format!(
+                    "(name: \"o{i}\", mesh: Cube(size: 1), parent: \"o{}\")",
+                    i - 1
+                ));
+            }
+            format!("Scene(objects: [{}])", objects.join(", "))
+        };
+        assert!(parse(&deep(MAX_HIERARCHY_DEPTH)).is_ok());
+        let m = assert_invalid(
+            &deep(MAX_HIERARCHY_DEPTH + 1),
+            &format!("object \"o{}\"", MAX_HIERARCHY_DEPTH + 1),
+            "parent",
+        );
+        assert!(m.contains("deeper"), "{m}");
     }
 
     #[test]

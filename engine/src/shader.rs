@@ -78,8 +78,9 @@ impl ShaderKey {
                 alpha_blend: b(6),
                 two_sided: b(7),
             };
-            let valid = !(key.alpha_mask && key.alpha_blend)
-                && !(key.gloss_from_specular_alpha && !key.specular_map);
+            let exclusive_alpha = !(key.alpha_mask && key.alpha_blend);
+            let gloss_has_map = key.specular_map || !key.gloss_from_specular_alpha;
+            let valid = exclusive_alpha && gloss_has_map;
             valid.then_some(key)
         })
     }
@@ -154,14 +155,14 @@ pub fn preprocess(source: &str, defs: &[&str]) -> Result<String, ShaderError> {
             let parent = active(&stack);
             stack.push((!defs.contains(&name.trim()), parent));
         } else if t == "#else" {
-            let top = stack
-                .last_mut()
-                .ok_or_else(|| ShaderError::Preprocess(format!("line {}: #else without #ifdef", no + 1)))?;
+            let top = stack.last_mut().ok_or_else(|| {
+                ShaderError::Preprocess(format!("line {}: #else without #ifdef", no + 1))
+            })?;
             top.0 = !top.0;
         } else if t == "#endif" {
-            stack
-                .pop()
-                .ok_or_else(|| ShaderError::Preprocess(format!("line {}: #endif without #ifdef", no + 1)))?;
+            stack.pop().ok_or_else(|| {
+                ShaderError::Preprocess(format!("line {}: #endif without #ifdef", no + 1))
+            })?;
         } else if t.starts_with('#') {
             return Err(ShaderError::Preprocess(format!(
                 "line {}: unknown directive `{t}`",
@@ -208,7 +209,7 @@ pub fn validate(source: &str, key_name: &str) -> Result<naga::Module, ShaderErro
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gather::{GpuLight, LightHeader, LIGHT_HEADER_SIZE, LIGHT_STRIDE};
+    use crate::gather::{GpuLight, LIGHT_HEADER_SIZE, LIGHT_STRIDE, LightHeader};
     use crate::gpu::{ObjectUniform, ViewUniform};
 
     #[test]
@@ -281,8 +282,11 @@ mod tests {
     #[test]
     fn rust_layouts_match_naga_reflection() {
         let cap = 7;
-        let module = validate(&compose_forward(&ShaderKey::default(), cap).unwrap(), "default")
-            .unwrap();
+        let module = validate(
+            &compose_forward(&ShaderKey::default(), cap).unwrap(),
+            "default",
+        )
+        .unwrap();
         let (members, span) = reflect(&module, "Light");
         assert_eq!(
             members,
@@ -315,7 +319,10 @@ mod tests {
         );
         header.push(("lights".into(), LIGHT_HEADER_SIZE as u32));
         assert_eq!(members, header);
-        assert_eq!(span as usize, LIGHT_HEADER_SIZE + cap as usize * LIGHT_STRIDE);
+        assert_eq!(
+            span as usize,
+            LIGHT_HEADER_SIZE + cap as usize * LIGHT_STRIDE
+        );
 
         let (members, span) = reflect(&module, "ViewUniform");
         assert_eq!(

@@ -11,16 +11,29 @@ use bevy_ecs::prelude::*;
 
 use crate::components::{GlobalTransform, Transform};
 
+/// Root entities (no parent) as [`propagate_transforms`] reads them.
+pub type RootQuery = (Entity, Ref<'static, Transform>, Option<&'static Children>);
+/// Child entities as [`propagate_transforms`] reads them.
+pub type NodeQuery = (
+    Ref<'static, Transform>,
+    Ref<'static, ChildOf>,
+    Option<&'static Children>,
+);
+
 /// Recomputes [`GlobalTransform`] for every entity whose own or any
 /// ancestor's [`Transform`] (or parent link) changed. A host with its own
 /// propagation can leave this system out and write `GlobalTransform` itself.
 pub fn propagate_transforms(
-    roots: Query<(Entity, Ref<Transform>, Option<&Children>), Without<ChildOf>>,
-    nodes: Query<(Ref<Transform>, Ref<ChildOf>, Option<&Children>)>,
+    roots: Query<RootQuery, Without<ChildOf>>,
+    nodes: Query<NodeQuery>,
     mut globals: Query<&mut GlobalTransform>,
 ) {
     for (entity, transform, children) in &roots {
         let changed = transform.is_changed();
+        if !changed && children.is_none() {
+            // The common case: an unmoved leaf costs one tick comparison.
+            continue;
+        }
         let world_from_local = transform.to_affine();
         if changed {
             set_if_different(&mut globals, entity, world_from_local);
@@ -40,7 +53,7 @@ fn propagate(
     entity: Entity,
     world_from_parent: glam::DAffine3,
     parent_changed: bool,
-    nodes: &Query<(Ref<Transform>, Ref<ChildOf>, Option<&Children>)>,
+    nodes: &Query<NodeQuery>,
     globals: &mut Query<&mut GlobalTransform>,
     depth: usize,
 ) {

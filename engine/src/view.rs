@@ -35,6 +35,9 @@ pub struct View {
     pub clip_from_relative: DMat4,
     /// Target width and height in pixels.
     pub size: (u32, u32),
+    /// The six frustum planes in camera-relative space (see
+    /// [`View::frustum_planes`]), computed once per view.
+    pub planes: [DVec4; 6],
 }
 
 impl View {
@@ -72,6 +75,7 @@ impl View {
         let view_from_relative = world_from_view_rot.transpose();
         let aspect = width.max(1) as f64 / height.max(1) as f64;
         let clip_from_view = projection.clip_from_view(aspect);
+        let clip_from_relative = clip_from_view * view_from_relative;
         View {
             camera,
             projection,
@@ -79,32 +83,23 @@ impl View {
             forward: -back,
             view_from_relative,
             clip_from_view,
-            clip_from_relative: clip_from_view * view_from_relative,
+            clip_from_relative,
             size: (width, height),
+            planes: planes_of(&clip_from_relative),
         }
     }
 
     /// The six frustum planes in camera-relative space, each `(n, d)` with
     /// `dot(n, p) + d >= 0` inside and `|n| = 1`.
     pub fn frustum_planes(&self) -> [DVec4; 6] {
-        let m = self.clip_from_relative;
-        let r0 = m.row(0);
-        let r1 = m.row(1);
-        let r2 = m.row(2);
-        let r3 = m.row(3);
-        // wgpu clip space: -w <= x, y <= w and 0 <= z <= w.
-        let planes = [r3 + r0, r3 - r0, r3 + r1, r3 - r1, r2, r3 - r2];
-        planes.map(|p| {
-            let len = p.truncate().length();
-            if len > 0.0 { p / len } else { p }
-        })
+        self.planes
     }
 
     /// Conservative distance from a camera-relative point to the view
     /// frustum: the largest distance outside any plane (0 inside). Never more
     /// than the true distance.
     pub fn distance_to_frustum(&self, relative: DVec3) -> f64 {
-        self.frustum_planes()
+        self.planes
             .iter()
             .map(|p| -(p.truncate().dot(relative) + p.w))
             .fold(0.0, f64::max)
@@ -112,8 +107,22 @@ impl View {
 
     /// Whether a camera-relative sphere may intersect the frustum.
     pub fn sphere_visible(&self, center: DVec3, radius: f64) -> bool {
-        self.frustum_planes()
+        self.planes
             .iter()
             .all(|p| p.truncate().dot(center) + p.w >= -radius)
     }
+}
+
+/// Frustum planes of a `clip_from_relative` matrix, normalised.
+fn planes_of(m: &DMat4) -> [DVec4; 6] {
+    let r0 = m.row(0);
+    let r1 = m.row(1);
+    let r2 = m.row(2);
+    let r3 = m.row(3);
+    // wgpu clip space: -w <= x, y <= w and 0 <= z <= w.
+    let planes = [r3 + r0, r3 - r0, r3 + r1, r3 - r1, r2, r3 - r2];
+    planes.map(|p| {
+        let len = p.truncate().length();
+        if len > 0.0 { p / len } else { p }
+    })
 }

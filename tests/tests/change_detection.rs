@@ -1,0 +1,161 @@
+//! Every GPU write goes through the counting uploader: an unchanged frame
+//! writes nothing, a light change writes header + count * stride bytes (not
+//! the whole capacity), a despawn writes only what it must, objects outside
+//! the frustum are not drawn, and wgpu errors come back typed.
+
+use glam::{DVec3, Vec3};
+use phong_engine::components::*;
+use phong_engine::gather::{LIGHT_HEADER_SIZE, LIGHT_STRIDE};
+use phong_engine::gpu::{GpuError, Renderer, UploadStats};
+use phong_tests::{FLOAT, Scene, build};
+
+fn stats(s: &Scene) -> UploadStats {
+    s.world.resource::<Renderer>().upload_stats()
+}
+
+fn delta(a: UploadStats, b: UploadStats) -> (u64, u64) {
+    (b.writes - a.writes, b.bytes - a.bytes)
+}
+
+fn scene() -> (
+    Scene,
+    Vec<bevy_ecs::entity::Entity>,
+    bevy_ecs::entity::Entity,
+) {
+    let mut s = Scene::new(96, 96);
+    let cam = build::perspective(&mut s.world, DVec3::new(0.0, 2.0, 4.0), DVec3::ZERO, 60.0);
+    build::plane(&mut s.world, 4.0, 2, build::material(0.8, 0.2, 8.0));
+    build::sphere(
+        &mut s.world,
+        DVec3::new(0.0, 0.5, 0.0),
+        0.5,
+        build::material(0.5, 0.5, 32.0),
+    );
+    let lights = (0..3)
+        .map(|i| build::point_light(&mut s.world, DVec3::new(i as f64, 1.0, 0.0), Light::point()))
+        .collect();
+    (s, lights, cam)
+}
+
+#[test]
+fn unchanged_frames_write_nothing() {
+    let (mut s, _, _) = scene();
+    s.gpu_srgb8();
+    let before = stats(&s);
+    for _ in 0..3 {
+        s.gpu_srgb8();
+    }
+    assert_eq!(
+        delta(before, stats(&s)),
+        (0, 0),
+        "an unchanged frame wrote to the GPU"
+    );
+}
+
+#[test]
+fn a_light_change_uploads_count_times_stride_not_the_capacity() {
+    let (mut s, lights, _) = scene();
+    s.gpu_srgb8();
+    let before = stats(&s);
+    s.world.get_mut::<Light>(lights[1]).unwrap().diffuse = Vec3::new(0.5, 0.2, 0.1);
+    s.update();
+    let d = delta(before, stats(&s));
+    assert_eq!(d, (1, (LIGHT_HEADER_SIZE + 3 * LIGHT_STRIDE) as u64));
+    let capacity = s.world.resource::<Renderer>().light_capacity() as usize;
+    assert!(
+        capacity > 3 * 10,
+        "capacity {capacity} should dwarf the 3 lights"
+    );
+}
+
+#[test]
+fn despawning_a_light_rewrites_the_block_once_then_nothing() {
+    let (mut s, lights, _) = scene();
+    s.gpu_srgb8();
+    let before = stats(&s);
+    s.world.despawn(lights[0]);
+    s.update();
+    assert_eq!(
+        delta(before, stats(&s)),
+        (1, (LIGHT_HEADER_SIZE + 2 * LIGHT_STRIDE) as u64)
+    );
+    let mid = stats(&s);
+    s.update();
+    s.update();
+    assert_eq!(delta(mid, stats(&s)), (0, 0));
+}
+
+#[test]
+fn despawning_an_object_writes_nothing_and_stops_drawing_it() {
+    let (mut s, _, _) = scene();
+    s.gpu_srgb8();
+    let drawn = s.world.resource::<Renderer>().draws.opaque.len();
+    let victim = *s.world.resource::<Renderer>().draws.opaque.last().unwrap();
+    let before = stats(&s);
+    s.world.despawn(victim);
+    s.update();
+    s.update();
+    assert_eq!(delta(before, stats(&s)), (0, 0));
+    assert_eq!(s.world.resource::<Renderer>().draws.opaque.len(), drawn - 1);
+}
+
+#[test]
+fn moving_the_camera_rewrites_what_is_camera_relative_once() {
+    let (mut s, _, cam) = scene();
+    s.gpu_srgb8();
+    let before = stats(&s);
+    s.world.get_mut::<Transform>(cam).unwrap().translation.x += 0.5;
+    s.update();
+    // 2 objects and the light block (all camera-relative); the view
+    // uniform holds only the camera's rotation and projection, so a pure
+    // translation leaves it unchanged.
+    assert_eq!(delta(before, stats(&s)).0, 3);
+    s.world.get_mut::<Transform>(cam).unwrap().rotation *= glam::DQuat::from_rotation_y(0.1);
+    let mid = stats(&s);
+    s.update();
+    assert_eq!(
+        delta(mid, stats(&s)).0,
+        1,
+        "a rotation rewrites the view uniform only"
+    );
+    let mid = stats(&s);
+    s.update();
+    assert_eq!(delta(mid, stats(&s)), (0, 0));
+}
+
+#[test]
+fn objects_outside_the_frustum_are_not_drawn() {
+    let (mut s, _, _) = scene();
+    build::sphere(
+        &mut s.world,
+        DVec3::new(0.0, 0.5, 20.0),
+        0.5,
+        build::material(1.0, 0.0, 1.0),
+    );
+    s.update();
+    let r = s.world.resource::<Renderer>();
+    assert_eq!(r.draws.culled, 1);
+    assert_eq!(r.draws.opaque.len(), 2);
+}
+
+#[test]
+fn pipelines_are_built_only_for_reachable_permutations() {
+    let (mut s, _, _) = scene();
+    s.gpu_srgb8();
+    assert_eq!(s.world.resource::<Renderer>().built_shader_keys().len(), 1);
+}
+
+#[test]
+fn wgpu_validation_errors_are_returned_typed() {
+    let (mut s, _, _) = scene();
+    s.world.resource_mut::<RenderSettings>().msaa = 4;
+    s.update();
+    // A multisampled Rgba32Float target needs a feature lavapipe's default
+    // device does not enable: wgpu reports a validation error.
+    let target = phong_engine::gpu::OffscreenTarget::new(&s.ctx, s.size, FLOAT);
+    let r = s
+        .world
+        .resource_mut::<Renderer>()
+        .render(&target.view, FLOAT, s.size);
+    assert!(matches!(r, Err(GpuError::Wgpu { .. })), "{r:?}");
+}
