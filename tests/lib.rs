@@ -114,6 +114,13 @@ impl Scene {
             reference,
         };
         c.write_images();
+        eprintln!(
+            "accuracy {name}: mean {:.3}/255, max {}/255, FLIP {:.5}, masked {:.1}%",
+            c.diff.mean_abs,
+            c.diff.max_abs,
+            c.diff.flip_mean,
+            100.0 * c.diff.masked as f64 / (self.size.0 * self.size.1) as f64
+        );
         c
     }
 
@@ -124,10 +131,10 @@ impl Scene {
         let reference = self.reference();
         let mut max = 0.0f64;
         let mut worst = 0;
-        for (i, g) in gpu.iter().enumerate() {
-            for c in 0..3 {
-                assert!(g[c].is_finite(), "non-finite GPU value at pixel {i}");
-                let e = (g[c] as f64 - reference.color[i][c]).abs();
+        for (i, (g, r)) in gpu.iter().zip(&reference.color).enumerate() {
+            for (gc, rc) in g.iter().zip(r) {
+                assert!(gc.is_finite(), "non-finite GPU value at pixel {i}");
+                let e = (*gc as f64 - rc).abs();
                 if !reference.mask[i] && e > max {
                     max = e;
                     worst = i;

@@ -19,7 +19,7 @@ fn scene(n: usize, capacity: u32) -> (World, Schedule) {
     ));
     for i in 0..n {
         let x = (i % 100) as f64 - 50.0;
-        let z = (i / 100) as f64 * -1.0;
+        let z = -((i / 100) as f64);
         let mut l = Light::point();
         l.diffuse = Vec3::splat(0.5 + (i % 7) as f32 * 0.1);
         l.attenuation = Attenuation::INVERSE_SQUARE;
@@ -46,9 +46,10 @@ fn bench(c: &mut Criterion) {
         group.throughput(Throughput::Elements(n as u64));
         // Capacity large enough for all: the rebuild without selection.
         let (mut world, mut schedule) = scene(n, n as u32);
+        let mut lights = world.query::<&mut Light>();
         group.bench_with_input(BenchmarkId::new("all_changed", n), &n, |b, _| {
             b.iter(|| {
-                for mut l in world.query::<&mut Light>().iter_mut(&mut world) {
+                for mut l in lights.iter_mut(&mut world) {
                     l.set_changed();
                 }
                 schedule.run(&mut world);
@@ -68,9 +69,10 @@ fn bench(c: &mut Criterion) {
     // rebuild including importance selection.
     let (mut world, mut schedule) = scene(10_000, 682);
     group.throughput(Throughput::Elements(10_000));
+    let mut lights = world.query::<&mut Light>();
     group.bench_function("all_changed_over_capacity/10000", |b| {
         b.iter(|| {
-            for mut l in world.query::<&mut Light>().iter_mut(&mut world) {
+            for mut l in lights.iter_mut(&mut world) {
                 l.set_changed();
             }
             schedule.run(&mut world);

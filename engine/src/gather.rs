@@ -165,6 +165,7 @@ pub struct GatheredLights {
     kept: HashSet<Entity>,
     warned_over_capacity: bool,
     scratch: Vec<Candidate>,
+    order_scratch: Vec<(u64, u32)>,
 }
 
 impl GatheredLights {
@@ -186,8 +187,7 @@ pub const HYSTERESIS: f64 = 1.5;
 #[derive(Clone, Debug)]
 struct Candidate {
     entity: Entity,
-    partition: u8,
-    kind: u32,
+    order: u64,
     importance: f64,
     light: GpuLight,
 }
@@ -347,6 +347,8 @@ pub fn rebuild<'a>(
 ) {
     out.rebuilds += 1;
     let camera = view.map_or(DVec3::ZERO, |v| v.camera_position);
+    // Importance is only needed when the lights may not fit.
+    let may_overflow = lights.size_hint().1.is_none_or(|n| n > capacity);
     let mut ambient = settings.ambient;
     let mut candidates = std::mem::take(&mut out.scratch);
     candidates.clear();
@@ -361,46 +363,64 @@ pub fn rebuild<'a>(
             culled += 1;
             continue;
         }
-        let (partition, kind) = order_key(light);
         candidates.push(Candidate {
             entity,
-            partition,
-            kind,
-            importance: importance(light, rel, view),
+            order: order_key(light, entity),
+            importance: if may_overflow {
+                importance(light, rel, view)
+            } else {
+                0.0
+            },
             light: pack_light(light, global, camera),
         });
     }
     let dropped = select(&mut candidates, capacity, out);
-    candidates.sort_unstable_by_key(|c| (c.partition, c.kind, c.entity));
-
+    // Sort small (key, index) pairs, not the 128-byte candidates.
+    let mut order = std::mem::take(&mut out.order_scratch);
+    order.clear();
+    order.extend(
+        candidates
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (c.order, i as u32)),
+    );
+    if !order.is_sorted() {
+        order.sort_unstable();
+    }
+    let dynamic_count = order.iter().take_while(|(k, _)| k >> 63 == 0).count() as u32;
     let header = LightHeader {
         ambient: ambient.to_array(),
-        count: candidates.len() as u32,
-        dynamic_count: candidates.iter().filter(|c| c.partition == 0).count() as u32,
-        static_count: candidates.iter().filter(|c| c.partition == 1).count() as u32,
+        count: order.len() as u32,
+        dynamic_count,
+        static_count: order.len() as u32 - dynamic_count,
         _pad: [0; 2],
     };
-    let same = header == out.header
-        && candidates.len() == out.lights.len()
-        && candidates
-            .iter()
-            .zip(&out.lights)
-            .all(|(c, l)| c.light == *l);
-    if !same {
+    // Write in shader order, noting whether anything differs.
+    let mut changed = header != out.header || out.lights.len() != order.len();
+    out.lights.resize(order.len(), GpuLight::zeroed());
+    out.entities.clear();
+    for (slot, &(_, i)) in out.lights.iter_mut().zip(&order) {
+        let c = &candidates[i as usize];
+        if *slot != c.light {
+            *slot = c.light;
+            changed = true;
+        }
+        out.entities.push(c.entity);
+    }
+    if changed {
         out.header = header;
-        out.lights.clear();
-        out.lights.extend(candidates.iter().map(|c| c.light));
         out.version += 1;
     }
-    out.entities.clear();
-    out.entities.extend(candidates.iter().map(|c| c.entity));
     out.culled = culled;
     out.dropped = dropped;
     out.scratch = candidates;
+    out.order_scratch = order;
 }
 
-fn order_key(light: &Light) -> (u8, u32) {
-    let partition = match light.mobility {
+/// The packing order as one integer: partition (dynamic 0, static 1) in
+/// the top bit, then the kind code, then the entity index (the stable id).
+fn order_key(light: &Light, entity: Entity) -> u64 {
+    let partition: u64 = match light.mobility {
         Mobility::Dynamic => 0,
         Mobility::Static { .. } => 1,
     };
@@ -408,8 +428,8 @@ fn order_key(light: &Light) -> (u8, u32) {
         LightKind::Directional { .. } => kind::DIRECTIONAL,
         LightKind::Point => kind::POINT,
         LightKind::Spot { .. } => kind::SPOT,
-    };
-    (partition, k)
+    } as u64;
+    (partition << 63) | (k << 32) | entity.index_u32() as u64
 }
 
 /// Keeps the `capacity` most important candidates (with the hysteresis
@@ -435,7 +455,9 @@ fn select(candidates: &mut Vec<Candidate>, capacity: usize, out: &mut GatheredLi
             c.importance
         }
     };
-    candidates.sort_unstable_by(|a, b| {
+    // Partial selection (linear time): the first `capacity` after this are
+    // the most important; their order does not matter (packing sorts).
+    candidates.select_nth_unstable_by(capacity, |a, b| {
         score(b)
             .total_cmp(&score(a))
             .then_with(|| a.entity.cmp(&b.entity))

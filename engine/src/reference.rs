@@ -85,7 +85,7 @@ pub struct ReferenceImage {
     /// Height in pixels.
     pub height: u32,
     /// Final linear RGB per pixel, row-major top to bottom: exposure applied,
-    /// tone mapped, clamped to [0,1]. Background pixels hold
+    /// tone mapped, clamped to `[0, 1]`. Background pixels hold
     /// `SceneSettings.background` (clamped, no exposure).
     pub color: Vec<[f64; 3]>,
     /// true where comparisons must skip the pixel (within 1 pixel of a
@@ -225,7 +225,7 @@ impl Mips {
         let size = DVec2::new(self.levels[0].w as f64, self.levels[0].h as f64);
         let rho = (duv_dx * size).length().max((duv_dy * size).length());
         let lambda = rho.log2();
-        if !(lambda > 0.0) {
+        if lambda.is_nan() || lambda <= 0.0 {
             return self.bilinear(0, uv);
         }
         let last = (self.levels.len() - 1) as f64;
@@ -411,7 +411,7 @@ fn shade(
                 let w = (1.0 - q * q * q * q).clamp(0.0, 1.0);
                 (w * w, true, false)
             }
-            (Some(d), Some((r, RangeWindow::Hard))) => (1.0, d <= r * 100.0, true),
+            (Some(d), Some((r, RangeWindow::Hard))) => (1.0, d <= r, true),
             _ => (1.0, true, false),
         };
         // spot: the factor; cone_value: the factor as if inside the cone.
@@ -994,8 +994,9 @@ fn bin(objs: &[Obj], order: &[usize], bands: usize) -> Vec<Vec<(u32, u32)>> {
             if t.x0 > t.x1 || t.y0 > t.y1 {
                 continue;
             }
-            for band in (t.y0 as usize / BAND)..=(t.y1 as usize / BAND) {
-                bins[band].push((oi as u32, ti as u32));
+            let (b0, b1) = (t.y0 as usize / BAND, t.y1 as usize / BAND);
+            for band in &mut bins[b0..=b1] {
+                band.push((oi as u32, ti as u32));
             }
         }
     }
@@ -1145,7 +1146,7 @@ pub fn render_reference(
                         }
                         let z = t.depth(t.bary(pxf, pyf));
                         let p = &mut row[x as usize];
-                        if !(z > p.depth) {
+                        if z.is_nan() || z <= p.depth {
                             continue;
                         }
                         if let Some(cutoff) = cutoff {
@@ -1215,7 +1216,7 @@ pub fn render_reference(
                             }
                             let z = t.depth(t.bary(pxf, pyf));
                             let p = &mut row[x as usize];
-                            if !(z > p.depth) {
+                            if z.is_nan() || z <= p.depth {
                                 continue;
                             }
                             let (src, alpha, layer, short) =
@@ -1272,8 +1273,7 @@ pub fn render_reference(
             };
             let x0 = (xa - 0.5).ceil().clamp(0.0, w as f64) as usize;
             let x1 = ((xb - 0.5).floor().clamp(-1.0, w as f64 - 1.0) + 1.0) as usize;
-            for x in x0..x1 {
-                let p = &mut row[x];
+            for (x, p) in row.iter_mut().enumerate().take(x1).skip(x0) {
                 if p.marked || !p.layers.iter().any(|l| l.obj == oi) {
                     continue;
                 }
@@ -2087,6 +2087,127 @@ mod tests {
                 image::ColorType::Rgba8,
             )
             .unwrap();
+        }
+    }
+
+    #[test]
+    fn a_seam_of_duplicated_vertices_is_masked_even_where_triangles_share_a_vertex() {
+        let mut w = world(settings(1.0));
+        ortho_camera(&mut w, DVec3::new(0.0, 10.0, 0.0), DVec3::NEG_Z, 4.0);
+        let white = [1.0, 1.0, 1.0, 1.0];
+        let mesh = MeshData {
+            positions: vec![
+                [-1.0, 0.0, -1.0],
+                [1.0, 0.0, -1.0],
+                [1.0, 0.0, 1.0],
+                [1.0, 0.0, 1.0],
+                [-1.0, 0.0, 1.0],
+            ],
+            normals: vec![[0.0, 1.0, 0.0]; 5],
+            uv0: vec![[0.0, 0.0]; 5],
+            colors: Some(vec![
+                white,
+                white,
+                [1.0, 0.0, 0.0, 1.0],
+                [0.0, 0.0, 1.0, 1.0],
+                white,
+            ]),
+            // Two triangles sharing only vertex 0; the diagonal 0-2 is a
+            // colour seam (vertices 2 and 3 coincide).
+            indices: vec![0, 2, 1, 0, 4, 3],
+            ..MeshData::default()
+        };
+        w.spawn((
+            Mesh::new(mesh),
+            PhongMaterial {
+                two_sided: true,
+                ..material()
+            },
+            Transform::default(),
+        ));
+        let img = render(&mut w, 32, 32);
+        // World (x, z) -> pixel: px = 8 x + 16, py = 8 z + 16.
+        let (a, b) = (DVec2::new(8.0, 8.0), DVec2::new(24.0, 24.0));
+        let mut near = 0;
+        for y in 0..32u32 {
+            for x in 0..32u32 {
+                let p = DVec2::new(x as f64 + 0.5, y as f64 + 0.5);
+                let i = (y * 32 + x) as usize;
+                if distance_to_segment(p, a, b) <= 1.0 {
+                    assert!(img.mask[i], "seam pixel {x},{y} masked");
+                    near += 1;
+                } else if distance_to_segment(p, a, b) > 2.0
+                    && img.covered[i]
+                    && p.x > 11.0
+                    && p.x < 21.0
+                    && p.y > 11.0
+                    && p.y < 21.0
+                {
+                    assert!(!img.mask[i], "pixel {x},{y} away from the seam not masked");
+                }
+            }
+        }
+        assert!(near > 20);
+    }
+
+    #[test]
+    fn a_pixel_centre_on_a_shared_edge_is_drawn_once() {
+        // A blended quad whose diagonal passes exactly through pixel centres
+        // (an unrotated camera keeps every coordinate exact): blending twice
+        // there would darken the diagonal, missing it would leave a hole.
+        let mut w = world(SceneSettings {
+            ambient: Vec3::ONE,
+            background: Vec3::splat(1.0),
+            ..SceneSettings::default()
+        });
+        w.spawn((
+            Camera {
+                projection: Projection::Orthographic {
+                    height: 4.0,
+                    near: 0.1,
+                    far: 100.0,
+                },
+                active: true,
+            },
+            Transform::from_translation(DVec3::new(0.0, 0.0, 10.0)),
+        ));
+        // Half a pixel (1/16 m) off the grid: corners at pixel centres.
+        let o = 0.0625;
+        let mesh = MeshData {
+            positions: vec![
+                [-1.0 + o, -1.0 + o, 0.0],
+                [1.0 + o, -1.0 + o, 0.0],
+                [-1.0 + o, 1.0 + o, 0.0],
+                [1.0 + o, 1.0 + o, 0.0],
+            ],
+            normals: vec![[0.0, 0.0, 1.0]; 4],
+            uv0: vec![[0.0, 0.0]; 4],
+            indices: vec![0, 1, 2, 1, 3, 2],
+            ..MeshData::default()
+        };
+        w.spawn((
+            Mesh::new(mesh),
+            PhongMaterial {
+                ambient: Vec3::ZERO,
+                diffuse: Vec3::ZERO,
+                specular: Vec3::ZERO,
+                alpha: 0.5,
+                alpha_mode: AlphaMode::Blend,
+                ..PhongMaterial::default()
+            },
+            Transform::default(),
+        ));
+        let img = render(&mut w, 32, 32);
+        for i in 0..img.color.len() {
+            if img.covered[i] && !img.mask[i] {
+                assert_close(img.color[i], DVec3::splat(0.5), 0.0, "blended once");
+            }
+        }
+        // The shared edge runs from pixel centre (24.5, 23.5) to (8.5, 7.5):
+        // x = y + 1. A pixel drawn twice or not at all would be masked.
+        for y in 10..21 {
+            let i = y * 32 + y + 1;
+            assert!(img.covered[i] && !img.mask[i], "diagonal pixel {}", y + 1);
         }
     }
 }

@@ -1839,10 +1839,10 @@ mod tests {
     }
 
     #[test]
-    fn the_documented_example_loads() {
-        let doc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/scene-format.md");
+    fn the_readme_example_loads() {
+        let doc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md");
         let doc = std::fs::read_to_string(doc).unwrap();
-        let start = doc.rfind("```ron\n").expect("a ron block") + "```ron\n".len();
+        let start = doc.find("```ron\n").expect("a ron block") + "```ron\n".len();
         let len = doc[start..].find("```").unwrap();
         // Resolved as if it sat in assets/scenes/, like the shipped scenes.
         let s = parse_scene_str(
