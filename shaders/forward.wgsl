@@ -1,6 +1,10 @@
-// The forward pass: per-fragment (Phong-shaded) multitextured Phong lighting.
-// Permutations come from `#ifdef` defs set by the pipeline key
-// (engine/src/shader.rs); the lighting itself is in phong.wgsl.
+// The forward pass: multitextured Phong lighting with three shading methods,
+// one per def: PHONG_SHADING (per fragment), GOURAUD_SHADING (light-only sums
+// D and S per vertex, interpolated) and FLAT_SHADING (one value per triangle
+// at its provoking vertex, which WebGPU defines as the FIRST vertex, with the
+// face normal). Other permutations come from `#ifdef` defs set by the
+// pipeline key (engine/src/shader.rs); the lighting itself is in phong.wgsl.
+// The maps are sampled per fragment in every method.
 
 // Rust: gpu::ViewUniform.
 struct ViewUniform {
@@ -65,6 +69,30 @@ struct VertexOut {
 #ifdef VERTEX_COLORS
     @location(4) color: vec4<f32>,
 #endif
+#ifdef GOURAUD_SHADING
+    // Light-only sums of the vertex, for its front side and (two-sided
+    // materials) its back side.
+    @location(5) d_front: vec3<f32>,
+    @location(6) s_front: vec3<f32>,
+#ifdef TWO_SIDED
+    @location(7) d_back: vec3<f32>,
+    @location(8) s_back: vec3<f32>,
+#endif
+#endif
+#ifdef FLAT_SHADING
+    // The provoking (first) vertex's camera-relative position.
+    @location(9) @interpolate(flat, first) flat_position: vec3<f32>,
+#endif
+}
+
+// V at a camera-relative point: to the eye, or -forward (orthographic, or
+// at the eye itself).
+fn view_vector(p: vec3<f32>) -> vec3<f32> {
+    let dist = length(p);
+    if view.orthographic == 0u && dist > 0.0 {
+        return -p / dist;
+    }
+    return -view.forward;
 }
 
 @vertex
@@ -79,6 +107,22 @@ fn vs_main(in: VertexIn) -> VertexOut {
     let n = object.normal_from_local * in.normal;
     let n2 = dot(n, n);
     out.normal = select(vec3<f32>(0.0), n * inverseSqrt(n2), n2 > 0.0);
+#ifdef GOURAUD_SHADING
+    let v = view_vector(out.relative);
+    // A zero vertex normal has no face to fall back on here: use V.
+    let nv = select(v, out.normal, n2 > 0.0);
+    let front = sum_lights(out.relative, nv, v, object.shininess);
+    out.d_front = front.diffuse;
+    out.s_front = front.specular;
+#ifdef TWO_SIDED
+    let back = sum_lights(out.relative, -nv, v, object.shininess);
+    out.d_back = back.diffuse;
+    out.s_back = back.specular;
+#endif
+#endif
+#ifdef FLAT_SHADING
+    out.flat_position = out.relative;
+#endif
     out.uv0 = in.uv0;
     out.uv1 = in.uv1;
 #ifdef VERTEX_COLORS
@@ -96,31 +140,17 @@ fn map_uv(row_u: vec4<f32>, row_v: vec4<f32>, uv0: vec2<f32>, uv1: vec2<f32>) ->
 @fragment
 fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @location(0) vec4<f32> {
     let p = in.relative;
-    // V: to the eye, or the constant -forward for an orthographic camera.
-    let dist = length(p);
-    var v = -view.forward;
-    if view.orthographic == 0u && dist > 0.0 {
-        v = -p / dist;
-    }
+    let v = view_vector(p);
     // Face normal from screen derivatives (computed in uniform control flow),
-    // turned to face the viewer: used when the interpolated normal vanishes.
+    // turned to face the viewer: the flat normal, and the fallback when the
+    // interpolated normal vanishes.
     let face = cross(dpdx(p), dpdy(p));
     let face_len = length(face);
-    var n = in.normal;
-    let n_len = length(n);
-    if n_len > 1e-12 {
-        n = n / n_len;
-    } else if face_len > 0.0 {
-        n = face / face_len;
-        n = select(-n, n, dot(n, v) >= 0.0);
-    } else {
-        n = v;
+    var n_face = v;
+    if face_len > 0.0 {
+        n_face = face / face_len;
+        n_face = select(-n_face, n_face, dot(n_face, v) >= 0.0);
     }
-#ifdef TWO_SIDED
-    if !front_facing {
-        n = -n;
-    }
-#endif
 
     var tex_d = vec4<f32>(1.0);
 #ifdef DIFFUSE_MAP
@@ -145,11 +175,39 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
     }
 #endif
 
+#ifdef PHONG_SHADING
+    var n = in.normal;
+    let n_len = length(n);
+    if n_len > 1e-12 {
+        n = n / n_len;
+    } else {
+        n = n_face;
+    }
+#ifdef TWO_SIDED
+    if !front_facing {
+        n = -n;
+    }
+#endif
     var shininess = object.shininess;
 #ifdef GLOSS_FROM_SPECULAR_ALPHA
     shininess = shininess * tex_s.a;
 #endif
     let terms = sum_lights(p, n, v, shininess);
+#endif
+#ifdef GOURAUD_SHADING
+    var terms = LightTerms(in.d_front, in.s_front);
+#ifdef TWO_SIDED
+    if !front_facing {
+        terms = LightTerms(in.d_back, in.s_back);
+    }
+#endif
+#endif
+#ifdef FLAT_SHADING
+    // One value per triangle: at the provoking vertex, with the face normal
+    // (already facing the viewer, so flipped on a two-sided back face).
+    let terms = sum_lights(in.flat_position, n_face, view_vector(in.flat_position), object.shininess);
+#endif
+
     let c_a = object.ambient * tex_d.rgb;
     let c_d = object.diffuse * tex_d.rgb;
     let c_s = object.specular * tex_s.rgb;

@@ -574,12 +574,39 @@ impl Default for SceneSettings {
     }
 }
 
-/// Per-fragment shading method.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+/// How lighting is evaluated over a triangle (`docs/lighting-model.md`,
+/// "Shading methods"). The maps are sampled per fragment in every method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default, PartialOrd, Ord)]
 pub enum ShadingMethod {
+    /// One lighting value per triangle, evaluated at its provoking vertex
+    /// (WebGPU: the FIRST vertex) with the triangle's face normal.
+    Flat,
+    /// Light-only sums D and S per vertex (material shininess n),
+    /// interpolated, combined with the maps per fragment.
+    Gouraud,
     /// Per-fragment Phong shading (the accuracy reference).
     #[default]
     Phong,
+}
+
+impl ShadingMethod {
+    /// All methods.
+    pub const ALL: [ShadingMethod; 3] = [Self::Flat, Self::Gouraud, Self::Phong];
+}
+
+/// Per-object choice of shading method (objects without it use
+/// [`RenderSettings::shading`]); [`RenderSettings::shading_override`] beats
+/// both.
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shading(pub ShadingMethod);
+
+/// The method an object is shaded with: the global override, else its own
+/// [`Shading`], else the default in [`RenderSettings`].
+pub fn effective_shading(settings: &RenderSettings, own: Option<&Shading>) -> ShadingMethod {
+    settings
+        .shading_override
+        .or(own.map(|s| s.0))
+        .unwrap_or(settings.shading)
 }
 
 /// Output settings for a render (a resource the host or scene file sets).
@@ -589,8 +616,11 @@ pub struct RenderSettings {
     pub width: u32,
     /// Target height in pixels.
     pub height: u32,
-    /// Shading method.
+    /// Shading method of objects without a [`Shading`] component.
     pub shading: ShadingMethod,
+    /// When set, every object is shaded with this method (switchable at run
+    /// time: the pipelines of all methods are built when objects appear).
+    pub shading_override: Option<ShadingMethod>,
     /// MSAA sample count: 1 or 4.
     pub msaa: u32,
 }
@@ -601,6 +631,7 @@ impl Default for RenderSettings {
             width: 320,
             height: 240,
             shading: ShadingMethod::Phong,
+            shading_override: None,
             msaa: 1,
         }
     }

@@ -22,7 +22,7 @@ use thiserror::Error;
 
 use crate::components::{
     AlphaMode, GlobalTransform, Mesh, MeshData, PhongMaterial, RenderSettings, SceneSettings,
-    TextureData, TextureRef, ToneMapping,
+    Shading, ShadingMethod, TextureData, TextureRef, ToneMapping, effective_shading,
 };
 use crate::gather::{ActiveView, GatheredLights, LIGHT_HEADER_SIZE, LIGHT_STRIDE};
 use crate::shader::{ShaderError, ShaderKey};
@@ -341,9 +341,10 @@ pub struct PipelineKey {
     pub format: wgpu::TextureFormat,
 }
 
-/// Which shader permutation a material on a mesh needs.
-pub fn shader_key(material: &PhongMaterial, mesh: &MeshData) -> ShaderKey {
+/// Which shader permutation a material on a mesh needs with a method.
+pub fn shader_key(material: &PhongMaterial, mesh: &MeshData, method: ShadingMethod) -> ShaderKey {
     ShaderKey {
+        method,
         diffuse_map: material.diffuse_map.is_some(),
         specular_map: material.specular_map.is_some(),
         emission_map: material.emission_map.is_some(),
@@ -461,7 +462,7 @@ impl Renderer {
                 label: Some("frame"),
                 entries: &[
                     uniform_entry(0, vf),
-                    uniform_entry(1, wgpu::ShaderStages::FRAGMENT),
+                    uniform_entry(1, vf), // lights: read per vertex by Gouraud shading
                 ],
             });
             let tex_entry = |binding| wgpu::BindGroupLayoutEntry {
@@ -831,6 +832,7 @@ impl Renderer {
             })
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn prepare_object(
         &mut self,
         entity: Entity,
@@ -838,6 +840,7 @@ impl Renderer {
         material: &PhongMaterial,
         global: &GlobalTransform,
         view: &View,
+        method: ShadingMethod,
     ) -> Result<(), GpuError> {
         let mesh_id = self.upload_mesh(&mesh.0);
         let textures = [
@@ -854,7 +857,7 @@ impl Renderer {
                 .as_ref()
                 .map(|t| self.upload_texture(t)),
         ];
-        let key = shader_key(material, &mesh.0);
+        let key = shader_key(material, &mesh.0, method);
         let mirrored = global.0.matrix3.determinant() < 0.0;
         let uniform = ObjectUniform::new(global, view.camera_position, material);
         let needs_bind = match self.objects.get(&entity) {
@@ -908,12 +911,17 @@ impl Renderer {
                 view_depth,
             },
         );
-        self.ensure_pipeline(PipelineKey {
-            shader: key,
-            mirrored,
-            samples: self.samples,
-            format: self.color_format,
-        })
+        // Every method's pipeline is built now, so switching methods at run
+        // time never stalls on pipeline creation.
+        for method in ShadingMethod::ALL {
+            self.ensure_pipeline(PipelineKey {
+                shader: ShaderKey { method, ..key },
+                mirrored,
+                samples: self.samples,
+                format: self.color_format,
+            })?;
+        }
+        Ok(())
     }
 
     fn build_draw_list(&mut self, view: Option<&View>) {
@@ -1094,6 +1102,7 @@ pub type ObjectQuery = (
     Ref<'static, Mesh>,
     Ref<'static, PhongMaterial>,
     Ref<'static, GlobalTransform>,
+    Option<&'static Shading>,
 );
 
 /// The change-detected preparation system: uploads the view uniform, the
@@ -1163,7 +1172,12 @@ pub fn prepare_gpu(
         return;
     };
     let view_changed = view.is_changed();
-    for (entity, mesh, material, global) in &objects {
+    for (entity, mesh, material, global, shading) in &objects {
+        let method = effective_shading(&settings, shading);
+        // A method switch changes only which (prebuilt) pipeline draws it.
+        if let Some(o) = r.objects.get_mut(&entity) {
+            o.key.method = method;
+        }
         let stale = view_changed
             || mesh.is_changed()
             || material.is_changed()
@@ -1177,7 +1191,7 @@ pub fn prepare_gpu(
             r.objects.remove(&entity);
             continue;
         }
-        if let Err(e) = r.prepare_object(entity, &mesh, &material, &global, v)
+        if let Err(e) = r.prepare_object(entity, &mesh, &material, &global, v, method)
             && r.error.is_none()
         {
             r.error = Some(e);
@@ -1300,5 +1314,32 @@ impl OffscreenTarget {
         }
         let bytes = self.read_bytes(ctx)?;
         Ok(bytemuck::cast_slice::<u8, [f32; 4]>(&bytes).to_vec())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_adapter_names_the_package_to_install() {
+        let e = GpuError::NoAdapter("no suitable adapter".into()).to_string();
+        assert!(
+            e.contains("mesa-vulkan-drivers") && e.contains("libvulkan1"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn object_uniform_is_camera_relative_in_f64() {
+        // 10 km from the origin, 1 mm from the camera: the relative offset
+        // survives the narrowing to f32 exactly.
+        let far = DVec3::new(10_000.0, 0.0, -10_000.0);
+        let global = GlobalTransform(glam::DAffine3::from_translation(
+            far + DVec3::new(0.001, 0.0, 0.0),
+        ));
+        let u = ObjectUniform::new(&global, far, &PhongMaterial::default());
+        assert!((u.world_from_local[3][0] - 0.001).abs() < 1e-9);
+        assert_eq!(u.world_from_local[3][2], 0.0);
     }
 }

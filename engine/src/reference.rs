@@ -20,6 +20,17 @@
 //! alpha-masked objects in entity order, then blended objects sorted back to
 //! front.
 //!
+//! ## Shading methods
+//! Each object is shaded with [`effective_shading`] of the [`RenderSettings`]
+//! resource and its [`Shading`] component ([`render_reference_with`] can
+//! force one method for all). Phong evaluates the model per fragment.
+//! Gouraud evaluates the light-only sums `D = sum_m D_m` and `S = sum_m S_m`
+//! at each vertex (vertex normal, the material's shininess n, both sides for
+//! two-sided materials) and interpolates them perspective-correctly; flat
+//! evaluates them once per triangle at its first vertex (index order, the
+//! WebGPU provoking vertex) with the face normal. Both then combine them per
+//! fragment with the maps: `emission*tex_e + c_a'*A + c_d'*D + c_s'*S`.
+//!
 //! ## The discontinuity mask
 //! A GPU rasteriser snaps vertices to a sub-pixel grid, so a pixel centre that
 //! lies within a fraction of a pixel of a place where the shaded function is
@@ -31,14 +42,17 @@
 //!   that share no vertex (self-occlusion, interpenetration), or a different
 //!   discrete lighting state (inside/outside an exponent spot cone, inside or
 //!   beyond a hard range, either side of the specular gate `N.L > 1e-4`)
-//!   where that state changes the colour by more than [`JUMP_EPS`];
+//!   where that state changes the colour by more than [`JUMP_EPS`] (Phong
+//!   only: Gouraud and flat lighting has no per-pixel states);
 //! - every pixel within [`EDGE_RADIUS`] pixels of a drawn triangle edge that
 //!   is not shared (by vertex indices, with the same facing) with exactly one
 //!   other drawn triangle of the same object: creases, UV seams, silhouettes
-//!   and mesh borders, where attributes need not be continuous;
+//!   and mesh borders, where attributes need not be continuous; for
+//!   flat-shaded objects, every drawn triangle edge;
 //! - pixels where an alpha-masked fragment lies within [`ALPHA_EPS`] of its
 //!   cutoff and is not hidden by nearer geometry, and pixels where the
-//!   interpolated normal is almost zero (its direction is ill-conditioned).
+//!   interpolated normal is almost zero (its direction is ill-conditioned;
+//!   Phong only).
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -49,7 +63,8 @@ use rayon::prelude::*;
 
 use crate::components::{
     AlphaMode, GlobalTransform, Light, LightKind, Mesh, MeshData, PhongMaterial, RangeWindow,
-    SceneSettings, SpotCone, TextureData, TextureRef, ToneMapping,
+    RenderSettings, SceneSettings, Shading, ShadingMethod, SpotCone, TextureData, TextureRef,
+    ToneMapping, effective_shading,
 };
 use crate::mesh::MeshError;
 use crate::texture::{linear_to_srgb8, mip_chain, srgb_to_linear};
@@ -376,26 +391,32 @@ struct Surface {
     short_normal: bool,
 }
 
-/// `I_tot` of the model at a surface point; records the discrete states in
-/// `bits` (when given).
-fn shade(
-    lights: &[PLight],
-    ambient: DVec3,
-    exposure: f64,
-    s: &Surface,
-    layout: BitLayout,
-    mut bits: Option<&mut [u64]>,
-) -> DVec3 {
-    let mut total = s.emission + s.c_a * ambient;
-    let relevant = |jump: f64| (exposure.abs() * jump) > JUMP_EPS;
-    for (m, light) in lights.iter().enumerate() {
+/// The geometry of one light at a point: everything but the normal's
+/// terms.
+struct Reach {
+    /// Unit vector towards the light.
+    l: DVec3,
+    /// Attenuation times the range window.
+    base: f64,
+    /// The cone factor (1 without a cone).
+    spot: f64,
+    /// The exponent cone's factor as if inside the cone.
+    cone_value: f64,
+    exp_cone: bool,
+    cone_inside: bool,
+    hard: bool,
+    in_range: bool,
+}
+
+impl Reach {
+    fn new(light: &PLight, p: DVec3, n: DVec3) -> Reach {
         let (l, d) = match light.kind {
             Kind::Directional { l } => (l, None),
             _ => {
-                let to = light.pos - s.p;
+                let to = light.pos - p;
                 let d = to.length();
                 if d == 0.0 {
-                    (s.n, Some(0.0))
+                    (n, Some(0.0))
                 } else {
                     (to / d, Some(d))
                 }
@@ -414,7 +435,6 @@ fn shade(
             (Some(d), Some((r, RangeWindow::Hard))) => (1.0, d <= r, true),
             _ => (1.0, true, false),
         };
-        // spot: the factor; cone_value: the factor as if inside the cone.
         let (spot, cone_inside, cone_value, exp_cone) = match light.kind {
             Kind::Spot { dir, cone } => {
                 let sdot = dir.dot(-l).min(1.0);
@@ -436,41 +456,78 @@ fn shade(
             }
             _ => (1.0, true, 1.0, false),
         };
-        let base = att * win;
-        if !in_range || spot == 0.0 || base == 0.0 {
+        Reach {
+            l,
+            base: att * win,
+            spot,
+            cone_value,
+            exp_cone,
+            cone_inside,
+            hard,
+            in_range,
+        }
+    }
+
+    /// Whether the light contributes nothing here.
+    fn dark(&self) -> bool {
+        !self.in_range || self.spot == 0.0 || self.base == 0.0
+    }
+
+    /// `(max(N.L, 0), spec_raw, gate open)` for unit `n`, `v`.
+    fn terms(&self, n: DVec3, v: DVec3, shininess: f64) -> (f64, f64, bool) {
+        let ndl = n.dot(self.l);
+        let diff = ndl.max(0.0);
+        let r = 2.0 * ndl * n - self.l;
+        let spec_raw = pow0(r.dot(v).max(0.0), shininess);
+        (diff, spec_raw, ndl > SPEC_GATE)
+    }
+}
+
+/// `I_tot` of the model at a surface point; records the discrete states in
+/// `bits` (when given).
+fn shade(
+    lights: &[PLight],
+    ambient: DVec3,
+    exposure: f64,
+    s: &Surface,
+    layout: BitLayout,
+    mut bits: Option<&mut [u64]>,
+) -> DVec3 {
+    let mut total = s.emission + s.c_a * ambient;
+    let relevant = |jump: f64| (exposure.abs() * jump) > JUMP_EPS;
+    for (m, light) in lights.iter().enumerate() {
+        let g = Reach::new(light, s.p, s.n);
+        if g.dark() {
             // No light here. Only the states are recorded: wherever a state
             // flips, the pixel on the lit side decides whether it matters.
             if let Some(bits) = bits.as_deref_mut() {
-                if exp_cone && cone_inside {
+                if g.exp_cone && g.cone_inside {
                     layout.set(bits, 0, m);
                 }
-                if hard && in_range {
+                if g.hard && g.in_range {
                     layout.set(bits, 2, m);
                 }
             }
             continue;
         }
-        let ndl = s.n.dot(l);
-        let diff = ndl.max(0.0);
-        let r = 2.0 * ndl * s.n - l;
-        let spec_raw = pow0(r.dot(s.v).max(0.0), s.shininess);
-        let spec_on = ndl > SPEC_GATE;
+        let (diff, spec_raw, spec_on) = g.terms(s.n, s.v, s.shininess);
         let spec = if spec_on { spec_raw } else { 0.0 };
+        let (base, spot) = (g.base, g.spot);
         let k = base * spot;
         let dcol = s.c_d * light.i_d * diff;
         let scol = s.c_s * light.i_s * spec;
         total += k * (dcol + scol);
         if let Some(bits) = bits.as_deref_mut() {
-            if exp_cone {
-                if cone_inside {
+            if g.exp_cone {
+                if g.cone_inside {
                     layout.set(bits, 0, m);
                 }
-                if relevant(base * cone_value * max_channel(dcol + scol)) {
+                if relevant(base * g.cone_value * max_channel(dcol + scol)) {
                     layout.set(bits, 1, m);
                 }
             }
-            if hard {
-                if in_range {
+            if g.hard {
+                if g.in_range {
                     layout.set(bits, 2, m);
                 }
                 if relevant(base * spot * max_channel(dcol + scol)) {
@@ -487,6 +544,25 @@ fn shade(
         }
     }
     total
+}
+
+/// The light-only sums `(D, S) = (sum_m D_m, sum_m S_m)` of the model at `p`
+/// with unit normal `n`, unit view vector `v` and shininess `n_shininess`
+/// (Gouraud and flat shading: per vertex / per triangle).
+fn light_sums(lights: &[PLight], p: DVec3, n: DVec3, v: DVec3, shininess: f64) -> [DVec3; 2] {
+    let (mut dsum, mut ssum) = (DVec3::ZERO, DVec3::ZERO);
+    for light in lights {
+        let g = Reach::new(light, p, n);
+        if g.dark() {
+            continue;
+        }
+        let (diff, spec_raw, spec_on) = g.terms(n, v, shininess);
+        let spec = if spec_on { spec_raw } else { 0.0 };
+        let k = g.base * g.spot;
+        dsum += k * (light.i_d * diff);
+        ssum += k * (light.i_s * spec);
+    }
+    [dsum, ssum]
 }
 
 // ---------------------------------------------------------------------------
@@ -663,11 +739,31 @@ impl Screen {
     }
 }
 
+/// Light-only sums `[D, S]` per vertex or triangle (Gouraud, flat).
+type Sums = [DVec3; 2];
+
+/// How an object's lighting is evaluated.
+enum Lighting {
+    /// Per fragment.
+    Phong,
+    /// Per vertex, `[front, back]` sums (back only for two-sided materials),
+    /// interpolated.
+    Gouraud(Vec<[Sums; 2]>),
+    /// Per drawn triangle, at its first vertex with the face normal (facing
+    /// already applied), constant over the triangle.
+    Flat(Vec<Sums>),
+}
+
 /// An entity ready to rasterise.
 struct Obj {
     entity: Entity,
     mesh: Arc<MeshData>,
     mat: PMat,
+    /// The effective shading method.
+    method: ShadingMethod,
+    /// Filled by [`Ctx::light_object`] once the lights are known.
+    lighting: Lighting,
+    two_sided: bool,
     pos: Vec<DVec3>,
     nrm: Vec<DVec3>,
     /// Drawn triangles (`None`: culled, degenerate or clipped away).
@@ -677,9 +773,11 @@ struct Obj {
 }
 
 impl Obj {
+    #[allow(clippy::too_many_arguments)]
     fn prepare(
         entity: Entity,
         mesh: Arc<MeshData>,
+        method: ShadingMethod,
         material: &PhongMaterial,
         global: &GlobalTransform,
         view: &View,
@@ -793,6 +891,9 @@ impl Obj {
             entity,
             mesh,
             mat,
+            method,
+            lighting: Lighting::Phong,
+            two_sided: material.two_sided,
             pos,
             nrm,
             tris,
@@ -920,6 +1021,35 @@ struct Layer {
     bits: Vec<u64>,
 }
 
+/// Visits the pixels of one band (`rows`, image rows `y_base..=y_end`,
+/// `w` wide) whose centres triangle `t` covers and whose depth test
+/// ("greater", ties keep the first) it passes, with `(px, py, z, pixel)`.
+fn raster(
+    t: &Tri,
+    rows: &mut [Px],
+    w: usize,
+    y_base: i64,
+    y_end: i64,
+    mut visit: impl FnMut(f64, f64, f64, &mut Px),
+) {
+    for y in t.y0.max(y_base)..=t.y1.min(y_end) {
+        let pyf = y as f64 + 0.5;
+        let row = &mut rows[((y - y_base) as usize) * w..][..w];
+        for x in t.x0..=t.x1 {
+            let pxf = x as f64 + 0.5;
+            if !t.covers(DVec2::new(pxf, pyf)) {
+                continue;
+            }
+            let z = t.depth(t.bary(pxf, pyf));
+            let p = &mut row[x as usize];
+            if z.is_nan() || z <= p.depth {
+                continue;
+            }
+            visit(pxf, pyf, z, p);
+        }
+    }
+}
+
 #[derive(Clone)]
 struct Px {
     depth: f64,
@@ -939,6 +1069,8 @@ struct Ctx {
     exposure: f64,
     tone: ToneMapping,
     ortho_v: Option<DVec3>,
+    /// The camera's forward direction (camera-relative space).
+    forward: DVec3,
     layout: BitLayout,
 }
 
@@ -955,7 +1087,58 @@ impl Ctx {
         c.clamp(DVec3::ZERO, DVec3::ONE)
     }
 
-    /// Shades a fragment: the output colour, its alpha, and its layer.
+    /// The view vector of Gouraud and flat shading at camera-relative `p`:
+    /// `-forward` for orthographic views and at the eye.
+    fn vertex_view(&self, p: DVec3) -> DVec3 {
+        match self.ortho_v {
+            Some(v) => v,
+            None => (-p).try_normalize().unwrap_or(-self.forward),
+        }
+    }
+
+    /// The per-vertex (Gouraud) or per-triangle (flat) light-only sums of an
+    /// object, with the material's shininess n.
+    fn light_object(&self, o: &Obj) -> Lighting {
+        let n = o.mat.shininess;
+        match o.method {
+            ShadingMethod::Phong => Lighting::Phong,
+            ShadingMethod::Gouraud => Lighting::Gouraud(
+                (0..o.pos.len())
+                    .into_par_iter()
+                    .map(|i| {
+                        let p = o.pos[i];
+                        let v = self.vertex_view(p);
+                        let nv = if o.nrm[i] == DVec3::ZERO { v } else { o.nrm[i] };
+                        let front = light_sums(&self.lights, p, nv, v, n);
+                        let back = if o.two_sided {
+                            light_sums(&self.lights, p, -nv, v, n)
+                        } else {
+                            [DVec3::ZERO; 2]
+                        };
+                        [front, back]
+                    })
+                    .collect(),
+            ),
+            ShadingMethod::Flat => Lighting::Flat(
+                o.tris
+                    .par_iter()
+                    .map(|t| {
+                        let Some(t) = t else {
+                            return [DVec3::ZERO; 2];
+                        };
+                        // The provoking vertex: the first in index order.
+                        let p = o.pos[t.idx[0] as usize];
+                        let v = self.vertex_view(p);
+                        let nf = if t.face == DVec3::ZERO { v } else { t.face };
+                        light_sums(&self.lights, p, nf, v, n)
+                    })
+                    .collect(),
+            ),
+        }
+    }
+
+    /// Shades a fragment: the output colour, its alpha, its layer, and
+    /// whether its normal is ill-conditioned.
     fn fragment(
         &self,
         o: &Obj,
@@ -967,6 +1150,28 @@ impl Ctx {
     ) -> (DVec3, f64, Layer, bool) {
         let s = o.surface(t, px, py, self.ortho_v, false);
         let mut bits = vec![0u64; self.layout.len()];
+        let sums = match &o.lighting {
+            Lighting::Phong => None,
+            Lighting::Gouraud(per_vertex) => {
+                let b = t.bary(px, py);
+                let side = t.back as usize;
+                let [a0, a1, a2] = t.idx.map(|i| per_vertex[i as usize][side]);
+                Some([0, 1].map(|k| a0[k] * b.x + a1[k] * b.y + a2[k] * b.z))
+            }
+            Lighting::Flat(per_tri) => Some(per_tri[ti as usize]),
+        };
+        if let Some([dsum, ssum]) = sums {
+            // Lighting per vertex / triangle: no per-pixel lighting states,
+            // and the interpolated normal is not used.
+            let i_tot = s.emission + s.c_a * self.ambient + s.c_d * dsum + s.c_s * ssum;
+            let layer = Layer {
+                obj: oi,
+                tri: ti,
+                back: t.back,
+                bits,
+            };
+            return (self.output(i_tot), s.alpha, layer, false);
+        }
         let i_tot = shade(
             &self.lights,
             self.ambient,
@@ -1004,15 +1209,43 @@ fn bin(objs: &[Obj], order: &[usize], bands: usize) -> Vec<Vec<(u32, u32)>> {
 }
 
 /// Renders the world on the CPU in f64 (see the module docs for what is read
-/// and the conventions). `width` and `height` must be non-zero.
+/// and the conventions). `width` and `height` must be non-zero. Each object
+/// is shaded with [`effective_shading`] of the [`RenderSettings`] resource
+/// (default if absent) and its [`Shading`] component.
 pub fn render_reference(
     world: &mut World,
     width: u32,
     height: u32,
 ) -> Result<ReferenceImage, ReferenceError> {
+    render_reference_with(world, width, height, None)
+}
+
+/// [`render_reference`], with `Some(method)` shading every object with
+/// `method` (whatever the settings and components say).
+pub fn render_reference_with(
+    world: &mut World,
+    width: u32,
+    height: u32,
+    method: Option<ShadingMethod>,
+) -> Result<ReferenceImage, ReferenceError> {
+    render_frame(world, width, height, method).map(|(img, _)| img)
+}
+
+/// The renderer; also returns the (object, triangle) of the nearest opaque
+/// fragment of each pixel (`NONE` where there is none), for tests.
+fn render_frame(
+    world: &mut World,
+    width: u32,
+    height: u32,
+    method: Option<ShadingMethod>,
+) -> Result<(ReferenceImage, Vec<(u32, u32)>), ReferenceError> {
     let view = View::from_world(world, width, height).ok_or(ReferenceError::NoCamera)?;
     let settings = world
         .get_resource::<SceneSettings>()
+        .copied()
+        .unwrap_or_default();
+    let render_settings = world
+        .get_resource::<RenderSettings>()
         .copied()
         .unwrap_or_default();
     let cam = view.camera_position;
@@ -1071,24 +1304,35 @@ pub fn render_reference(
         w: width as f64,
         h: height as f64,
     };
-    let mut object_query = world.query::<(Entity, &Mesh, &PhongMaterial, &GlobalTransform)>();
+    let mut object_query = world.query::<(
+        Entity,
+        &Mesh,
+        &PhongMaterial,
+        &GlobalTransform,
+        Option<&Shading>,
+    )>();
     let mut found: Vec<_> = object_query
         .iter(world)
-        .map(|(e, m, mat, g)| (e, m.0.clone(), mat.clone(), *g))
+        .map(|(e, m, mat, g, own)| {
+            let how = method.unwrap_or_else(|| effective_shading(&render_settings, own));
+            (e, m.0.clone(), mat.clone(), *g, how)
+        })
         .collect();
-    found.sort_by_key(|(e, _, _, _)| *e);
+    found.sort_by_key(|(e, ..)| *e);
     let mut textures = TextureCache::default();
     let mut objs = Vec::with_capacity(found.len());
-    for (e, mesh, mat, g) in found {
+    for (e, mesh, mat, g, how) in found {
         mesh.validate().map_err(|source| ReferenceError::Mesh {
             entity: format!("{e}"),
             source,
         })?;
-        objs.push((e, mesh, mat, g));
+        objs.push((e, mesh, mat, g, how));
     }
-    let objs: Vec<Obj> = objs
+    let mut objs: Vec<Obj> = objs
         .into_iter()
-        .map(|(e, mesh, mat, g)| Obj::prepare(e, mesh, &mat, &g, &view, &mut textures, &screen))
+        .map(|(e, mesh, mat, g, how)| {
+            Obj::prepare(e, mesh, how, &mat, &g, &view, &mut textures, &screen)
+        })
         .collect();
 
     let ctx = Ctx {
@@ -1100,7 +1344,11 @@ pub fn render_reference(
         exposure: settings.exposure as f64,
         tone: settings.tone_mapping,
         ortho_v: view.projection.is_orthographic().then_some(-view.forward),
+        forward: view.forward,
     };
+    for o in &mut objs {
+        o.lighting = ctx.light_object(o);
+    }
 
     let (w, h) = (width as usize, height as usize);
     let bands = h.div_ceil(BAND);
@@ -1136,33 +1384,20 @@ pub fn render_reference(
                     AlphaMode::Mask { cutoff } => Some(cutoff as f64),
                     _ => None,
                 };
-                for y in t.y0.max(y_base)..=t.y1.min(y_end) {
-                    let pyf = y as f64 + 0.5;
-                    let row = &mut rows[((y - y_base) as usize) * w..][..w];
-                    for x in t.x0..=t.x1 {
-                        let pxf = x as f64 + 0.5;
-                        if !t.covers(DVec2::new(pxf, pyf)) {
-                            continue;
+                raster(t, rows, w, y_base, y_end, |pxf, pyf, z, p| {
+                    if let Some(cutoff) = cutoff {
+                        let alpha = o.surface(t, pxf, pyf, ctx.ortho_v, true).alpha;
+                        if (alpha - cutoff).abs() < ALPHA_EPS {
+                            p.cut_depth = p.cut_depth.max(z);
                         }
-                        let z = t.depth(t.bary(pxf, pyf));
-                        let p = &mut row[x as usize];
-                        if z.is_nan() || z <= p.depth {
-                            continue;
+                        if alpha < cutoff {
+                            return;
                         }
-                        if let Some(cutoff) = cutoff {
-                            let alpha = o.surface(t, pxf, pyf, ctx.ortho_v, true).alpha;
-                            if (alpha - cutoff).abs() < ALPHA_EPS {
-                                p.cut_depth = p.cut_depth.max(z);
-                            }
-                            if alpha < cutoff {
-                                continue;
-                            }
-                        }
-                        p.depth = z;
-                        p.obj = oi;
-                        p.tri = ti;
                     }
-                }
+                    p.depth = z;
+                    p.obj = oi;
+                    p.tri = ti;
+                });
             }
         });
 
@@ -1206,40 +1441,29 @@ pub fn render_reference(
                 let y_end = y_base + (rows.len() / w) as i64 - 1;
                 for &(_, ti) in list {
                     let t = o.tris[ti as usize].as_ref().unwrap();
-                    for y in t.y0.max(y_base)..=t.y1.min(y_end) {
-                        let pyf = y as f64 + 0.5;
-                        let row = &mut rows[((y - y_base) as usize) * w..][..w];
-                        for x in t.x0..=t.x1 {
-                            let pxf = x as f64 + 0.5;
-                            if !t.covers(DVec2::new(pxf, pyf)) {
-                                continue;
-                            }
-                            let z = t.depth(t.bary(pxf, pyf));
-                            let p = &mut row[x as usize];
-                            if z.is_nan() || z <= p.depth {
-                                continue;
-                            }
-                            let (src, alpha, layer, short) =
-                                ctx.fragment(o, oi as u32, ti, t, pxf, pyf);
-                            let a = alpha.clamp(0.0, 1.0);
-                            p.color = src * a + p.color * (1.0 - a);
-                            p.layers.push(layer);
-                            p.marked |= short;
-                        }
-                    }
+                    raster(t, rows, w, y_base, y_end, |pxf, pyf, _, p| {
+                        let (src, alpha, layer, short) =
+                            ctx.fragment(o, oi as u32, ti, t, pxf, pyf);
+                        let a = alpha.clamp(0.0, 1.0);
+                        p.color = src * a + p.color * (1.0 - a);
+                        p.layers.push(layer);
+                        p.marked |= short;
+                    });
                 }
             });
     }
 
     // Discontinuity edges: drawn edges not shared, with the same facing, by
-    // exactly two drawn triangles of the object.
+    // exactly two drawn triangles of the object; every drawn edge of a
+    // flat-shaded object (its lighting is constant per triangle).
     let mut segments: Vec<(u32, DVec2, DVec2)> = Vec::new();
     for (oi, o) in objs.iter().enumerate() {
         let mut edges: HashMap<(u32, u32), (u32, bool, bool)> = HashMap::new();
+        let every_edge = o.method == ShadingMethod::Flat;
         for t in o.tris.iter().flatten() {
             // A vertex without a normal falls back to the face normal, which
             // differs between neighbours: such triangles share no edge.
-            let flat = t.idx.iter().any(|&i| o.nrm[i as usize] == DVec3::ZERO);
+            let flat = every_edge || t.idx.iter().any(|&i| o.nrm[i as usize] == DVec3::ZERO);
             for k in 0..3 {
                 let (a, b) = (t.idx[k], t.idx[(k + 1) % 3]);
                 let key = (a.min(b), a.max(b));
@@ -1293,6 +1517,9 @@ pub fn render_reference(
                     && x.back == y.back
                     && (x.tri == y.tri || {
                         let o = &objs[x.obj as usize];
+                        if o.method == ShadingMethod::Flat {
+                            return false;
+                        }
                         let tx = o.tris[x.tri as usize].as_ref().unwrap().idx;
                         let ty = o.tris[y.tri as usize].as_ref().unwrap().idx;
                         share_vertex(tx, ty)
@@ -1325,13 +1552,14 @@ pub fn render_reference(
         })
         .collect();
 
-    Ok(ReferenceImage {
+    let image = ReferenceImage {
         width,
         height,
         color: px.iter().map(|p| p.color.to_array()).collect(),
         covered: px.iter().map(|p| !p.layers.is_empty()).collect(),
         mask,
-    })
+    };
+    Ok((image, px.iter().map(|p| (p.obj, p.tri)).collect()))
 }
 
 /// Clips a clip-space segment to `0 <= z <= w`.
@@ -2208,6 +2436,441 @@ mod tests {
         for y in 10..21 {
             let i = y * 32 + y + 1;
             assert!(img.covered[i] && !img.mask[i], "diagonal pixel {}", y + 1);
+        }
+    }
+
+    /// Propagates transforms and renders with `method` forced (or not),
+    /// with the (object, triangle) of each pixel.
+    fn render_ids(
+        world: &mut World,
+        w: u32,
+        h: u32,
+        method: Option<ShadingMethod>,
+    ) -> (ReferenceImage, Vec<(u32, u32)>) {
+        let mut schedule = Schedule::default();
+        schedule.add_systems(crate::transform::propagate_transforms);
+        schedule.run(world);
+        render_frame(world, w, h, method).unwrap()
+    }
+
+    fn shiny() -> PhongMaterial {
+        PhongMaterial {
+            shininess: 32.0,
+            ..material()
+        }
+    }
+
+    /// `(D, S)` of one point light without range or cone, by hand.
+    fn point_sums(
+        light: DVec3,
+        (kc, kl, kq): (f64, f64, f64),
+        p: DVec3,
+        n: DVec3,
+        v: DVec3,
+        shininess: f64,
+    ) -> (f64, f64) {
+        let to = light - p;
+        let dist = to.length();
+        let l = to / dist;
+        let att = 1.0 / (kc + kl * dist + kq * dist * dist);
+        let ndl = n.dot(l);
+        let r = 2.0 * ndl * n - l;
+        let spec = if ndl > SPEC_GATE {
+            r.dot(v).max(0.0).powf(shininess)
+        } else {
+            0.0
+        };
+        (att * ndl.max(0.0), att * spec)
+    }
+
+    #[test]
+    fn flat_shading_is_constant_per_triangle_and_differs_from_phong() {
+        let mut w = world(settings(0.1));
+        perspective_camera(&mut w, DVec3::new(0.0, 1.0, 3.5), DVec3::ZERO, DVec3::Y);
+        w.spawn((
+            Mesh::new(uv_sphere(1.0, 12, 8)),
+            shiny(),
+            Transform {
+                rotation: DQuat::from_rotation_y(0.2),
+                ..Transform::default()
+            },
+        ));
+        w.spawn((
+            Light {
+                attenuation: Attenuation {
+                    constant: 1.0,
+                    linear: 0.2,
+                    quadratic: 0.05,
+                },
+                ..Light::point()
+            },
+            Transform::from_translation(DVec3::new(1.5, 2.0, 2.0)),
+        ));
+        w.spawn((
+            Light::directional(Vec3::new(-0.3, -1.0, -0.2)),
+            Transform::default(),
+        ));
+        let (iw, ih) = (128u32, 128u32);
+        let (flat, ids) = render_ids(&mut w, iw, ih, Some(ShadingMethod::Flat));
+        let (phong, _) = render_ids(&mut w, iw, ih, Some(ShadingMethod::Phong));
+        let mut seen: HashMap<(u32, u32), (DVec3, u32)> = HashMap::new();
+        let mut differ = 0;
+        for (i, &id) in ids.iter().enumerate() {
+            if !flat.covered[i] || flat.mask[i] {
+                continue;
+            }
+            let c = DVec3::from(flat.color[i]);
+            let e = seen.entry(id).or_insert((c, 0));
+            assert_close(flat.color[i], e.0, 1e-12, "one value per triangle");
+            e.1 += 1;
+            if !phong.mask[i] && (c - DVec3::from(phong.color[i])).abs().max_element() > 0.02 {
+                differ += 1;
+            }
+        }
+        let multi = seen.values().filter(|(_, n)| *n >= 3).count();
+        assert!(
+            multi > 30,
+            "triangles with several unmasked pixels: {multi}"
+        );
+        assert!(differ > 200, "flat differs from Phong at {differ} pixels");
+        // Every pixel next to another triangle's pixel is masked.
+        for y in 0..ih as usize {
+            for x in 0..iw as usize - 1 {
+                let (i, j) = (y * iw as usize + x, y * iw as usize + x + 1);
+                if flat.covered[i] && flat.covered[j] && ids[i] != ids[j] {
+                    assert!(flat.mask[i] && flat.mask[j], "flat edge at {x},{y}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn flat_shading_evaluates_the_first_vertex() {
+        // One triangle, CCW seen from +Y; a point light near vertex 2 and
+        // linear attenuation, so that every vertex sees a different value.
+        let build = |indices: Vec<u32>| {
+            let mut w = world(settings(0.1));
+            ortho_camera(&mut w, DVec3::new(0.0, 10.0, 0.0), DVec3::NEG_Z, 4.0);
+            let mesh = MeshData {
+                positions: vec![[-1.0, 0.0, -1.0], [-1.0, 0.0, 1.0], [1.0, 0.0, -1.0]],
+                // Tilted vertex normals: flat shading must not use them.
+                normals: vec![[0.5, 1.0, 0.0], [0.0, 1.0, 0.5], [-0.5, 1.0, 0.0]],
+                uv0: vec![[0.0, 0.0]; 3],
+                indices,
+                ..MeshData::default()
+            };
+            w.spawn((Mesh::new(mesh), shiny(), Transform::default()));
+            w.spawn((
+                Light {
+                    attenuation: Attenuation {
+                        constant: 1.0,
+                        linear: 1.0,
+                        quadratic: 0.0,
+                    },
+                    ..Light::point()
+                },
+                Transform::from_translation(DVec3::new(0.8, 0.7, -0.8)),
+            ));
+            render_ids(&mut w, 32, 32, Some(ShadingMethod::Flat)).0
+        };
+        let m = shiny();
+        let light = DVec3::new(0.8, 0.7, -0.8);
+        let at = |p: DVec3| {
+            // Orthographic: V = -forward = +Y; N = the face normal +Y.
+            let (dd, ss) = point_sums(light, (1.0, 1.0, 0.0), p, DVec3::Y, DVec3::Y, 32.0);
+            d(m.ambient) * A01 + d(m.diffuse) * dd + d(m.specular) * ss
+        };
+        let want0 = at(DVec3::new(-1.0, 0.0, -1.0));
+        let want2 = at(DVec3::new(1.0, 0.0, -1.0));
+        assert!((want0 - want2).abs().max_element() > 0.05);
+        for (indices, want) in [(vec![0, 1, 2], want0), (vec![2, 0, 1], want2)] {
+            let img = build(indices);
+            let mut checked = 0;
+            for i in 0..img.color.len() {
+                if img.covered[i] && !img.mask[i] {
+                    assert_close(img.color[i], want, 1e-12, "provoking vertex");
+                    checked += 1;
+                }
+            }
+            assert!(checked > 40, "{checked}");
+        }
+    }
+
+    #[test]
+    fn gouraud_misses_a_highlight_between_the_vertices() {
+        let mut w = world(settings(0.1));
+        ortho_camera(&mut w, DVec3::new(0.0, 10.0, 0.0), DVec3::NEG_Z, 6.0);
+        w.spawn((Mesh::new(plane(4.0, 1)), shiny(), Transform::default()));
+        let light = DVec3::new(0.0, 0.5, 0.0);
+        w.spawn((Light::point(), Transform::from_translation(light)));
+        let (gouraud, _) = render_ids(&mut w, 64, 64, Some(ShadingMethod::Gouraud));
+        let (phong, _) = render_ids(&mut w, 64, 64, Some(ShadingMethod::Phong));
+        let (g, p) = (
+            DVec3::from(gouraud.pixel(32, 32)),
+            DVec3::from(phong.pixel(32, 32)),
+        );
+        assert!(
+            (g * 3.0).cmplt(p).all(),
+            "Gouraud {g:?} is much darker than Phong {p:?}"
+        );
+        // All four corners see the same light: Gouraud is their value
+        // everywhere.
+        let m = shiny();
+        let (dd, ss) = point_sums(
+            light,
+            (1.0, 0.0, 0.0),
+            DVec3::new(2.0, 0.0, 2.0),
+            DVec3::Y,
+            DVec3::Y,
+            32.0,
+        );
+        let want = d(m.ambient) * A01 + d(m.diffuse) * dd + d(m.specular) * ss;
+        assert_close(gouraud.pixel(32, 32), want, 1e-12, "corner value");
+        assert_close(gouraud.pixel(24, 40), want, 1e-12, "corner value");
+    }
+
+    #[test]
+    fn gouraud_equals_phong_where_the_lighting_is_affine() {
+        let mut w = world(SceneSettings {
+            exposure: 0.9,
+            ..settings(0.2)
+        });
+        perspective_camera(
+            &mut w,
+            DVec3::new(1.0, 3.0, 4.0),
+            DVec3::new(0.0, 0.0, 0.0),
+            DVec3::Y,
+        );
+        let mut mesh = plane(4.0, 3);
+        mesh.colors = Some(
+            mesh.positions
+                .iter()
+                .map(|p| [0.5 + p[0] * 0.1, 0.7, 0.5 - p[2] * 0.1, 1.0])
+                .collect(),
+        );
+        let tex = texture(4, 4, |x, y| {
+            [40 * x as u8 + 60, 200, 50 * y as u8 + 30, 255]
+        });
+        w.spawn((
+            Mesh::new(mesh),
+            PhongMaterial {
+                specular: Vec3::ZERO,
+                emission: Vec3::new(0.05, 0.0, 0.1),
+                diffuse_map: Some(TextureRef {
+                    data: tex,
+                    uv_set: 0,
+                    transform: UvTransform::default(),
+                    srgb: true,
+                }),
+                ..material()
+            },
+            Transform::default(),
+        ));
+        w.spawn((
+            Light {
+                ambient: Vec3::splat(0.1),
+                diffuse: Vec3::new(0.9, 0.8, 0.7),
+                ..Light::directional(Vec3::new(0.3, -1.0, 0.5))
+            },
+            Transform::default(),
+        ));
+        let (gouraud, _) = render_ids(&mut w, 96, 96, Some(ShadingMethod::Gouraud));
+        let (phong, _) = render_ids(&mut w, 96, 96, Some(ShadingMethod::Phong));
+        let mut checked = 0;
+        for i in 0..phong.color.len() {
+            assert_eq!(gouraud.covered[i], phong.covered[i]);
+            if phong.covered[i] && !phong.mask[i] && !gouraud.mask[i] {
+                assert_close(
+                    gouraud.color[i],
+                    DVec3::from(phong.color[i]),
+                    1e-12,
+                    "affine",
+                );
+                checked += 1;
+            }
+        }
+        assert!(checked > 2000, "{checked}");
+    }
+
+    #[test]
+    fn gouraud_interpolates_vertex_sums_perspective_correctly() {
+        let mut w = world(settings(0.1));
+        let eye = DVec3::new(0.5, 2.0, 3.0);
+        perspective_camera(&mut w, eye, DVec3::ZERO, DVec3::Y);
+        let m = PhongMaterial {
+            shininess: 3.0,
+            ..material()
+        };
+        w.spawn((Mesh::new(plane(4.0, 1)), m.clone(), Transform::default()));
+        let light = DVec3::new(0.3, 0.6, -0.4);
+        let att = (0.5, 0.5, 0.25);
+        w.spawn((
+            Light {
+                attenuation: Attenuation {
+                    constant: att.0 as f32,
+                    linear: att.1 as f32,
+                    quadratic: att.2 as f32,
+                },
+                ..Light::point()
+            },
+            Transform::from_translation(light),
+        ));
+        let (iw, ih) = (64u32, 64u32);
+        let (img, _) = render_ids(&mut w, iw, ih, Some(ShadingMethod::Gouraud));
+        let view = View::from_world(&mut w, iw, ih).unwrap();
+        let corners = [
+            DVec3::new(-2.0, 0.0, -2.0),
+            DVec3::new(2.0, 0.0, -2.0),
+            DVec3::new(-2.0, 0.0, 2.0),
+            DVec3::new(2.0, 0.0, 2.0),
+        ];
+        let sums = corners.map(|p| point_sums(light, att, p, DVec3::Y, (eye - p).normalize(), 3.0));
+        let inv = view.clip_from_relative.inverse();
+        let mut checked = 0;
+        for y in (0..ih).step_by(3) {
+            for x in (0..iw).step_by(3) {
+                let i = (y * iw + x) as usize;
+                if !img.covered[i] || img.mask[i] {
+                    continue;
+                }
+                let xn = 2.0 * (x as f64 + 0.5) / iw as f64 - 1.0;
+                let yn = 1.0 - 2.0 * (y as f64 + 0.5) / ih as f64;
+                let a = inv * DVec4::new(xn, yn, 1.0, 1.0);
+                let b = inv * DVec4::new(xn, yn, 0.5, 1.0);
+                let (a, b) = (a.truncate() / a.w, b.truncate() / b.w);
+                let t = (-view.camera_position.y - a.y) / (b.y - a.y);
+                let p = a + (b - a) * t + view.camera_position;
+                // World barycentrics in triangle (0, 2, 1) or (1, 2, 3).
+                let (u, v) = ((p.x + 2.0) / 4.0, (p.z + 2.0) / 4.0);
+                let weights = if u + v <= 1.0 {
+                    [1.0 - u - v, u, v, 0.0]
+                } else {
+                    [0.0, 1.0 - v, 1.0 - u, u + v - 1.0]
+                };
+                let (mut dd, mut ss) = (0.0, 0.0);
+                for (wk, (dk, sk)) in weights.iter().zip(sums) {
+                    dd += wk * dk;
+                    ss += wk * sk;
+                }
+                let want = d(m.ambient) * A01 + d(m.diffuse) * dd + d(m.specular) * ss;
+                assert_close(img.color[i], want, 1e-9, "perspective-correct sums");
+                checked += 1;
+            }
+        }
+        assert!(checked > 100, "{checked}");
+    }
+
+    #[test]
+    fn shading_override_and_per_object_shading_are_honoured() {
+        let mut w = world(settings(0.1));
+        perspective_camera(&mut w, DVec3::new(0.0, 0.5, 4.5), DVec3::ZERO, DVec3::Y);
+        w.insert_resource(RenderSettings {
+            shading: ShadingMethod::Gouraud,
+            ..RenderSettings::default()
+        });
+        // Left sphere: its own Shading(Flat); right: the settings' Gouraud.
+        let left = w
+            .spawn((
+                Mesh::new(uv_sphere(1.0, 12, 8)),
+                shiny(),
+                Shading(ShadingMethod::Flat),
+                Transform::from_translation(DVec3::new(-1.5, 0.0, 0.0)),
+            ))
+            .id();
+        w.spawn((
+            Mesh::new(uv_sphere(1.0, 12, 8)),
+            shiny(),
+            Transform::from_translation(DVec3::new(1.5, 0.0, 0.0)),
+        ));
+        w.spawn((
+            Light::point(),
+            Transform::from_translation(DVec3::new(0.0, 1.5, 2.5)),
+        ));
+        let (iw, ih) = (192u32, 128u32);
+        let forced = |w: &mut World, m: ShadingMethod| render_ids(w, iw, ih, Some(m)).0;
+        let flat = forced(&mut w, ShadingMethod::Flat);
+        let gouraud = forced(&mut w, ShadingMethod::Gouraud);
+        let phong = forced(&mut w, ShadingMethod::Phong);
+        let own = render_ids(&mut w, iw, ih, None).0;
+        let (mut left_differs, mut right_differs) = (0, 0);
+        for y in 0..ih {
+            for x in 0..iw {
+                let i = (y * iw + x) as usize;
+                let (want, other) = if x < iw / 2 {
+                    (&flat, &gouraud)
+                } else {
+                    (&gouraud, &phong)
+                };
+                assert_eq!(own.color[i], want.color[i], "pixel {x},{y}");
+                assert_eq!(own.mask[i], want.mask[i], "mask {x},{y}");
+                let dc = (DVec3::from(want.color[i]) - DVec3::from(other.color[i]))
+                    .abs()
+                    .max_element();
+                if !want.mask[i] && !other.mask[i] && dc > 0.01 {
+                    if x < iw / 2 {
+                        left_differs += 1;
+                    } else {
+                        right_differs += 1;
+                    }
+                }
+            }
+        }
+        assert!(
+            left_differs > 50 && right_differs > 50,
+            "{left_differs} {right_differs}"
+        );
+        // The settings' override beats both.
+        w.resource_mut::<RenderSettings>().shading_override = Some(ShadingMethod::Phong);
+        assert_eq!(render_ids(&mut w, iw, ih, None).0, phong);
+        // Without settings or components: Phong.
+        w.resource_mut::<RenderSettings>().shading_override = None;
+        assert_ne!(render_ids(&mut w, iw, ih, None).0, phong);
+        w.remove_resource::<RenderSettings>();
+        w.entity_mut(left).remove::<Shading>();
+        assert_eq!(render_ids(&mut w, iw, ih, None).0, phong);
+        assert_eq!(render_reference(&mut w, iw, ih).unwrap(), phong);
+    }
+
+    #[test]
+    fn gouraud_and_flat_light_two_sided_back_faces_with_the_back_side() {
+        let build = |two_sided: bool, mirror: bool, method: ShadingMethod| {
+            let mut w = world(settings(0.1));
+            ortho_camera(&mut w, DVec3::new(0.0, -10.0, 0.0), DVec3::Z, 6.0);
+            let scale = if mirror {
+                DVec3::new(1.0, -1.0, 1.0)
+            } else {
+                DVec3::ONE
+            };
+            w.spawn((
+                Mesh::new(plane(4.0, 2)),
+                PhongMaterial {
+                    two_sided,
+                    ..material()
+                },
+                Transform {
+                    scale,
+                    ..Transform::default()
+                },
+            ));
+            // Travels up: lights the underside.
+            w.spawn((Light::directional(Vec3::Y), Transform::default()));
+            render_ids(&mut w, 32, 32, Some(method)).0
+        };
+        let m = material();
+        // N = -Y on the underside, L = -Y, V = -Y: diff = 1, spec = 1.
+        let want = d(m.ambient) * A01 + d(m.diffuse) + d(m.specular);
+        for method in [ShadingMethod::Gouraud, ShadingMethod::Flat] {
+            assert!(build(false, false, method).covered.iter().all(|&c| !c));
+            for img in [build(true, false, method), build(false, true, method)] {
+                let mut checked = 0;
+                for i in 0..img.color.len() {
+                    if img.covered[i] && !img.mask[i] {
+                        assert_close(img.color[i], want, 1e-12, "underside");
+                        checked += 1;
+                    }
+                }
+                assert!(checked > 50, "{method:?}: {checked}");
+            }
         }
     }
 }

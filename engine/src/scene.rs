@@ -32,8 +32,8 @@ use thiserror::Error;
 use crate::components::Light;
 use crate::components::{
     AlphaMode, Attenuation, BakeMode, Camera, LightKind, LightLayer, LightRange, Mesh, MeshData,
-    Mobility, PhongMaterial, Projection, RangeWindow, RenderSettings, SceneSettings, ShadingMethod,
-    SpotCone, TextureData, TextureRef, ToneMapping, Transform, UvTransform,
+    Mobility, PhongMaterial, Projection, RangeWindow, RenderSettings, SceneSettings, Shading,
+    ShadingMethod, SpotCone, TextureData, TextureRef, ToneMapping, Transform, UvTransform,
 };
 use crate::mesh::{self, MeshError};
 use crate::texture::{self, TextureError};
@@ -171,7 +171,8 @@ pub struct SceneObject {
     pub name: String,
     /// Local transform (relative to the parent, if any).
     pub transform: Transform,
-    /// The mesh (identical primitives share one `MeshData`).
+    /// The mesh (identical primitives with the same `normals` option share
+    /// one `MeshData`).
     pub mesh: Mesh,
     /// The material (the default material when the file names none).
     pub material: PhongMaterial,
@@ -179,6 +180,8 @@ pub struct SceneObject {
     pub material_name: Option<String>,
     /// The parent's name (an object or light), if any.
     pub parent: Option<String>,
+    /// The object's own shading method (else the render settings' default).
+    pub shading: Option<ShadingMethod>,
 }
 
 /// A light.
@@ -238,6 +241,9 @@ impl LoadedScene {
                     Name::new(o.name.clone()),
                 ))
                 .id();
+            if let Some(method) = o.shading {
+                world.entity_mut(e).insert(Shading(method));
+            }
             by_name.insert(o.name.clone(), e);
             objects.push(e);
         }
@@ -406,6 +412,9 @@ fn d_segments() -> u32 {
 fn d_rings() -> u32 {
     16
 }
+fn d_crease() -> f32 {
+    mesh::DEFAULT_CREASE_ANGLE_DEGREES
+}
 fn d_cutoff() -> f32 {
     0.5
 }
@@ -547,6 +556,7 @@ struct RenderDef {
     width: u32,
     height: u32,
     shading: ShadingDef,
+    shading_override: Option<ShadingDef>,
     msaa: u32,
 }
 
@@ -556,15 +566,28 @@ impl Default for RenderDef {
             width: 320,
             height: 240,
             shading: ShadingDef::Phong,
+            shading_override: None,
             msaa: 1,
         }
     }
 }
 
-#[derive(Deserialize, Default)]
+#[derive(Deserialize, Default, Clone, Copy)]
 enum ShadingDef {
+    Flat,
+    Gouraud,
     #[default]
     Phong,
+}
+
+impl From<ShadingDef> for ShadingMethod {
+    fn from(d: ShadingDef) -> Self {
+        match d {
+            ShadingDef::Flat => ShadingMethod::Flat,
+            ShadingDef::Gouraud => ShadingMethod::Gouraud,
+            ShadingDef::Phong => ShadingMethod::Phong,
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -656,6 +679,26 @@ struct ObjectDef {
     transform: TransformDef,
     #[serde(default)]
     parent: Option<String>,
+    #[serde(default)]
+    normals: NormalsDef,
+    #[serde(default)]
+    shading: Option<ShadingDef>,
+}
+
+/// How an object's mesh gets its normals.
+#[derive(Deserialize, Clone, Copy, Default)]
+#[serde(deny_unknown_fields)]
+enum NormalsDef {
+    /// The primitive's own normals.
+    #[default]
+    Keep,
+    /// [`mesh::with_face_normals`].
+    Face,
+    /// [`mesh::with_averaged_normals`], crease in degrees.
+    Averaged {
+        #[serde(default = "d_crease")]
+        crease: f32,
+    },
 }
 
 #[derive(Deserialize, Clone, Copy)]
@@ -1066,6 +1109,29 @@ enum MeshKey {
     },
 }
 
+/// A validated normals option, usable as a sharing key.
+#[derive(Clone, Copy, PartialEq, Eq, Hash)]
+enum NormalsKey {
+    Keep,
+    Face,
+    /// Crease angle in degrees, as f32 bits.
+    Averaged {
+        crease: u32,
+    },
+}
+
+impl NormalsKey {
+    fn apply(self, data: MeshData) -> MeshData {
+        match self {
+            NormalsKey::Keep => data,
+            NormalsKey::Face => mesh::with_face_normals(&data),
+            NormalsKey::Averaged { crease } => {
+                mesh::with_averaged_normals(&data, rad(f32::from_bits(crease)))
+            }
+        }
+    }
+}
+
 impl MeshKey {
     fn build(self) -> MeshData {
         match self {
@@ -1137,7 +1203,7 @@ impl Builder<'_> {
                 ));
             }
             names.insert(o.name.clone(), Node::Object(i));
-            let key = self.mesh(&at, o.mesh)?;
+            let key = (self.mesh(&at, o.mesh)?, self.normals(&at, o.normals)?);
             let transform = at.transform("transform", &o.transform)?;
             let material = match &o.material {
                 None => None,
@@ -1231,14 +1297,15 @@ impl Builder<'_> {
             }
         }
 
-        // Meshes (shared per distinct primitive), validated.
-        let mut meshes: HashMap<MeshKey, Arc<MeshData>> = HashMap::new();
+        // Meshes (shared per distinct primitive and normals option),
+        // validated.
+        let mut meshes: HashMap<(MeshKey, NormalsKey), Arc<MeshData>> = HashMap::new();
         let mut object_meshes = Vec::with_capacity(object_parts.len());
         for (o, (key, _, _)) in def.objects.iter().zip(&object_parts) {
             let data = match meshes.get(key) {
                 Some(d) => d.clone(),
                 None => {
-                    let data = key.build();
+                    let data = key.1.apply(key.0.build());
                     data.validate().map_err(|source| SceneError::Mesh {
                         file: self.file.to_string(),
                         object: o.name.clone(),
@@ -1300,6 +1367,7 @@ impl Builder<'_> {
                 material: material.map(|k| materials[k].1.clone()).unwrap_or_default(),
                 material_name: o.material.clone(),
                 parent: o.parent.clone(),
+                shading: o.shading.map(Into::into),
             })
             .collect();
         let lights = def
@@ -1449,9 +1517,8 @@ impl Builder<'_> {
         Ok(RenderSettings {
             width: r.width,
             height: r.height,
-            shading: match r.shading {
-                ShadingDef::Phong => ShadingMethod::Phong,
-            },
+            shading: r.shading.into(),
+            shading_override: r.shading_override.map(Into::into),
             msaa: r.msaa,
         })
     }
@@ -1528,6 +1595,22 @@ impl Builder<'_> {
                 segments: count("mesh.segments", segments, 3, MAX_SPHERE_SEGMENTS)?,
                 rings: count("mesh.rings", rings, 2, MAX_SPHERE_RINGS)?,
             },
+        })
+    }
+
+    fn normals(&self, at: &At<'_>, n: NormalsDef) -> Result<NormalsKey, SceneError> {
+        Ok(match n {
+            NormalsDef::Keep => NormalsKey::Keep,
+            NormalsDef::Face => NormalsKey::Face,
+            NormalsDef::Averaged { crease } => {
+                let crease = at.finite32("normals.crease", crease)?;
+                if !(crease > 0.0 && crease <= 180.0) {
+                    return Err(at.err("normals.crease", crease, "must be in (0, 180] degrees"));
+                }
+                NormalsKey::Averaged {
+                    crease: crease.to_bits(),
+                }
+            }
         })
     }
 
@@ -1836,6 +1919,25 @@ mod tests {
         assert!((t.rotation - 30f32.to_radians()).abs() < 1e-6);
         assert_eq!(t.offset, Vec2::new(0.25, 0.0));
         assert_eq!(t.scale, Vec2::splat(3.0));
+    }
+
+    #[test]
+    fn shading_methods_per_object_and_override() {
+        let text = "Scene(render: (shading: Gouraud, shading_override: Some(Flat)), \
+                    objects: [(name: \"a\", mesh: Cube(size: 1.0), shading: Phong), \
+                    (name: \"b\", mesh: Cube(size: 1.0))])";
+        let s = parse_scene_str(text, &scenes_dir().join("methods.ron")).unwrap();
+        assert_eq!(s.render.shading, ShadingMethod::Gouraud);
+        assert_eq!(s.render.shading_override, Some(ShadingMethod::Flat));
+        let mut world = World::new();
+        let spawned = s.spawn(&mut world);
+        let a = spawned.entity("a").unwrap();
+        let b = spawned.entity("b").unwrap();
+        assert_eq!(
+            world.get::<Shading>(a),
+            Some(&Shading(ShadingMethod::Phong))
+        );
+        assert_eq!(world.get::<Shading>(b), None);
     }
 
     #[test]
@@ -2298,6 +2400,69 @@ mod tests {
             OBJ,
             "mesh.rings",
         );
+    }
+
+    #[test]
+    fn normals_option_is_applied_when_the_mesh_is_built() {
+        let s = parse(
+            "Scene(objects: [\
+             (name: \"keep\", mesh: Cube(size: 1)), \
+             (name: \"keep2\", mesh: Cube(size: 1), normals: Keep), \
+             (name: \"flat\", mesh: Sphere(radius: 1, segments: 8, rings: 4), normals: Face), \
+             (name: \"default\", mesh: Cube(size: 1), normals: Averaged()), \
+             (name: \"blobby\", mesh: Cube(size: 1), normals: Averaged(crease: 120)), \
+             (name: \"blobby2\", mesh: Cube(size: 1), normals: Averaged(crease: 120.0)), \
+             (name: \"max\", mesh: Cube(size: 1), normals: Averaged(crease: 180))])",
+        )
+        .unwrap();
+        let data = |i: usize| &*s.objects[i].mesh.0;
+        assert_eq!(*data(0), mesh::cube(1.0));
+        assert!(Arc::ptr_eq(&s.objects[0].mesh.0, &s.objects[1].mesh.0));
+        assert_eq!(
+            *data(2),
+            mesh::with_face_normals(&mesh::uv_sphere(1.0, 8, 4))
+        );
+        assert_eq!(data(2).positions.len(), data(2).indices.len());
+        // Averaged() uses the default crease; on a cube that keeps it flat.
+        let default = mesh::with_averaged_normals(
+            &mesh::cube(1.0),
+            mesh::DEFAULT_CREASE_ANGLE_DEGREES.to_radians(),
+        );
+        assert_eq!(*data(3), default);
+        assert_eq!(*data(3), mesh::cube(1.0));
+        // Degrees in the file: 120 rounds every cube edge.
+        let blobby = mesh::with_averaged_normals(&mesh::cube(1.0), 120f32.to_radians());
+        assert_eq!(*data(4), blobby);
+        assert_ne!(*data(4), mesh::cube(1.0));
+        let n = Vec3::from(data(4).normals[0]);
+        assert!(
+            (n.abs() - Vec3::splat(1.0 / 3f32.sqrt())).length() < 1e-6,
+            "{n}"
+        );
+        // Same primitive and option: shared; a different option: not.
+        assert!(Arc::ptr_eq(&s.objects[4].mesh.0, &s.objects[5].mesh.0));
+        assert!(!Arc::ptr_eq(&s.objects[0].mesh.0, &s.objects[3].mesh.0));
+        assert!(!Arc::ptr_eq(&s.objects[4].mesh.0, &s.objects[6].mesh.0));
+        assert_eq!(data(6).normals, data(4).normals);
+    }
+
+    #[test]
+    fn rejects_crease_outside_0_180() {
+        for crease in ["0", "-0", "-30", "180.5", "1000", "NaN", "inf"] {
+            let m = assert_invalid(
+                &object(&format!(
+                    "mesh: Cube(size: 1), normals: Averaged(crease: {crease})"
+                )),
+                OBJ,
+                "normals.crease",
+            );
+            assert!(m.contains("finite") || m.contains("(0, 180]"), "{m}");
+        }
+        // Not a normals option at all: a parse error.
+        assert!(matches!(
+            parse(&object("mesh: Cube(size: 1), normals: Smooth")),
+            Err(SceneError::Parse { .. })
+        ));
     }
 
     #[test]

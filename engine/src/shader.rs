@@ -12,6 +12,7 @@
 
 use thiserror::Error;
 
+use crate::components::ShadingMethod;
 use crate::gather::{cone_mode, kind, range_mode};
 
 /// The shared Phong terms (the light block and `light_terms`).
@@ -39,12 +40,18 @@ pub struct ShaderKey {
     pub alpha_blend: bool,
     /// Flip the normal on back faces.
     pub two_sided: bool,
+    /// Shading method (`FLAT_SHADING`, `GOURAUD_SHADING` or `PHONG_SHADING`).
+    pub method: ShadingMethod,
 }
 
 impl ShaderKey {
     /// The `#ifdef` names this key defines.
     pub fn defs(&self) -> Vec<&'static str> {
-        let mut d = Vec::new();
+        let mut d = vec![match self.method {
+            ShadingMethod::Flat => "FLAT_SHADING",
+            ShadingMethod::Gouraud => "GOURAUD_SHADING",
+            ShadingMethod::Phong => "PHONG_SHADING",
+        }];
         let flags = [
             (self.diffuse_map, "DIFFUSE_MAP"),
             (self.specular_map, "SPECULAR_MAP"),
@@ -63,9 +70,16 @@ impl ShaderKey {
         d
     }
 
-    /// Every key a material can reach (mask and blend are exclusive; gloss
-    /// needs a specular map).
+    /// Every key a material can reach, for every shading method (mask and
+    /// blend are exclusive; gloss needs a specular map).
     pub fn all() -> impl Iterator<Item = ShaderKey> {
+        ShadingMethod::ALL
+            .into_iter()
+            .flat_map(|method| Self::all_materials().map(move |k| ShaderKey { method, ..k }))
+    }
+
+    /// Every material key with the default (Phong) method.
+    fn all_materials() -> impl Iterator<Item = ShaderKey> {
         (0u32..256).filter_map(|bits| {
             let b = |i: u32| bits & (1 << i) != 0;
             let key = ShaderKey {
@@ -77,6 +91,7 @@ impl ShaderKey {
                 alpha_mask: b(5),
                 alpha_blend: b(6),
                 two_sided: b(7),
+                method: ShadingMethod::Phong,
             };
             let exclusive_alpha = !(key.alpha_mask && key.alpha_blend);
             let gloss_has_map = key.specular_map || !key.gloss_from_specular_alpha;
@@ -223,7 +238,7 @@ mod tests {
             }
         }
         assert_eq!(n, 3 * ShaderKey::all().count());
-        assert!(ShaderKey::all().count() >= 64);
+        assert!(ShaderKey::all().count() >= 3 * 64);
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //!
 //! Subcommands are hosts of the engine like any other: they create a wgpu
 //! device, install the engine into their own World and Schedule, and render.
-//! - `render SCENE --out frame.png [--width W --height H] [--msaa N] [--reference]`
+//! - `render SCENE --out frame.png [--width W --height H] [--msaa N] [--shading M] [--reference]`
 //! - `compare A.png B.png`
 
 use std::path::{Path, PathBuf};
@@ -11,7 +11,7 @@ use anyhow::{Context, Result, bail};
 use bevy_ecs::schedule::Schedule;
 use bevy_ecs::world::World;
 use clap::{Parser, Subcommand};
-use phong_engine::components::RenderSettings;
+use phong_engine::components::{RenderSettings, ShadingMethod};
 use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
 
 #[derive(Parser)]
@@ -23,6 +23,24 @@ use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+}
+
+/// Shading methods on the command line.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Method {
+    Flat,
+    Gouraud,
+    Phong,
+}
+
+impl From<Method> for ShadingMethod {
+    fn from(m: Method) -> Self {
+        match m {
+            Method::Flat => ShadingMethod::Flat,
+            Method::Gouraud => ShadingMethod::Gouraud,
+            Method::Phong => ShadingMethod::Phong,
+        }
+    }
 }
 
 #[derive(Subcommand)]
@@ -43,6 +61,9 @@ enum Command {
         /// MSAA samples, 1 or 4 (default: the scene's render settings).
         #[arg(long)]
         msaa: Option<u32>,
+        /// Shade every object with this method (overrides the scene).
+        #[arg(long, value_enum)]
+        shading: Option<Method>,
         /// Render with the f64 CPU reference renderer instead of the GPU.
         #[arg(long)]
         reference: bool,
@@ -77,14 +98,18 @@ fn main() -> Result<()> {
             width,
             height,
             msaa,
+            shading,
             reference,
             mask,
         }) => render(
             &scene,
             &out,
-            width,
-            height,
-            msaa,
+            RenderOptions {
+                width,
+                height,
+                msaa,
+                shading: shading.map(Into::into),
+            },
             reference,
             mask.as_deref(),
         ),
@@ -92,15 +117,27 @@ fn main() -> Result<()> {
     }
 }
 
-fn render(
-    scene_path: &Path,
-    out: &Path,
+/// Command-line overrides of the scene's render settings.
+struct RenderOptions {
     width: Option<u32>,
     height: Option<u32>,
     msaa: Option<u32>,
+    shading: Option<ShadingMethod>,
+}
+
+fn render(
+    scene_path: &Path,
+    out: &Path,
+    options: RenderOptions,
     reference: bool,
     mask: Option<&Path>,
 ) -> Result<()> {
+    let RenderOptions {
+        width,
+        height,
+        msaa,
+        shading,
+    } = options;
     let scene = phong_engine::scene::load_scene(scene_path)?;
     let mut world = World::new();
     let mut schedule = Schedule::default();
@@ -132,6 +169,9 @@ fn render(
                 bail!("--msaa must be 1 or 4, got {m}");
             }
             s.msaa = m;
+        }
+        if shading.is_some() {
+            s.shading_override = shading;
         }
         if s.width == 0 || s.height == 0 || s.width > 16384 || s.height > 16384 {
             bail!("size {}x{} must be within 1..=16384", s.width, s.height);

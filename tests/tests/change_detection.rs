@@ -142,7 +142,14 @@ fn objects_outside_the_frustum_are_not_drawn() {
 fn pipelines_are_built_only_for_reachable_permutations() {
     let (mut s, _, _) = scene();
     s.gpu_srgb8();
-    assert_eq!(s.world.resource::<Renderer>().built_shader_keys().len(), 1);
+    // One material permutation (untextured, opaque), in each of the three
+    // shading methods; nothing else.
+    let keys = s.world.resource::<Renderer>().built_shader_keys();
+    assert_eq!(keys.len(), 3, "{keys:?}");
+    assert!(
+        keys.iter()
+            .all(|k| !k.diffuse_map && !k.alpha_blend && !k.two_sided)
+    );
 }
 
 #[test]
