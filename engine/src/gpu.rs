@@ -293,20 +293,32 @@ fn uv_rows(map: &Option<TextureRef>) -> ([f32; 4], [f32; 4]) {
 }
 
 impl ObjectUniform {
+    /// The packed normal matrix of a world transform
+    /// ([`crate::transform::normal_from_local`]), columns padded to vec4.
+    pub fn pack_normal_matrix(global: &GlobalTransform) -> [[f32; 4]; 3] {
+        let n: DMat3 = crate::transform::normal_from_local(&global.0);
+        let col = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
+        [col(n.x_axis), col(n.y_axis), col(n.z_axis)]
+    }
+
     /// Packs an object: `world_from_local` made camera-relative in f64, then
-    /// narrowed; the normal matrix from [`crate::transform::normal_from_local`].
-    pub fn new(global: &GlobalTransform, camera_position: DVec3, m: &PhongMaterial) -> Self {
+    /// narrowed; `normal_from_local` from [`Self::pack_normal_matrix`]
+    /// (computed only when the transform changes).
+    pub fn new(
+        global: &GlobalTransform,
+        camera_position: DVec3,
+        m: &PhongMaterial,
+        normal_from_local: [[f32; 4]; 3],
+    ) -> Self {
         let mut rel = global.0;
         rel.translation -= camera_position;
         let world_from_local = Mat4::from(rel.as_affine3a()).to_cols_array_2d();
-        let n: DMat3 = crate::transform::normal_from_local(&global.0);
-        let col = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
         let (du, dv) = uv_rows(&m.diffuse_map);
         let (su, sv) = uv_rows(&m.specular_map);
         let (eu, ev) = uv_rows(&m.emission_map);
         Self {
             world_from_local,
-            normal_from_local: [col(n.x_axis), col(n.y_axis), col(n.z_axis)],
+            normal_from_local,
             ambient: m.ambient.to_array(),
             shininess: m.shininess,
             diffuse: m.diffuse.to_array(),
@@ -424,6 +436,7 @@ pub struct Renderer {
     modules: HashMap<ShaderKey, wgpu::ShaderModule>,
     pipelines: HashMap<PipelineKey, wgpu::RenderPipeline>,
     meshes: HashMap<usize, GpuMesh>,
+    invalid_meshes: HashMap<usize, Weak<MeshData>>,
     textures: HashMap<(usize, bool), GpuTexture>,
     objects: HashMap<Entity, GpuObject>,
     targets: Option<Targets>,
@@ -560,6 +573,7 @@ impl Renderer {
                 modules: HashMap::new(),
                 pipelines: HashMap::new(),
                 meshes: HashMap::new(),
+                invalid_meshes: HashMap::new(),
                 textures: HashMap::new(),
                 objects: HashMap::new(),
                 targets: None,
@@ -695,14 +709,28 @@ impl Renderer {
         Ok(())
     }
 
-    fn upload_mesh(&mut self, mesh: &Arc<MeshData>) -> usize {
+    /// Uploads (and first validates) a mesh the first time it is seen;
+    /// `None` when its data is invalid.
+    fn upload_mesh(&mut self, mesh: &Arc<MeshData>) -> Option<usize> {
         let id = Arc::as_ptr(mesh) as usize;
         if self
             .meshes
             .get(&id)
             .is_some_and(|m| m._source.strong_count() > 0)
         {
-            return id;
+            return Some(id);
+        }
+        if self
+            .invalid_meshes
+            .get(&id)
+            .is_some_and(|w| w.strong_count() > 0)
+        {
+            return None;
+        }
+        if let Err(e) = mesh.validate() {
+            log::error!("mesh not drawn: {e}");
+            self.invalid_meshes.insert(id, Arc::downgrade(mesh));
+            return None;
         }
         let device = &self.ctx.device;
         let queue = &self.ctx.queue;
@@ -741,7 +769,7 @@ impl Renderer {
             sphere: mesh.bounding_sphere(),
         };
         self.meshes.insert(id, gpu);
-        id
+        Some(id)
     }
 
     fn upload_texture(&mut self, t: &TextureRef) -> (usize, bool) {
@@ -841,8 +869,13 @@ impl Renderer {
         global: &GlobalTransform,
         view: &View,
         method: ShadingMethod,
+        transform_changed: bool,
     ) -> Result<(), GpuError> {
-        let mesh_id = self.upload_mesh(&mesh.0);
+        let Some(mesh_id) = self.upload_mesh(&mesh.0) else {
+            // Invalid mesh data: logged once per mesh, not drawn.
+            self.objects.remove(&entity);
+            return Ok(());
+        };
         let textures = [
             material
                 .diffuse_map
@@ -859,7 +892,12 @@ impl Renderer {
         ];
         let key = shader_key(material, &mesh.0, method);
         let mirrored = global.0.matrix3.determinant() < 0.0;
-        let uniform = ObjectUniform::new(global, view.camera_position, material);
+        // The normal matrix needs an inverse: only when the transform moved.
+        let normal_from_local = match self.objects.get(&entity) {
+            Some(o) if !transform_changed => o.written.normal_from_local,
+            _ => ObjectUniform::pack_normal_matrix(global),
+        };
+        let uniform = ObjectUniform::new(global, view.camera_position, material, normal_from_local);
         let needs_bind = match self.objects.get(&entity) {
             Some(o) => o.textures != textures,
             None => true,
@@ -1186,19 +1224,23 @@ pub fn prepare_gpu(
         if !stale {
             continue;
         }
-        if let Err(e) = mesh.0.validate() {
-            log::error!("mesh on {entity:?} not drawn: {e}");
-            r.objects.remove(&entity);
-            continue;
-        }
-        if let Err(e) = r.prepare_object(entity, &mesh, &material, &global, v, method)
-            && r.error.is_none()
+        let transform_changed = global.is_changed();
+        if let Err(e) = r.prepare_object(
+            entity,
+            &mesh,
+            &material,
+            &global,
+            v,
+            method,
+            transform_changed,
+        ) && r.error.is_none()
         {
             r.error = Some(e);
         }
     }
     // Forget GPU copies whose source data is gone.
     r.meshes.retain(|_, m| m._source.strong_count() > 0);
+    r.invalid_meshes.retain(|_, m| m.strong_count() > 0);
     r.textures.retain(|_, t| t.source.strong_count() > 0);
     r.build_draw_list(Some(v));
 }
@@ -1338,7 +1380,8 @@ mod tests {
         let global = GlobalTransform(glam::DAffine3::from_translation(
             far + DVec3::new(0.001, 0.0, 0.0),
         ));
-        let u = ObjectUniform::new(&global, far, &PhongMaterial::default());
+        let n = ObjectUniform::pack_normal_matrix(&global);
+        let u = ObjectUniform::new(&global, far, &PhongMaterial::default(), n);
         assert!((u.world_from_local[3][0] - 0.001).abs() < 1e-9);
         assert_eq!(u.world_from_local[3][2], 0.0);
     }

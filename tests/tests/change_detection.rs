@@ -166,3 +166,19 @@ fn wgpu_validation_errors_are_returned_typed() {
         .render(&target.view, FLOAT, s.size);
     assert!(matches!(r, Err(GpuError::Wgpu { .. })), "{r:?}");
 }
+
+#[test]
+fn an_invalid_mesh_is_not_drawn_and_breaks_nothing() {
+    let (mut s, _, _) = scene();
+    let mut bad = phong_engine::mesh::cube(1.0);
+    bad.positions[0][0] = f32::NAN;
+    bad.indices.push(10_000);
+    s.world.spawn((
+        Mesh::new(bad),
+        build::material(1.0, 0.0, 1.0),
+        Transform::default(),
+    ));
+    let img = s.gpu_srgb8();
+    assert_eq!(s.world.resource::<Renderer>().draws.opaque.len(), 2);
+    assert!(img.chunks(4).any(|p| p[0] > 0));
+}
