@@ -62,6 +62,11 @@ fn gouraud_highlight_error_falls_with_tessellation() {
         let phong =
             render_reference_with(&mut s.world, 160, 160, Some(ShadingMethod::Phong)).unwrap();
         let e = mean_err(&gpu, &phong);
+        save_png(
+            &output_dir(&format!("gouraud_sphere_{seg}")).join("phong_reference.png"),
+            (160, 160),
+            &phong.to_srgb8(),
+        );
         eprintln!("stability gouraud_sphere_{seg}: mean error vs per-fragment Phong {e:.5}");
         errs.push(e);
         // The GPU implements Gouraud itself right.
