@@ -1009,26 +1009,25 @@ impl Renderer {
         {
             self.targets = Some(self.create_targets(size, samples, format)?);
         }
-        // Pipelines for this target format (a host may render one scene to
-        // several formats).
-        let mut needed: Vec<PipelineKey> = self
-            .draws
-            .opaque
-            .iter()
-            .chain(&self.draws.blend)
-            .map(|e| {
-                let o = &self.objects[e];
-                PipelineKey {
-                    shader: o.key,
-                    mirrored: o.mirrored,
-                    samples,
-                    format,
-                }
-            })
-            .collect();
-        needed.dedup();
-        for key in needed {
-            self.ensure_pipeline(key)?;
+        // Preparation built every pipeline for the renderer's own format and
+        // sample count; a host rendering to another format, or a sample-count
+        // change, gets the missing pipelines built here, once.
+        for i in 0..self.draws.opaque.len() + self.draws.blend.len() {
+            let e = if i < self.draws.opaque.len() {
+                self.draws.opaque[i]
+            } else {
+                self.draws.blend[i - self.draws.opaque.len()]
+            };
+            let o = &self.objects[&e];
+            let key = PipelineKey {
+                shader: o.key,
+                mirrored: o.mirrored,
+                samples,
+                format,
+            };
+            if !self.pipelines.contains_key(&key) {
+                self.ensure_pipeline(key)?;
+            }
         }
         let targets = self.targets.as_ref().expect("targets created above");
         let ctx = &self.ctx;
