@@ -13,7 +13,9 @@
 
 pub mod compare;
 pub mod components;
+pub mod corridor;
 pub mod gather;
+pub mod gltf;
 pub mod gpu;
 pub mod mesh;
 pub mod plugin;

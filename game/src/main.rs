@@ -47,7 +47,7 @@ impl From<Method> for ShadingMethod {
 enum Command {
     /// Render a scene file headless (no window) to a PNG.
     Render {
-        /// Scene file (.ron).
+        /// Scene file (.ron) or glTF file (.gltf, .glb).
         scene: PathBuf,
         /// Output PNG.
         #[arg(long, default_value = "frame.png")]
@@ -138,7 +138,21 @@ fn render(
         msaa,
         shading,
     } = options;
-    let scene = phong_engine::scene::load_scene(scene_path)?;
+    // A .gltf/.glb file is rendered directly, as a viewer would: its first
+    // camera (or one framing the scene) and its lights (or the default rig).
+    let is_gltf = scene_path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"));
+    enum Loaded {
+        Scene(Box<phong_engine::scene::LoadedScene>),
+        Gltf(Box<phong_engine::gltf::GltfScene>),
+    }
+    let loaded = if is_gltf {
+        Loaded::Gltf(Box::new(phong_engine::gltf::load_gltf(scene_path)?))
+    } else {
+        Loaded::Scene(Box::new(phong_engine::scene::load_scene(scene_path)?))
+    };
     let mut world = World::new();
     let mut schedule = Schedule::default();
     let ctx = if reference {
@@ -155,7 +169,22 @@ fn render(
         )?,
         None => phong_engine::plugin::install_cpu(&mut world, &mut schedule, u32::MAX),
     }
-    scene.spawn(&mut world);
+    match &loaded {
+        Loaded::Scene(scene) => {
+            scene.spawn(&mut world);
+        }
+        Loaded::Gltf(gltf) => {
+            let w = width.unwrap_or(RenderSettings::default().width);
+            let h = height.unwrap_or(RenderSettings::default().height);
+            gltf.spawn(
+                &mut world,
+                &phong_engine::gltf::SpawnOptions {
+                    aspect: w.max(1) as f64 / h.max(1) as f64,
+                    ..Default::default()
+                },
+            );
+        }
+    }
     {
         let mut s = world.resource_mut::<RenderSettings>();
         if let Some(w) = width {

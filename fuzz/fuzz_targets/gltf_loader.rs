@@ -1,0 +1,11 @@
+//! Fuzzes the glTF loader with arbitrary bytes as a .glb or .gltf file.
+//! Any panic is a bug: every crash found is fixed and kept as an ordinary
+//! test in engine/tests/gltf_broken.rs or engine/src/gltf.rs.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    let path = std::path::Path::new("/nonexistent/fuzz.glb");
+    let _ = phong_engine::gltf::load_gltf_slice(data, path);
+});
