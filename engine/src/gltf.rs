@@ -62,7 +62,7 @@ pub const PHONG_PER_LUX: f32 = 1.0;
 /// Largest accepted buffer, bytes (files and `data:` URIs).
 pub const MAX_BUFFER_BYTES: u64 = 1 << 30;
 /// Largest accepted element count of one accessor.
-pub const MAX_ACCESSOR_COUNT: usize = 1 << 24;
+pub const MAX_ACCESSOR_COUNT: usize = 1 << 22;
 /// Deepest accepted node chain (the depth transform propagation follows).
 pub const MAX_HIERARCHY_DEPTH: usize = 256;
 /// Shininess range the roughness conversion is clamped to.
@@ -3030,5 +3030,34 @@ mod tests {
             world.resource::<SceneSettings>().ambient,
             Vec3::splat(DEFAULT_RIG_AMBIENT)
         );
+    }
+
+    #[test]
+    fn odd_documents_are_errors_not_panics() {
+        let doc = triangle_doc();
+        let edits: Vec<Value> = vec![
+            json!({"nodes": [{"extensions": {"KHR_lights_punctual": {"light": 0}}}]}),
+            json!({"extensions": {"KHR_lights_punctual": {"lights": [{"type": "spot"}]}}}),
+            json!({"extensions": {"KHR_lights_punctual": {"lights": [{"type": "area"}]}}}),
+            json!({"cameras": [{"type": "perspective"}], "nodes": [{"camera": 0}]}),
+            json!({"cameras": [{"type": "fisheye"}]}),
+            json!({"scene": 3}),
+            json!({"scenes": [{"nodes": [0, 0]}]}),
+            json!({"accessors": [{"componentType": 5126, "count": 100000000, "type": "VEC3"}]}),
+            json!({"accessors": [{"bufferView": 0, "byteOffset": 4294967295u64, "componentType": 5126, "count": 3, "type": "VEC3"}]}),
+            json!({"bufferViews": [{"buffer": 0, "byteOffset": 18446744073709551615u64, "byteLength": 36}]}),
+            json!({"buffers": [{"byteLength": 42, "uri": "data:application/octet-stream;base64,@@@"}]}),
+            json!({"buffers": [{"byteLength": 42, "uri": "/etc/passwd"}]}),
+            json!({"buffers": [{"byteLength": 42}]}),
+            json!({"asset": {"version": "1.0"}}),
+        ];
+        for edit in edits {
+            let mut d = doc.clone();
+            for (k, v) in edit.as_object().unwrap() {
+                d[k] = v.clone();
+            }
+            let e = load_err(&d);
+            assert!(!e.is_empty());
+        }
     }
 }

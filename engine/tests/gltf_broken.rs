@@ -68,7 +68,10 @@ fn png() -> Vec<u8> {
 }
 
 /// Writes `tri.gltf` (+ tri.bin, tex.png) with the given edits; returns its path.
-fn gltf_case(case: &str, edit: impl FnOnce(&mut serde_json::Value, &mut Vec<u8>, &mut Vec<u8>)) -> PathBuf {
+fn gltf_case(
+    case: &str,
+    edit: impl FnOnce(&mut serde_json::Value, &mut Vec<u8>, &mut Vec<u8>),
+) -> PathBuf {
     let d = dir(case);
     let mut j = json(Some("tri.bin"), "tex.png");
     let mut b = bin(TRI, [0, 1, 2]);
@@ -86,7 +89,7 @@ fn glb_bytes() -> Vec<u8> {
     // The image must resolve next to the .glb.
     j["images"][0]["uri"] = "tex.png".into();
     let mut js = serde_json::to_vec(&j).unwrap();
-    while js.len() % 4 != 0 {
+    while !js.len().is_multiple_of(4) {
         js.push(b' ');
     }
     let b = bin(TRI, [0, 1, 2]);
@@ -142,7 +145,10 @@ fn expect_error(path: &Path, what: &[&str]) {
 #[test]
 fn the_unbroken_assets_load() {
     let mut world = World::new();
-    for path in [gltf_case("valid", |_, _, _| {}), glb_case("valid_glb", |_| {})] {
+    for path in [
+        gltf_case("valid", |_, _, _| {}),
+        glb_case("valid_glb", |_| {}),
+    ] {
         let scene = load_gltf(&path).unwrap_or_else(|e| panic!("{e}"));
         scene.spawn(&mut world, &SpawnOptions::default());
     }
@@ -150,7 +156,10 @@ fn the_unbroken_assets_load() {
 
 #[test]
 fn truncated_glb() {
-    expect_error(&glb_case("truncated", |g| g.truncate(g.len() - 10)), &["truncat", "length", "short", "end"]);
+    expect_error(
+        &glb_case("truncated", |g| g.truncate(g.len() - 10)),
+        &["truncat", "length", "short", "end"],
+    );
 }
 
 #[test]
@@ -173,7 +182,9 @@ fn wrong_glb_length_fields() {
 #[test]
 fn accessor_past_its_buffer_view() {
     expect_error(
-        &gltf_case("accessor_past_view", |j, _, _| j["accessors"][0]["count"] = 30.into()),
+        &gltf_case("accessor_past_view", |j, _, _| {
+            j["accessors"][0]["count"] = 30.into()
+        }),
         &["accessor", "buffer view", "bufferview"],
     );
 }
@@ -181,7 +192,9 @@ fn accessor_past_its_buffer_view() {
 #[test]
 fn index_past_the_vertex_count() {
     expect_error(
-        &gltf_case("index_past_count", |_, b, _| b[36 + 4..36 + 6].copy_from_slice(&7u16.to_le_bytes())),
+        &gltf_case("index_past_count", |_, b, _| {
+            b[36 + 4..36 + 6].copy_from_slice(&7u16.to_le_bytes())
+        }),
         &["index"],
     );
 }
@@ -199,11 +212,15 @@ fn nan_and_infinite_positions() {
 #[test]
 fn missing_bin_and_image_files() {
     expect_error(
-        &gltf_case("missing_bin", |j, _, _| j["buffers"][0]["uri"] = "missing.bin".into()),
+        &gltf_case("missing_bin", |j, _, _| {
+            j["buffers"][0]["uri"] = "missing.bin".into()
+        }),
         &["missing.bin"],
     );
     expect_error(
-        &gltf_case("missing_image", |j, _, _| j["images"][0]["uri"] = "missing.png".into()),
+        &gltf_case("missing_image", |j, _, _| {
+            j["images"][0]["uri"] = "missing.png".into()
+        }),
         &["missing.png"],
     );
 }
@@ -235,7 +252,9 @@ fn invalid_utf8_json() {
 #[test]
 fn wrong_index_component_type() {
     expect_error(
-        &gltf_case("float_indices", |j, _, _| j["accessors"][1]["componentType"] = 5126.into()),
+        &gltf_case("float_indices", |j, _, _| {
+            j["accessors"][1]["componentType"] = 5126.into()
+        }),
         &["index", "indices", "component"],
     );
 }

@@ -31,7 +31,10 @@ fn render(rel: &str, name: &str) -> phong_tests::Comparison {
     );
     let c = s.compare(name);
     let covered = c.reference.covered.iter().filter(|&&x| x).count();
-    assert!(covered > (w * h / 20) as usize, "{name}: the model covers only {covered} pixels");
+    assert!(
+        covered > (w * h / 20) as usize,
+        "{name}: the model covers only {covered} pixels"
+    );
     c
 }
 
@@ -42,7 +45,11 @@ fn box_untextured() {
 
 #[test]
 fn box_vertex_colors() {
-    render("BoxVertexColors/glTF/BoxVertexColors.gltf", "gltf_box_vertex_colors").assert_core_tolerances();
+    render(
+        "BoxVertexColors/glTF/BoxVertexColors.gltf",
+        "gltf_box_vertex_colors",
+    )
+    .assert_core_tolerances();
 }
 
 #[test]
@@ -53,23 +60,35 @@ fn triangle_without_normals() {
 #[test]
 fn specular_test() {
     // Many small spheres with textured specular: minified maps.
-    render("SpecularTest/glTF/SpecularTest.gltf", "gltf_specular_test").assert_within(1.0, 255, 0.05);
+    render("SpecularTest/glTF/SpecularTest.gltf", "gltf_specular_test")
+        .assert_within(1.0, 255, 0.05);
 }
 
 #[test]
 fn texture_encoding_test() {
-    render("TextureEncodingTest/glTF/TextureEncodingTest.gltf", "gltf_texture_encoding").assert_within(1.0, 255, 0.05);
+    render(
+        "TextureEncodingTest/glTF/TextureEncodingTest.gltf",
+        "gltf_texture_encoding",
+    )
+    .assert_within(1.0, 255, 0.05);
 }
 
 #[test]
 fn two_sided_plane() {
-    render("TwoSidedPlane/glTF/TwoSidedPlane.gltf", "gltf_two_sided_plane").assert_within(1.0, 255, 0.05);
+    render(
+        "TwoSidedPlane/glTF/TwoSidedPlane.gltf",
+        "gltf_two_sided_plane",
+    )
+    .assert_within(1.0, 255, 0.05);
 }
 
 #[test]
 fn metal_rough_spheres() {
-    render("MetalRoughSpheresNoTextures/glTF/MetalRoughSpheresNoTextures.gltf", "gltf_metal_rough_spheres")
-        .assert_core_tolerances();
+    render(
+        "MetalRoughSpheresNoTextures/glTF/MetalRoughSpheresNoTextures.gltf",
+        "gltf_metal_rough_spheres",
+    )
+    .assert_core_tolerances();
 }
 
 #[test]
