@@ -39,15 +39,19 @@ struct ObjectUniform {
 
 @group(0) @binding(0) var<uniform> view: ViewUniform;
 @group(1) @binding(0) var<uniform> object: ObjectUniform;
-@group(1) @binding(1) var material_sampler: sampler;
+// One sampler per map (bindings 1-3: its wrap modes and filters), then the
+// maps (bindings 4-6).
 #ifdef DIFFUSE_MAP
-@group(1) @binding(2) var diffuse_map: texture_2d<f32>;
+@group(1) @binding(1) var diffuse_sampler: sampler;
+@group(1) @binding(4) var diffuse_map: texture_2d<f32>;
 #endif
 #ifdef SPECULAR_MAP
-@group(1) @binding(3) var specular_map: texture_2d<f32>;
+@group(1) @binding(2) var specular_sampler: sampler;
+@group(1) @binding(5) var specular_map: texture_2d<f32>;
 #endif
 #ifdef EMISSION_MAP
-@group(1) @binding(4) var emission_map: texture_2d<f32>;
+@group(1) @binding(3) var emission_sampler: sampler;
+@group(1) @binding(6) var emission_map: texture_2d<f32>;
 #endif
 
 struct VertexIn {
@@ -154,18 +158,18 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
 
     var tex_d = vec4<f32>(1.0);
 #ifdef DIFFUSE_MAP
-    tex_d = textureSample(diffuse_map, material_sampler, map_uv(object.diffuse_uv_u, object.diffuse_uv_v, in.uv0, in.uv1));
+    tex_d = textureSample(diffuse_map, diffuse_sampler, map_uv(object.diffuse_uv_u, object.diffuse_uv_v, in.uv0, in.uv1));
 #endif
 #ifdef VERTEX_COLORS
     tex_d = tex_d * in.color;
 #endif
     var tex_s = vec4<f32>(1.0);
 #ifdef SPECULAR_MAP
-    tex_s = textureSample(specular_map, material_sampler, map_uv(object.specular_uv_u, object.specular_uv_v, in.uv0, in.uv1));
+    tex_s = textureSample(specular_map, specular_sampler, map_uv(object.specular_uv_u, object.specular_uv_v, in.uv0, in.uv1));
 #endif
     var tex_e = vec3<f32>(1.0);
 #ifdef EMISSION_MAP
-    tex_e = textureSample(emission_map, material_sampler, map_uv(object.emission_uv_u, object.emission_uv_v, in.uv0, in.uv1)).rgb;
+    tex_e = textureSample(emission_map, emission_sampler, map_uv(object.emission_uv_u, object.emission_uv_v, in.uv0, in.uv1)).rgb;
 #endif
 
     let alpha = object.alpha * tex_d.a;

@@ -271,6 +271,45 @@ impl UvTransform {
     }
 }
 
+/// How texture coordinates outside [0, 1] are mapped back into the texture
+/// (glTF `wrapS`/`wrapT`; WebGPU address modes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub enum WrapMode {
+    /// The texture tiles: `u - floor(u)`.
+    #[default]
+    Repeat,
+    /// The texture tiles, every other copy mirrored.
+    MirroredRepeat,
+    /// Coordinates are clamped to the edge texels.
+    ClampToEdge,
+}
+
+/// How texels (or mip levels) are combined into one sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub enum FilterMode {
+    /// The texel (level) nearest to the sample point.
+    Nearest,
+    /// Bilinear between texels (linear between levels).
+    #[default]
+    Linear,
+}
+
+/// Per-texture sampler settings, as a glTF sampler. The default is repeat
+/// wrap with linear filtering everywhere (trilinear).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub struct SamplerSettings {
+    /// Wrap along u (glTF `wrapS`).
+    pub wrap_u: WrapMode,
+    /// Wrap along v (glTF `wrapT`).
+    pub wrap_v: WrapMode,
+    /// Filter when the texture is magnified (level-of-detail <= 0).
+    pub mag_filter: FilterMode,
+    /// Filter when the texture is minified (level-of-detail > 0).
+    pub min_filter: FilterMode,
+    /// Filter between mip levels.
+    pub mipmap_filter: FilterMode,
+}
+
 /// A texture bound to one material slot.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TextureRef {
@@ -283,6 +322,8 @@ pub struct TextureRef {
     /// true: texels are sRGB-encoded (decoded before filtering); false:
     /// linear data.
     pub srgb: bool,
+    /// Wrap modes and filters.
+    pub sampler: SamplerSettings,
 }
 
 impl TextureRef {
@@ -293,6 +334,7 @@ impl TextureRef {
             uv_set: 0,
             transform: UvTransform::default(),
             srgb: true,
+            sampler: SamplerSettings::default(),
         }
     }
 }

@@ -35,9 +35,9 @@ use serde_json::Value;
 use thiserror::Error;
 
 use crate::components::{
-    AlphaMode, Attenuation, BakeMode, Camera, Light, LightKind, LightLayer, LightRange, Mesh,
-    MeshData, Mobility, PhongMaterial, Projection, RangeWindow, SceneSettings, SpotCone,
-    TextureData, TextureRef, Transform, UvTransform,
+    AlphaMode, Attenuation, BakeMode, Camera, FilterMode, Light, LightKind, LightLayer, LightRange,
+    Mesh, MeshData, Mobility, PhongMaterial, Projection, RangeWindow, SamplerSettings,
+    SceneSettings, SpotCone, TextureData, TextureRef, Transform, UvTransform, WrapMode,
 };
 use crate::mesh::{self, MeshError};
 use crate::texture::{self, TextureError};
@@ -234,6 +234,8 @@ pub struct GltfPrimitive {
     pub material: PhongMaterial,
     /// Index of the glTF material (None: the default material).
     pub material_index: Option<usize>,
+    /// Name of the glTF material (None: unnamed or the default material).
+    pub material_name: Option<String>,
 }
 
 /// A camera of a node.
@@ -1119,6 +1121,23 @@ impl<'a> Loader<'a> {
         if let Some(done) = self.images.get(&image.index()) {
             return Ok(done.clone());
         }
+        // `Image::source` unwraps these; check them first (found by fuzzing).
+        let json = &self.doc.as_json().images[image.index()];
+        let at = format!("image {}{}", image.index(), quoted(image.name()));
+        match (&json.buffer_view, &json.uri) {
+            (Some(view), _) => {
+                if json.mime_type.is_none() {
+                    return Err(self.invalid(at, "has a bufferView but no mimeType"));
+                }
+                if view.value() >= self.doc.views().len() {
+                    return Err(
+                        self.invalid(at, format!("bufferView {} does not exist", view.value()))
+                    );
+                }
+            }
+            (None, None) => return Err(self.invalid(at, "has neither a uri nor a bufferView")),
+            (None, Some(_)) => {}
+        }
         let (at, label, bytes) = match image.source() {
             gltf::image::Source::View { view, .. } => {
                 let at = format!(
@@ -1191,22 +1210,14 @@ impl<'a> Loader<'a> {
                 format!("texCoord {set} is not supported (only TEXCOORD_0 and TEXCOORD_1)"),
             ));
         }
-        let sampler = tex.sampler();
-        use gltf::texture::WrappingMode;
-        if sampler.wrap_s() != WrappingMode::Repeat || sampler.wrap_t() != WrappingMode::Repeat {
-            log::debug!(
-                "{}: {at}: sampler wrap modes {:?}/{:?} are sampled as REPEAT",
-                self.file,
-                sampler.wrap_s(),
-                sampler.wrap_t()
-            );
-        }
+        let sampler = sampler_settings(&tex.sampler());
         let data = self.image(&tex.source())?;
         Ok(TextureRef {
             data,
             uv_set: set as u8,
             transform,
             srgb,
+            sampler,
         })
     }
 
@@ -1736,6 +1747,7 @@ impl<'a> Loader<'a> {
                         mesh: Mesh(data),
                         material,
                         material_index: p.material().index(),
+                        material_name: p.material().name().map(str::to_string),
                     });
                 }
             }
@@ -2023,10 +2035,49 @@ fn bake_metallic_roughness(
             uv_set: mr.uv_set,
             transform: mr.transform,
             srgb: false,
+            sampler: mr.sampler,
         },
         n_max,
         mean,
     )
+}
+
+/// A glTF sampler as [`SamplerSettings`]: `wrapS`/`wrapT` REPEAT (10497),
+/// MIRRORED_REPEAT (33648), CLAMP_TO_EDGE (33071); `magFilter` NEAREST
+/// (9728) / LINEAR (9729); `minFilter` NEAREST / LINEAR (within a level;
+/// the engine always builds mip chains, so levels keep the default linear
+/// blend) or `*_MIPMAP_*` (9984..9987: filter within a level, then between
+/// levels). Missing filters take the defaults (linear).
+fn sampler_settings(s: &gltf::texture::Sampler<'_>) -> SamplerSettings {
+    use gltf::texture::{MagFilter, MinFilter, WrappingMode};
+    let wrap = |w: WrappingMode| match w {
+        WrappingMode::Repeat => WrapMode::Repeat,
+        WrappingMode::MirroredRepeat => WrapMode::MirroredRepeat,
+        WrappingMode::ClampToEdge => WrapMode::ClampToEdge,
+    };
+    let d = SamplerSettings::default();
+    let mag_filter = match s.mag_filter() {
+        Some(MagFilter::Nearest) => FilterMode::Nearest,
+        Some(MagFilter::Linear) => FilterMode::Linear,
+        None => d.mag_filter,
+    };
+    use FilterMode::{Linear, Nearest};
+    let (min_filter, mipmap_filter) = match s.min_filter() {
+        Some(MinFilter::Nearest) => (Nearest, d.mipmap_filter),
+        Some(MinFilter::Linear) => (Linear, d.mipmap_filter),
+        Some(MinFilter::NearestMipmapNearest) => (Nearest, Nearest),
+        Some(MinFilter::LinearMipmapNearest) => (Linear, Nearest),
+        Some(MinFilter::NearestMipmapLinear) => (Nearest, Linear),
+        Some(MinFilter::LinearMipmapLinear) => (Linear, Linear),
+        None => (d.min_filter, d.mipmap_filter),
+    };
+    SamplerSettings {
+        wrap_u: wrap(s.wrap_s()),
+        wrap_v: wrap(s.wrap_t()),
+        mag_filter,
+        min_filter,
+        mipmap_filter,
+    }
 }
 
 /// The specular map of KHR_materials_specular: the colour texture (sRGB),

@@ -21,8 +21,9 @@ use glam::{DMat3, DVec3, Mat4};
 use thiserror::Error;
 
 use crate::components::{
-    AlphaMode, GlobalTransform, Mesh, MeshData, PhongMaterial, RenderSettings, SceneSettings,
-    Shading, ShadingMethod, TextureData, TextureRef, ToneMapping, effective_shading,
+    AlphaMode, FilterMode, GlobalTransform, Mesh, MeshData, PhongMaterial, RenderSettings,
+    SamplerSettings, SceneSettings, Shading, ShadingMethod, TextureData, TextureRef, ToneMapping,
+    WrapMode, effective_shading,
 };
 use crate::gather::{ActiveView, GatheredLights, LIGHT_HEADER_SIZE, LIGHT_STRIDE};
 use crate::shader::{ShaderError, ShaderKey};
@@ -386,6 +387,9 @@ struct GpuTexture {
     view: wgpu::TextureView,
 }
 
+/// A bound map: its texture's key in `Renderer::textures` and its sampler.
+type SlotBinding = ((usize, bool), SamplerSettings);
+
 struct GpuObject {
     uniform: wgpu::Buffer,
     written: ObjectUniform,
@@ -393,7 +397,8 @@ struct GpuObject {
     mesh: usize,
     key: ShaderKey,
     mirrored: bool,
-    textures: [Option<(usize, bool)>; 3],
+    /// Per slot: the texture key and the sampler settings.
+    textures: [Option<SlotBinding>; 3],
     /// Camera-relative bounding sphere centre and radius.
     sphere: (DVec3, f64),
     /// View-space depth of the centre (for back-to-front sorting).
@@ -419,6 +424,33 @@ pub struct DrawList {
     pub culled: usize,
 }
 
+/// A wgpu sampler for `s` (the same settings on both axes of a 2D map;
+/// `w` repeats).
+fn create_sampler(device: &wgpu::Device, s: &SamplerSettings) -> wgpu::Sampler {
+    let address = |w: WrapMode| match w {
+        WrapMode::Repeat => wgpu::AddressMode::Repeat,
+        WrapMode::MirroredRepeat => wgpu::AddressMode::MirrorRepeat,
+        WrapMode::ClampToEdge => wgpu::AddressMode::ClampToEdge,
+    };
+    let filter = |f: FilterMode| match f {
+        FilterMode::Nearest => wgpu::FilterMode::Nearest,
+        FilterMode::Linear => wgpu::FilterMode::Linear,
+    };
+    device.create_sampler(&wgpu::SamplerDescriptor {
+        label: Some("material"),
+        address_mode_u: address(s.wrap_u),
+        address_mode_v: address(s.wrap_v),
+        address_mode_w: wgpu::AddressMode::Repeat,
+        mag_filter: filter(s.mag_filter),
+        min_filter: filter(s.min_filter),
+        mipmap_filter: match s.mipmap_filter {
+            FilterMode::Nearest => wgpu::MipmapFilterMode::Nearest,
+            FilterMode::Linear => wgpu::MipmapFilterMode::Linear,
+        },
+        ..Default::default()
+    })
+}
+
 /// The forward renderer (a resource): GPU copies of everything the scene
 /// uses, the pipelines its materials reach, and the draw list.
 #[derive(Resource)]
@@ -431,7 +463,9 @@ pub struct Renderer {
     frame_bind_group: wgpu::BindGroup,
     object_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
-    sampler: wgpu::Sampler,
+    /// One sampler per distinct setting (the default one is created first:
+    /// it is bound in unused slots).
+    samplers: HashMap<SamplerSettings, wgpu::Sampler>,
     white: wgpu::TextureView,
     modules: HashMap<ShaderKey, wgpu::ShaderModule>,
     pipelines: HashMap<PipelineKey, wgpu::RenderPipeline>,
@@ -488,19 +522,24 @@ impl Renderer {
                 },
                 count: None,
             };
+            let sampler_entry = |binding| wgpu::BindGroupLayoutEntry {
+                binding,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                count: None,
+            };
             let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("object"),
                 entries: &[
                     uniform_entry(0, vf),
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 1,
-                        visibility: wgpu::ShaderStages::FRAGMENT,
-                        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                        count: None,
-                    },
-                    tex_entry(2),
-                    tex_entry(3),
+                    // 1, 2, 3: diffuse, specular and emission samplers;
+                    // 4, 5, 6: the three maps.
+                    sampler_entry(1),
+                    sampler_entry(2),
+                    sampler_entry(3),
                     tex_entry(4),
+                    tex_entry(5),
+                    tex_entry(6),
                 ],
             });
             let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -534,16 +573,8 @@ impl Renderer {
                     },
                 ],
             });
-            let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-                label: Some("material"),
-                address_mode_u: wgpu::AddressMode::Repeat,
-                address_mode_v: wgpu::AddressMode::Repeat,
-                address_mode_w: wgpu::AddressMode::Repeat,
-                mag_filter: wgpu::FilterMode::Linear,
-                min_filter: wgpu::FilterMode::Linear,
-                mipmap_filter: wgpu::MipmapFilterMode::Linear,
-                ..Default::default()
-            });
+            let default = SamplerSettings::default();
+            let samplers = HashMap::from([(default, create_sampler(device, &default))]);
             // Bound in unused texture slots; never sampled (the permutation
             // without a map has no sampling code).
             let white = device.create_texture(&wgpu::TextureDescriptor {
@@ -568,7 +599,7 @@ impl Renderer {
                 frame_bind_group,
                 object_layout,
                 pipeline_layout,
-                sampler,
+                samplers,
                 white: white.create_view(&Default::default()),
                 modules: HashMap::new(),
                 pipelines: HashMap::new(),
@@ -820,15 +851,27 @@ impl Renderer {
         key
     }
 
+    /// The sampler for `settings`, created on first use.
+    fn ensure_sampler(&mut self, settings: SamplerSettings) {
+        let device = &self.ctx.device;
+        self.samplers
+            .entry(settings)
+            .or_insert_with(|| create_sampler(device, &settings));
+    }
+
     fn bind_object(
         &self,
         uniform: &wgpu::Buffer,
-        textures: &[Option<(usize, bool)>; 3],
+        textures: &[Option<SlotBinding>; 3],
     ) -> wgpu::BindGroup {
         let view = |slot: usize| {
             textures[slot]
-                .and_then(|k| self.textures.get(&k))
+                .and_then(|(k, _)| self.textures.get(&k))
                 .map_or(&self.white, |t| &t.view)
+        };
+        let sampler = |slot: usize| {
+            let settings = textures[slot].map_or_else(SamplerSettings::default, |(_, s)| s);
+            wgpu::BindingResource::Sampler(&self.samplers[&settings])
         };
         self.ctx
             .device
@@ -842,18 +885,26 @@ impl Renderer {
                     },
                     wgpu::BindGroupEntry {
                         binding: 1,
-                        resource: wgpu::BindingResource::Sampler(&self.sampler),
+                        resource: sampler(0),
                     },
                     wgpu::BindGroupEntry {
                         binding: 2,
-                        resource: wgpu::BindingResource::TextureView(view(0)),
+                        resource: sampler(1),
                     },
                     wgpu::BindGroupEntry {
                         binding: 3,
-                        resource: wgpu::BindingResource::TextureView(view(1)),
+                        resource: sampler(2),
                     },
                     wgpu::BindGroupEntry {
                         binding: 4,
+                        resource: wgpu::BindingResource::TextureView(view(0)),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 5,
+                        resource: wgpu::BindingResource::TextureView(view(1)),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 6,
                         resource: wgpu::BindingResource::TextureView(view(2)),
                     },
                 ],
@@ -876,19 +927,16 @@ impl Renderer {
             self.objects.remove(&entity);
             return Ok(());
         };
+        let mut slot = |t: &Option<TextureRef>| {
+            t.as_ref().map(|t| {
+                self.ensure_sampler(t.sampler);
+                (self.upload_texture(t), t.sampler)
+            })
+        };
         let textures = [
-            material
-                .diffuse_map
-                .as_ref()
-                .map(|t| self.upload_texture(t)),
-            material
-                .specular_map
-                .as_ref()
-                .map(|t| self.upload_texture(t)),
-            material
-                .emission_map
-                .as_ref()
-                .map(|t| self.upload_texture(t)),
+            slot(&material.diffuse_map),
+            slot(&material.specular_map),
+            slot(&material.emission_map),
         ];
         let key = shader_key(material, &mesh.0, method);
         let mirrored = global.0.matrix3.determinant() < 0.0;

@@ -35,6 +35,7 @@ use crate::components::{
     Mobility, PhongMaterial, Projection, RangeWindow, RenderSettings, SceneSettings, Shading,
     ShadingMethod, SpotCone, TextureData, TextureRef, ToneMapping, Transform, UvTransform,
 };
+use crate::gltf::{self as gltf_import, GltfError, GltfScene, SpawnOptions, SpawnedGltf};
 use crate::mesh::{self, MeshError};
 use crate::texture::{self, TextureError};
 
@@ -110,6 +111,18 @@ pub enum SceneError {
         /// The decoder's error (names the resolved path).
         source: Box<TextureError>,
     },
+    /// A referenced glTF file could not be loaded.
+    #[error("{file}: {item}: path = \"{path}\": {source}")]
+    Gltf {
+        /// The scene file.
+        file: String,
+        /// The entry: `gltf "path"` (or `gltf #N` when the path is empty).
+        item: String,
+        /// The glTF path as written in the scene file.
+        path: String,
+        /// The importer's error (names the resolved path).
+        source: Box<GltfError>,
+    },
     /// A generated mesh failed validation.
     #[error("{file}: object \"{object}\": mesh: {source}")]
     Mesh {
@@ -144,6 +157,60 @@ pub struct LoadedScene {
     pub objects: Vec<SceneObject>,
     /// Lights, in file order.
     pub lights: Vec<SceneLight>,
+    /// Referenced glTF files, in file order (loaded, overrides resolved).
+    pub gltf: Vec<SceneGltf>,
+}
+
+/// A glTF file referenced by the scene, loaded, with its overrides.
+#[derive(Clone, Debug)]
+pub struct SceneGltf {
+    /// The path as written in the scene file (relative to it).
+    pub path: String,
+    /// The loaded file.
+    pub scene: GltfScene,
+    /// The transform of a parent entity for the file's root nodes, if any.
+    pub transform: Option<Transform>,
+    /// The node (index into [`GltfScene::nodes`]) whose camera becomes the
+    /// active one, if the entry chose one.
+    pub camera: Option<usize>,
+    /// Material overrides, in file order.
+    pub materials: Vec<GltfMaterialOverride>,
+    /// Light overrides, in file order.
+    pub lights: Vec<GltfLightOverride>,
+}
+
+/// Replaces the material of every primitive whose glTF material has a name.
+#[derive(Clone, Debug)]
+pub struct GltfMaterialOverride {
+    /// The glTF material name.
+    pub gltf_material: String,
+    /// The scene material's name.
+    pub scene_material: String,
+    /// The scene material (textures loaded).
+    pub material: PhongMaterial,
+}
+
+/// Replaces the light of one glTF node.
+#[derive(Clone, Debug)]
+pub struct GltfLightOverride {
+    /// The node's name.
+    pub name: String,
+    /// The node (index into [`GltfScene::nodes`]).
+    pub node: usize,
+    /// The new light.
+    pub light: Light,
+}
+
+/// The entities spawned for one glTF entry.
+#[derive(Clone, Debug)]
+pub struct SpawnedSceneGltf {
+    /// The parent entity of the file's roots (when the entry has a
+    /// `transform`).
+    pub root: Option<Entity>,
+    /// The chosen camera's node entity, if the entry chose one.
+    pub camera: Option<Entity>,
+    /// What [`GltfScene::spawn`] created.
+    pub spawned: SpawnedGltf,
 }
 
 /// The scene's camera.
@@ -208,6 +275,8 @@ pub struct SpawnedScene {
     pub lights: Vec<Entity>,
     /// Every object and light entity by name.
     pub by_name: HashMap<String, Entity>,
+    /// One per glTF entry, in file order.
+    pub gltf: Vec<SpawnedSceneGltf>,
 }
 
 impl SpawnedScene {
@@ -222,13 +291,19 @@ impl LoadedScene {
     /// `Mesh`, `PhongMaterial`, `Name`, `ChildOf`) and light (`Transform`,
     /// `Light`, `Name`, `ChildOf`), and inserts the [`SceneSettings`] and
     /// [`RenderSettings`] resources (replacing existing ones).
+    ///
+    /// Each glTF entry is spawned with [`GltfScene::spawn`] (no default
+    /// camera or lights), its roots parented to an entity with the entry's
+    /// transform when it has one, then its material and light overrides are
+    /// applied. When an entry chose a camera, that camera is the only active
+    /// one (the scene's own camera is spawned inactive); the cameras of other
+    /// entries are always made inactive.
     pub fn spawn(&self, world: &mut World) -> SpawnedScene {
+        let gltf_camera = self.gltf.iter().any(|g| g.camera.is_some());
+        let mut scene_camera = self.camera.camera;
+        scene_camera.active &= !gltf_camera;
         let camera = world
-            .spawn((
-                self.camera.transform,
-                self.camera.camera,
-                Name::new("camera"),
-            ))
+            .spawn((self.camera.transform, scene_camera, Name::new("camera")))
             .id();
         let mut by_name = HashMap::new();
         let mut objects = Vec::with_capacity(self.objects.len());
@@ -273,6 +348,12 @@ impl LoadedScene {
                 }
             }
         }
+        let options = SpawnOptions {
+            default_camera: false,
+            default_lights: false,
+            aspect: self.render.width as f64 / self.render.height.max(1) as f64,
+        };
+        let gltf = self.gltf.iter().map(|g| g.spawn(world, &options)).collect();
         world.insert_resource(self.settings);
         world.insert_resource(self.render);
         SpawnedScene {
@@ -280,6 +361,55 @@ impl LoadedScene {
             objects,
             lights,
             by_name,
+            gltf,
+        }
+    }
+}
+
+impl SceneGltf {
+    fn spawn(&self, world: &mut World, options: &SpawnOptions) -> SpawnedSceneGltf {
+        let spawned = self.scene.spawn(world, options);
+        let root = self.transform.map(|t| {
+            let root = world.spawn((t, Name::new(self.path.clone()))).id();
+            for &r in &spawned.roots {
+                world.entity_mut(r).insert(ChildOf(root));
+            }
+            root
+        });
+        // Primitive entities are in node order, like the primitives.
+        let primitives = self.scene.nodes.iter().flat_map(|n| &n.primitives);
+        for (p, &e) in primitives.zip(&spawned.primitives) {
+            let Some(name) = &p.material_name else {
+                continue;
+            };
+            if let Some(o) = self.materials.iter().find(|o| &o.gltf_material == name) {
+                world.entity_mut(e).insert(o.material.clone());
+            }
+        }
+        for o in &self.lights {
+            match spawned.nodes.get(o.node) {
+                Some(&e) => {
+                    world.entity_mut(e).insert(o.light.clone());
+                }
+                None => log::warn!("scene: glTF light \"{}\" not found; not overridden", o.name),
+            }
+        }
+        for (i, n) in self.scene.nodes.iter().enumerate() {
+            if n.camera.is_none() {
+                continue;
+            }
+            if let Some(mut c) = spawned
+                .nodes
+                .get(i)
+                .and_then(|&e| world.get_mut::<Camera>(e))
+            {
+                c.active = self.camera == Some(i);
+            }
+        }
+        SpawnedSceneGltf {
+            root,
+            camera: self.camera.and_then(|i| spawned.nodes.get(i).copied()),
+            spawned,
         }
     }
 }
@@ -434,6 +564,45 @@ struct SceneDef {
     objects: Vec<ObjectDef>,
     #[serde(default)]
     lights: Vec<LightDef>,
+    #[serde(default)]
+    gltf: Vec<GltfDef>,
+}
+
+#[derive(Deserialize)]
+#[serde(rename = "Gltf", deny_unknown_fields)]
+struct GltfDef {
+    path: String,
+    #[serde(default)]
+    transform: Option<TransformDef>,
+    #[serde(default)]
+    camera: Option<String>,
+    #[serde(default)]
+    materials: NamedMap<String>,
+    #[serde(default)]
+    lights: NamedMap<LightOverrideDef>,
+}
+
+/// A light override: the fields of [`LightDef`] except name, position,
+/// transform and parent; `kind` defaults to the glTF light's own kind.
+#[derive(Deserialize)]
+#[serde(rename = "Light", deny_unknown_fields)]
+struct LightOverrideDef {
+    #[serde(default)]
+    kind: Option<LightKindDef>,
+    #[serde(default)]
+    ambient: F3Zero,
+    #[serde(default = "ones")]
+    diffuse: F3,
+    #[serde(default = "ones")]
+    specular: F3,
+    #[serde(default)]
+    attenuation: AttenuationDef,
+    #[serde(default)]
+    range: Option<RangeDef>,
+    #[serde(default = "yes")]
+    enabled: bool,
+    #[serde(default)]
+    mobility: MobilityDef,
 }
 
 #[derive(Deserialize)]
@@ -648,6 +817,58 @@ struct MapDef {
     transform: UvTransformDef,
     #[serde(default = "yes")]
     srgb: bool,
+    #[serde(default)]
+    sampler: SamplerDef,
+}
+
+/// A map's sampler; every field optional (repeat wrap, linear filters).
+#[derive(Deserialize, Default)]
+#[serde(rename = "Sampler", deny_unknown_fields, default)]
+struct SamplerDef {
+    wrap_u: WrapDef,
+    wrap_v: WrapDef,
+    mag_filter: FilterDef,
+    min_filter: FilterDef,
+    mipmap_filter: FilterDef,
+}
+
+#[derive(Deserialize, Default, Clone, Copy)]
+#[serde(rename = "WrapMode")]
+enum WrapDef {
+    #[default]
+    Repeat,
+    MirroredRepeat,
+    ClampToEdge,
+}
+
+#[derive(Deserialize, Default, Clone, Copy)]
+#[serde(rename = "FilterMode")]
+enum FilterDef {
+    Nearest,
+    #[default]
+    Linear,
+}
+
+impl SamplerDef {
+    fn settings(&self) -> crate::components::SamplerSettings {
+        use crate::components::{FilterMode, WrapMode};
+        let wrap = |w: WrapDef| match w {
+            WrapDef::Repeat => WrapMode::Repeat,
+            WrapDef::MirroredRepeat => WrapMode::MirroredRepeat,
+            WrapDef::ClampToEdge => WrapMode::ClampToEdge,
+        };
+        let filter = |f: FilterDef| match f {
+            FilterDef::Nearest => FilterMode::Nearest,
+            FilterDef::Linear => FilterMode::Linear,
+        };
+        crate::components::SamplerSettings {
+            wrap_u: wrap(self.wrap_u),
+            wrap_v: wrap(self.wrap_v),
+            mag_filter: filter(self.mag_filter),
+            min_filter: filter(self.min_filter),
+            mipmap_filter: filter(self.mipmap_filter),
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -1079,8 +1300,52 @@ impl At<'_> {
                 scale: Vec2::from_array(scale),
             },
             srgb: m.srgb,
+            sampler: m.sampler.settings(),
         })
     }
+}
+
+/// Puts `prefix.` in front of an invalid-value error's field path.
+fn prefix_field(e: SceneError, prefix: &str) -> SceneError {
+    match e {
+        SceneError::Invalid {
+            file,
+            item,
+            field,
+            value,
+            reason,
+        } => SceneError::Invalid {
+            file,
+            item,
+            field: format!("{prefix}.{field}"),
+            value,
+            reason,
+        },
+        e => e,
+    }
+}
+
+/// The node whose camera has this node name or glTF camera name.
+fn find_camera(scene: &GltfScene, resolved: &Path, name: &str) -> Option<usize> {
+    let by_node = scene
+        .nodes
+        .iter()
+        .position(|n| n.camera.is_some() && n.name == name);
+    if by_node.is_some() {
+        return by_node;
+    }
+    // Camera names are not kept by the importer: read them from the JSON.
+    let doc = ::gltf::Gltf::open(resolved).ok()?;
+    let indices: Vec<usize> = doc
+        .cameras()
+        .filter(|c| c.name() == Some(name))
+        .map(|c| c.index())
+        .collect();
+    scene.nodes.iter().position(|n| {
+        n.camera
+            .as_ref()
+            .is_some_and(|c| indices.contains(&c.gltf_index))
+    })
 }
 
 /// A validated texture slot, not yet loaded.
@@ -1090,6 +1355,7 @@ struct MapSpec {
     uv_set: u8,
     transform: UvTransform,
     srgb: bool,
+    sampler: crate::components::SamplerSettings,
 }
 
 /// A validated primitive, usable as a sharing key.
@@ -1161,7 +1427,8 @@ impl Builder<'_> {
         }
     }
 
-    fn build(&self, def: SceneDef, file: &Path) -> Result<LoadedScene, SceneError> {
+    fn build(&self, mut def: SceneDef, file: &Path) -> Result<LoadedScene, SceneError> {
+        let gltf_defs = std::mem::take(&mut def.gltf);
         let camera = self.camera(&def.camera)?;
         let settings = self.settings(&def.settings)?;
         let render = self.render(&def.render)?;
@@ -1346,6 +1613,7 @@ impl Builder<'_> {
                     uv_set: spec.uv_set,
                     transform: spec.transform,
                     srgb: spec.srgb,
+                    sampler: spec.sampler,
                 });
                 match spec.field {
                     "diffuse_map" => material.diffuse_map = tex,
@@ -1353,6 +1621,14 @@ impl Builder<'_> {
                     _ => material.emission_map = tex,
                 }
             }
+        }
+
+        // glTF files last: every scene value is valid by now.
+        let mut gltf = Vec::with_capacity(gltf_defs.len());
+        let mut camera_chosen_by: Option<String> = None;
+        for (i, g) in gltf_defs.into_iter().enumerate() {
+            let entry = self.gltf(i, g, &materials, &material_index, &mut camera_chosen_by)?;
+            gltf.push(entry);
         }
 
         let objects = def
@@ -1391,6 +1667,162 @@ impl Builder<'_> {
                 .map(|(name, material, _)| SceneMaterial { name, material })
                 .collect(),
             objects,
+            lights,
+            gltf,
+        })
+    }
+
+    /// Validates one glTF entry, loads the file and resolves its overrides.
+    fn gltf(
+        &self,
+        index: usize,
+        g: GltfDef,
+        materials: &[(String, PhongMaterial, Vec<MapSpec>)],
+        material_index: &HashMap<String, usize>,
+        camera_chosen_by: &mut Option<String>,
+    ) -> Result<SceneGltf, SceneError> {
+        let at = self.item_at("gltf", index, &g.path);
+        at.name_ok("path", &g.path)?;
+        let transform = match &g.transform {
+            Some(t) => Some(at.transform("transform", t)?),
+            None => None,
+        };
+        if let Some(c) = &g.camera {
+            at.name_ok("camera", c)?;
+            if let Some(prev) = camera_chosen_by {
+                return Err(at.err(
+                    "camera",
+                    format!("\"{c}\""),
+                    format!("only one glTF entry may choose the camera ({prev} already does)"),
+                ));
+            }
+            *camera_chosen_by = Some(at.item.clone());
+        }
+        // Scene-side names and light values first: no file needed.
+        let mut material_overrides = Vec::new();
+        for (gm, sm) in &g.materials.0 {
+            let field = format!("materials.\"{gm}\"");
+            if gm.is_empty() {
+                return Err(at.err("materials", "\"\"", "glTF material name must not be empty"));
+            }
+            if material_overrides
+                .iter()
+                .any(|o: &GltfMaterialOverride| &o.gltf_material == gm)
+            {
+                return Err(at.err(&field, format!("\"{sm}\""), "duplicate glTF material name"));
+            }
+            let Some(&k) = material_index.get(sm) else {
+                return Err(at.err(
+                    &field,
+                    format!("\"{sm}\""),
+                    "no scene material has this name",
+                ));
+            };
+            material_overrides.push(GltfMaterialOverride {
+                gltf_material: gm.clone(),
+                scene_material: sm.clone(),
+                material: materials[k].1.clone(),
+            });
+        }
+        let mut light_overrides: Vec<(String, bool, Light)> = Vec::new();
+        for (name, l) in g.lights.0 {
+            let field = format!("lights.\"{name}\"");
+            if name.is_empty() {
+                return Err(at.err("lights", "\"\"", "glTF light node name must not be empty"));
+            }
+            if light_overrides.iter().any(|(n, _, _)| *n == name) {
+                return Err(at.err(&field, "(...)", "duplicate glTF light node name"));
+            }
+            let keep_kind = l.kind.is_none();
+            let def = LightDef {
+                name: name.clone(),
+                kind: l.kind.unwrap_or(LightKindDef::Point),
+                ambient: l.ambient,
+                diffuse: l.diffuse,
+                specular: l.specular,
+                attenuation: l.attenuation,
+                range: l.range,
+                enabled: l.enabled,
+                mobility: l.mobility,
+                position: None,
+                transform: None,
+                parent: None,
+            };
+            let (_, light) = self.light(&at, &def).map_err(|e| prefix_field(e, &field))?;
+            light_overrides.push((name, keep_kind, light));
+        }
+
+        let resolved = self.dir.join(&g.path);
+        let scene = gltf_import::load_gltf(&resolved).map_err(|source| SceneError::Gltf {
+            file: self.file.to_string(),
+            item: at.item.clone(),
+            path: g.path.clone(),
+            source: Box::new(source),
+        })?;
+
+        let camera = match &g.camera {
+            None => None,
+            Some(c) => Some(find_camera(&scene, &resolved, c).ok_or_else(|| {
+                at.err(
+                    "camera",
+                    format!("\"{c}\""),
+                    "no camera node or camera in the glTF file has this name",
+                )
+            })?),
+        };
+        for o in &material_overrides {
+            let known = scene
+                .nodes
+                .iter()
+                .flat_map(|n| &n.primitives)
+                .any(|p| p.material_name.as_deref() == Some(o.gltf_material.as_str()));
+            if !known {
+                return Err(at.err(
+                    &format!("materials.\"{}\"", o.gltf_material),
+                    format!("\"{}\"", o.scene_material),
+                    format!(
+                        "no primitive in the glTF file uses a material named \"{}\"",
+                        o.gltf_material
+                    ),
+                ));
+            }
+        }
+        let mut lights = Vec::with_capacity(light_overrides.len());
+        for (name, keep_kind, mut light) in light_overrides {
+            let field = format!("lights.\"{name}\"");
+            let found = scene
+                .nodes
+                .iter()
+                .enumerate()
+                .find_map(|(i, n)| match &n.light {
+                    Some(l) if n.name == name => Some((i, l)),
+                    _ => None,
+                });
+            let Some((node, original)) = found else {
+                return Err(at.err(
+                    &field,
+                    "(...)",
+                    "no node with a light in the glTF file has this name",
+                ));
+            };
+            if keep_kind {
+                light.kind = original.light.kind;
+                if matches!(light.kind, LightKind::Directional { .. }) && light.range.is_some() {
+                    return Err(at.err(
+                        &format!("{field}.range"),
+                        "(...)",
+                        "a directional light has no range",
+                    ));
+                }
+            }
+            lights.push(GltfLightOverride { name, node, light });
+        }
+        Ok(SceneGltf {
+            path: g.path,
+            scene,
+            transform,
+            camera,
+            materials: material_overrides,
             lights,
         })
     }
@@ -1830,13 +2262,16 @@ mod tests {
             .iter()
             .map(|p| p.file_name().unwrap().to_owned())
             .collect();
-        for want in ["showcase.ron", "lights.ron", "textures.ron"] {
+        for want in ["showcase.ron", "lights.ron", "textures.ron", "corridor.ron"] {
             assert!(names.iter().any(|n| n == want), "missing {want}");
         }
         for path in &paths {
             let scene = load_scene(path).unwrap_or_else(|e| panic!("{e}"));
+            let gltf_nodes = || scene.gltf.iter().flat_map(|g| &g.scene.nodes);
+            let gltf_primitives: usize = gltf_nodes().map(|n| n.primitives.len()).sum();
+            let gltf_lights = gltf_nodes().filter(|n| n.light.is_some()).count();
             assert!(
-                !scene.objects.is_empty() && !scene.lights.is_empty(),
+                !scene.objects.is_empty() && scene.lights.len() + gltf_lights > 0,
                 "{}",
                 path.display()
             );
@@ -1844,9 +2279,23 @@ mod tests {
             let mut world = World::new();
             let spawned = scene.spawn(&mut world);
             let mut objects = world.query::<(&Transform, &Mesh, &PhongMaterial)>();
-            assert_eq!(objects.iter(&world).count(), scene.objects.len());
+            assert_eq!(
+                objects.iter(&world).count(),
+                scene.objects.len() + gltf_primitives
+            );
             let mut lights = world.query::<(&Transform, &Light)>();
-            assert_eq!(lights.iter(&world).count(), scene.lights.len());
+            assert_eq!(
+                lights.iter(&world).count(),
+                scene.lights.len() + gltf_lights
+            );
+            // Exactly one active camera.
+            let mut cameras = world.query::<&Camera>();
+            assert_eq!(
+                cameras.iter(&world).filter(|c| c.active).count(),
+                1,
+                "{}",
+                path.display()
+            );
             assert!(world.get::<Camera>(spawned.camera).is_some());
             assert!(world.contains_resource::<SceneSettings>());
             assert_eq!(*world.resource::<RenderSettings>(), scene.render);
@@ -1859,6 +2308,278 @@ mod tests {
                 );
             }
         }
+    }
+
+    // --- glTF references ---------------------------------------------------
+
+    /// A scene in assets/scenes/ referencing the corridor with `fields`.
+    fn corridor(fields: &str) -> String {
+        format!(
+            "Scene(materials: {{ \"brass\": (diffuse: [0.6, 0.45, 0.2]) }}, \
+             gltf: [(path: \"../corridor/corridor.gltf\", {fields})])"
+        )
+    }
+    fn parse_in_scenes(text: &str) -> Result<LoadedScene, SceneError> {
+        parse_scene_str(text, &scenes_dir().join("virtual.ron"))
+    }
+    const CORRIDOR: &str = "gltf \"../corridor/corridor.gltf\"";
+
+    /// Like `assert_invalid`, for scenes resolved in assets/scenes/.
+    #[track_caller]
+    fn assert_gltf_invalid(text: &str, want_field: &str) -> String {
+        let file = scenes_dir().join("virtual.ron");
+        let e = match parse_in_scenes(text) {
+            Ok(_) => panic!("accepted an invalid scene:\n{text}"),
+            Err(e) => e,
+        };
+        let msg = e.to_string();
+        let SceneError::Invalid { item, field, .. } = &e else {
+            panic!("expected an invalid-value error, got: {msg}")
+        };
+        assert_eq!(
+            (item.as_str(), field.as_str()),
+            (CORRIDOR, want_field),
+            "{msg}"
+        );
+        assert!(
+            msg.starts_with(&format!("{}: {CORRIDOR}: {want_field} = ", file.display())),
+            "{msg}"
+        );
+        msg
+    }
+
+    #[test]
+    fn corridor_scene_spawns_with_the_gltf_camera_active() {
+        let s = load_scene(&scenes_dir().join("corridor.ron")).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.gltf.len(), 1);
+        let g = &s.gltf[0];
+        assert_eq!(g.scene.nodes[g.camera.unwrap()].name, "entrance_camera");
+        // The file asks for an active camera of its own.
+        assert!(s.camera.camera.active);
+        let mut world = World::new();
+        let spawned = s.spawn(&mut world);
+        let sg = &spawned.gltf[0];
+        let gltf_cam = sg.camera.unwrap();
+        assert_eq!(
+            world.get::<Name>(gltf_cam).map(|n| n.as_str()),
+            Some("entrance_camera")
+        );
+        assert!(world.get::<Camera>(gltf_cam).unwrap().active);
+        assert!(!world.get::<Camera>(spawned.camera).unwrap().active);
+        let mut cameras = world.query::<(Entity, &Camera)>();
+        let active: Vec<Entity> = cameras
+            .iter(&world)
+            .filter(|(_, c)| c.active)
+            .map(|(e, _)| e)
+            .collect();
+        assert_eq!(active, vec![gltf_cam]);
+        // No default camera or light rig was added.
+        assert!(sg.spawned.default_camera.is_none() && sg.spawned.default_lights.is_empty());
+        // Without `camera`, the scene's camera is the active one.
+        let s = parse_in_scenes(&corridor("materials: {}")).unwrap();
+        let mut world = World::new();
+        let spawned = s.spawn(&mut world);
+        assert!(world.get::<Camera>(spawned.camera).unwrap().active);
+        for &e in &spawned.gltf[0].spawned.cameras {
+            assert!(!world.get::<Camera>(e).unwrap().active);
+        }
+    }
+
+    #[test]
+    fn camera_may_be_named_by_gltf_camera_name() {
+        let s = parse_in_scenes(&corridor("camera: Some(\"entrance\")")).unwrap();
+        let g = &s.gltf[0];
+        assert_eq!(g.scene.nodes[g.camera.unwrap()].name, "entrance_camera");
+    }
+
+    #[test]
+    fn material_override_replaces_only_the_named_gltf_material() {
+        let s = parse_in_scenes(&corridor("materials: { \"door_frame\": \"brass\" }")).unwrap();
+        let brass = s.materials[0].material.clone();
+        let mut world = World::new();
+        let spawned = s.spawn(&mut world);
+        let g = &s.gltf[0];
+        let prims: Vec<_> = g.scene.nodes.iter().flat_map(|n| &n.primitives).collect();
+        assert_eq!(prims.len(), spawned.gltf[0].spawned.primitives.len());
+        let (mut replaced, mut kept) = (0, 0);
+        for (p, &e) in prims.iter().zip(&spawned.gltf[0].spawned.primitives) {
+            let got = world.get::<PhongMaterial>(e).unwrap();
+            if p.material_name.as_deref() == Some("door_frame") {
+                assert_eq!(*got, brass, "{}", p.name);
+                replaced += 1;
+            } else {
+                assert_eq!(*got, p.material, "{}", p.name);
+                assert_ne!(*got, brass, "{}", p.name);
+                kept += 1;
+            }
+        }
+        assert!(replaced > 0 && kept > 0, "{replaced} {kept}");
+    }
+
+    #[test]
+    fn light_override_changes_only_that_light() {
+        let s = parse_in_scenes(&corridor(
+            "lights: { \"flashlight\": (diffuse: [1, 0.7, 0.4], specular: [0.5, 0.5, 0.5], \
+             attenuation: (kq: 0.01)) }",
+        ))
+        .unwrap();
+        let g = &s.gltf[0];
+        let node = g
+            .scene
+            .nodes
+            .iter()
+            .position(|n| n.name == "flashlight")
+            .unwrap();
+        let original = g.scene.nodes[node].light.as_ref().unwrap().light.clone();
+        let mut world = World::new();
+        let spawned = s.spawn(&mut world);
+        let nodes = &spawned.gltf[0].spawned.nodes;
+        let got = world.get::<Light>(nodes[node]).unwrap();
+        assert_eq!(got.diffuse, Vec3::new(1.0, 0.7, 0.4));
+        assert_eq!(got.specular, Vec3::splat(0.5));
+        assert_eq!(got.attenuation.quadratic, 0.01);
+        // The kind (spot direction and cone) is kept from the file.
+        assert_eq!(got.kind, original.kind);
+        assert!(matches!(got.kind, LightKind::Spot { .. }));
+        assert_ne!(*got, original);
+        for (i, n) in g.scene.nodes.iter().enumerate() {
+            if i != node
+                && let Some(l) = &n.light
+            {
+                assert_eq!(world.get::<Light>(nodes[i]), Some(&l.light), "{}", n.name);
+            }
+        }
+        // An explicit kind replaces the file's.
+        let s = parse_in_scenes(&corridor(
+            "lights: { \"patrol_red\": (kind: Point, enabled: false) }",
+        ))
+        .unwrap();
+        assert_eq!(s.gltf[0].lights[0].light.kind, LightKind::Point);
+        assert!(!s.gltf[0].lights[0].light.enabled);
+    }
+
+    #[test]
+    fn gltf_transform_places_the_roots_under_one_parent() {
+        let s = parse_in_scenes(&corridor("transform: (translation: [5, 0, 0])")).unwrap();
+        let mut world = World::new();
+        let spawned = s.spawn(&mut world);
+        let sg = &spawned.gltf[0];
+        let root = sg.root.unwrap();
+        assert_eq!(
+            world.get::<Transform>(root).unwrap().translation,
+            DVec3::new(5.0, 0.0, 0.0)
+        );
+        assert!(!sg.spawned.roots.is_empty());
+        for &r in &sg.spawned.roots {
+            assert_eq!(world.get::<ChildOf>(r).map(|c| c.0), Some(root));
+        }
+        let s = parse_in_scenes(&corridor("materials: {}")).unwrap();
+        let spawned = s.spawn(&mut World::new());
+        assert!(spawned.gltf[0].root.is_none());
+    }
+
+    #[test]
+    fn unknown_gltf_names_are_errors_naming_file_entry_and_field() {
+        let m = assert_gltf_invalid(&corridor("camera: \"nobody\""), "camera");
+        assert!(m.contains("\"nobody\""), "{m}");
+        // A node without a camera is not a camera.
+        assert_gltf_invalid(&corridor("camera: \"floor\""), "camera");
+        let m = assert_gltf_invalid(
+            &corridor("materials: { \"marble\": \"brass\" }"),
+            "materials.\"marble\"",
+        );
+        assert!(m.contains("glTF"), "{m}");
+        let m = assert_gltf_invalid(
+            &corridor("materials: { \"floor\": \"gold\" }"),
+            "materials.\"floor\"",
+        );
+        assert!(
+            m.contains("\"gold\"") && m.contains("scene material"),
+            "{m}"
+        );
+        assert_gltf_invalid(
+            &corridor("lights: { \"lamp_99\": (diffuse: [1, 1, 1]) }"),
+            "lights.\"lamp_99\"",
+        );
+        // A node without a light is not a light.
+        assert_gltf_invalid(&corridor("lights: { \"floor\": () }"), "lights.\"floor\"");
+        // Light values are validated like the scene's lights.
+        assert_gltf_invalid(
+            &corridor("lights: { \"flashlight\": (diffuse: [1, -1, 1]) }"),
+            "lights.\"flashlight\".diffuse",
+        );
+        assert_gltf_invalid(
+            &corridor("lights: { \"flashlight\": (attenuation: (kc: 0)) }"),
+            "lights.\"flashlight\".attenuation",
+        );
+        assert_gltf_invalid(
+            &corridor("materials: { \"floor\": \"brass\", \"floor\": \"brass\" }"),
+            "materials.\"floor\"",
+        );
+        assert_gltf_invalid(
+            &corridor("transform: (scale: [0, 1, 1])"),
+            "transform.scale",
+        );
+        // Only one entry may choose the camera.
+        let text = "Scene(gltf: [(path: \"../corridor/corridor.gltf\", camera: \"entrance\"), \
+                    (path: \"../corridor/corridor.gltf\", camera: \"entrance\")])";
+        assert_gltf_invalid(text, "camera");
+        // Name, position, transform and parent are not light override fields.
+        assert!(matches!(
+            parse_in_scenes(&corridor("lights: { \"flashlight\": (name: \"x\") }")),
+            Err(SceneError::Parse { .. })
+        ));
+        assert!(matches!(
+            parse_in_scenes(&corridor(
+                "lights: { \"flashlight\": (position: [0, 0, 0]) }"
+            )),
+            Err(SceneError::Parse { .. })
+        ));
+    }
+
+    #[test]
+    fn missing_gltf_file_names_file_entry_and_path() {
+        let dir = temp_dir("missing_gltf");
+        let path = dir.join("scene.ron");
+        let text = "Scene(objects: [(name: \"a\", mesh: Cube(size: 1))], \
+                    gltf: [(path: \"no_such/model.gltf\", camera: \"cam\")])";
+        std::fs::write(&path, text).unwrap();
+        let mut world = World::new();
+        world.spawn(Transform::IDENTITY);
+        let before = world.entity_count();
+        let e = load_into(&path, &mut world).unwrap_err();
+        let msg = e.to_string();
+        let SceneError::Gltf {
+            ref item,
+            path: ref p,
+            ref source,
+            ..
+        } = e
+        else {
+            panic!("{msg}")
+        };
+        assert_eq!(item, "gltf \"no_such/model.gltf\"");
+        assert_eq!(p, "no_such/model.gltf");
+        assert!(matches!(**source, GltfError::Io { .. }), "{msg}");
+        assert!(
+            msg.starts_with(&format!(
+                "{}: gltf \"no_such/model.gltf\": path = \"no_such/model.gltf\": ",
+                path.display()
+            )),
+            "{msg}"
+        );
+        assert!(msg.contains("model.gltf"), "{msg}");
+        // A failed load leaves the World unchanged.
+        assert_eq!(world.entity_count(), before);
+        assert!(!world.contains_resource::<SceneSettings>());
+        // An empty path is an invalid value.
+        let e = parse("Scene(gltf: [(path: \"\")])").unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with(&format!("{FILE}: gltf #0: path = ")),
+            "{e}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

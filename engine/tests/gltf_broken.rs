@@ -278,3 +278,25 @@ fn texture_index_out_of_range() {
         &["texture", "index"],
     );
 }
+
+/// Every input the fuzzer (fuzz/fuzz_targets/gltf_loader.rs) crashed on,
+/// kept as an ordinary test: each must now be an error, not a panic.
+#[test]
+fn fuzzer_crashes_stay_fixed() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz_regressions");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let bytes = std::fs::read(&path).unwrap();
+        let result = std::panic::catch_unwind(|| {
+            phong_engine::gltf::load_gltf_slice(&bytes, Path::new("/nonexistent/fuzz.glb")).is_err()
+        });
+        assert!(
+            result.unwrap_or_else(|_| panic!("{} still panics the loader", path.display())),
+            "{} loads although the fuzzer found it broken",
+            path.display()
+        );
+        n += 1;
+    }
+    assert!(n >= 1);
+}

@@ -140,6 +140,59 @@ fn linear_texture_and_uv_transform() {
 }
 
 #[test]
+fn clamp_and_mirrored_repeat_wrap_modes() {
+    // u' = 3u - 1 spans [-1, 2]: a clamped u edge and a mirrored v. A 4x4
+    // texture keeps the tripled texel rate magnified on the foreshortened
+    // faces (16 texels reach minification there, where mip blending is
+    // implementation-specific: 4/255 with repeat wrap too).
+    let mut m = base();
+    let mut t = TextureRef::srgb(build::smooth_texture(4, 5));
+    t.transform = UvTransform {
+        offset: Vec2::new(-1.0, -1.0),
+        rotation: 0.0,
+        scale: Vec2::splat(3.0),
+    };
+    t.sampler = SamplerSettings {
+        wrap_u: WrapMode::ClampToEdge,
+        wrap_v: WrapMode::MirroredRepeat,
+        ..Default::default()
+    };
+    m.diffuse_map = Some(t);
+    check("wrap_clamp_mirror", m, false);
+}
+
+#[test]
+fn nearest_magnification() {
+    // Nearest filtering jumps at texel boundaries, and a pixel whose sample
+    // point lies within rounding of a boundary may pick either texel on the
+    // GPU (the mask knows only geometric edges). A ramp whose neighbouring
+    // texels differ by 1/255 (linear data) keeps such a pick within the
+    // core tolerances while each texel still shows as a flat block.
+    let mut rgba8 = Vec::new();
+    for y in 0..16u32 {
+        for x in 0..16u32 {
+            let v = (96 + x + y) as u8;
+            rgba8.extend([v, 255 - v, v / 2 + 40, 255]);
+        }
+    }
+    let data = Arc::new(TextureData {
+        label: "ramp".into(),
+        width: 16,
+        height: 16,
+        rgba8,
+    });
+    let mut m = base();
+    let mut t = TextureRef::srgb(data);
+    t.srgb = false;
+    t.sampler = SamplerSettings {
+        mag_filter: FilterMode::Nearest,
+        ..Default::default()
+    };
+    m.diffuse_map = Some(t);
+    check("nearest_magnification", m, false);
+}
+
+#[test]
 fn all_maps_together() {
     let mut m = base();
     m.diffuse_map = Some(tex(5));
