@@ -610,13 +610,48 @@ fn parse_glb(bytes: &[u8]) -> Result<(&[u8], Option<Vec<u8>>), String> {
 /// against [`SUPPORTED_EXTENSIONS`].
 fn validate_document(root: &gltf::json::Root) -> Result<(), String> {
     use gltf::json::validation::Validate;
-    let mut errors = Vec::new();
-    root.validate(root, gltf::json::Path::new, &mut |path, error| {
-        let path = path();
-        if !path.as_str().starts_with("extensionsRequired") {
-            errors.push(format!("{}: {error}", path.as_str()));
+    // The crate's own validation indexes `accessors` with a primitive's
+    // attribute indices before checking them (found by fuzzing): check
+    // those first.
+    let accessors = root.accessors.len();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            let targets = prim.targets.iter().flatten().flat_map(|t| {
+                [&t.positions, &t.normals, &t.tangents]
+                    .into_iter()
+                    .flatten()
+                    .map(|i| i.value())
+            });
+            let used = prim
+                .attributes
+                .values()
+                .map(|i| i.value())
+                .chain(prim.indices.iter().map(|i| i.value()))
+                .chain(targets);
+            for index in used {
+                if index >= accessors {
+                    return Err(format!(
+                        "invalid glTF: meshes[{m}].primitives[{p}] uses accessor {index}, \
+                         but the file has {accessors}"
+                    ));
+                }
+            }
         }
-    });
+    }
+    let mut errors = Vec::new();
+    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        root.validate(root, gltf::json::Path::new, &mut |path, error| {
+            let path = path();
+            if !path.as_str().starts_with("extensionsRequired") {
+                errors.push(format!("{}: {error}", path.as_str()));
+            }
+        })
+    }));
+    if run.is_err() {
+        // Last line of defence: a malformed document the crate's validator
+        // itself cannot walk.
+        return Err("invalid glTF: the document's references are inconsistent".into());
+    }
     match errors.len() {
         0 => Ok(()),
         1 => Err(format!("invalid glTF: {}", errors[0])),
