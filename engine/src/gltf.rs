@@ -3003,7 +3003,7 @@ mod tests {
             ),
             (
                 Box::new(|d| d["meshes"][0]["primitives"][0]["indices"] = json!(7)),
-                "indices: Index out of bounds",
+                "meshes[0].primitives[0] uses accessor 7, but the file has 2",
             ),
             (
                 Box::new(|d| {
