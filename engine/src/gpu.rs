@@ -1249,11 +1249,16 @@ pub fn prepare_gpu(
             .write_buffer(&r.ctx.queue, &r.light_buffer, 0, &bytes);
         r.light_version = gathered.version;
     }
+    // Whether the set of objects, their bounds or the view changed: only
+    // then are the draw list and the GPU caches revisited.
+    let mut changed = view.is_changed();
     for e in removed_mesh.read().chain(removed_material.read()) {
-        r.objects.remove(&e);
+        changed |= r.objects.remove(&e).is_some();
     }
     let Some(v) = view.0.as_ref() else {
-        r.build_draw_list(None);
+        if changed {
+            r.build_draw_list(None);
+        }
         return;
     };
     let view_changed = view.is_changed();
@@ -1271,6 +1276,7 @@ pub fn prepare_gpu(
         if !stale {
             continue;
         }
+        changed = true;
         let transform_changed = global.is_changed();
         if let Err(e) = r.prepare_object(
             entity,
@@ -1284,6 +1290,9 @@ pub fn prepare_gpu(
         {
             r.error = Some(e);
         }
+    }
+    if !changed {
+        return;
     }
     // Forget GPU copies whose source data is gone.
     r.meshes.retain(|_, m| m._source.strong_count() > 0);
