@@ -35,6 +35,9 @@ struct ObjectUniform {
     specular_uv_v: vec4<f32>,
     emission_uv_u: vec4<f32>,
     emission_uv_v: vec4<f32>,
+    lightmap_layers: u32,            // bit g: layer g reaches this object
+    atlas_layers: u32,               // bit g: the atlas array has a slice for g
+    _pad2: vec2<u32>,
 }
 
 @group(0) @binding(0) var<uniform> view: ViewUniform;
@@ -54,6 +57,34 @@ struct ObjectUniform {
 @group(1) @binding(6) var emission_map: texture_2d<f32>;
 #endif
 
+#ifdef LIGHTMAP
+// The object's atlas: one array slice per layer present in it (ascending
+// layer order), the Mixed lights' shadow mask, a bilinear clamped sampler.
+@group(2) @binding(0) var lightmap: texture_2d_array<f32>;
+@group(2) @binding(1) var shadow_mask: texture_2d<f32>;
+@group(2) @binding(2) var lightmap_sampler: sampler;
+
+// sum_g w_g E_g at a lightmap UV, over the layers that reach the object.
+fn lightmap_light(uv: vec2<f32>) -> vec3<f32> {
+    var e = vec3<f32>(0.0);
+    var bits = object.lightmap_layers;
+    loop {
+        if bits == 0u {
+            break;
+        }
+        let g = firstTrailingBit(bits);
+        let slice = countOneBits(object.atlas_layers & ((1u << g) - 1u));
+        e = e + layer_weight(g) * textureSampleLevel(lightmap, lightmap_sampler, uv, slice, 0.0).rgb;
+        bits = bits & (bits - 1u);
+    }
+    return e;
+}
+
+fn mask_at(uv: vec2<f32>) -> vec4<f32> {
+    return textureSampleLevel(shadow_mask, lightmap_sampler, uv, 0.0);
+}
+#endif
+
 struct VertexIn {
     @location(0) position: vec3<f32>,
     @location(1) normal: vec3<f32>,
@@ -61,6 +92,9 @@ struct VertexIn {
     @location(3) uv1: vec2<f32>,
 #ifdef VERTEX_COLORS
     @location(4) color: vec4<f32>,
+#endif
+#ifdef LIGHTMAP
+    @location(5) lightmap_uv: vec2<f32>,
 #endif
 }
 
@@ -86,6 +120,9 @@ struct VertexOut {
 #ifdef FLAT_SHADING
     // The provoking (first) vertex's camera-relative position.
     @location(9) @interpolate(flat, first) flat_position: vec3<f32>,
+#endif
+#ifdef LIGHTMAP
+    @location(10) lightmap_uv: vec2<f32>,
 #endif
 }
 
@@ -115,11 +152,21 @@ fn vs_main(in: VertexIn) -> VertexOut {
     let v = view_vector(out.relative);
     // A zero vertex normal has no face to fall back on here: use V.
     let nv = select(v, out.normal, n2 > 0.0);
+#ifdef LIGHTMAP
+    // Per vertex, like the rest of Gouraud: the mask at the vertex.
+    let vertex_mask = mask_at(in.lightmap_uv);
+    let front = sum_lights_lightmapped(out.relative, nv, v, object.shininess, vertex_mask);
+#else
     let front = sum_lights(out.relative, nv, v, object.shininess);
+#endif
     out.d_front = front.diffuse;
     out.s_front = front.specular;
 #ifdef TWO_SIDED
+#ifdef LIGHTMAP
+    let back = sum_lights_lightmapped(out.relative, -nv, v, object.shininess, vertex_mask);
+#else
     let back = sum_lights(out.relative, -nv, v, object.shininess);
+#endif
     out.d_back = back.diffuse;
     out.s_back = back.specular;
 #endif
@@ -129,6 +176,9 @@ fn vs_main(in: VertexIn) -> VertexOut {
 #endif
     out.uv0 = in.uv0;
     out.uv1 = in.uv1;
+#ifdef LIGHTMAP
+    out.lightmap_uv = in.lightmap_uv;
+#endif
 #ifdef VERTEX_COLORS
     out.color = in.color;
 #endif
@@ -196,7 +246,11 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
 #ifdef GLOSS_FROM_SPECULAR_ALPHA
     shininess = shininess * tex_s.a;
 #endif
-    let terms = sum_lights(p, n, v, shininess);
+#ifdef LIGHTMAP
+    var terms = sum_lights_lightmapped(p, n, v, shininess, mask_at(in.lightmap_uv));
+#else
+    var terms = sum_lights(p, n, v, shininess);
+#endif
 #endif
 #ifdef GOURAUD_SHADING
     var terms = LightTerms(in.d_front, in.s_front);
@@ -209,7 +263,15 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
 #ifdef FLAT_SHADING
     // One value per triangle: at the provoking vertex, with the face normal
     // (already facing the viewer, so flipped on a two-sided back face).
-    let terms = sum_lights(in.flat_position, n_face, view_vector(in.flat_position), object.shininess);
+#ifdef LIGHTMAP
+    var terms = sum_lights_lightmapped(in.flat_position, n_face, view_vector(in.flat_position), object.shininess, mask_at(in.lightmap_uv));
+#else
+    var terms = sum_lights(in.flat_position, n_face, view_vector(in.flat_position), object.shininess);
+#endif
+#endif
+#ifdef LIGHTMAP
+    // The baked static lights' diffuse light, per fragment in every method.
+    terms.diffuse = terms.diffuse + lightmap_light(in.lightmap_uv);
 #endif
 
     let c_a = object.ambient * tex_d.rgb;

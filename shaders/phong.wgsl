@@ -17,16 +17,19 @@ struct Light {
     spot_exponent: f32,
     cos_outer: f32,          // cos(cutoff) or cos(outer)
     cos_inner: f32,          // cos(inner)
-    _pad: vec2<f32>,
+    mask_channel: u32,       // shadow-mask channel (Mixed lights)
+    _pad: f32,
 }
 
 // The light UBO (Rust: gather::LightHeader followed by `count` lights).
 struct LightBlock {
     ambient: vec3<f32>,      // A = scene ambient + sum of enabled i_a
     count: u32,
-    dynamic_count: u32,
+    dynamic_count: u32,      // live range [0, dynamic_count)
     static_count: u32,
-    _pad: vec2<u32>,
+    mixed_count: u32,        // static range starts with the masked Mixed lights
+    _pad: u32,
+    layer_weights: array<vec4<f32>, 8>, // w_g at [g / 4][g % 4]
     lights: array<Light, MAX_LIGHTS>,
 }
 
@@ -99,6 +102,31 @@ fn sum_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> Light
         total.specular = total.specular + t.specular;
     }
     return total;
+}
+
+// A lightmapped surface: the live lights in full, then the Mixed lights'
+// specular under their shadow-mask channel. Baked lights (the rest of the
+// static range) are in the lightmap and never reach this loop.
+fn sum_lights_lightmapped(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: vec4<f32>) -> LightTerms {
+    var total = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
+    let live = min(lights.dynamic_count, MAX_LIGHTS);
+    for (var i = 0u; i < live; i = i + 1u) {
+        let t = light_terms(lights.lights[i], p, n, v, shininess);
+        total.diffuse = total.diffuse + t.diffuse;
+        total.specular = total.specular + t.specular;
+    }
+    let mixed_end = min(lights.dynamic_count + lights.mixed_count, MAX_LIGHTS);
+    for (var i = live; i < mixed_end; i = i + 1u) {
+        let light = lights.lights[i];
+        let t = light_terms(light, p, n, v, shininess);
+        total.specular = total.specular + mask[min(light.mask_channel, 3u)] * t.specular;
+    }
+    return total;
+}
+
+// The run-time weight of lightmap layer g.
+fn layer_weight(g: u32) -> f32 {
+    return lights.layer_weights[g / 4u][g % 4u];
 }
 
 // Exposure, optional tone mapping, clamp: the last step of every method.

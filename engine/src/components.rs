@@ -204,6 +204,13 @@ pub enum LightmapUv {
     Own(Vec<[f32; 2]>),
 }
 
+/// Marks an object as static geometry: it never moves, casts shadows in
+/// the bake (unless its material blends) and, with a [`PhongMaterial`] that
+/// does not blend, receives a lightmap. Objects without it are dynamic: lit
+/// by every light per fragment, casting no baked shadow.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StaticGeometry;
+
 /// A mesh component: a shared handle to [`MeshData`].
 #[derive(Component, Clone, Debug)]
 #[require(Transform)]

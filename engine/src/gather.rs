@@ -27,6 +27,7 @@ use glam::{DVec3, Vec3};
 use crate::components::{
     GlobalTransform, Light, LightKind, Mobility, RangeWindow, SceneSettings, SpotCone,
 };
+use crate::lightmap::{LayerWeights, Lightmaps};
 use crate::view::View;
 
 /// Light kind codes shared with WGSL (emitted into the generated header).
@@ -89,8 +90,11 @@ pub struct GpuLight {
     pub cos_outer: f32,
     /// cos(inner) (SMOOTH).
     pub cos_inner: f32,
+    /// Shadow-mask channel 0..=3 of a Mixed light (read in the mixed range
+    /// only).
+    pub mask_channel: u32,
     /// Padding to the 16-byte stride.
-    pub _pad: [f32; 2],
+    pub _pad: f32,
 }
 
 /// The header of the light block (WGSL `LightBlock` up to `lights`).
@@ -101,12 +105,18 @@ pub struct LightHeader {
     pub ambient: [f32; 3],
     /// Lights uploaded (dynamic + static).
     pub count: u32,
-    /// Lights in the dynamic range `[0, dynamic_count)`.
+    /// Lights in the live range `[0, dynamic_count)`: dynamic lights, and
+    /// static lights the applied bake does not contain.
     pub dynamic_count: u32,
     /// Lights in the static range `[dynamic_count, count)`.
     pub static_count: u32,
-    /// Padding to the 16-byte alignment of the array that follows.
-    pub _pad: [u32; 2],
+    /// The static range starts with this many Mixed lights that have a
+    /// shadow-mask channel; the rest of it is in the lightmaps.
+    pub mixed_count: u32,
+    /// Padding.
+    pub _pad: u32,
+    /// Run-time weight `w_g` of lightmap layer g at `[g / 4][g % 4]`.
+    pub layer_weights: [[f32; 4]; 8],
 }
 
 /// Byte stride of one [`GpuLight`].
@@ -219,7 +229,16 @@ pub fn importance(light: &Light, relative_position: DVec3, view: Option<&View>) 
 }
 
 /// Packs one light, camera-relative.
-pub fn pack_light(light: &Light, global: &GlobalTransform, camera_position: DVec3) -> GpuLight {
+///
+/// `weight` is the light's layer weight (1 for dynamic lights): it scales
+/// both intensities, so a dimmed bank of lamps dims on unlightmapped
+/// objects too.
+pub fn pack_light(
+    light: &Light,
+    global: &GlobalTransform,
+    camera_position: DVec3,
+    weight: f32,
+) -> GpuLight {
     let rel = (global.translation() - camera_position).as_vec3();
     let world_dir = |d: Vec3| {
         (global.0.matrix3 * d.as_dvec3())
@@ -280,15 +299,16 @@ pub fn pack_light(light: &Light, global: &GlobalTransform, camera_position: DVec
         kind,
         direction,
         range,
-        diffuse: light.diffuse.to_array(),
+        diffuse: (light.diffuse * weight).to_array(),
         range_mode,
-        specular: light.specular.to_array(),
+        specular: (light.specular * weight).to_array(),
         cone_mode,
         attenuation: [a.constant, a.linear, a.quadratic],
         spot_exponent: exponent,
         cos_outer,
         cos_inner,
-        _pad: [0.0; 2],
+        mask_channel: 0,
+        _pad: 0.0,
     }
 }
 
@@ -309,6 +329,8 @@ pub fn gather_lights(
     view: Res<ActiveView>,
     settings: Option<Res<SceneSettings>>,
     capacity: Res<LightCapacity>,
+    weights: Option<Res<LayerWeights>>,
+    lightmaps: Option<Res<Lightmaps>>,
     mut out: ResMut<GatheredLights>,
 ) {
     let any_removed = removed.read().count() > 0;
@@ -318,6 +340,8 @@ pub fn gather_lights(
         || view.is_changed()
         || settings_changed
         || capacity.is_changed()
+        || weights.as_ref().is_some_and(|w| w.is_changed())
+        || lightmaps.as_ref().is_some_and(|l| l.is_changed())
         || lights
             .iter()
             .any(|(_, l, g)| l.is_changed() || g.is_changed());
@@ -325,6 +349,10 @@ pub fn gather_lights(
         return;
     }
     let settings = settings.map(|s| *s).unwrap_or_default();
+    let baked = BakedLights {
+        weights: weights.as_deref(),
+        lightmaps: lightmaps.as_deref(),
+    };
     rebuild(
         lights
             .iter()
@@ -332,8 +360,55 @@ pub fn gather_lights(
         view.0.as_ref(),
         &settings,
         capacity.0 as usize,
+        &baked,
         &mut out,
     );
+}
+
+/// What gathering needs to know of baked lighting: the layer weights and
+/// the applied bake (which static lights it contains, the Mixed lights'
+/// mask channels).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BakedLights<'a> {
+    /// Resolved layer weights (all 1 when absent).
+    pub weights: Option<&'a LayerWeights>,
+    /// The applied bake, if any.
+    pub lightmaps: Option<&'a Lightmaps>,
+}
+
+impl BakedLights<'_> {
+    fn weight(&self, light: &Light) -> f32 {
+        self.weights.map_or(1.0, |w| w.weight_of(light))
+    }
+
+    /// Partition: 0 live (dynamic, or static but not in the applied bake),
+    /// 1 Mixed with a mask channel, 2 in the lightmaps (or static with no
+    /// bake applied).
+    fn partition(&self, light: &Light, entity: Entity) -> (u64, u32) {
+        match (&light.mobility, self.lightmaps) {
+            (Mobility::Dynamic, _) => (0, 0),
+            (Mobility::Static { .. }, None) => (2, 0),
+            (Mobility::Static { .. }, Some(lm)) => {
+                if !lm.baked.contains(&entity) {
+                    (0, 0)
+                } else if let Some(&c) = lm.mixed.get(&entity) {
+                    (1, c as u32)
+                } else {
+                    (2, 0)
+                }
+            }
+        }
+    }
+
+    fn layer_weights(&self) -> [[f32; 4]; 8] {
+        let mut out = [[1.0; 4]; 8];
+        if let (Some(lm), Some(w)) = (self.lightmaps, self.weights) {
+            for (g, name) in lm.output.layers.iter().enumerate().take(32) {
+                out[g / 4][g % 4] = w.of_name(name.as_deref());
+            }
+        }
+        out
+    }
 }
 
 /// One full rebuild from an iterator of lights (used by the system and by
@@ -343,6 +418,7 @@ pub fn rebuild<'a>(
     view: Option<&View>,
     settings: &SceneSettings,
     capacity: usize,
+    baked: &BakedLights,
     out: &mut GatheredLights,
 ) {
     out.rebuilds += 1;
@@ -357,21 +433,25 @@ pub fn rebuild<'a>(
         if !light.enabled {
             continue;
         }
-        ambient += light.ambient;
+        let weight = baked.weight(light);
+        ambient += light.ambient * weight;
         let rel = global.translation() - camera;
         if !reaches_view(light, rel, view) {
             culled += 1;
             continue;
         }
+        let (partition, channel) = baked.partition(light, entity);
+        let mut packed = pack_light(light, global, camera, weight);
+        packed.mask_channel = channel;
         candidates.push(Candidate {
             entity,
-            order: order_key(light, entity),
+            order: order_key(partition, light, entity),
             importance: if may_overflow {
                 importance(light, rel, view)
             } else {
                 0.0
             },
-            light: pack_light(light, global, camera),
+            light: packed,
         });
     }
     let dropped = select(&mut candidates, capacity, out);
@@ -387,13 +467,16 @@ pub fn rebuild<'a>(
     if !order.is_sorted() {
         order.sort_unstable();
     }
-    let dynamic_count = order.iter().take_while(|(k, _)| k >> 63 == 0).count() as u32;
+    let dynamic_count = order.iter().take_while(|(k, _)| k >> 62 == 0).count() as u32;
+    let mixed_count = order.iter().filter(|(k, _)| k >> 62 == 1).count() as u32;
     let header = LightHeader {
         ambient: ambient.to_array(),
         count: order.len() as u32,
         dynamic_count,
         static_count: order.len() as u32 - dynamic_count,
-        _pad: [0; 2],
+        mixed_count,
+        _pad: 0,
+        layer_weights: baked.layer_weights(),
     };
     // Write in shader order, noting whether anything differs.
     let mut changed = header != out.header || out.lights.len() != order.len();
@@ -417,19 +500,16 @@ pub fn rebuild<'a>(
     out.order_scratch = order;
 }
 
-/// The packing order as one integer: partition (dynamic 0, static 1) in
-/// the top bit, then the kind code, then the entity index (the stable id).
-fn order_key(light: &Light, entity: Entity) -> u64 {
-    let partition: u64 = match light.mobility {
-        Mobility::Dynamic => 0,
-        Mobility::Static { .. } => 1,
-    };
+/// The packing order as one integer: the partition ([`BakedLights`]: live
+/// 0, mixed 1, baked 2) in the top two bits, then the kind code, then the
+/// entity index (the stable id).
+fn order_key(partition: u64, light: &Light, entity: Entity) -> u64 {
     let k = match light.kind {
         LightKind::Directional { .. } => kind::DIRECTIONAL,
         LightKind::Point => kind::POINT,
         LightKind::Spot { .. } => kind::SPOT,
     } as u64;
-    (partition << 63) | (k << 32) | entity.index_u32() as u64
+    (partition << 62) | (k << 32) | entity.index_u32() as u64
 }
 
 /// Keeps the `capacity` most important candidates (with the hysteresis

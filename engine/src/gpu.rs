@@ -21,11 +21,12 @@ use glam::{DMat3, DVec3, Mat4};
 use thiserror::Error;
 
 use crate::components::{
-    AlphaMode, FilterMode, GlobalTransform, Mesh, MeshData, PhongMaterial, RenderSettings,
-    SamplerSettings, SceneSettings, Shading, ShadingMethod, TextureData, TextureRef, ToneMapping,
-    WrapMode, effective_shading,
+    AlphaMode, FilterMode, GlobalTransform, LightmapUv, Mesh, MeshData, PhongMaterial,
+    RenderSettings, SamplerSettings, SceneSettings, Shading, ShadingMethod, TextureData,
+    TextureRef, ToneMapping, WrapMode, effective_shading,
 };
 use crate::gather::{ActiveView, GatheredLights, LIGHT_HEADER_SIZE, LIGHT_STRIDE};
+use crate::lightmap::{Lightmapped, Lightmaps};
 use crate::shader::{ShaderError, ShaderKey};
 use crate::view::View;
 
@@ -216,6 +217,44 @@ impl Uploader {
         self.stats.bytes += rgba8.len() as u64;
     }
 
+    /// Writes one array layer (mip 0) of `size` texels of
+    /// `bytes_per_texel` bytes each.
+    pub fn write_texture_layer(
+        &mut self,
+        queue: &wgpu::Queue,
+        texture: &wgpu::Texture,
+        layer: u32,
+        size: [u32; 2],
+        bytes_per_texel: u32,
+        data: &[u8],
+    ) {
+        queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture,
+                mip_level: 0,
+                origin: wgpu::Origin3d {
+                    x: 0,
+                    y: 0,
+                    z: layer,
+                },
+                aspect: wgpu::TextureAspect::All,
+            },
+            data,
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(bytes_per_texel * size[0]),
+                rows_per_image: Some(size[1]),
+            },
+            wgpu::Extent3d {
+                width: size[0],
+                height: size[1],
+                depth_or_array_layers: 1,
+            },
+        );
+        self.stats.writes += 1;
+        self.stats.bytes += data.len() as u64;
+    }
+
     /// Totals since creation.
     pub fn stats(&self) -> UploadStats {
         self.stats
@@ -277,6 +316,12 @@ pub struct ObjectUniform {
     pub emission_uv_u: [f32; 4],
     /// Emission map UV transform row 1.
     pub emission_uv_v: [f32; 4],
+    /// Bit g: lightmap layer g reaches this object.
+    pub lightmap_layers: u32,
+    /// Bit g: the object's atlas has an array slice for layer g.
+    pub atlas_layers: u32,
+    /// Padding.
+    pub _pad2: [u32; 2],
 }
 
 fn uv_rows(map: &Option<TextureRef>) -> ([f32; 4], [f32; 4]) {
@@ -337,6 +382,9 @@ impl ObjectUniform {
             specular_uv_v: sv,
             emission_uv_u: eu,
             emission_uv_v: ev,
+            lightmap_layers: 0,
+            atlas_layers: 0,
+            _pad2: [0; 2],
         }
     }
 }
@@ -367,6 +415,7 @@ pub fn shader_key(material: &PhongMaterial, mesh: &MeshData, method: ShadingMeth
         alpha_mask: matches!(material.alpha_mode, AlphaMode::Mask { .. }),
         alpha_blend: matches!(material.alpha_mode, AlphaMode::Blend),
         two_sided: material.two_sided,
+        lightmap: false,
     }
 }
 
@@ -376,6 +425,7 @@ struct GpuMesh {
     normals: wgpu::Buffer,
     uv0: wgpu::Buffer,
     uv1: Option<wgpu::Buffer>,
+    lightmap_uv: Option<wgpu::Buffer>,
     colors: Option<wgpu::Buffer>,
     indices: wgpu::Buffer,
     index_count: u32,
@@ -396,6 +446,8 @@ struct GpuObject {
     bind_group: wgpu::BindGroup,
     mesh: usize,
     key: ShaderKey,
+    /// Atlas index when lightmapped.
+    atlas: Option<u32>,
     mirrored: bool,
     /// Per slot: the texture key and the sampler settings.
     textures: [Option<SlotBinding>; 3],
@@ -462,7 +514,14 @@ pub struct Renderer {
     light_buffer: wgpu::Buffer,
     frame_bind_group: wgpu::BindGroup,
     object_layout: wgpu::BindGroupLayout,
+    lightmap_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
+    /// Bound for objects without a lightmap (their shader reads nothing).
+    no_lightmap: wgpu::BindGroup,
+    /// One bind group per atlas of the applied bake.
+    lightmap_groups: Vec<wgpu::BindGroup>,
+    /// Which bake the groups were made from.
+    lightmap_source: Option<Weak<crate::bake::BakeOutput>>,
     /// One sampler per distinct setting (the default one is created first:
     /// it is bound in unused slots).
     samplers: HashMap<SamplerSettings, wgpu::Sampler>,
@@ -542,9 +601,46 @@ impl Renderer {
                     tex_entry(6),
                 ],
             });
+            let lightmap_layout =
+                device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                    label: Some("lightmap"),
+                    entries: &[
+                        wgpu::BindGroupLayoutEntry {
+                            binding: 0,
+                            visibility: wgpu::ShaderStages::FRAGMENT,
+                            ty: wgpu::BindingType::Texture {
+                                sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                                view_dimension: wgpu::TextureViewDimension::D2Array,
+                                multisampled: false,
+                            },
+                            count: None,
+                        },
+                        // The mask is read per vertex by Gouraud shading.
+                        wgpu::BindGroupLayoutEntry {
+                            binding: 1,
+                            visibility: vf,
+                            ty: wgpu::BindingType::Texture {
+                                sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                                view_dimension: wgpu::TextureViewDimension::D2,
+                                multisampled: false,
+                            },
+                            count: None,
+                        },
+                        wgpu::BindGroupLayoutEntry {
+                            binding: 2,
+                            visibility: vf,
+                            ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                            count: None,
+                        },
+                    ],
+                });
             let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("forward"),
-                bind_group_layouts: &[Some(&frame_layout), Some(&object_layout)],
+                bind_group_layouts: &[
+                    Some(&frame_layout),
+                    Some(&object_layout),
+                    Some(&lightmap_layout),
+                ],
                 immediate_size: 0,
             });
             let view_buffer = device.create_buffer(&wgpu::BufferDescriptor {
@@ -591,6 +687,15 @@ impl Renderer {
                 usage: wgpu::TextureUsages::TEXTURE_BINDING,
                 view_formats: &[],
             });
+            let no_lightmap = lightmap_bind_group(
+                device,
+                &ctx.queue,
+                &lightmap_layout,
+                [1, 1],
+                &[&[0u8; 8][..]],
+                None,
+                &mut Uploader::default(),
+            );
             Self {
                 color_format,
                 capacity,
@@ -598,7 +703,11 @@ impl Renderer {
                 light_buffer,
                 frame_bind_group,
                 object_layout,
+                lightmap_layout,
                 pipeline_layout,
+                no_lightmap,
+                lightmap_groups: Vec::new(),
+                lightmap_source: None,
                 samplers,
                 white: white.create_view(&Default::default()),
                 modules: HashMap::new(),
@@ -670,12 +779,26 @@ impl Renderer {
             [attr(2, wgpu::VertexFormat::Float32x2)],
             [attr(3, wgpu::VertexFormat::Float32x2)],
             [attr(4, wgpu::VertexFormat::Float32x4)],
+            [attr(5, wgpu::VertexFormat::Float32x2)],
         ];
-        let strides = [12, 12, 8, 8, 16];
-        let n = if key.shader.vertex_colors { 5 } else { 4 };
+        let strides = [12, 12, 8, 8, 16, 8];
+        // Slots 0-3 always, 4 with vertex colours, 5 with a lightmap.
+        let used = [
+            true,
+            true,
+            true,
+            true,
+            key.shader.vertex_colors,
+            key.shader.lightmap,
+        ];
+        let n = if key.shader.lightmap {
+            6
+        } else {
+            4 + used[4] as usize
+        };
         let buffers: Vec<_> = (0..n)
             .map(|i| {
-                Some(wgpu::VertexBufferLayout {
+                used[i].then(|| wgpu::VertexBufferLayout {
                     array_stride: strides[i],
                     step_mode: wgpu::VertexStepMode::Vertex,
                     attributes: &attrs[i],
@@ -787,6 +910,14 @@ impl Renderer {
                 .uv1
                 .as_ref()
                 .map(|uv| make("uv1", v, bytemuck::cast_slice(uv))),
+            lightmap_uv: match &mesh.lightmap_uv {
+                Some(LightmapUv::Own(uv)) => Some(make("lightmap uv", v, bytemuck::cast_slice(uv))),
+                Some(LightmapUv::Uv1) => mesh
+                    .uv1
+                    .as_ref()
+                    .map(|uv| make("lightmap uv", v, bytemuck::cast_slice(uv))),
+                None => None,
+            },
             colors: mesh
                 .colors
                 .as_ref()
@@ -921,8 +1052,12 @@ impl Renderer {
         view: &View,
         method: ShadingMethod,
         transform_changed: bool,
+        lightmap: Option<(&Lightmapped, u32)>,
     ) -> Result<(), GpuError> {
-        let Some(mesh_id) = self.upload_mesh(&mesh.0) else {
+        // A lightmapped object draws its lightmap mesh (same vertices, or
+        // split at generated chart boundaries, plus the atlas UVs).
+        let drawn = lightmap.map_or(&mesh.0, |(l, _)| &l.mesh);
+        let Some(mesh_id) = self.upload_mesh(drawn) else {
             // Invalid mesh data: logged once per mesh, not drawn.
             self.objects.remove(&entity);
             return Ok(());
@@ -938,14 +1073,20 @@ impl Renderer {
             slot(&material.specular_map),
             slot(&material.emission_map),
         ];
-        let key = shader_key(material, &mesh.0, method);
+        let mut key = shader_key(material, drawn, method);
+        key.lightmap = lightmap.is_some();
         let mirrored = global.0.matrix3.determinant() < 0.0;
         // The normal matrix needs an inverse: only when the transform moved.
         let normal_from_local = match self.objects.get(&entity) {
             Some(o) if !transform_changed => o.written.normal_from_local,
             _ => ObjectUniform::pack_normal_matrix(global),
         };
-        let uniform = ObjectUniform::new(global, view.camera_position, material, normal_from_local);
+        let mut uniform =
+            ObjectUniform::new(global, view.camera_position, material, normal_from_local);
+        if let Some((l, atlas_layers)) = lightmap {
+            uniform.lightmap_layers = l.layer_mask & atlas_layers;
+            uniform.atlas_layers = atlas_layers;
+        }
         let needs_bind = match self.objects.get(&entity) {
             Some(o) => o.textures != textures,
             None => true,
@@ -991,6 +1132,7 @@ impl Renderer {
                 bind_group,
                 mesh: mesh_id,
                 key,
+                atlas: lightmap.map(|(l, _)| l.atlas),
                 mirrored,
                 textures,
                 sphere: (center, r as f64 * scale),
@@ -1008,6 +1150,40 @@ impl Renderer {
             })?;
         }
         Ok(())
+    }
+
+    /// Makes one bind group per atlas of a bake (layers as an RGBA16F array,
+    /// the Mixed-light mask as RGBA8); `None` drops them.
+    fn upload_lightmaps(&mut self, bake: Option<&crate::bake::BakeOutput>) {
+        self.lightmap_groups.clear();
+        let Some(bake) = bake else { return };
+        for atlas in &bake.atlases {
+            let slices: Vec<&[u8]> = atlas
+                .layers
+                .iter()
+                .map(|l| bytemuck::cast_slice::<[half::f16; 4], u8>(&l.texels))
+                .collect();
+            let black = vec![0u8; atlas.size[0] as usize * atlas.size[1] as usize * 8];
+            let slices = if slices.is_empty() {
+                vec![&black[..]]
+            } else {
+                slices
+            };
+            let mask = atlas
+                .mask
+                .as_ref()
+                .map(|m| bytemuck::cast_slice::<[u8; 4], u8>(m));
+            let group = lightmap_bind_group(
+                &self.ctx.device,
+                &self.ctx.queue,
+                &self.lightmap_layout,
+                atlas.size,
+                &slices,
+                mask,
+                &mut self.uploader,
+            );
+            self.lightmap_groups.push(group);
+        }
     }
 
     fn build_draw_list(&mut self, view: Option<&View>) {
@@ -1125,6 +1301,11 @@ impl Renderer {
                     };
                     pass.set_pipeline(&self.pipelines[&key]);
                     pass.set_bind_group(1, &o.bind_group, &[]);
+                    let lightmap = o
+                        .atlas
+                        .and_then(|a| self.lightmap_groups.get(a as usize))
+                        .unwrap_or(&self.no_lightmap);
+                    pass.set_bind_group(2, lightmap, &[]);
                     pass.set_vertex_buffer(0, m.positions.slice(..));
                     pass.set_vertex_buffer(1, m.normals.slice(..));
                     pass.set_vertex_buffer(2, m.uv0.slice(..));
@@ -1134,6 +1315,11 @@ impl Renderer {
                         && let Some(c) = &m.colors
                     {
                         pass.set_vertex_buffer(4, c.slice(..));
+                    }
+                    if o.key.lightmap
+                        && let Some(uv) = &m.lightmap_uv
+                    {
+                        pass.set_vertex_buffer(5, uv.slice(..));
                     }
                     pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
                     pass.draw_indexed(0..m.index_count, 0, 0..1);
@@ -1181,6 +1367,92 @@ impl Renderer {
     }
 }
 
+/// Creates an atlas's textures, uploads them and binds them with a
+/// bilinear, edge-clamped sampler (lightmaps have no mips: their texel
+/// density is already low, and charts are dilated into the gutters).
+fn lightmap_bind_group(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    layout: &wgpu::BindGroupLayout,
+    size: [u32; 2],
+    slices: &[&[u8]],
+    mask: Option<&[u8]>,
+    uploader: &mut Uploader,
+) -> wgpu::BindGroup {
+    let layers = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("lightmap layers"),
+        size: wgpu::Extent3d {
+            width: size[0],
+            height: size[1],
+            depth_or_array_layers: slices.len() as u32,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: wgpu::TextureFormat::Rgba16Float,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    for (i, bytes) in slices.iter().enumerate() {
+        uploader.write_texture_layer(queue, &layers, i as u32, size, 8, bytes);
+    }
+    let mask_size = if mask.is_some() { size } else { [1, 1] };
+    let mask_texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("shadow mask"),
+        size: wgpu::Extent3d {
+            width: mask_size[0],
+            height: mask_size[1],
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: wgpu::TextureFormat::Rgba8Unorm,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    let visible = [255u8; 4];
+    uploader.write_texture_layer(
+        queue,
+        &mask_texture,
+        0,
+        mask_size,
+        4,
+        mask.unwrap_or(&visible),
+    );
+    let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+        label: Some("lightmap"),
+        address_mode_u: wgpu::AddressMode::ClampToEdge,
+        address_mode_v: wgpu::AddressMode::ClampToEdge,
+        mag_filter: wgpu::FilterMode::Linear,
+        min_filter: wgpu::FilterMode::Linear,
+        ..Default::default()
+    });
+    let layer_view = layers.create_view(&wgpu::TextureViewDescriptor {
+        dimension: Some(wgpu::TextureViewDimension::D2Array),
+        ..Default::default()
+    });
+    let mask_view = mask_texture.create_view(&Default::default());
+    device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("lightmap"),
+        layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::TextureView(&layer_view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::TextureView(&mask_view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: wgpu::BindingResource::Sampler(&sampler),
+            },
+        ],
+    })
+}
+
 /// What [`prepare_gpu`] reads of each drawable object.
 pub type ObjectQuery = (
     Entity,
@@ -1188,6 +1460,7 @@ pub type ObjectQuery = (
     Ref<'static, PhongMaterial>,
     Ref<'static, GlobalTransform>,
     Option<&'static Shading>,
+    Option<Ref<'static, Lightmapped>>,
 );
 
 /// The change-detected preparation system: uploads the view uniform, the
@@ -1203,10 +1476,28 @@ pub fn prepare_gpu(
     render_settings: Option<Res<RenderSettings>>,
     gathered: Res<GatheredLights>,
     objects: Query<ObjectQuery>,
+    lightmaps: Option<Res<Lightmaps>>,
     mut removed_mesh: RemovedComponents<Mesh>,
     mut removed_material: RemovedComponents<PhongMaterial>,
+    mut removed_lightmap: RemovedComponents<Lightmapped>,
 ) {
     let r = &mut *renderer;
+    // Lightmap atlases: uploaded once per applied bake.
+    let bake = lightmaps.as_ref().map(|l| &l.output);
+    let same_bake = match (bake, &r.lightmap_source) {
+        (Some(b), Some(w)) => w.as_ptr() == Arc::as_ptr(b),
+        (None, None) => true,
+        _ => false,
+    };
+    if !same_bake {
+        r.upload_lightmaps(bake.map(|b| &**b));
+        r.lightmap_source = bake.map(Arc::downgrade);
+    }
+    let atlas_layers = |atlas: u32| -> u32 {
+        bake.and_then(|b| b.atlases.get(atlas as usize))
+            .map_or(0, |a| a.layers.iter().fold(0, |m, l| m | (1 << l.layer)))
+    };
+    let unlit: Vec<Entity> = removed_lightmap.read().collect();
     let settings = render_settings.map(|s| *s).unwrap_or_default();
     if settings.msaa != r.samples {
         r.samples = settings.msaa.max(1);
@@ -1262,16 +1553,19 @@ pub fn prepare_gpu(
         return;
     };
     let view_changed = view.is_changed();
-    for (entity, mesh, material, global, shading) in &objects {
+    for (entity, mesh, material, global, shading, lightmapped) in &objects {
         let method = effective_shading(&settings, shading);
         // A method switch changes only which (prebuilt) pipeline draws it.
         if let Some(o) = r.objects.get_mut(&entity) {
             o.key.method = method;
         }
         let stale = view_changed
+            || !same_bake
             || mesh.is_changed()
             || material.is_changed()
             || global.is_changed()
+            || lightmapped.as_ref().is_some_and(|l| l.is_changed())
+            || unlit.contains(&entity)
             || !r.objects.contains_key(&entity);
         if !stale {
             continue;
@@ -1286,6 +1580,7 @@ pub fn prepare_gpu(
             v,
             method,
             transform_changed,
+            lightmapped.as_deref().map(|l| (l, atlas_layers(l.atlas))),
         ) && r.error.is_none()
         {
             r.error = Some(e);

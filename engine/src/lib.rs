@@ -11,12 +11,14 @@
 //! installs the engine's systems into its own `World` and `Schedule`
 //! (see [`plugin`]).
 
+pub mod bake;
 pub mod compare;
 pub mod components;
 pub mod corridor;
 pub mod gather;
 pub mod gltf;
 pub mod gpu;
+pub mod lightmap;
 pub mod mesh;
 pub mod plugin;
 pub mod reference;

@@ -23,6 +23,7 @@ use bevy_ecs::schedule::SystemSet;
 use crate::components::{RenderSettings, SceneSettings};
 use crate::gather::{ActiveView, GatheredLights, LightCapacity, gather_lights, update_active_view};
 use crate::gpu::{GpuContext, GpuError, Renderer, prepare_gpu};
+use crate::lightmap::{check_bake_staleness, notice_static_changes, resolve_layer_weights};
 use crate::transform::propagate_transforms;
 
 /// The engine's systems, in order. A host may order its own systems
@@ -51,8 +52,15 @@ pub fn install_cpu(world: &mut World, schedule: &mut Schedule, light_capacity: u
     }
     schedule.configure_sets((EngineSet::Transforms, EngineSet::Gather, EngineSet::Prepare).chain());
     schedule.add_systems(propagate_transforms.in_set(EngineSet::Transforms));
+    crate::lightmap::install(world);
     schedule.add_systems(
-        (update_active_view, gather_lights)
+        (
+            update_active_view,
+            resolve_layer_weights,
+            notice_static_changes,
+            check_bake_staleness,
+            gather_lights,
+        )
             .chain()
             .in_set(EngineSet::Gather),
     );

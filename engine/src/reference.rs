@@ -58,6 +58,8 @@ use std::collections::HashMap;
 use std::sync::Arc;
 
 use bevy_ecs::prelude::*;
+
+use crate::lightmap::LayerWeights;
 use glam::{DMat3, DVec2, DVec3, DVec4};
 use rayon::prelude::*;
 
@@ -382,6 +384,86 @@ struct PLight {
     kl: f64,
     kq: f64,
     range: Option<(f64, RangeWindow)>,
+}
+
+impl PLight {
+    /// The light in f64 relative to `origin`, its intensities scaled by
+    /// `weight` (its layer's run-time weight; 1 for dynamic lights).
+    fn new(l: &Light, g: &GlobalTransform, origin: DVec3, weight: f64) -> PLight {
+        let rotate = |d: glam::Vec3| (g.0.matrix3 * v3(d)).normalize_or_zero();
+        let kind = match l.kind {
+            LightKind::Directional { direction } => Kind::Directional {
+                l: -rotate(direction),
+            },
+            LightKind::Point => Kind::Point,
+            LightKind::Spot { direction, cone } => Kind::Spot {
+                dir: rotate(direction),
+                cone: match cone {
+                    // The valid cutoffs are [0, 90] degrees or exactly 180:
+                    // anything past 90 is the "no cone" value.
+                    SpotCone::Exponent { cutoff, .. } if cutoff > std::f32::consts::FRAC_PI_2 => {
+                        Cone::None
+                    }
+                    SpotCone::Exponent { cutoff, exponent } => Cone::Exponent {
+                        cos_cutoff: (cutoff as f64).cos(),
+                        exponent: exponent as f64,
+                    },
+                    SpotCone::Smooth { inner, outer } => Cone::Smooth {
+                        cos_outer: (outer as f64).cos(),
+                        cos_inner: (inner as f64).cos(),
+                    },
+                },
+            },
+        };
+        PLight {
+            kind,
+            pos: g.translation() - origin,
+            i_d: v3(l.diffuse) * weight,
+            i_s: v3(l.specular) * weight,
+            kc: l.attenuation.constant as f64,
+            kl: l.attenuation.linear as f64,
+            kq: l.attenuation.quadratic as f64,
+            range: l.range.map(|r| (r.radius as f64, r.window)),
+        }
+    }
+}
+
+/// One light of the model in f64, for the baker: the same evaluation the
+/// reference renderer uses, so the two cannot drift.
+pub(crate) struct LightEval(PLight);
+
+impl LightEval {
+    /// The light relative to `origin` (positions passed later are relative
+    /// to the same origin).
+    pub(crate) fn new(l: &Light, g: &GlobalTransform, origin: DVec3) -> Self {
+        Self(PLight::new(l, g, origin, 1.0))
+    }
+
+    /// `D_m` at `p` with unit normal `n` (RGB, light only).
+    pub(crate) fn diffuse(&self, p: DVec3, n: DVec3) -> DVec3 {
+        let g = Reach::new(&self.0, p, n);
+        if g.dark() {
+            return DVec3::ZERO;
+        }
+        let (diff, _, _) = g.terms(n, n, 0.0);
+        g.base * g.spot * diff * self.0.i_d
+    }
+
+    /// The light's position (point and spot) or `None` (directional).
+    pub(crate) fn position(&self) -> Option<DVec3> {
+        match self.0.kind {
+            Kind::Directional { .. } => None,
+            _ => Some(self.0.pos),
+        }
+    }
+
+    /// The unit vector towards a directional light.
+    pub(crate) fn towards_directional(&self) -> Option<DVec3> {
+        match self.0.kind {
+            Kind::Directional { l } => Some(l),
+            _ => None,
+        }
+    }
 }
 
 fn v3(v: glam::Vec3) -> DVec3 {
@@ -1310,8 +1392,12 @@ fn render_frame(
         .copied()
         .unwrap_or_default();
     let cam = view.camera_position;
+    let weights = world
+        .get_resource::<LayerWeights>()
+        .cloned()
+        .unwrap_or_default();
 
-    // Lights.
+    // Lights (static ones scaled by their layer's run-time weight).
     let mut ambient = v3(settings.ambient);
     let mut lights = Vec::new();
     let mut light_query = world.query::<(Entity, &Light, &GlobalTransform)>();
@@ -1322,42 +1408,9 @@ fn render_frame(
         .collect();
     found.sort_by_key(|(e, _, _)| *e);
     for (_, l, g) in &found {
-        ambient += v3(l.ambient);
-        let rotate = |d: glam::Vec3| (g.0.matrix3 * v3(d)).normalize_or_zero();
-        let kind = match l.kind {
-            LightKind::Directional { direction } => Kind::Directional {
-                l: -rotate(direction),
-            },
-            LightKind::Point => Kind::Point,
-            LightKind::Spot { direction, cone } => Kind::Spot {
-                dir: rotate(direction),
-                cone: match cone {
-                    // The valid cutoffs are [0, 90] degrees or exactly 180:
-                    // anything past 90 is the "no cone" value.
-                    SpotCone::Exponent { cutoff, .. } if cutoff > std::f32::consts::FRAC_PI_2 => {
-                        Cone::None
-                    }
-                    SpotCone::Exponent { cutoff, exponent } => Cone::Exponent {
-                        cos_cutoff: (cutoff as f64).cos(),
-                        exponent: exponent as f64,
-                    },
-                    SpotCone::Smooth { inner, outer } => Cone::Smooth {
-                        cos_outer: (outer as f64).cos(),
-                        cos_inner: (inner as f64).cos(),
-                    },
-                },
-            },
-        };
-        lights.push(PLight {
-            kind,
-            pos: g.translation() - cam,
-            i_d: v3(l.diffuse),
-            i_s: v3(l.specular),
-            kc: l.attenuation.constant as f64,
-            kl: l.attenuation.linear as f64,
-            kq: l.attenuation.quadratic as f64,
-            range: l.range.map(|r| (r.radius as f64, r.window)),
-        });
+        let w = weights.weight_of(l) as f64;
+        ambient += v3(l.ambient) * w;
+        lights.push(PLight::new(l, g, cam, w));
     }
 
     // Objects, in entity order.

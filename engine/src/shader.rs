@@ -40,6 +40,9 @@ pub struct ShaderKey {
     pub alpha_blend: bool,
     /// Flip the normal on back faces.
     pub two_sided: bool,
+    /// Lightmapped: baked layers sampled through the lightmap UVs, only the
+    /// live and masked Mixed lights in the per-fragment loop.
+    pub lightmap: bool,
     /// Shading method (`FLAT_SHADING`, `GOURAUD_SHADING` or `PHONG_SHADING`).
     pub method: ShadingMethod,
 }
@@ -61,6 +64,7 @@ impl ShaderKey {
             (self.alpha_mask, "ALPHA_MASK"),
             (self.alpha_blend, "ALPHA_BLEND"),
             (self.two_sided, "TWO_SIDED"),
+            (self.lightmap, "LIGHTMAP"),
         ];
         for (on, name) in flags {
             if on {
@@ -80,7 +84,7 @@ impl ShaderKey {
 
     /// Every material key with the default (Phong) method.
     fn all_materials() -> impl Iterator<Item = ShaderKey> {
-        (0u32..256).filter_map(|bits| {
+        (0u32..512).filter_map(|bits| {
             let b = |i: u32| bits & (1 << i) != 0;
             let key = ShaderKey {
                 diffuse_map: b(0),
@@ -91,6 +95,7 @@ impl ShaderKey {
                 alpha_mask: b(5),
                 alpha_blend: b(6),
                 two_sided: b(7),
+                lightmap: b(8),
                 method: ShadingMethod::Phong,
             };
             let exclusive_alpha = !(key.alpha_mask && key.alpha_blend);
@@ -319,6 +324,7 @@ mod tests {
                 spot_exponent,
                 cos_outer,
                 cos_inner,
+                mask_channel,
                 _pad
             )
         );
@@ -330,7 +336,9 @@ mod tests {
             count,
             dynamic_count,
             static_count,
-            _pad
+            mixed_count,
+            _pad,
+            layer_weights
         );
         header.push(("lights".into(), LIGHT_HEADER_SIZE as u32));
         assert_eq!(members, header);
@@ -373,7 +381,10 @@ mod tests {
                 specular_uv_u,
                 specular_uv_v,
                 emission_uv_u,
-                emission_uv_v
+                emission_uv_v,
+                lightmap_layers,
+                atlas_layers,
+                _pad2
             )
         );
         assert_eq!(span as usize, std::mem::size_of::<ObjectUniform>());
