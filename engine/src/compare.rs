@@ -7,6 +7,63 @@
 
 use thiserror::Error;
 
+/// Error statistics over lit interior pixels (see [`lit_interior_error`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LitError {
+    /// Mean absolute channel error, 8-bit codes.
+    pub mean: f64,
+    /// 99th percentile of the absolute channel error, 8-bit codes.
+    pub p99: u8,
+    /// Largest absolute channel error, 8-bit codes.
+    pub max: u8,
+    /// Pixels compared.
+    pub pixels: usize,
+}
+
+/// Compares an sRGB8 frame with a reference on its lit interior pixels:
+/// pixels whose 3x3 neighbourhood is covered and unmasked in the reference
+/// (no silhouettes, no discontinuities) and whose reference colour is above
+/// 8/255 in some channel (lit). `None` when no pixel qualifies. The lightmap
+/// tests and the density benchmark measure this.
+pub fn lit_interior_error(
+    frame_rgba8: &[u8],
+    reference: &crate::reference::ReferenceImage,
+) -> Option<LitError> {
+    let r8 = reference.to_srgb8();
+    let mut errors = Vec::new();
+    let (w, h) = (reference.width as i64, reference.height as i64);
+    let ok = |x: i64, y: i64| {
+        x >= 0 && y >= 0 && x < w && y < h && {
+            let j = (y * w + x) as usize;
+            reference.covered[j] && !reference.mask[j]
+        }
+    };
+    for y in 0..h {
+        for x in 0..w {
+            let i = (y * w + x) as usize;
+            let interior = (-1..=1).all(|dy| (-1..=1).all(|dx| ok(x + dx, y + dy)));
+            let lit = r8[i * 4..i * 4 + 3].iter().any(|&c| c > 8);
+            if interior && lit {
+                for c in 0..3 {
+                    errors.push(r8[i * 4 + c].abs_diff(frame_rgba8[i * 4 + c]));
+                }
+            }
+        }
+    }
+    if errors.is_empty() {
+        return None;
+    }
+    let mean = errors.iter().map(|&e| e as f64).sum::<f64>() / errors.len() as f64;
+    let pixels = errors.len() / 3;
+    errors.sort_unstable();
+    Some(LitError {
+        mean,
+        p99: errors[(errors.len() * 99 / 100).min(errors.len() - 1)],
+        max: errors[errors.len() - 1],
+        pixels,
+    })
+}
+
 /// Comparison results over the unmasked pixels.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ImageDiff {

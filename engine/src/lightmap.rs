@@ -333,6 +333,11 @@ pub fn collect(world: &mut World, settings: &BakeSettings) -> CollectedScene {
     let mut q = world.query_filtered::<(Entity, &Mesh, &GlobalTransform, Option<&PhongMaterial>), With<StaticGeometry>>();
     for (e, mesh, g, material) in q.iter(world) {
         let data = &mesh.0;
+        if let Err(err) = data.validate() {
+            // The renderer does not draw it either (and logs it).
+            log::warn!("static object {e} is not baked: {err}");
+            continue;
+        }
         let blended = material.is_some_and(|m| matches!(m.alpha_mode, AlphaMode::Blend));
         let receives = material.is_some() && !blended;
         let authored: Option<Vec<[f32; 2]>> = match &data.lightmap_uv {

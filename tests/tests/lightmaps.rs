@@ -82,36 +82,9 @@ fn lit_interior_error(
     gpu: &[u8],
     reference: &phong_engine::reference::ReferenceImage,
 ) -> (f64, u8, u8, usize) {
-    let r8 = reference.to_srgb8();
-    let mut errors = Vec::new();
-    let (w, h) = (reference.width as i64, reference.height as i64);
-    for y in 0..h {
-        for x in 0..w {
-            let i = (y * w + x) as usize;
-            // Interior: this pixel and its 8 neighbours covered and unmasked.
-            let interior = (-1..=1).all(|dy| {
-                (-1..=1).all(|dx| {
-                    let (nx, ny) = (x + dx, y + dy);
-                    nx >= 0 && ny >= 0 && nx < w && ny < h && {
-                        let j = (ny * w + nx) as usize;
-                        reference.covered[j] && !reference.mask[j]
-                    }
-                })
-            });
-            let lit = r8[i * 4..i * 4 + 3].iter().any(|&c| c > 8);
-            if interior && lit {
-                for c in 0..3 {
-                    errors.push(r8[i * 4 + c].abs_diff(gpu[i * 4 + c]));
-                }
-            }
-        }
-    }
-    assert!(!errors.is_empty(), "no lit interior pixels");
-    let mean = errors.iter().map(|&e| e as f64).sum::<f64>() / errors.len() as f64;
-    let max = *errors.iter().max().unwrap();
-    errors.sort_unstable();
-    let p99 = errors[(errors.len() * 99 / 100).min(errors.len() - 1)];
-    (mean, p99, max, errors.len() / 3)
+    let e =
+        phong_engine::compare::lit_interior_error(gpu, reference).expect("no lit interior pixels");
+    (e.mean, e.p99, e.max, e.pixels)
 }
 
 /// The lightmap's sampling error bound for the floor under a point light:
@@ -361,14 +334,12 @@ fn mixed_highlight_does_not_appear_inside_its_baked_shadow() {
     let mut s = walls_scene(BakeMode::Mixed);
     // Look along the floor from beyond the corner, towards the lamp, so the
     // shadowed floor behind the L would carry the highlight.
-    for (e, c) in s
+    let cameras: Vec<Entity> = s
         .world
-        .query::<(Entity, &Camera)>()
+        .query_filtered::<Entity, With<Camera>>()
         .iter(&s.world)
-        .map(|(e, c)| (e, c.clone()))
-        .collect::<Vec<_>>()
-    {
-        let _ = c;
+        .collect();
+    for e in cameras {
         s.world.despawn(e);
     }
     build::perspective(

@@ -121,8 +121,11 @@ struct TexelSample {
 
 /// Relative offset of a shadow ray's origin along the geometric normal,
 /// metres per metre of distance from the bake origin, plus an absolute part.
-const RAY_OFFSET_ABS: f64 = 2e-4;
+const RAY_OFFSET_ABS: f64 = 1e-3;
 const RAY_OFFSET_REL: f64 = 1e-6;
+/// Shadow rays ignore hits nearer than this (metres) to their offset
+/// origin (the BVH's advice for an origin 1 mm off its surface).
+const RAY_T_MIN: f32 = 1e-4;
 
 /// Bakes a scene.
 pub fn bake(
@@ -336,8 +339,8 @@ fn assign_channels(
             continue;
         }
         let mut used = [false; 4];
-        for k in 0..m {
-            if let Some(c) = out[k]
+        for (k, assigned) in out.iter().enumerate().take(m) {
+            if let Some(c) = *assigned
                 && overlap(m, k)
             {
                 used[c as usize] = true;
@@ -429,7 +432,7 @@ fn texel_samples(
                 p: pos - origin,
                 n,
                 ng,
-                instance: slot as u32,
+                instance: slot,
             })
         })
         .collect()
@@ -540,12 +543,12 @@ impl TexelContext<'_> {
                     let dir = (lp - o).as_vec3();
                     // t in units of |dir|: stop just short of the light.
                     self.bvh
-                        .occluded_hinted(origin, dir, 1e-5, 1.0 - 1e-5, hint)
+                        .occluded_hinted(origin, dir, RAY_T_MIN / dir.length(), 1.0 - 1e-5, hint)
                 }
                 None => {
                     let dir = light.towards_directional().unwrap_or(s.n).as_vec3();
                     self.bvh
-                        .occluded_hinted(origin, dir, 1e-5, f32::INFINITY, hint)
+                        .occluded_hinted(origin, dir, RAY_T_MIN, f32::INFINITY, hint)
                 }
             };
             if !blocked {
@@ -590,11 +593,11 @@ fn assemble_atlas(
             let Some(s) = &samples[y * w + x] else {
                 continue;
             };
-            for g in 0..layers {
+            for (g, seen) in present.iter_mut().enumerate() {
                 let v = row.values[x * layers + g];
                 if v.iter().any(|&c| c > 0.0) {
                     masks_of[s.instance as usize] |= 1 << g;
-                    present[g] = true;
+                    *seen = true;
                 }
             }
             if row.masks[x] != [255; 4] {

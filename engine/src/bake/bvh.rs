@@ -433,8 +433,8 @@ impl Builder<'_> {
         let mut best: Option<Split> = None;
         for axis in 0..3 {
             let extent = centres.max[axis] - centres.min[axis];
-            // Centres are finite (only hittable triangles get here).
-            if extent <= 0.0 {
+            // NaN only when coordinates near f32::MAX overflow: no split.
+            if extent.is_nan() || extent <= 0.0 {
                 continue;
             }
             let scale = Self::scale(centres, axis);

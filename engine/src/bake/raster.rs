@@ -506,8 +506,8 @@ mod tests {
         let cons = collect(t, size, Coverage::Conservative);
         assert!(!cons.contains(&(1, 2)) && !cons.contains(&(2, 1)));
         assert!(cons.contains(&(2, 2)) && cons.contains(&(5, 2)) && cons.contains(&(3, 4)));
-        // The diagonal (6,2)-(2,6) passes through the corners of texels
-        // (x, y) with x + y = 7 only at a point, and those above it are out.
+        // The diagonal (6,2)-(2,6) only touches texels with x + y = 8 (such
+        // as (4, 4)) at a corner: they are out.
         assert!(!cons.contains(&(4, 4)));
         assert_eq!(cons.len(), 4 + 3 + 2 + 1);
     }

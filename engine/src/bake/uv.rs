@@ -23,14 +23,19 @@
 //! charts (connected components of UV triangles sharing a UV edge, i.e.
 //! both endpoints bit-identical) keep the gutter at the resolution in
 //! use: between the conservative texels of two different charts at least
-//! `gutter_texels` empty texels (Chebyshev distance > `gutter_texels`).
+//! `gutter_texels` empty texels (Chebyshev distance > `gutter_texels`),
+//! the same rule the packer guarantees for generated charts. A rejected
+//! layout is logged once per instance with `log::warn!` naming the
+//! reason (a mesh without lightmap UVs only at `log::info!`: that is the
+//! normal case, not a defect).
 //!
 //! Several instances may share one UV space (a level exported with one
 //! lightmap layout over several meshes). Valid instances are grouped
 //! greedily in input order: an instance joins the first space whose
 //! layout, together with its own, still passes the overlap and gutter
 //! tests at the joint resolution, else it opens a new space (a second
-//! instance of the same mesh overlaps the first and gets its own). A
+//! instance of the same mesh overlaps the first and gets its own; a space
+//! whose UV area plus the newcomer's exceeds 1 is skipped untested). A
 //! space's resolution (the "resolution in use") is
 //! `sqrt(world area / UV area) * texels_per_metre` over all its triangles,
 //! rounded up to a multiple of 4, at least 8, and at most the largest side
@@ -51,10 +56,12 @@
 //! rest seed later charts), so a chart never overlaps itself even on a
 //! spiral. Each chart is then rotated so its minimum-area bounding box
 //! (over the convex hull's edge directions) is axis-aligned with the
-//! longer side along x, and split recursively at the axis-aligned cut
-//! (by triangle centroid) that most reduces the summed padded box area
-//! when that saves at least 20% (an L- or U-shaped floor becomes
-//! rectangles instead of one mostly empty box). Charts are scaled by
+//! longer side along x, and split recursively into the two or three
+//! slabs along x or y (by triangle centroid, cuts between distinct
+//! centroid rows) that most reduce the summed padded box area
+//! `(w + g + 1)(h + g + 1)`, when that saves at least 10%: an L- or
+//! U-shaped floor becomes rectangles instead of one mostly empty box,
+//! while a disc or a square stays whole. Charts are scaled by
 //! `texels_per_metre`; a chart of `e` texels gets a `ceil(e)` texel
 //! rectangle (at least 1) with the chart centred in it. Vertices used by
 //! more than one chart are duplicated; the [`PlannedInstance::remap`]
@@ -88,6 +95,10 @@ use glam::{DVec2, DVec3};
 
 use super::BakeSettings;
 use super::raster::{Coverage, for_each_texel};
+
+/// The split of a mesh's vertices: output vertex -> input vertex, and the
+/// new triangle list.
+type Remap = (Vec<u32>, Vec<u32>);
 
 /// Marks an empty texel or an unassigned triangle.
 const EMPTY: u32 = u32::MAX;
@@ -763,7 +774,7 @@ impl Generated {
         inst: &UvInstance,
         pos: &[[u32; 2]],
         size: f64,
-    ) -> (Vec<[f32; 2]>, Option<(Vec<u32>, Vec<u32>)>) {
+    ) -> (Vec<[f32; 2]>, Option<Remap>) {
         let nv = inst.positions.len();
         let uv_of = |k: usize, l: usize| {
             let o = DVec2::new(pos[k][0] as f64, pos[k][1] as f64);
@@ -882,7 +893,7 @@ fn generate_pieces(inst: &UvInstance, p: &Params) -> Vec<Piece> {
                 .length_squared()
                 .max((c - b).length_squared())
                 .max((a - c).length_squared());
-            !(n.length() > 1e-10 * longest)
+            n.length() <= 1e-10 * longest || !n.is_finite()
         })
         .collect();
     let normal: Vec<DVec3> = face.iter().map(|n| n.normalize_or_zero()).collect();
@@ -1126,7 +1137,7 @@ fn min_area_direction(points: &[DVec2]) -> DVec2 {
     for i in 0..hull.len() {
         let e = hull[(i + 1) % hull.len()] - hull[i];
         let len = e.length();
-        if !(len > 0.0) {
+        if len <= 0.0 || len.is_nan() {
             continue;
         }
         let d = e / len;
@@ -1196,7 +1207,7 @@ fn try_split(piece: &Piece, weld: &[u32], p: &Params) -> Option<Vec<Piece>> {
     let tri_box = |t: usize| bounds(piece.tris[t].iter().map(|&l| piece.coords[l as usize]));
     // (cost, order, slab boundaries in `order`)
     let mut best: Option<(f64, Vec<usize>, Vec<usize>)> = None;
-    for axis in 0..2 {
+    for axis in [0, 1] {
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_by(|&a, &b| {
             centroid[a][axis]
@@ -1251,8 +1262,8 @@ fn try_split(piece: &Piece, weld: &[u32], p: &Params) -> Option<Vec<Piece>> {
                 best = Some((total, order.clone(), slabs));
             }
         };
-        for c1 in 1..blocks {
-            consider(c(0, c1) + c(c1, blocks), vec![0, edges[c1], n]);
+        for (c1, &e1) in edges.iter().enumerate().take(blocks).skip(1) {
+            consider(c(0, c1) + c(c1, blocks), vec![0, e1, n]);
         }
         for c1 in 1..blocks {
             for c2 in c1 + 1..blocks {
@@ -1262,7 +1273,7 @@ fn try_split(piece: &Piece, weld: &[u32], p: &Params) -> Option<Vec<Piece>> {
         }
     }
     let (cost, order, slabs) = best?;
-    if !(cost < SPLIT_GAIN * parent) {
+    if cost >= SPLIT_GAIN * parent || cost.is_nan() {
         return None;
     }
     let mut children = Vec::new();
@@ -1559,7 +1570,7 @@ fn tris_overlap(a: &[DVec2; 3], b: &[DVec2; 3], tol: f64) -> bool {
             .length()
             .max((t[2] - t[1]).length())
             .max((t[0] - t[2]).length());
-        if !(area2 > tol * longest) {
+        if area2 <= tol * longest || area2.is_nan() {
             return false;
         }
     }
@@ -1567,7 +1578,7 @@ fn tris_overlap(a: &[DVec2; 3], b: &[DVec2; 3], tol: f64) -> bool {
         for k in 0..3 {
             let e = t[(k + 1) % 3] - t[k];
             let len = e.length();
-            if !(len > 0.0) {
+            if len <= 0.0 || len.is_nan() {
                 continue;
             }
             let n = e.perp() / len;

@@ -1,0 +1,599 @@
+//! `phong-bench`: scripted benchmarks of baked lighting on the corridor. A
+//! host like any other: it creates its own device, installs the engine into
+//! its own World and Schedule, and drives a fixed camera path with a fixed
+//! frame time, so two runs do the same work.
+//!
+//! - `bake`: bake throughput (shadow rays actually traced per second, texels
+//!   per second) at the scene's texel density, median of several runs.
+//! - `frames`: frame time along the corridor for three configurations in one
+//!   run: static lights baked + dynamic lights; every light per fragment
+//!   (same culling, no lightmaps); only the dynamic lights, no lightmaps.
+//! - `density`: texel density versus error (lightmapped frame against the
+//!   per-fragment evaluation of the same lights, visibility forced to 1)
+//!   versus bake time versus memory, with a chart.
+//! - `all`: the three, writing `docs/bench/lightmaps.json` and the chart.
+//!
+//! Absolute times on a software rasteriser (lavapipe) are noise between
+//! machines; ratios measured in one run are what the reports compare. Every
+//! report names the adapter (name, driver) and the CPU.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use bevy_ecs::entity::Entity;
+use bevy_ecs::query::With;
+use bevy_ecs::schedule::Schedule;
+use bevy_ecs::world::World;
+use clap::{Parser, Subcommand};
+use glam::{DVec3, Vec3};
+use phong_engine::bake::BakeSettings;
+use phong_engine::components::{
+    BakeMode, Camera, Light, Mobility, RenderSettings, StaticGeometry, Transform,
+};
+use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
+use phong_engine::lightmap::{self, Lightmaps};
+use serde_json::{Value, json};
+
+#[derive(Parser)]
+#[command(
+    name = "phong-bench",
+    about = "Scripted lightmap benchmarks on the corridor"
+)]
+struct Cli {
+    /// The scene (a corridor with static and dynamic lights).
+    #[arg(long, default_value = "assets/scenes/corridor.ron", global = true)]
+    scene: PathBuf,
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Bake throughput.
+    Bake {
+        /// Bakes to time (the median is reported).
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+    },
+    /// Frame times of the three lighting configurations.
+    Frames(FrameArgs),
+    /// Texel density versus error, bake time and memory (with a chart).
+    Density(DensityArgs),
+    /// Everything, written to `--out` and the chart.
+    All {
+        /// Bakes to time.
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        #[command(flatten)]
+        frames: FrameArgs,
+        #[command(flatten)]
+        density: DensityArgs,
+        /// JSON report.
+        #[arg(long, default_value = "docs/bench/lightmaps.json")]
+        out: PathBuf,
+    },
+}
+
+#[derive(clap::Args, Clone)]
+struct FrameArgs {
+    /// Frame width.
+    #[arg(long, default_value_t = 640)]
+    width: u32,
+    /// Frame height.
+    #[arg(long, default_value_t = 360)]
+    height: u32,
+    /// Timed frames along the camera path (after 3 warm-up frames).
+    #[arg(long, default_value_t = 40)]
+    frames: usize,
+}
+
+#[derive(clap::Args, Clone)]
+struct DensityArgs {
+    /// Texel densities to bake, texels per metre.
+    #[arg(long, value_delimiter = ',', default_value = "2,4,8,12,16,24,32")]
+    densities: Vec<f64>,
+    /// Chart output.
+    #[arg(long, default_value = "docs/images/lightmap-density.png")]
+    chart: PathBuf,
+}
+
+fn main() -> Result<()> {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    let cli = Cli::parse();
+    let ctx = GpuContext::headless()?;
+    let machine = machine(&ctx);
+    eprintln!("{}", machine["summary"].as_str().unwrap_or_default());
+    match cli.command {
+        Cmd::Bake { runs } => {
+            let r = bench_bake(&cli.scene, runs)?;
+            println!("{}", serde_json::to_string_pretty(&r)?);
+        }
+        Cmd::Frames(args) => {
+            let r = bench_frames(&ctx, &cli.scene, &args)?;
+            println!("{}", serde_json::to_string_pretty(&r)?);
+        }
+        Cmd::Density(args) => {
+            let r = bench_density(&ctx, &cli.scene, &args)?;
+            println!("{}", serde_json::to_string_pretty(&r)?);
+        }
+        Cmd::All {
+            runs,
+            frames,
+            density,
+            out,
+        } => {
+            let report = json!({
+                "machine": machine,
+                "scene": cli.scene.display().to_string(),
+                "bake": bench_bake(&cli.scene, runs)?,
+                "frames": bench_frames(&ctx, &cli.scene, &frames)?,
+                "density": bench_density(&ctx, &cli.scene, &density)?,
+            });
+            let text = serde_json::to_string_pretty(&report)?;
+            if let Some(dir) = out.parent() {
+                std::fs::create_dir_all(dir)?;
+            }
+            phong_engine::bake::cache::write_atomic(&out, text.as_bytes())
+                .with_context(|| format!("writing {}", out.display()))?;
+            println!("{text}");
+            eprintln!("wrote {}", out.display());
+        }
+    }
+    Ok(())
+}
+
+/// The adapter and the CPU, for every report.
+fn machine(ctx: &GpuContext) -> Value {
+    let info = &ctx.adapter_info;
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    json!({
+        "adapter": info.name,
+        "driver": format!("{} {}", info.driver, info.driver_info),
+        "device_type": format!("{:?}", info.device_type),
+        "backend": format!("{:?}", info.backend),
+        "cpu": cpu,
+        "threads": threads,
+        "summary": format!("adapter {} ({} {}), {cpu}, {threads} threads", info.name, info.driver, info.driver_info),
+    })
+}
+
+/// The scene in a fresh World; `gpu` installs the renderer.
+fn load(
+    scene: &Path,
+    ctx: Option<&GpuContext>,
+    size: (u32, u32),
+) -> Result<(World, Schedule, phong_engine::scene::LoadedScene)> {
+    let loaded = phong_engine::scene::load_scene(scene)?;
+    let mut world = World::new();
+    let mut schedule = Schedule::default();
+    match ctx {
+        Some(ctx) => phong_engine::plugin::install(
+            &mut world,
+            &mut schedule,
+            ctx.clone(),
+            wgpu::TextureFormat::Rgba8UnormSrgb,
+        )?,
+        None => phong_engine::plugin::install_cpu(&mut world, &mut schedule, u32::MAX),
+    }
+    loaded.spawn(&mut world);
+    {
+        let mut s = world.resource_mut::<RenderSettings>();
+        s.width = size.0;
+        s.height = size.1;
+        s.msaa = 1;
+    }
+    let statics = world
+        .query_filtered::<Entity, With<StaticGeometry>>()
+        .iter(&world)
+        .count();
+    if statics == 0 {
+        bail!(
+            "{}: no static geometry to bake (mark objects or glTF entries `static: true`)",
+            scene.display()
+        );
+    }
+    schedule.run(&mut world);
+    Ok((world, schedule, loaded))
+}
+
+fn bake_settings(loaded: &phong_engine::scene::LoadedScene) -> BakeSettings {
+    loaded.bake.clone()
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn bench_bake(scene: &Path, runs: usize) -> Result<Value> {
+    let mut totals = Vec::new();
+    let mut passes = Vec::new();
+    let mut last = None;
+    for run in 0..runs.max(1) {
+        let (mut world, _, loaded) = load(scene, None, (64, 64))?;
+        let settings = bake_settings(&loaded);
+        let start = Instant::now();
+        let report = lightmap::bake_world(
+            &mut world,
+            &settings,
+            None,
+            &|_, _| {},
+            &AtomicBool::new(false),
+        )?;
+        let total = start.elapsed().as_secs_f64();
+        let s = &report.stats;
+        eprintln!(
+            "bake run {run}: {} texels, {} shadow rays, pass {:.3} s, total {total:.3} s: {:.2} M rays/s, {:.2} M texels/s",
+            s.texels,
+            s.shadow_rays,
+            s.seconds,
+            s.shadow_rays as f64 / s.seconds / 1e6,
+            s.texels as f64 / s.seconds / 1e6
+        );
+        totals.push(total);
+        passes.push(s.seconds);
+        let lm = world.resource::<Lightmaps>();
+        last = Some((
+            report,
+            settings,
+            lm.memory_per_layer(),
+            lm.output.atlases.iter().map(|a| a.size).collect::<Vec<_>>(),
+        ));
+    }
+    let (report, settings, memory, sizes) = last.expect("one run");
+    let pass = median(&mut passes);
+    let total = median(&mut totals);
+    let s = &report.stats;
+    let (collected_lights, static_lights) = {
+        let (mut world, _, _) = load(scene, None, (64, 64))?;
+        let lights: Vec<Light> = world.query::<&Light>().iter(&world).cloned().collect();
+        let statics = lights
+            .iter()
+            .filter(|l| matches!(l.mobility, Mobility::Static { .. }))
+            .count();
+        (lights.len(), statics)
+    };
+    Ok(json!({
+        "texels_per_metre": settings.texels_per_metre,
+        "lights": collected_lights,
+        "static_lights": static_lights,
+        "triangles": s.triangles,
+        "atlases": sizes,
+        "occupancy": s.occupancy,
+        "texels": s.texels,
+        "shadow_rays": s.shadow_rays,
+        "texel_pass_seconds_median": pass,
+        "total_seconds_median": total,
+        "shadow_rays_per_second": s.shadow_rays as f64 / pass,
+        "texels_per_second": s.texels as f64 / pass,
+        "memory_bytes_per_layer": memory.iter().map(|(n, b)| json!({"layer": n, "bytes": b})).collect::<Vec<_>>(),
+        "runs": runs,
+    }))
+}
+
+/// The camera path: along the corridor's centreline at eye height, looking
+/// ahead, `frames` evenly spaced stops.
+fn camera_at(t: f64) -> Transform {
+    let line = phong_engine::corridor::CENTRELINE;
+    let seg: Vec<f64> = line
+        .windows(2)
+        .map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt())
+        .collect();
+    let total: f64 = seg.iter().sum();
+    // Stay 1 m inside both ends.
+    let mut s = 1.0 + t * (total - 2.0);
+    let mut k = 0;
+    while k + 1 < seg.len() && s > seg[k] {
+        s -= seg[k];
+        k += 1;
+    }
+    let (a, b) = (line[k], line[k + 1]);
+    let f = (s / seg[k]).clamp(0.0, 1.0);
+    let p = DVec3::new(a[0] + (b[0] - a[0]) * f, 1.6, a[1] + (b[1] - a[1]) * f);
+    let dir = DVec3::new(b[0] - a[0], -0.15 * seg[k], b[1] - a[1]).normalize();
+    Transform::from_translation(p).looking_at(p + dir, DVec3::Y)
+}
+
+struct Frames {
+    world: World,
+    schedule: Schedule,
+    target: OffscreenTarget,
+    size: (u32, u32),
+    camera: Entity,
+}
+
+impl Frames {
+    fn new(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<(Self, BakeSettings)> {
+        let size = (args.width, args.height);
+        let (mut world, schedule, loaded) = load(scene, Some(ctx), size)?;
+        // Our own camera on the path; every other camera inactive.
+        for mut c in world.query::<&mut Camera>().iter_mut(&mut world) {
+            c.active = false;
+        }
+        let camera = world
+            .spawn((
+                Camera::perspective(60f64.to_radians(), 0.05, 200.0),
+                camera_at(0.0),
+            ))
+            .id();
+        let target = OffscreenTarget::new(ctx, size, wgpu::TextureFormat::Rgba8UnormSrgb);
+        Ok((
+            Self {
+                world,
+                schedule,
+                target,
+                size,
+                camera,
+            },
+            bake_settings(&loaded),
+        ))
+    }
+
+    fn frame(&mut self, ctx: &GpuContext, t: f64) -> Result<f64> {
+        *self
+            .world
+            .get_mut::<Transform>(self.camera)
+            .expect("camera") = camera_at(t);
+        let start = Instant::now();
+        self.schedule.run(&mut self.world);
+        self.world.resource_mut::<Renderer>().render(
+            &self.target.view,
+            self.target.format,
+            self.size,
+        )?;
+        ctx.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| anyhow::anyhow!("device poll: {e}"))?;
+        Ok(start.elapsed().as_secs_f64())
+    }
+
+    fn run(&mut self, ctx: &GpuContext, frames: usize) -> Result<(f64, f64)> {
+        for k in 0..3 {
+            self.frame(ctx, k as f64 / frames.max(1) as f64)?;
+        }
+        let mut times = Vec::with_capacity(frames);
+        for k in 0..frames {
+            times.push(self.frame(ctx, k as f64 / (frames.max(2) - 1) as f64)?);
+        }
+        let mean = times.iter().sum::<f64>() / times.len() as f64;
+        Ok((median(&mut times), mean))
+    }
+}
+
+fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Value> {
+    let cancel = AtomicBool::new(false);
+    // 1. Static lights baked, dynamic lights per fragment.
+    let (mut baked, settings) = Frames::new(ctx, scene, args)?;
+    lightmap::bake_world(&mut baked.world, &settings, None, &|_, _| {}, &cancel)?;
+    let count = |w: &mut World, stat: bool| {
+        w.query::<&Light>()
+            .iter(w)
+            .filter(|l| l.enabled && matches!(l.mobility, Mobility::Static { .. }) == stat)
+            .count()
+    };
+    let statics = count(&mut baked.world, true);
+    let dynamics = count(&mut baked.world, false);
+    let (baked_median, baked_mean) = baked.run(ctx, args.frames)?;
+    drop(baked);
+    // 2. The same lights, all per fragment (no bake applied).
+    let (mut all, _) = Frames::new(ctx, scene, args)?;
+    let (all_median, all_mean) = all.run(ctx, args.frames)?;
+    drop(all);
+    // 3. Only the dynamic lights, no lightmaps.
+    let (mut dynamic, _) = Frames::new(ctx, scene, args)?;
+    let static_lights: Vec<Entity> = dynamic
+        .world
+        .query::<(Entity, &Light)>()
+        .iter(&dynamic.world)
+        .filter(|(_, l)| matches!(l.mobility, Mobility::Static { .. }))
+        .map(|(e, _)| e)
+        .collect();
+    for e in static_lights {
+        dynamic.world.despawn(e);
+    }
+    let (dyn_median, dyn_mean) = dynamic.run(ctx, args.frames)?;
+    eprintln!(
+        "frames ({}x{}, {} frames): baked {:.2} ms, all per fragment {:.2} ms, dynamic only {:.2} ms (medians); \
+         all/baked {:.2}x, baked/dynamic-only {:.2}x",
+        args.width,
+        args.height,
+        args.frames,
+        baked_median * 1e3,
+        all_median * 1e3,
+        dyn_median * 1e3,
+        all_median / baked_median,
+        baked_median / dyn_median
+    );
+    Ok(json!({
+        "width": args.width,
+        "height": args.height,
+        "frames": args.frames,
+        "static_lights": statics,
+        "dynamic_lights": dynamics,
+        "baked_ms": {"median": baked_median * 1e3, "mean": baked_mean * 1e3},
+        "all_per_fragment_ms": {"median": all_median * 1e3, "mean": all_mean * 1e3},
+        "dynamic_only_ms": {"median": dyn_median * 1e3, "mean": dyn_mean * 1e3},
+        "all_over_baked": all_median / baked_median,
+        "baked_over_dynamic_only": baked_median / dyn_median,
+    }))
+}
+
+/// One density: bake with visibility forced to 1, render the lightmapped
+/// frame, compare with the per-fragment evaluation of the same lights (Baked
+/// lights' specular removed) by the CPU reference.
+fn density_point(ctx: &GpuContext, scene: &Path, density: f64, size: (u32, u32)) -> Result<Value> {
+    let (mut world, mut schedule, loaded) = load(scene, Some(ctx), size)?;
+    let settings = BakeSettings {
+        texels_per_metre: density,
+        force_visible: true,
+        ..bake_settings(&loaded)
+    };
+    let start = Instant::now();
+    let report = lightmap::bake_world(
+        &mut world,
+        &settings,
+        None,
+        &|_, _| {},
+        &AtomicBool::new(false),
+    )?;
+    let bake_seconds = start.elapsed().as_secs_f64();
+    let lm = world.resource::<Lightmaps>();
+    let memory: u64 = lm.memory_per_layer().iter().map(|(_, b)| b).sum();
+    let sizes: Vec<[u32; 2]> = lm.output.atlases.iter().map(|a| a.size).collect();
+    schedule.run(&mut world);
+    let target = OffscreenTarget::new(ctx, size, wgpu::TextureFormat::Rgba8UnormSrgb);
+    world
+        .resource_mut::<Renderer>()
+        .render(&target.view, target.format, size)?;
+    let frame = target.read_bytes(ctx)?;
+    // The truth: every light per fragment, Baked lights without specular.
+    for mut l in world.query::<&mut Light>().iter_mut(&mut world) {
+        if matches!(
+            l.mobility,
+            Mobility::Static {
+                mode: BakeMode::Baked,
+                ..
+            }
+        ) {
+            l.specular = Vec3::ZERO;
+        }
+    }
+    schedule.run(&mut world);
+    let reference = phong_engine::reference::render_reference(&mut world, size.0, size.1)?;
+    let e = phong_engine::compare::lit_interior_error(&frame, &reference)
+        .context("no lit pixels in the density view")?;
+    eprintln!(
+        "density {density}: atlases {sizes:?}, {:.2} MiB, bake {bake_seconds:.3} s, error mean {:.3}/255 p99 {}/255 max {}/255",
+        memory as f64 / (1 << 20) as f64,
+        e.mean,
+        e.p99,
+        e.max
+    );
+    Ok(json!({
+        "texels_per_metre": density,
+        "atlases": sizes,
+        "texels": report.stats.texels,
+        "memory_bytes": memory,
+        "bake_seconds": bake_seconds,
+        "error_mean": e.mean,
+        "error_p99": e.p99,
+        "error_max": e.max,
+        "pixels": e.pixels,
+    }))
+}
+
+fn bench_density(ctx: &GpuContext, scene: &Path, args: &DensityArgs) -> Result<Value> {
+    let mut points = Vec::new();
+    for &d in &args.densities {
+        points.push(density_point(ctx, scene, d, (320, 240))?);
+    }
+    chart(&points, &args.chart, &machine(ctx))?;
+    eprintln!("wrote {}", args.chart.display());
+    Ok(json!({ "view": [320, 240], "points": points, "chart": args.chart.display().to_string() }))
+}
+
+/// A chart panel: caption, (JSON key, colour) per line, scale of the values.
+type Panel<'a> = (&'a str, Vec<(&'a str, plotters::style::RGBColor)>, f64);
+
+/// Three panels against texel density: error (mean and 99th percentile,
+/// 8-bit codes), bake time, memory.
+fn chart(points: &[Value], path: &Path, machine: &Value) -> Result<()> {
+    use plotters::prelude::*;
+    use plotters::style::{FontStyle, register_font};
+    register_font(
+        "sans-serif",
+        FontStyle::Normal,
+        epaint_default_fonts::UBUNTU_LIGHT,
+    )
+    .map_err(|_| anyhow::anyhow!("the chart font does not load"))?;
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let get = |p: &Value, k: &str| p[k].as_f64().unwrap_or(0.0);
+    let xs: Vec<f64> = points.iter().map(|p| get(p, "texels_per_metre")).collect();
+    let x_max = xs.iter().copied().fold(1.0, f64::max) * 1.05;
+    let (w, h) = (1200u32, 420u32);
+    let mut pixels = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let (title, body) = root.split_vertically(40);
+        title.draw(&Text::new(
+            format!(
+                "Corridor lightmaps: texel density vs error, bake time, memory ({})",
+                machine["summary"].as_str().unwrap_or_default()
+            ),
+            (10, 12),
+            ("sans-serif", 16).into_font(),
+        ))?;
+        let panels = body.split_evenly((1, 3));
+        let series: [Panel; 3] = [
+            (
+                "error vs per-fragment (8-bit codes)",
+                vec![("error_mean", BLUE), ("error_p99", RED)],
+                1.0,
+            ),
+            ("bake time (s)", vec![("bake_seconds", BLACK)], 1.0),
+            (
+                "memory (MiB)",
+                vec![("memory_bytes", GREEN)],
+                1.0 / (1 << 20) as f64,
+            ),
+        ];
+        for (panel, (caption, lines, scale)) in panels.iter().zip(series) {
+            let y_max = lines
+                .iter()
+                .flat_map(|(k, _)| points.iter().map(move |p| get(p, k) * scale))
+                .fold(1e-9, f64::max)
+                * 1.15;
+            let mut c = ChartBuilder::on(panel)
+                .caption(caption, ("sans-serif", 16))
+                .margin(12)
+                .x_label_area_size(36)
+                .y_label_area_size(52)
+                .build_cartesian_2d(0.0..x_max, 0.0..y_max)?;
+            c.configure_mesh()
+                .x_desc("texels per metre")
+                .label_style(("sans-serif", 12))
+                .draw()?;
+            for (k, color) in lines {
+                let data: Vec<(f64, f64)> = points
+                    .iter()
+                    .map(|p| (get(p, "texels_per_metre"), get(p, k) * scale))
+                    .collect();
+                c.draw_series(LineSeries::new(data.clone(), color.stroke_width(2)))?
+                    .label(k)
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
+                    });
+                c.draw_series(data.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
+            }
+            c.configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 12))
+                .draw()?;
+        }
+        root.present()?;
+    }
+    let png = image::RgbImage::from_raw(w, h, pixels).context("chart buffer size")?;
+    let mut bytes = Vec::new();
+    png.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )?;
+    phong_engine::bake::cache::write_atomic(path, &bytes)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
