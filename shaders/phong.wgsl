@@ -62,8 +62,11 @@ fn light_terms(light: Light, p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess
     if light.kind != LIGHT_DIRECTIONAL {
         let to_light = light.position - p;
         let d = length(to_light);
-        // The lecture's "source too far -> skip".
-        if light.range_mode == RANGE_HARD && d > light.range {
+        // The lecture's "source too far -> skip": beyond a hard range, and
+        // beyond a smooth one (where its window is exactly 0).
+        let beyond_hard = light.range_mode == RANGE_HARD && d > light.range;
+        let beyond_smooth = light.range_mode == RANGE_SMOOTH && d >= light.range;
+        if beyond_hard || beyond_smooth {
             return LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
         }
         l = select(n, to_light / d, d > 0.0);

@@ -219,6 +219,7 @@ fn median(v: &mut [f64]) -> f64 {
 fn bench_bake(scene: &Path, runs: usize) -> Result<Value> {
     let mut totals = Vec::new();
     let mut passes = Vec::new();
+    let mut bakes = Vec::new();
     let mut last = None;
     for run in 0..runs.max(1) {
         let (mut world, _, loaded) = load(scene, None, (64, 64))?;
@@ -234,15 +235,17 @@ fn bench_bake(scene: &Path, runs: usize) -> Result<Value> {
         let total = start.elapsed().as_secs_f64();
         let s = &report.stats;
         eprintln!(
-            "bake run {run}: {} texels, {} shadow rays, pass {:.3} s, total {total:.3} s: {:.2} M rays/s, {:.2} M texels/s",
+            "bake run {run}: {} texels, {} shadow rays, texel pass {:.3} s, bake {:.3} s, with collection {total:.3} s: {:.2} M rays/s, {:.2} M texels/s",
             s.texels,
             s.shadow_rays,
+            s.trace_seconds,
             s.seconds,
-            s.shadow_rays as f64 / s.seconds / 1e6,
-            s.texels as f64 / s.seconds / 1e6
+            s.shadow_rays as f64 / s.trace_seconds / 1e6,
+            s.texels as f64 / s.trace_seconds / 1e6
         );
         totals.push(total);
-        passes.push(s.seconds);
+        passes.push(s.trace_seconds);
+        bakes.push(s.seconds);
         let lm = world.resource::<Lightmaps>();
         last = Some((
             report,
@@ -274,7 +277,8 @@ fn bench_bake(scene: &Path, runs: usize) -> Result<Value> {
         "texels": s.texels,
         "shadow_rays": s.shadow_rays,
         "texel_pass_seconds_median": pass,
-        "total_seconds_median": total,
+        "bake_seconds_median": median(&mut bakes),
+        "with_collection_seconds_median": total,
         "shadow_rays_per_second": s.shadow_rays as f64 / pass,
         "texels_per_second": s.texels as f64 / pass,
         "memory_bytes_per_layer": memory.iter().map(|(n, b)| json!({"layer": n, "bytes": b})).collect::<Vec<_>>(),

@@ -612,6 +612,7 @@ fn determinism_scene() -> Scene {
 
 fn encoded_without_timing(mut out: phong_engine::bake::BakeOutput) -> Vec<u8> {
     out.stats.seconds = 0.0;
+    out.stats.trace_seconds = 0.0;
     phong_engine::bake::cache::encode(&out)
 }
 
@@ -844,4 +845,45 @@ fn a_static_light_added_after_the_bake_is_lit_live_not_lost() {
     let reference = s.reference();
     let (mean, p99, _, _) = lit_interior_error(&gpu, &reference);
     assert!(mean <= 1.0 && p99 <= 4, "mean {mean:.3} p99 {p99}");
+}
+
+#[test]
+fn a_weight_change_uploads_the_light_block_and_nothing_else() {
+    let mut s = determinism_scene();
+    bake(
+        &mut s,
+        &BakeSettings {
+            texels_per_metre: 8.0,
+            ..Default::default()
+        },
+    );
+    s.gpu_srgb8();
+    let renderer_stats = |s: &Scene| {
+        s.world
+            .resource::<phong_engine::gpu::Renderer>()
+            .upload_stats()
+    };
+    let before = renderer_stats(&s);
+    s.update();
+    assert_eq!(
+        renderer_stats(&s),
+        before,
+        "a frame with no change uploaded something"
+    );
+    s.world.insert_resource(LightLayers {
+        groups: [("g".to_string(), LayerWeight::Dimmed(0.25))].into(),
+        ..Default::default()
+    });
+    s.update();
+    let after = renderer_stats(&s);
+    let gathered = s.world.resource::<phong_engine::gather::GatheredLights>();
+    let block = (phong_engine::gather::LIGHT_HEADER_SIZE
+        + gathered.lights.len() * phong_engine::gather::LIGHT_STRIDE) as u64;
+    assert_eq!(
+        after.writes - before.writes,
+        1,
+        "only the light block is written"
+    );
+    assert_eq!(after.bytes - before.bytes, block);
+    assert!(!s.world.resource::<Lightmaps>().stale);
 }

@@ -185,6 +185,7 @@ pub fn bake(
     let mut atlases = Vec::with_capacity(plan.atlases.len());
     let mut instances: Vec<Option<BakedInstance>> = vec![None; receivers.len()];
     let mut texel_count = 0u64;
+    let mut trace_seconds = 0.0;
     for (a, &size) in plan.atlases.iter().enumerate() {
         let members: Vec<usize> = (0..plan.instances.len())
             .filter(|&k| plan.instances[k].atlas == a as u32)
@@ -201,6 +202,7 @@ pub fn bake(
             layers: scene.layers.len(),
         };
         let width = size[0] as usize;
+        let pass = Instant::now();
         let rows: Vec<Row> = (0..size[1] as usize)
             .into_par_iter()
             .map(|y| {
@@ -216,6 +218,7 @@ pub fn bake(
                 row
             })
             .collect();
+        trace_seconds += pass.elapsed().as_secs_f64();
         if cancel.load(Ordering::Relaxed) {
             return Err(BakeError::Cancelled);
         }
@@ -259,6 +262,7 @@ pub fn bake(
             texels: texel_count,
             shadow_rays: rays.load(Ordering::Relaxed),
             seconds,
+            trace_seconds,
             triangles: triangles.len() as u64,
             occupancy: plan.occupancy.clone(),
         },
@@ -441,8 +445,7 @@ fn texel_samples(
 /// One row's results: per texel, per layer RGB (f32) and the mask.
 #[derive(Default)]
 struct Row {
-    /// `layers * width` RGB values, layer-major within the row... stored as
-    /// texel-major: `values[x * layers + g]`.
+    /// `width * layers` RGB values, texel-major: `values[x * layers + g]`.
     values: Vec<[f32; 3]>,
     masks: Vec<[u8; 4]>,
     covered: u64,
@@ -469,10 +472,11 @@ impl TexelContext<'_> {
         // usually shadowed by the same one.
         let mut hints = vec![u32::MAX; self.lights.len()];
         let mut traced = 0u64;
+        let mut sums = vec![DVec3::ZERO; self.layers];
         for (x, s) in samples.iter().enumerate() {
             let Some(s) = s else { continue };
             row.covered += 1;
-            let mut sums = vec![DVec3::ZERO; self.layers];
+            sums.fill(DVec3::ZERO);
             for (m, light) in self.lights.iter().enumerate() {
                 if let (Some(r), Some(lp)) = (self.reach[m], light.position())
                     && lp.distance_squared(s.p) > r * r
@@ -542,8 +546,13 @@ impl TexelContext<'_> {
                     };
                     let dir = (lp - o).as_vec3();
                     // t in units of |dir|: stop just short of the light.
-                    self.bvh
-                        .occluded_hinted(origin, dir, RAY_T_MIN / dir.length(), 1.0 - 1e-5, hint)
+                    self.bvh.occluded_hinted(
+                        origin,
+                        dir,
+                        RAY_T_MIN / dir.length(),
+                        1.0 - 1e-5,
+                        hint,
+                    )
                 }
                 None => {
                     let dir = light.towards_directional().unwrap_or(s.n).as_vec3();

@@ -31,6 +31,7 @@
 //! mixed            len, then per light: light_hash 32 bytes,
 //!                    channel: u8 0 (None) | u8 1, u8 channel (0..=3)
 //! stats            texels u64, shadow_rays u64, seconds f64 bits,
+//!                    trace_seconds f64 bits,
 //!                    triangles u64, len, occupancy as f64 bits
 //! checksum         32 bytes: BLAKE3 of every byte before it
 //! ```
@@ -52,7 +53,7 @@ use super::{
 pub const MAGIC: [u8; 8] = *b"PHONGLM\x1a";
 
 /// Version of the file layout above; bumped whenever it changes.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// File name extension of cache files.
 pub const EXTENSION: &str = "lightmap";
@@ -462,6 +463,7 @@ pub fn encode(out: &BakeOutput) -> Vec<u8> {
     put_u64(&mut w, s.texels);
     put_u64(&mut w, s.shadow_rays);
     put_u64(&mut w, s.seconds.to_bits());
+    put_u64(&mut w, s.trace_seconds.to_bits());
     put_u64(&mut w, s.triangles);
     put_len(&mut w, s.occupancy.len());
     for &o in &s.occupancy {
@@ -697,6 +699,7 @@ pub fn decode(bytes: &[u8]) -> Result<BakeOutput, CacheError> {
     let texels = r.u64("stats.texels")?;
     let shadow_rays = r.u64("stats.shadow_rays")?;
     let seconds = r.f64("stats.seconds")?;
+    let trace_seconds = r.f64("stats.trace_seconds")?;
     let triangles = r.u64("stats.triangles")?;
     let n_occ = r.count(8, "stats.occupancy")?;
     let occupancy = r
@@ -722,6 +725,7 @@ pub fn decode(bytes: &[u8]) -> Result<BakeOutput, CacheError> {
             texels,
             shadow_rays,
             seconds,
+            trace_seconds,
             triangles,
             occupancy,
         },
@@ -1168,6 +1172,7 @@ mod tests {
                 texels: 16,
                 shadow_rays: 1234,
                 seconds: 0.0625,
+                trace_seconds: 0.03125,
                 triangles: 4,
                 occupancy: vec![0.75, 1.0],
             },

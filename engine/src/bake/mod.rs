@@ -130,8 +130,12 @@ pub struct BakeStats {
     pub texels: u64,
     /// Shadow rays actually traced.
     pub shadow_rays: u64,
-    /// Wall time of the texel pass, seconds.
+    /// Wall time of the whole bake (UV planning, BVH, texel pass, dilation),
+    /// seconds.
     pub seconds: f64,
+    /// Wall time of the texel pass alone (positions, lights, shadow rays),
+    /// seconds: shadow rays per second are `shadow_rays / trace_seconds`.
+    pub trace_seconds: f64,
     /// Triangles in the shadow BVH.
     pub triangles: u64,
     /// Fraction of atlas texels covered by charts, per atlas.
