@@ -38,6 +38,7 @@ struct ObjectUniform {
     lightmap_layers: u32,            // bit g: layer g reaches this object
     atlas_layers: u32,               // bit g: the atlas array has a slice for g
     _pad2: vec2<u32>,
+    lightmap_slot_layer: vec4<u32>,  // unrolled slots: layer g (weight index)
 }
 
 @group(0) @binding(0) var<uniform> view: ViewUniform;
@@ -63,10 +64,27 @@ struct ObjectUniform {
 @group(2) @binding(0) var lightmap: texture_2d_array<f32>;
 @group(2) @binding(1) var shadow_mask: texture_2d<f32>;
 @group(2) @binding(2) var lightmap_sampler: sampler;
+// The unrolled slots: the slices of the (up to four) layers the object
+// samples, bound as textures of their own.
+#ifdef LIGHTMAP_SLOT_0
+@group(2) @binding(3) var lightmap_slot_0: texture_2d<f32>;
+#endif
+#ifdef LIGHTMAP_SLOT_1
+@group(2) @binding(4) var lightmap_slot_1: texture_2d<f32>;
+#endif
+#ifdef LIGHTMAP_SLOT_2
+@group(2) @binding(5) var lightmap_slot_2: texture_2d<f32>;
+#endif
+#ifdef LIGHTMAP_SLOT_3
+@group(2) @binding(6) var lightmap_slot_3: texture_2d<f32>;
+#endif
 
-// sum_g w_g E_g at a lightmap UV, over the layers that reach the object.
+// sum_g w_g E_g at a lightmap UV, over the layers that reach the object:
+// one straight-line sample per slot (up to four layers, the common case),
+// or a loop over the layer bits for more.
 fn lightmap_light(uv: vec2<f32>) -> vec3<f32> {
     var e = vec3<f32>(0.0);
+#ifdef LIGHTMAP_LOOP
     var bits = object.lightmap_layers;
     loop {
         if bits == 0u {
@@ -77,6 +95,19 @@ fn lightmap_light(uv: vec2<f32>) -> vec3<f32> {
         e = e + layer_weight(g) * textureSampleLevel(lightmap, lightmap_sampler, uv, slice, 0.0).rgb;
         bits = bits & (bits - 1u);
     }
+#endif
+#ifdef LIGHTMAP_SLOT_0
+    e = e + layer_weight(object.lightmap_slot_layer.x) * textureSampleLevel(lightmap_slot_0, lightmap_sampler, uv, 0.0).rgb;
+#endif
+#ifdef LIGHTMAP_SLOT_1
+    e = e + layer_weight(object.lightmap_slot_layer.y) * textureSampleLevel(lightmap_slot_1, lightmap_sampler, uv, 0.0).rgb;
+#endif
+#ifdef LIGHTMAP_SLOT_2
+    e = e + layer_weight(object.lightmap_slot_layer.z) * textureSampleLevel(lightmap_slot_2, lightmap_sampler, uv, 0.0).rgb;
+#endif
+#ifdef LIGHTMAP_SLOT_3
+    e = e + layer_weight(object.lightmap_slot_layer.w) * textureSampleLevel(lightmap_slot_3, lightmap_sampler, uv, 0.0).rgb;
+#endif
     return e;
 }
 

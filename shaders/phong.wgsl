@@ -120,9 +120,14 @@ fn sum_lights_lightmapped(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f
     }
     let mixed_end = min(lights.dynamic_count + lights.mixed_count, MAX_LIGHTS);
     for (var i = live; i < mixed_end; i = i + 1u) {
-        let light = lights.lights[i];
-        let t = light_terms(light, p, n, v, shininess);
-        total.specular = total.specular + mask[min(light.mask_channel, 3u)] * t.specular;
+        // The mask is 0 where the light is shadowed or cannot reach: skip it
+        // there (most Mixed lights, at most fragments).
+        let channel = lights.lights[i].mask_channel;
+        let visible = select(select(mask.x, mask.y, channel == 1u), select(mask.z, mask.w, channel == 3u), channel >= 2u);
+        if visible > 0.0 {
+            let t = light_terms(lights.lights[i], p, n, v, shininess);
+            total.specular = total.specular + visible * t.specular;
+        }
     }
     return total;
 }

@@ -362,17 +362,18 @@ impl Frames {
         Ok(start.elapsed().as_secs_f64())
     }
 
-    fn run(&mut self, ctx: &GpuContext, frames: usize) -> Result<(f64, f64)> {
+    fn warm_up(&mut self, ctx: &GpuContext) -> Result<()> {
         for k in 0..3 {
-            self.frame(ctx, k as f64 / frames.max(1) as f64)?;
+            self.frame(ctx, k as f64 * 0.01)?;
         }
-        let mut times = Vec::with_capacity(frames);
-        for k in 0..frames {
-            times.push(self.frame(ctx, k as f64 / (frames.max(2) - 1) as f64)?);
-        }
-        let mean = times.iter().sum::<f64>() / times.len() as f64;
-        Ok((median(&mut times), mean))
+        Ok(())
     }
+}
+
+/// Median and mean of a list of seconds, in milliseconds.
+fn stats_ms(times: &mut [f64]) -> Value {
+    let mean = times.iter().sum::<f64>() / times.len().max(1) as f64;
+    json!({"median": median(times) * 1e3, "mean": mean * 1e3})
 }
 
 fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Value> {
@@ -388,12 +389,8 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
     };
     let statics = count(&mut baked.world, true);
     let dynamics = count(&mut baked.world, false);
-    let (baked_median, baked_mean) = baked.run(ctx, args.frames)?;
-    drop(baked);
     // 2. The same lights, all per fragment (no bake applied).
-    let (mut all, _) = Frames::new(ctx, scene, args)?;
-    let (all_median, all_mean) = all.run(ctx, args.frames)?;
-    drop(all);
+    let (all, _) = Frames::new(ctx, scene, args)?;
     // 3. Only the dynamic lights, no lightmaps.
     let (mut dynamic, _) = Frames::new(ctx, scene, args)?;
     let static_lights: Vec<Entity> = dynamic
@@ -406,18 +403,52 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
     for e in static_lights {
         dynamic.world.despawn(e);
     }
-    let (dyn_median, dyn_mean) = dynamic.run(ctx, args.frames)?;
+    // 4. Baked, with the Mixed lamps baked as Baked (no per-fragment
+    // specular): the cost of the lightmap path itself.
+    let (mut all_baked, _) = Frames::new(ctx, scene, args)?;
+    for mut l in all_baked
+        .world
+        .query::<&mut Light>()
+        .iter_mut(&mut all_baked.world)
+    {
+        if let Mobility::Static { mode, .. } = &mut l.mobility {
+            *mode = BakeMode::Baked;
+        }
+    }
+    all_baked.schedule.run(&mut all_baked.world);
+    lightmap::bake_world(&mut all_baked.world, &settings, None, &|_, _| {}, &cancel)?;
+    // Interleaved frame by frame along the same path, so drift in the
+    // machine's speed hits the configurations alike.
+    let mut configs = [baked, all, dynamic, all_baked];
+    for c in configs.iter_mut() {
+        c.warm_up(ctx)?;
+    }
+    let mut times = [Vec::new(), Vec::new(), Vec::new(), Vec::new()];
+    for k in 0..args.frames {
+        let t = k as f64 / (args.frames.max(2) - 1) as f64;
+        for (c, out) in configs.iter_mut().zip(times.iter_mut()) {
+            out.push(c.frame(ctx, t)?);
+        }
+    }
+    let [mut tb, mut ta, mut td, mut tbb] = times;
+    let (baked_median, all_median, dyn_median) =
+        (median(&mut tb), median(&mut ta), median(&mut td));
+    let baked_only_median = median(&mut tbb);
     eprintln!(
-        "frames ({}x{}, {} frames): baked {:.2} ms, all per fragment {:.2} ms, dynamic only {:.2} ms (medians); \
-         all/baked {:.2}x, baked/dynamic-only {:.2}x",
+        "frames ({}x{}, {} frames): baked {:.2} ms, all per fragment {:.2} ms, dynamic only {:.2} ms, \
+         baked with Mixed as Baked {:.2} ms (medians); all/baked {:.2}x, baked/dynamic-only {:.2}x, \
+         all/baked-no-mixed {:.2}x, baked-no-mixed/dynamic-only {:.2}x",
         args.width,
         args.height,
         args.frames,
         baked_median * 1e3,
         all_median * 1e3,
         dyn_median * 1e3,
+        baked_only_median * 1e3,
         all_median / baked_median,
-        baked_median / dyn_median
+        baked_median / dyn_median,
+        all_median / baked_only_median,
+        baked_only_median / dyn_median
     );
     Ok(json!({
         "width": args.width,
@@ -425,9 +456,12 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         "frames": args.frames,
         "static_lights": statics,
         "dynamic_lights": dynamics,
-        "baked_ms": {"median": baked_median * 1e3, "mean": baked_mean * 1e3},
-        "all_per_fragment_ms": {"median": all_median * 1e3, "mean": all_mean * 1e3},
-        "dynamic_only_ms": {"median": dyn_median * 1e3, "mean": dyn_mean * 1e3},
+        "baked_ms": stats_ms(&mut tb),
+        "all_per_fragment_ms": stats_ms(&mut ta),
+        "dynamic_only_ms": stats_ms(&mut td),
+        "baked_no_mixed_ms": stats_ms(&mut tbb),
+        "all_over_baked_no_mixed": all_median / baked_only_median,
+        "baked_no_mixed_over_dynamic_only": baked_only_median / dyn_median,
         "all_over_baked": all_median / baked_median,
         "baked_over_dynamic_only": baked_median / dyn_median,
     }))

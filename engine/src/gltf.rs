@@ -36,7 +36,7 @@ use thiserror::Error;
 
 use crate::components::{
     AlphaMode, Attenuation, BakeMode, Camera, FilterMode, Light, LightKind, LightLayer, LightRange,
-    Mesh, MeshData, Mobility, PhongMaterial, Projection, RangeWindow, SamplerSettings,
+    LightmapUv, Mesh, MeshData, Mobility, PhongMaterial, Projection, RangeWindow, SamplerSettings,
     SceneSettings, SpotCone, TextureData, TextureRef, Transform, UvTransform, WrapMode,
 };
 use crate::mesh::{self, MeshError};
@@ -1128,12 +1128,16 @@ impl<'a> Loader<'a> {
             _ => order,
         };
         let has_normals = normals.is_some();
+        // TEXCOORD_1 is offered as the lightmap layout; the baker checks it
+        // (inside [0, 1], no overlaps, gutters) and generates charts when it
+        // is not one.
+        let lightmap_uv = uv1.as_ref().map(|_| LightmapUv::Uv1);
         let mut data = MeshData {
             positions,
             normals: normals.unwrap_or_else(|| vec![[0.0; 3]; n]),
             uv0: uv0.unwrap_or_else(|| vec![[0.0; 2]; n]),
             uv1,
-            lightmap_uv: None,
+            lightmap_uv,
             colors,
             indices,
         };
@@ -2367,6 +2371,8 @@ impl Extras<'_, '_> {
         }
         let layer = match self.string("layer")? {
             Some("") => return Err(self.err("layer", "\"\"", "must not be empty")),
+            // "base" names the base layer, as in scene files.
+            Some("base") => Some(LightLayer::Base),
             Some(s) => Some(LightLayer::Group(s.to_string())),
             None => None,
         };
@@ -3116,6 +3122,26 @@ mod tests {
             world.resource::<SceneSettings>().ambient,
             Vec3::splat(DEFAULT_RIG_AMBIENT)
         );
+    }
+
+    #[test]
+    fn texcoord_1_is_offered_as_the_lightmap_layout() {
+        let corridor =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/corridor/corridor.gltf");
+        let scene = load_gltf(&corridor).unwrap_or_else(|e| panic!("{e}"));
+        let prims: Vec<_> = scene.nodes.iter().flat_map(|n| &n.primitives).collect();
+        assert!(!prims.is_empty());
+        for p in prims {
+            let m = &p.mesh.0;
+            assert!(m.uv1.is_some(), "{}", p.name);
+            assert_eq!(m.lightmap_uv, Some(LightmapUv::Uv1), "{}", p.name);
+            m.validate().unwrap();
+        }
+        // Without TEXCOORD_1 there is no lightmap layout (the baker
+        // generates one).
+        let scene = load_value(&triangle_doc()).unwrap();
+        let m = &scene.nodes[0].primitives[0].mesh.0;
+        assert_eq!((m.uv1.is_none(), m.lightmap_uv.is_none()), (true, true));
     }
 
     #[test]

@@ -27,7 +27,7 @@ use crate::components::{
 };
 use crate::gather::{ActiveView, GatheredLights, LIGHT_HEADER_SIZE, LIGHT_STRIDE};
 use crate::lightmap::{Lightmapped, Lightmaps};
-use crate::shader::{ShaderError, ShaderKey};
+use crate::shader::{LOOPED_LAYERS, ShaderError, ShaderKey, UNROLLED_LAYERS};
 use crate::view::View;
 
 /// Tone-mapping code for none (shared with WGSL).
@@ -322,6 +322,9 @@ pub struct ObjectUniform {
     pub atlas_layers: u32,
     /// Padding.
     pub _pad2: [u32; 2],
+    /// Layer g of each unrolled lightmap slot (the weight index; the slot's
+    /// texture is bound in the lightmap bind group).
+    pub lightmap_slot_layer: [u32; 4],
 }
 
 fn uv_rows(map: &Option<TextureRef>) -> ([f32; 4], [f32; 4]) {
@@ -385,6 +388,7 @@ impl ObjectUniform {
             lightmap_layers: 0,
             atlas_layers: 0,
             _pad2: [0; 2],
+            lightmap_slot_layer: [0; 4],
         }
     }
 }
@@ -415,7 +419,7 @@ pub fn shader_key(material: &PhongMaterial, mesh: &MeshData, method: ShadingMeth
         alpha_mask: matches!(material.alpha_mode, AlphaMode::Mask { .. }),
         alpha_blend: matches!(material.alpha_mode, AlphaMode::Blend),
         two_sided: material.two_sided,
-        lightmap: false,
+        lightmap: None,
     }
 }
 
@@ -446,8 +450,8 @@ struct GpuObject {
     bind_group: wgpu::BindGroup,
     mesh: usize,
     key: ShaderKey,
-    /// Atlas index when lightmapped.
-    atlas: Option<u32>,
+    /// Atlas index and sampled layer set when lightmapped.
+    atlas: Option<(u32, u32)>,
     mirrored: bool,
     /// Per slot: the texture key and the sampler settings.
     textures: [Option<SlotBinding>; 3],
@@ -518,8 +522,13 @@ pub struct Renderer {
     pipeline_layout: wgpu::PipelineLayout,
     /// Bound for objects without a lightmap (their shader reads nothing).
     no_lightmap: wgpu::BindGroup,
-    /// One bind group per atlas of the applied bake.
-    lightmap_groups: Vec<wgpu::BindGroup>,
+    /// Bilinear, edge-clamped: lightmaps have no mips (their density is
+    /// already low) and charts are dilated into their gutters.
+    lightmap_sampler: wgpu::Sampler,
+    /// The applied bake's atlases.
+    lightmap_atlases: Vec<GpuAtlas>,
+    /// One bind group per (atlas, set of layers an object samples).
+    lightmap_groups: HashMap<(u32, u32), wgpu::BindGroup>,
     /// Which bake the groups were made from.
     lightmap_source: Option<Weak<crate::bake::BakeOutput>>,
     /// One sampler per distinct setting (the default one is created first:
@@ -632,6 +641,11 @@ impl Renderer {
                             ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
                             count: None,
                         },
+                        // 3-6: the unrolled slots' slices.
+                        tex_entry(3),
+                        tex_entry(4),
+                        tex_entry(5),
+                        tex_entry(6),
                     ],
                 });
             let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -687,15 +701,24 @@ impl Renderer {
                 usage: wgpu::TextureUsages::TEXTURE_BINDING,
                 view_formats: &[],
             });
-            let no_lightmap = lightmap_bind_group(
+            let lightmap_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some("lightmap"),
+                address_mode_u: wgpu::AddressMode::ClampToEdge,
+                address_mode_v: wgpu::AddressMode::ClampToEdge,
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                ..Default::default()
+            });
+            let empty = upload_atlas(
                 device,
                 &ctx.queue,
-                &lightmap_layout,
                 [1, 1],
                 &[&[0u8; 8][..]],
                 None,
                 &mut Uploader::default(),
             );
+            let no_lightmap =
+                lightmap_bind_group(device, &lightmap_layout, &empty, &lightmap_sampler, &[]);
             Self {
                 color_format,
                 capacity,
@@ -706,7 +729,9 @@ impl Renderer {
                 lightmap_layout,
                 pipeline_layout,
                 no_lightmap,
-                lightmap_groups: Vec::new(),
+                lightmap_sampler,
+                lightmap_atlases: Vec::new(),
+                lightmap_groups: HashMap::new(),
                 lightmap_source: None,
                 samplers,
                 white: white.create_view(&Default::default()),
@@ -789,9 +814,9 @@ impl Renderer {
             true,
             true,
             key.shader.vertex_colors,
-            key.shader.lightmap,
+            key.shader.lightmap.is_some(),
         ];
-        let n = if key.shader.lightmap {
+        let n = if key.shader.lightmap.is_some() {
             6
         } else {
             4 + used[4] as usize
@@ -1074,7 +1099,7 @@ impl Renderer {
             slot(&material.emission_map),
         ];
         let mut key = shader_key(material, drawn, method);
-        key.lightmap = lightmap.is_some();
+        let layers = lightmap.map(|(l, atlas_layers)| l.layer_mask & atlas_layers);
         let mirrored = global.0.matrix3.determinant() < 0.0;
         // The normal matrix needs an inverse: only when the transform moved.
         let normal_from_local = match self.objects.get(&entity) {
@@ -1083,9 +1108,23 @@ impl Renderer {
         };
         let mut uniform =
             ObjectUniform::new(global, view.camera_position, material, normal_from_local);
-        if let Some((l, atlas_layers)) = lightmap {
-            uniform.lightmap_layers = l.layer_mask & atlas_layers;
+        if let (Some((_, atlas_layers)), Some(bits)) = (lightmap, layers) {
+            uniform.lightmap_layers = bits;
             uniform.atlas_layers = atlas_layers;
+            let n = bits.count_ones() as u8;
+            let mut slices = Vec::new();
+            for (slot, g) in (0..32).filter(|g| bits & (1 << g) != 0).take(4).enumerate() {
+                uniform.lightmap_slot_layer[slot] = g;
+                slices.push((atlas_layers & ((1 << g) - 1)).count_ones());
+            }
+            key.lightmap = Some(if n <= UNROLLED_LAYERS {
+                n
+            } else {
+                LOOPED_LAYERS
+            });
+            if let Some((l, _)) = lightmap {
+                self.ensure_lightmap_group(l.atlas, bits, &slices);
+            }
         }
         let needs_bind = match self.objects.get(&entity) {
             Some(o) => o.textures != textures,
@@ -1132,7 +1171,7 @@ impl Renderer {
                 bind_group,
                 mesh: mesh_id,
                 key,
-                atlas: lightmap.map(|(l, _)| l.atlas),
+                atlas: lightmap.map(|(l, _)| (l.atlas, layers.unwrap_or(0))),
                 mirrored,
                 textures,
                 sphere: (center, r as f64 * scale),
@@ -1156,6 +1195,7 @@ impl Renderer {
     /// the Mixed-light mask as RGBA8); `None` drops them.
     fn upload_lightmaps(&mut self, bake: Option<&crate::bake::BakeOutput>) {
         self.lightmap_groups.clear();
+        self.lightmap_atlases.clear();
         let Some(bake) = bake else { return };
         for atlas in &bake.atlases {
             let slices: Vec<&[u8]> = atlas
@@ -1173,17 +1213,35 @@ impl Renderer {
                 .mask
                 .as_ref()
                 .map(|m| bytemuck::cast_slice::<[u8; 4], u8>(m));
-            let group = lightmap_bind_group(
+            let gpu = upload_atlas(
                 &self.ctx.device,
                 &self.ctx.queue,
-                &self.lightmap_layout,
                 atlas.size,
                 &slices,
                 mask,
                 &mut self.uploader,
             );
-            self.lightmap_groups.push(group);
+            self.lightmap_atlases.push(gpu);
         }
+    }
+
+    /// The bind group of an atlas for an object sampling the layer set
+    /// `bits` (made once per distinct pair).
+    fn ensure_lightmap_group(&mut self, atlas: u32, bits: u32, slices: &[u32]) {
+        if self.lightmap_groups.contains_key(&(atlas, bits)) {
+            return;
+        }
+        let Some(gpu) = self.lightmap_atlases.get(atlas as usize) else {
+            return;
+        };
+        let group = lightmap_bind_group(
+            &self.ctx.device,
+            &self.lightmap_layout,
+            gpu,
+            &self.lightmap_sampler,
+            slices,
+        );
+        self.lightmap_groups.insert((atlas, bits), group);
     }
 
     fn build_draw_list(&mut self, view: Option<&View>) {
@@ -1303,7 +1361,7 @@ impl Renderer {
                     pass.set_bind_group(1, &o.bind_group, &[]);
                     let lightmap = o
                         .atlas
-                        .and_then(|a| self.lightmap_groups.get(a as usize))
+                        .and_then(|a| self.lightmap_groups.get(&a))
                         .unwrap_or(&self.no_lightmap);
                     pass.set_bind_group(2, lightmap, &[]);
                     pass.set_vertex_buffer(0, m.positions.slice(..));
@@ -1316,7 +1374,7 @@ impl Renderer {
                     {
                         pass.set_vertex_buffer(4, c.slice(..));
                     }
-                    if o.key.lightmap
+                    if o.key.lightmap.is_some()
                         && let Some(uv) = &m.lightmap_uv
                     {
                         pass.set_vertex_buffer(5, uv.slice(..));
@@ -1367,18 +1425,25 @@ impl Renderer {
     }
 }
 
-/// Creates an atlas's textures, uploads them and binds them with a
-/// bilinear, edge-clamped sampler (lightmaps have no mips: their texel
-/// density is already low, and charts are dilated into the gutters).
-fn lightmap_bind_group(
+/// One atlas on the GPU: its layers as one RGBA16F array, a
+/// single-layer view of each slice (what the unrolled slots bind), and the
+/// Mixed lights' mask.
+struct GpuAtlas {
+    array: wgpu::TextureView,
+    slices: Vec<wgpu::TextureView>,
+    mask: wgpu::TextureView,
+}
+
+/// Creates and uploads an atlas's textures (`slices`: RGBA16F bytes per
+/// layer; `mask`: RGBA8 bytes, `None` = no Mixed light reaches it).
+fn upload_atlas(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
-    layout: &wgpu::BindGroupLayout,
     size: [u32; 2],
     slices: &[&[u8]],
     mask: Option<&[u8]>,
     uploader: &mut Uploader,
-) -> wgpu::BindGroup {
+) -> GpuAtlas {
     let layers = device.create_texture(&wgpu::TextureDescriptor {
         label: Some("lightmap layers"),
         size: wgpu::Extent3d {
@@ -1411,43 +1476,80 @@ fn lightmap_bind_group(
         usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
         view_formats: &[],
     });
-    let visible = [255u8; 4];
+    // No mask: no Mixed light reaches the atlas (the shader skips them all).
+    let none_visible = [0u8; 4];
     uploader.write_texture_layer(
         queue,
         &mask_texture,
         0,
         mask_size,
         4,
-        mask.unwrap_or(&visible),
+        mask.unwrap_or(&none_visible),
     );
-    let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-        label: Some("lightmap"),
-        address_mode_u: wgpu::AddressMode::ClampToEdge,
-        address_mode_v: wgpu::AddressMode::ClampToEdge,
-        mag_filter: wgpu::FilterMode::Linear,
-        min_filter: wgpu::FilterMode::Linear,
-        ..Default::default()
-    });
-    let layer_view = layers.create_view(&wgpu::TextureViewDescriptor {
-        dimension: Some(wgpu::TextureViewDimension::D2Array),
-        ..Default::default()
-    });
-    let mask_view = mask_texture.create_view(&Default::default());
+    GpuAtlas {
+        array: layers.create_view(&wgpu::TextureViewDescriptor {
+            dimension: Some(wgpu::TextureViewDimension::D2Array),
+            ..Default::default()
+        }),
+        slices: (0..slices.len() as u32)
+            .map(|i| {
+                layers.create_view(&wgpu::TextureViewDescriptor {
+                    dimension: Some(wgpu::TextureViewDimension::D2),
+                    base_array_layer: i,
+                    array_layer_count: Some(1),
+                    ..Default::default()
+                })
+            })
+            .collect(),
+        mask: mask_texture.create_view(&Default::default()),
+    }
+}
+
+/// Binds an atlas for one set of layers: the array (looped path), the
+/// mask, the sampler, and the slices of the first four layers in `slots`
+/// (unrolled path; unused slots bind slice 0, never sampled).
+fn lightmap_bind_group(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    atlas: &GpuAtlas,
+    sampler: &wgpu::Sampler,
+    slots: &[u32],
+) -> wgpu::BindGroup {
+    let slot = |k: usize| {
+        let slice = slots.get(k).copied().unwrap_or(0) as usize;
+        wgpu::BindingResource::TextureView(&atlas.slices[slice.min(atlas.slices.len() - 1)])
+    };
     device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("lightmap"),
         layout,
         entries: &[
             wgpu::BindGroupEntry {
                 binding: 0,
-                resource: wgpu::BindingResource::TextureView(&layer_view),
+                resource: wgpu::BindingResource::TextureView(&atlas.array),
             },
             wgpu::BindGroupEntry {
                 binding: 1,
-                resource: wgpu::BindingResource::TextureView(&mask_view),
+                resource: wgpu::BindingResource::TextureView(&atlas.mask),
             },
             wgpu::BindGroupEntry {
                 binding: 2,
-                resource: wgpu::BindingResource::Sampler(&sampler),
+                resource: wgpu::BindingResource::Sampler(sampler),
+            },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: slot(0),
+            },
+            wgpu::BindGroupEntry {
+                binding: 4,
+                resource: slot(1),
+            },
+            wgpu::BindGroupEntry {
+                binding: 5,
+                resource: slot(2),
+            },
+            wgpu::BindGroupEntry {
+                binding: 6,
+                resource: slot(3),
             },
         ],
     })

@@ -439,14 +439,21 @@ impl LightEval {
         Self(PLight::new(l, g, origin, 1.0))
     }
 
-    /// `D_m` at `p` with unit normal `n` (RGB, light only).
-    pub(crate) fn diffuse(&self, p: DVec3, n: DVec3) -> DVec3 {
+    /// `att * win * spot * max(N.L, 0)` at `p` with unit normal `n`: `D_m`
+    /// is this times `i_d`, and `S_m` is zero wherever this is (the
+    /// specular gate needs `N.L > 0`).
+    pub(crate) fn diffuse_factor(&self, p: DVec3, n: DVec3) -> f64 {
         let g = Reach::new(&self.0, p, n);
         if g.dark() {
-            return DVec3::ZERO;
+            return 0.0;
         }
         let (diff, _, _) = g.terms(n, n, 0.0);
-        g.base * g.spot * diff * self.0.i_d
+        g.base * g.spot * diff
+    }
+
+    /// The diffuse intensity `i_d`.
+    pub(crate) fn diffuse_intensity(&self) -> DVec3 {
+        self.0.i_d
     }
 
     /// The light's position (point and spot) or `None` (directional).

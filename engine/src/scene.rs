@@ -14,8 +14,14 @@
 //! the World unchanged. Files use degrees for angles; the components use
 //! radians. Every error names the scene file, the item (camera, settings,
 //! render, material, object or light, by name) and the field path.
+//!
+//! Baked lighting: objects and glTF entries marked `static` are spawned with
+//! [`StaticGeometry`]; the `lightmaps` settings become
+//! [`LoadedScene::bake`] (what `crate::lightmap::bake_world` bakes with) and
+//! `light_layers` the [`LightLayers`] resource [`LoadedScene::spawn`]
+//! inserts.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fmt;
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
@@ -29,13 +35,16 @@ use serde::Deserialize;
 use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use thiserror::Error;
 
+use crate::bake::BakeSettings;
 use crate::components::Light;
 use crate::components::{
     AlphaMode, Attenuation, BakeMode, Camera, LightKind, LightLayer, LightRange, Mesh, MeshData,
     Mobility, PhongMaterial, Projection, RangeWindow, RenderSettings, SceneSettings, Shading,
-    ShadingMethod, SpotCone, TextureData, TextureRef, ToneMapping, Transform, UvTransform,
+    ShadingMethod, SpotCone, StaticGeometry, TextureData, TextureRef, ToneMapping, Transform,
+    UvTransform,
 };
 use crate::gltf::{self as gltf_import, GltfError, GltfScene, SpawnOptions, SpawnedGltf};
+use crate::lightmap::{LayerWeight, LightLayers};
 use crate::mesh::{self, MeshError};
 use crate::texture::{self, TextureError};
 
@@ -49,6 +58,12 @@ pub const MAX_SPHERE_SEGMENTS: u32 = 1024;
 pub const MAX_SPHERE_RINGS: u32 = 1024;
 /// Deepest accepted parent chain (the depth transform propagation follows).
 pub const MAX_HIERARCHY_DEPTH: usize = 256;
+/// Smallest accepted `lightmaps.max_atlas_size` (as the baker).
+pub const MIN_ATLAS_SIZE: u32 = 64;
+/// Largest accepted `lightmaps.max_atlas_size` (as the baker).
+pub const MAX_ATLAS_SIZE: u32 = 16384;
+/// Largest accepted `lightmaps.shadow_samples` (as the baker).
+pub const MAX_SHADOW_SAMPLES: u32 = 256;
 
 /// Directions and axis vectors shorter than this are "zero-length".
 const MIN_DIRECTION_LENGTH: f64 = 1e-6;
@@ -159,6 +174,13 @@ pub struct LoadedScene {
     pub lights: Vec<SceneLight>,
     /// Referenced glTF files, in file order (loaded, overrides resolved).
     pub gltf: Vec<SceneGltf>,
+    /// Lightmap bake settings (`lightmaps`; [`BakeSettings::default`] for
+    /// fields the file leaves out).
+    pub bake: BakeSettings,
+    /// Run-time weights of the lightmap layers (`light_layers`; every layer
+    /// on when the file has none), inserted as a resource by
+    /// [`LoadedScene::spawn`].
+    pub light_layers: LightLayers,
 }
 
 /// A glTF file referenced by the scene, loaded, with its overrides.
@@ -177,6 +199,9 @@ pub struct SceneGltf {
     pub materials: Vec<GltfMaterialOverride>,
     /// Light overrides, in file order.
     pub lights: Vec<GltfLightOverride>,
+    /// Every mesh primitive the file spawns is static geometry
+    /// ([`StaticGeometry`]).
+    pub is_static: bool,
 }
 
 /// Replaces the material of every primitive whose glTF material has a name.
@@ -249,6 +274,9 @@ pub struct SceneObject {
     pub parent: Option<String>,
     /// The object's own shading method (else the render settings' default).
     pub shading: Option<ShadingMethod>,
+    /// Static geometry: spawned with [`StaticGeometry`] (lightmapped, casts
+    /// baked shadows).
+    pub is_static: bool,
 }
 
 /// A light.
@@ -288,9 +316,10 @@ impl SpawnedScene {
 
 impl LoadedScene {
     /// Spawns the camera (`Transform`, `Camera`), every object (`Transform`,
-    /// `Mesh`, `PhongMaterial`, `Name`, `ChildOf`) and light (`Transform`,
-    /// `Light`, `Name`, `ChildOf`), and inserts the [`SceneSettings`] and
-    /// [`RenderSettings`] resources (replacing existing ones).
+    /// `Mesh`, `PhongMaterial`, `Name`, `ChildOf`, and [`StaticGeometry`]
+    /// when static) and light (`Transform`, `Light`, `Name`, `ChildOf`), and
+    /// inserts the [`SceneSettings`], [`RenderSettings`] and [`LightLayers`]
+    /// resources (replacing existing ones).
     ///
     /// Each glTF entry is spawned with [`GltfScene::spawn`] (no default
     /// camera or lights), its roots parented to an entity with the entry's
@@ -318,6 +347,9 @@ impl LoadedScene {
                 .id();
             if let Some(method) = o.shading {
                 world.entity_mut(e).insert(Shading(method));
+            }
+            if o.is_static {
+                world.entity_mut(e).insert(StaticGeometry);
             }
             by_name.insert(o.name.clone(), e);
             objects.push(e);
@@ -356,6 +388,7 @@ impl LoadedScene {
         let gltf = self.gltf.iter().map(|g| g.spawn(world, &options)).collect();
         world.insert_resource(self.settings);
         world.insert_resource(self.render);
+        world.insert_resource(self.light_layers.clone());
         SpawnedScene {
             camera,
             objects,
@@ -369,6 +402,11 @@ impl LoadedScene {
 impl SceneGltf {
     fn spawn(&self, world: &mut World, options: &SpawnOptions) -> SpawnedSceneGltf {
         let spawned = self.scene.spawn(world, options);
+        if self.is_static {
+            for &e in &spawned.primitives {
+                world.entity_mut(e).insert(StaticGeometry);
+            }
+        }
         let root = self.transform.map(|t| {
             let root = world.spawn((t, Name::new(self.path.clone()))).id();
             for &r in &spawned.roots {
@@ -548,6 +586,9 @@ fn d_crease() -> f32 {
 fn d_cutoff() -> f32 {
     0.5
 }
+fn d_flicker_rate() -> f32 {
+    10.0
+}
 
 #[derive(Deserialize)]
 #[serde(rename = "Scene", deny_unknown_fields)]
@@ -566,7 +607,69 @@ struct SceneDef {
     lights: Vec<LightDef>,
     #[serde(default)]
     gltf: Vec<GltfDef>,
+    #[serde(default)]
+    lightmaps: LightmapsDef,
+    #[serde(default)]
+    light_layers: NamedMap<LayerWeightDef>,
 }
+
+/// `lightmaps: (...)`: the bake settings, every field optional with the
+/// value of [`BakeSettings::default`].
+#[derive(Deserialize)]
+#[serde(rename = "Lightmaps", deny_unknown_fields, default)]
+struct LightmapsDef {
+    texels_per_metre: f64,
+    gutter_texels: u32,
+    max_atlas_size: u32,
+    chart_angle_degrees: f64,
+    shadow_samples: u32,
+    light_radius: f64,
+}
+
+impl Default for LightmapsDef {
+    fn default() -> Self {
+        let d = BakeSettings::default();
+        Self {
+            texels_per_metre: d.texels_per_metre,
+            gutter_texels: d.gutter_texels,
+            max_atlas_size: d.max_atlas_size,
+            chart_angle_degrees: d.chart_angle_degrees,
+            shadow_samples: d.shadow_samples,
+            light_radius: d.light_radius,
+        }
+    }
+}
+
+/// A layer's weight in `light_layers`.
+#[derive(Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+enum LayerWeightDef {
+    On,
+    Off,
+    Dimmed(f32),
+    Flicker {
+        pattern: String,
+        #[serde(default = "d_flicker_rate")]
+        rate_hz: f32,
+    },
+}
+
+impl LayerWeightDef {
+    fn weight(&self) -> LayerWeight {
+        match self {
+            LayerWeightDef::On => LayerWeight::On,
+            LayerWeightDef::Off => LayerWeight::Off,
+            LayerWeightDef::Dimmed(w) => LayerWeight::Dimmed(*w),
+            LayerWeightDef::Flicker { pattern, rate_hz } => LayerWeight::Flicker {
+                pattern: pattern.clone(),
+                rate_hz: *rate_hz,
+            },
+        }
+    }
+}
+
+/// The name in `light_layers` of the base layer.
+pub const BASE_LAYER_NAME: &str = "base";
 
 #[derive(Deserialize)]
 #[serde(rename = "Gltf", deny_unknown_fields)]
@@ -580,6 +683,8 @@ struct GltfDef {
     materials: NamedMap<String>,
     #[serde(default)]
     lights: NamedMap<LightOverrideDef>,
+    #[serde(default, rename = "static")]
+    is_static: bool,
 }
 
 /// A light override: the fields of [`LightDef`] except name, position,
@@ -904,6 +1009,8 @@ struct ObjectDef {
     normals: NormalsDef,
     #[serde(default)]
     shading: Option<ShadingDef>,
+    #[serde(default, rename = "static")]
+    is_static: bool,
 }
 
 /// How an object's mesh gets its normals.
@@ -1432,6 +1539,8 @@ impl Builder<'_> {
         let camera = self.camera(&def.camera)?;
         let settings = self.settings(&def.settings)?;
         let render = self.render(&def.render)?;
+        let bake = self.lightmaps(&def.lightmaps)?;
+        let layer_weights = self.light_layer_weights(&def.light_layers)?;
 
         // Materials: values first, textures after everything validates.
         let mut materials: Vec<(String, PhongMaterial, Vec<MapSpec>)> = Vec::new();
@@ -1630,6 +1739,7 @@ impl Builder<'_> {
             let entry = self.gltf(i, g, &materials, &material_index, &mut camera_chosen_by)?;
             gltf.push(entry);
         }
+        let light_layers = self.light_layers(layer_weights, &lights, &gltf)?;
 
         let objects = def
             .objects
@@ -1644,6 +1754,7 @@ impl Builder<'_> {
                 material_name: o.material.clone(),
                 parent: o.parent.clone(),
                 shading: o.shading.map(Into::into),
+                is_static: o.is_static,
             })
             .collect();
         let lights = def
@@ -1669,7 +1780,151 @@ impl Builder<'_> {
             objects,
             lights,
             gltf,
+            bake,
+            light_layers,
         })
+    }
+
+    /// Validates `lightmaps` with the baker's rules.
+    fn lightmaps(&self, l: &LightmapsDef) -> Result<BakeSettings, SceneError> {
+        let at = self.at("lightmaps".into());
+        let texels_per_metre = at.finite64("texels_per_metre", l.texels_per_metre)?;
+        if texels_per_metre <= 0.0 {
+            return Err(at.err("texels_per_metre", texels_per_metre, "must be > 0"));
+        }
+        if l.gutter_texels < 2 {
+            return Err(at.err("gutter_texels", l.gutter_texels, "must be at least 2"));
+        }
+        if !(MIN_ATLAS_SIZE..=MAX_ATLAS_SIZE).contains(&l.max_atlas_size) {
+            return Err(at.err(
+                "max_atlas_size",
+                l.max_atlas_size,
+                format!("must be in {MIN_ATLAS_SIZE}..={MAX_ATLAS_SIZE}"),
+            ));
+        }
+        let chart_angle_degrees = at.finite64("chart_angle_degrees", l.chart_angle_degrees)?;
+        if !(0.0..90.0).contains(&chart_angle_degrees) {
+            return Err(at.err(
+                "chart_angle_degrees",
+                chart_angle_degrees,
+                "must be in [0, 90) degrees",
+            ));
+        }
+        if !(1..=MAX_SHADOW_SAMPLES).contains(&l.shadow_samples) {
+            return Err(at.err(
+                "shadow_samples",
+                l.shadow_samples,
+                format!("must be in 1..={MAX_SHADOW_SAMPLES}"),
+            ));
+        }
+        let light_radius = at.finite64("light_radius", l.light_radius)?;
+        if light_radius < 0.0 {
+            return Err(at.err("light_radius", light_radius, "must be >= 0"));
+        }
+        Ok(BakeSettings {
+            texels_per_metre,
+            gutter_texels: l.gutter_texels,
+            max_atlas_size: l.max_atlas_size,
+            chart_angle_degrees,
+            shadow_samples: l.shadow_samples,
+            light_radius,
+            force_visible: false,
+        })
+    }
+
+    /// Validates the names and values of `light_layers` (whether the groups
+    /// exist is checked by [`Self::light_layers`] once the glTF files are
+    /// loaded).
+    fn light_layer_weights(
+        &self,
+        layers: &NamedMap<LayerWeightDef>,
+    ) -> Result<Vec<(String, LayerWeight)>, SceneError> {
+        let mut out: Vec<(String, LayerWeight)> = Vec::with_capacity(layers.0.len());
+        for (i, (name, def)) in layers.0.iter().enumerate() {
+            let at = self.item_at("light_layer", i, name);
+            at.name_ok("name", name)?;
+            if out.iter().any(|(n, _)| n == name) {
+                return Err(at.err("name", format!("\"{name}\""), "duplicate light layer name"));
+            }
+            let weight = def.weight();
+            if let Err(reason) = weight.validate() {
+                let (field, value) = match def {
+                    LayerWeightDef::Dimmed(w) => ("Dimmed", format!("Dimmed({w})")),
+                    LayerWeightDef::Flicker { pattern, rate_hz } => {
+                        let pattern_ok = LayerWeight::Flicker {
+                            pattern: pattern.clone(),
+                            rate_hz: 1.0,
+                        }
+                        .validate()
+                        .is_ok();
+                        if pattern_ok {
+                            ("Flicker.rate_hz", rate_hz.to_string())
+                        } else {
+                            ("Flicker.pattern", format!("{pattern:?}"))
+                        }
+                    }
+                    LayerWeightDef::On | LayerWeightDef::Off => ("name", format!("\"{name}\"")),
+                };
+                return Err(at.err(field, value, reason));
+            }
+            out.push((name.clone(), weight));
+        }
+        Ok(out)
+    }
+
+    /// Builds [`LightLayers`]: `"base"` is the base layer; every other name
+    /// must be the group of some static light (of the scene or its glTF
+    /// files, after overrides), so a typo is an error rather than a silent
+    /// no-op.
+    fn light_layers(
+        &self,
+        weights: Vec<(String, LayerWeight)>,
+        lights: &[(Transform, Light)],
+        gltf: &[SceneGltf],
+    ) -> Result<LightLayers, SceneError> {
+        let mut used: BTreeSet<&str> = BTreeSet::new();
+        let gltf_lights = gltf.iter().flat_map(|g| {
+            g.scene.nodes.iter().enumerate().filter_map(move |(i, n)| {
+                match g.lights.iter().find(|o| o.node == i) {
+                    Some(o) => Some(&o.light),
+                    None => n.light.as_ref().map(|l| &l.light),
+                }
+            })
+        });
+        for l in lights.iter().map(|(_, l)| l).chain(gltf_lights) {
+            if let Mobility::Static {
+                layer: LightLayer::Group(g),
+                ..
+            } = &l.mobility
+            {
+                used.insert(g);
+            }
+        }
+        let mut out = LightLayers {
+            base: LayerWeight::On,
+            groups: BTreeMap::new(),
+        };
+        for (i, (name, weight)) in weights.into_iter().enumerate() {
+            if name == BASE_LAYER_NAME {
+                out.base = weight;
+                continue;
+            }
+            if !used.contains(name.as_str()) {
+                let at = self.item_at("light_layer", i, &name);
+                let known: Vec<String> = used.iter().map(|g| format!("\"{g}\"")).collect();
+                let reason = if known.is_empty() {
+                    "no static light uses this group (no static light has a Group layer)".into()
+                } else {
+                    format!(
+                        "no static light uses this group (groups in use: {}, and \"{BASE_LAYER_NAME}\")",
+                        known.join(", ")
+                    )
+                };
+                return Err(at.err("name", format!("\"{name}\""), reason));
+            }
+            out.groups.insert(name, weight);
+        }
+        Ok(out)
     }
 
     /// Validates one glTF entry, loads the file and resolves its overrides.
@@ -1824,6 +2079,7 @@ impl Builder<'_> {
             camera,
             materials: material_overrides,
             lights,
+            is_static: g.is_static,
         })
     }
 
@@ -2153,6 +2409,13 @@ impl Builder<'_> {
                     LayerDef::Base => LightLayer::Base,
                     LayerDef::Group(g) => {
                         at.name_ok("mobility.layer", g)?;
+                        if g == BASE_LAYER_NAME {
+                            return Err(at.err(
+                                "mobility.layer",
+                                format!("Group(\"{g}\")"),
+                                "\"base\" is the base layer: write `layer: Base`",
+                            ));
+                        }
                         LightLayer::Group(g.clone())
                     }
                 },
@@ -3446,6 +3709,321 @@ mod tests {
         assert!(world.entity_count() >= before + 3);
         assert!(world.get::<Light>(spawned.entity("l").unwrap()).is_some());
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    // --- static geometry, lightmaps and light layers -------------------------
+
+    #[test]
+    fn static_objects_are_spawned_with_static_geometry() {
+        let s = parse(
+            "Scene(objects: [(name: \"floor\", mesh: Plane(size: 4), static: true), \
+             (name: \"ball\", mesh: Sphere(radius: 0.5)), \
+             (name: \"box\", mesh: Cube(size: 1), static: false)])",
+        )
+        .unwrap();
+        let flags: Vec<bool> = s.objects.iter().map(|o| o.is_static).collect();
+        assert_eq!(flags, [true, false, false]);
+        let mut world = World::new();
+        let spawned = s.spawn(&mut world);
+        for (name, want) in [("floor", true), ("ball", false), ("box", false)] {
+            let e = spawned.entity(name).unwrap();
+            assert_eq!(world.get::<StaticGeometry>(e).is_some(), want, "{name}");
+        }
+        // Not a bool: a type error with the position.
+        let e =
+            parse("Scene(objects: [(name: \"f\", mesh: Cube(size: 1), static: 1)])").unwrap_err();
+        assert!(matches!(e, SceneError::Parse { .. }), "{e}");
+        assert!(e.to_string().starts_with(FILE), "{e}");
+    }
+
+    #[test]
+    fn static_gltf_entries_mark_every_mesh_entity() {
+        for is_static in [false, true] {
+            let s = parse_in_scenes(&corridor(&format!("static: {is_static}"))).unwrap();
+            assert_eq!(s.gltf[0].is_static, is_static);
+            let mut world = World::new();
+            let spawned = s.spawn(&mut world);
+            let sg = &spawned.gltf[0].spawned;
+            assert!(!sg.primitives.is_empty());
+            for &e in &sg.primitives {
+                assert_eq!(world.get::<StaticGeometry>(e).is_some(), is_static);
+                assert!(world.get::<Mesh>(e).is_some());
+            }
+            // Node entities (lights, camera) are not geometry.
+            for &e in &sg.nodes {
+                assert!(world.get::<StaticGeometry>(e).is_none());
+            }
+            let mut q = world.query_filtered::<Entity, With<StaticGeometry>>();
+            let n = q.iter(&world).count();
+            assert_eq!(n, if is_static { sg.primitives.len() } else { 0 });
+        }
+        // The default is dynamic.
+        let s = parse_in_scenes(&corridor("materials: {}")).unwrap();
+        assert!(!s.gltf[0].is_static);
+    }
+
+    #[test]
+    fn lightmaps_default_to_the_bake_defaults() {
+        let s = parse("Scene()").unwrap();
+        assert_eq!(s.bake, BakeSettings::default());
+        let s = parse("Scene(lightmaps: ())").unwrap();
+        assert_eq!(s.bake, BakeSettings::default());
+        let s = parse("Scene(lightmaps: Lightmaps(texels_per_metre: 8))").unwrap();
+        assert_eq!(
+            s.bake,
+            BakeSettings {
+                texels_per_metre: 8.0,
+                ..BakeSettings::default()
+            }
+        );
+    }
+
+    #[test]
+    fn lightmaps_fields_are_read() {
+        let s = parse(
+            "Scene(lightmaps: (texels_per_metre: 12.5, gutter_texels: 3, max_atlas_size: 1024, \
+             chart_angle_degrees: 30, shadow_samples: 16, light_radius: 0.05))",
+        )
+        .unwrap();
+        assert_eq!(
+            s.bake,
+            BakeSettings {
+                texels_per_metre: 12.5,
+                gutter_texels: 3,
+                max_atlas_size: 1024,
+                chart_angle_degrees: 30.0,
+                shadow_samples: 16,
+                light_radius: 0.05,
+                force_visible: false,
+            }
+        );
+        // Edges of the valid ranges.
+        let s = parse(
+            "Scene(lightmaps: (gutter_texels: 2, max_atlas_size: 64, chart_angle_degrees: 0, \
+             shadow_samples: 256, light_radius: 0))",
+        )
+        .unwrap();
+        assert_eq!((s.bake.max_atlas_size, s.bake.shadow_samples), (64, 256));
+        parse("Scene(lightmaps: (max_atlas_size: 16384, chart_angle_degrees: 89.9))").unwrap();
+    }
+
+    #[test]
+    fn bad_lightmaps_fields_name_the_field() {
+        let lm = |f: &str| format!("Scene(lightmaps: ({f}))");
+        for (fields, field) in [
+            ("texels_per_metre: 0", "texels_per_metre"),
+            ("texels_per_metre: -4", "texels_per_metre"),
+            ("texels_per_metre: inf", "texels_per_metre"),
+            ("texels_per_metre: NaN", "texels_per_metre"),
+            ("gutter_texels: 1", "gutter_texels"),
+            ("gutter_texels: 0", "gutter_texels"),
+            ("max_atlas_size: 32", "max_atlas_size"),
+            ("max_atlas_size: 16385", "max_atlas_size"),
+            ("chart_angle_degrees: 90", "chart_angle_degrees"),
+            ("chart_angle_degrees: -1", "chart_angle_degrees"),
+            ("shadow_samples: 0", "shadow_samples"),
+            ("shadow_samples: 257", "shadow_samples"),
+            ("light_radius: -0.5", "light_radius"),
+            ("light_radius: inf", "light_radius"),
+        ] {
+            assert_invalid(&lm(fields), "lightmaps", field);
+        }
+        let m = assert_invalid(&lm("gutter_texels: 1"), "lightmaps", "gutter_texels");
+        assert!(m.ends_with("gutter_texels = 1: must be at least 2"), "{m}");
+        // Unknown fields and wrong types are parse errors.
+        for bad in [
+            "texel_density: 4",
+            "gutter_texels: -2",
+            "shadow_samples: 1.5",
+        ] {
+            let e = parse(&lm(bad)).unwrap_err();
+            assert!(matches!(e, SceneError::Parse { .. }), "{bad}: {e}");
+        }
+    }
+
+    /// A scene with static lights in the groups "hall_a" and "hall_b" (and
+    /// one on the base layer), and `light_layers: { layers }`.
+    fn layered(layers: &str) -> String {
+        format!(
+            "Scene(lights: [\
+             (name: \"a\", kind: Point, mobility: Static(layer: Group(\"hall_a\"))), \
+             (name: \"b\", kind: Point, mobility: Static(mode: Mixed, layer: Group(\"hall_b\"))), \
+             (name: \"c\", kind: Point, mobility: Static()), \
+             (name: \"d\", kind: Point)], \
+             light_layers: {{ {layers} }})"
+        )
+    }
+
+    #[test]
+    fn light_layers_are_read_and_inserted_as_a_resource() {
+        let s = parse(&layered(
+            "\"hall_a\": On, \"hall_b\": Flicker(pattern: \"mmamammmmammamamaaamammma\", \
+             rate_hz: 10.0), \"base\": Dimmed(0.5)",
+        ))
+        .unwrap();
+        let want = LightLayers {
+            base: LayerWeight::Dimmed(0.5),
+            groups: BTreeMap::from([
+                ("hall_a".to_string(), LayerWeight::On),
+                (
+                    "hall_b".to_string(),
+                    LayerWeight::Flicker {
+                        pattern: "mmamammmmammamamaaamammma".into(),
+                        rate_hz: 10.0,
+                    },
+                ),
+            ]),
+        };
+        assert_eq!(s.light_layers, want);
+        let mut world = World::new();
+        s.spawn(&mut world);
+        assert_eq!(*world.resource::<LightLayers>(), want);
+        // Off, and the default rate.
+        let s = parse(&layered(
+            "\"hall_a\": Off, \"hall_b\": Flicker(pattern: \"az\")",
+        ))
+        .unwrap();
+        assert_eq!(s.light_layers.groups["hall_a"], LayerWeight::Off);
+        assert_eq!(
+            s.light_layers.groups["hall_b"],
+            LayerWeight::Flicker {
+                pattern: "az".into(),
+                rate_hz: 10.0
+            }
+        );
+        assert_eq!(s.light_layers.base, LayerWeight::On);
+        // None given: every layer on, still inserted.
+        let s = parse("Scene()").unwrap();
+        assert_eq!(s.light_layers, LightLayers::default());
+        let mut world = World::new();
+        s.spawn(&mut world);
+        assert_eq!(*world.resource::<LightLayers>(), LightLayers::default());
+    }
+
+    #[test]
+    fn bad_light_layers_name_the_layer_and_field() {
+        let m = assert_invalid(
+            &layered("\"hall_b\": Flicker(pattern: \"mmA\")"),
+            "light_layer \"hall_b\"",
+            "Flicker.pattern",
+        );
+        assert!(m.contains("a..z"), "{m}");
+        assert_invalid(
+            &layered("\"hall_b\": Flicker(pattern: \"\")"),
+            "light_layer \"hall_b\"",
+            "Flicker.pattern",
+        );
+        for rate in ["0", "-2", "inf", "NaN"] {
+            assert_invalid(
+                &layered(&format!(
+                    "\"hall_b\": Flicker(pattern: \"am\", rate_hz: {rate})"
+                )),
+                "light_layer \"hall_b\"",
+                "Flicker.rate_hz",
+            );
+        }
+        assert_invalid(
+            &layered("\"hall_a\": Dimmed(-0.5)"),
+            "light_layer \"hall_a\"",
+            "Dimmed",
+        );
+        assert_invalid(
+            &layered("\"base\": Dimmed(inf)"),
+            "light_layer \"base\"",
+            "Dimmed",
+        );
+        assert_invalid(&layered("\"\": On"), "light_layer #0", "name");
+        let m = assert_invalid(
+            &layered("\"hall_a\": On, \"hall_a\": Off"),
+            "light_layer \"hall_a\"",
+            "name",
+        );
+        assert!(m.contains("duplicate"), "{m}");
+        // A group no static light uses: most likely a typo.
+        let m = assert_invalid(
+            &layered("\"hall_c\": Off"),
+            "light_layer \"hall_c\"",
+            "name",
+        );
+        assert!(
+            m.contains("no static light uses this group") && m.contains("\"hall_a\", \"hall_b\""),
+            "{m}"
+        );
+        // A dynamic light's layer does not count (it has none), nor does a
+        // scene without groups.
+        assert_invalid(
+            "Scene(lights: [(name: \"d\", kind: Point)], light_layers: { \"lamps\": Off })",
+            "light_layer \"lamps\"",
+            "name",
+        );
+        // "base" is the base layer, not a group name.
+        let m = assert_invalid(
+            &light("kind: Point, mobility: Static(layer: Group(\"base\"))"),
+            LIGHT,
+            "mobility.layer",
+        );
+        assert!(m.contains("layer: Base"), "{m}");
+        // Unknown variants are parse errors.
+        let e = parse(&layered("\"hall_a\": Blink")).unwrap_err();
+        assert!(matches!(e, SceneError::Parse { .. }), "{e}");
+        let e = parse(&layered("\"hall_a\": Flicker(pattern: \"am\", speed: 2)")).unwrap_err();
+        assert!(matches!(e, SceneError::Parse { .. }), "{e}");
+    }
+
+    #[test]
+    fn light_layers_see_gltf_groups_and_overrides() {
+        // The corridor's lamps are on the base layer and in the groups
+        // "hall_a" and "hall_b" (glTF extras).
+        let text = "Scene(gltf: [(path: \"../corridor/corridor.gltf\")], \
+                    light_layers: { \"hall_a\": Dimmed(2), \"hall_b\": Off, \"base\": Off })";
+        let s = parse_in_scenes(text).unwrap();
+        assert_eq!(s.light_layers.groups["hall_a"], LayerWeight::Dimmed(2.0));
+        assert_eq!(s.light_layers.groups["hall_b"], LayerWeight::Off);
+        // glTF files name the base layer "base" too.
+        assert_eq!(s.light_layers.base, LayerWeight::Off);
+        assert_eq!(s.light_layers.groups.len(), 2);
+        // An override moving a lamp to a new group makes that group usable.
+        let text = "Scene(gltf: [(path: \"../corridor/corridor.gltf\", lights: { \
+                    \"lamp_00\": (mobility: Static(layer: Group(\"night\"))) })], \
+                    light_layers: { \"night\": Off })";
+        let s = parse_in_scenes(text).unwrap();
+        assert_eq!(s.light_layers.groups["night"], LayerWeight::Off);
+        let text = "Scene(gltf: [(path: \"../corridor/corridor.gltf\")], \
+                    light_layers: { \"hall_z\": Off })";
+        let e = parse_in_scenes(text).unwrap_err();
+        let SceneError::Invalid { item, field, .. } = &e else {
+            panic!("{e}")
+        };
+        assert_eq!(
+            (item.as_str(), field.as_str()),
+            ("light_layer \"hall_z\"", "name")
+        );
+    }
+
+    #[test]
+    fn corridor_scene_is_static_with_lightmaps_and_layers() {
+        let s = load_scene(&scenes_dir().join("corridor.ron")).unwrap_or_else(|e| panic!("{e}"));
+        assert!(s.gltf[0].is_static);
+        let crate_obj = s.objects.iter().find(|o| o.name == "crate").unwrap();
+        assert!(!crate_obj.is_static, "the crate stays dynamic");
+        assert!(s.bake.texels_per_metre > 0.0);
+        assert_eq!(s.light_layers.groups.get("hall_a"), Some(&LayerWeight::On));
+        assert!(matches!(
+            s.light_layers.groups.get("hall_b"),
+            Some(LayerWeight::Flicker { .. })
+        ));
+        let mut world = World::new();
+        let spawned = s.spawn(&mut world);
+        let mut q = world.query_filtered::<Entity, With<StaticGeometry>>();
+        assert_eq!(
+            q.iter(&world).count(),
+            spawned.gltf[0].spawned.primitives.len()
+        );
+        assert!(
+            world
+                .get::<StaticGeometry>(spawned.entity("crate").unwrap())
+                .is_none()
+        );
     }
 
     #[test]

@@ -20,6 +20,12 @@ pub const PHONG_WGSL: &str = include_str!("../../shaders/phong.wgsl");
 /// The forward pass entry points.
 pub const FORWARD_WGSL: &str = include_str!("../../shaders/forward.wgsl");
 
+/// Most lightmap layers an object samples in straight-line code.
+pub const UNROLLED_LAYERS: u8 = 4;
+/// [`ShaderKey::lightmap`] value of an object reached by more layers than
+/// [`UNROLLED_LAYERS`]: the shader loops over its layer bits.
+pub const LOOPED_LAYERS: u8 = u8::MAX;
+
 /// The material features a pipeline is specialised for. Each flag becomes a
 /// `#ifdef` def; a scene only builds the keys its materials reach.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -40,9 +46,13 @@ pub struct ShaderKey {
     pub alpha_blend: bool,
     /// Flip the normal on back faces.
     pub two_sided: bool,
-    /// Lightmapped: baked layers sampled through the lightmap UVs, only the
-    /// live and masked Mixed lights in the per-fragment loop.
-    pub lightmap: bool,
+    /// Lightmapped (`Some`): baked layers sampled through the lightmap UVs,
+    /// only the live and masked Mixed lights in the per-fragment loop. The
+    /// value is the number of layers the object samples, in straight-line
+    /// code (up to [`UNROLLED_LAYERS`], as Quake allowed four light styles
+    /// per surface), or [`LOOPED_LAYERS`] for more (a loop over the layer
+    /// bits, slower on software rasterisers).
+    pub lightmap: Option<u8>,
     /// Shading method (`FLAT_SHADING`, `GOURAUD_SHADING` or `PHONG_SHADING`).
     pub method: ShadingMethod,
 }
@@ -64,12 +74,22 @@ impl ShaderKey {
             (self.alpha_mask, "ALPHA_MASK"),
             (self.alpha_blend, "ALPHA_BLEND"),
             (self.two_sided, "TWO_SIDED"),
-            (self.lightmap, "LIGHTMAP"),
+            (self.lightmap.is_some(), "LIGHTMAP"),
+            (self.lightmap == Some(LOOPED_LAYERS), "LIGHTMAP_LOOP"),
         ];
         for (on, name) in flags {
             if on {
                 d.push(name);
             }
+        }
+        const SLOTS: [&str; UNROLLED_LAYERS as usize] = [
+            "LIGHTMAP_SLOT_0",
+            "LIGHTMAP_SLOT_1",
+            "LIGHTMAP_SLOT_2",
+            "LIGHTMAP_SLOT_3",
+        ];
+        if let Some(n) = self.lightmap.filter(|&n| n <= UNROLLED_LAYERS) {
+            d.extend(&SLOTS[..n as usize]);
         }
         d
     }
@@ -82,9 +102,17 @@ impl ShaderKey {
             .flat_map(|method| Self::all_materials().map(move |k| ShaderKey { method, ..k }))
     }
 
-    /// Every material key with the default (Phong) method.
+    /// Every material key with the default (Phong) method, each without a
+    /// lightmap and with every lightmap layer count.
     fn all_materials() -> impl Iterator<Item = ShaderKey> {
-        (0u32..512).filter_map(|bits| {
+        let lightmaps =
+            std::iter::once(None).chain((0..=UNROLLED_LAYERS).chain([LOOPED_LAYERS]).map(Some));
+        lightmaps
+            .flat_map(|lightmap| Self::material_flags().map(move |k| ShaderKey { lightmap, ..k }))
+    }
+
+    fn material_flags() -> impl Iterator<Item = ShaderKey> {
+        (0u32..256).filter_map(|bits| {
             let b = |i: u32| bits & (1 << i) != 0;
             let key = ShaderKey {
                 diffuse_map: b(0),
@@ -95,7 +123,7 @@ impl ShaderKey {
                 alpha_mask: b(5),
                 alpha_blend: b(6),
                 two_sided: b(7),
-                lightmap: b(8),
+                lightmap: None,
                 method: ShadingMethod::Phong,
             };
             let exclusive_alpha = !(key.alpha_mask && key.alpha_blend);
@@ -384,7 +412,8 @@ mod tests {
                 emission_uv_v,
                 lightmap_layers,
                 atlas_layers,
-                _pad2
+                _pad2,
+                lightmap_slot_layer
             )
         );
         assert_eq!(span as usize, std::mem::size_of::<ObjectUniform>());

@@ -2,17 +2,37 @@
 //!
 //! Subcommands are hosts of the engine like any other: they create a wgpu
 //! device, install the engine into their own World and Schedule, and render.
-//! - `render SCENE --out frame.png [--width W --height H] [--msaa N] [--shading M] [--reference]`
+//! - `render SCENE --out frame.png [--width W --height H] [--msaa N] [--shading M] [--reference]
+//!   [--no-lightmaps] [--cache DIR] [--density D]` (bakes static lighting on demand)
+//! - `bake SCENE [--cache DIR] [--force] [--density D]`
 //! - `compare A.png B.png`
 
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Instant;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result, anyhow, bail};
+use bevy_ecs::query::With;
 use bevy_ecs::schedule::Schedule;
+use bevy_ecs::system::RunSystemOnce;
 use bevy_ecs::world::World;
 use clap::{Parser, Subcommand};
-use phong_engine::components::{RenderSettings, ShadingMethod};
+use indicatif::{ProgressBar, ProgressStyle};
+use phong_engine::bake::BakeSettings;
+use phong_engine::bake::baker::BakeError;
+use phong_engine::bake::cache::BakeCache;
+use phong_engine::components::{RenderSettings, ShadingMethod, StaticGeometry};
 use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
+use phong_engine::lightmap::{self, BakeReport, Lightmaps};
+
+/// Where baked lightmaps are cached unless `--cache` says otherwise
+/// (relative to the current directory).
+const DEFAULT_CACHE: &str = ".phong-cache/lightmaps";
+
+/// Exit status of a bake cancelled with Ctrl-C (128 + SIGINT).
+const EXIT_CANCELLED: u8 = 130;
 
 #[derive(Parser)]
 #[command(
@@ -43,9 +63,43 @@ impl From<Method> for ShadingMethod {
     }
 }
 
+/// Lightmap options shared by `bake` and `render`.
+#[derive(clap::Args)]
+struct LightmapArgs {
+    /// Lightmap cache directory.
+    #[arg(long, value_name = "DIR", default_value = DEFAULT_CACHE)]
+    cache: PathBuf,
+    /// Lightmap density, texels per metre (overrides the scene's
+    /// `lightmaps.texels_per_metre`).
+    #[arg(long, value_name = "TEXELS_PER_METRE", value_parser = parse_density)]
+    density: Option<f64>,
+}
+
+fn parse_density(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} must be a positive number"))
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
-    /// Render a scene file headless (no window) to a PNG.
+    /// Bake the static lights of a scene file into lightmaps (cached; a
+    /// later `bake` or `render` with the same inputs loads them).
+    Bake {
+        /// Scene file (.ron) with static geometry (`static: true`).
+        scene: PathBuf,
+        #[command(flatten)]
+        lightmaps: LightmapArgs,
+        /// Bake again even when the cache holds this bake (its entry is
+        /// removed first).
+        #[arg(long)]
+        force: bool,
+    },
+    /// Render a scene file headless (no window) to a PNG (static lights
+    /// from lightmaps, baked on demand or loaded from the cache).
     Render {
         /// Scene file (.ron) or glTF file (.gltf, .glb).
         scene: PathBuf,
@@ -70,6 +124,12 @@ enum Command {
         /// Also write the reference's discontinuity mask to this PNG.
         #[arg(long, requires = "reference")]
         mask: Option<PathBuf>,
+        /// Do not bake or load lightmaps: every light is evaluated per
+        /// fragment.
+        #[arg(long)]
+        no_lightmaps: bool,
+        #[command(flatten)]
+        lightmaps: LightmapArgs,
     },
     /// Compare two PNGs: mean/max absolute error (8-bit), PSNR, FLIP mean.
     Compare {
@@ -80,14 +140,42 @@ enum Command {
     },
 }
 
-fn main() -> Result<()> {
+/// A bake stopped by Ctrl-C (nothing was written).
+#[derive(Debug)]
+struct Cancelled;
+
+impl std::fmt::Display for Cancelled {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("bake cancelled: nothing written")
+    }
+}
+
+impl std::error::Error for Cancelled {}
+
+fn main() -> ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<Cancelled>().is_some() => {
+            eprintln!("{e}");
+            ExitCode::from(EXIT_CANCELLED)
+        }
+        Err(e) => {
+            eprintln!("Error: {e:?}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
     match cli.command {
         None => {
             println!(
                 "The corridor demo is not built yet. Render a scene headless instead:\n  \
                  cargo run --release -p phong_game -- render assets/scenes/showcase.ron --out frame.png\n\
+                 Bake the corridor's static lights into lightmaps (cached; `render` bakes on demand):\n  \
+                 cargo run --release -p phong_game -- bake assets/scenes/corridor.ron\n\
                  Run `phong --help` for every command."
             );
             Ok(())
@@ -101,6 +189,8 @@ fn main() -> Result<()> {
             shading,
             reference,
             mask,
+            no_lightmaps,
+            lightmaps,
         }) => render(
             &scene,
             &out,
@@ -112,7 +202,13 @@ fn main() -> Result<()> {
             },
             reference,
             mask.as_deref(),
+            (!no_lightmaps && !reference).then_some(&lightmaps),
         ),
+        Some(Command::Bake {
+            scene,
+            lightmaps,
+            force,
+        }) => bake(&scene, &lightmaps, force),
         Some(Command::Compare { a, b }) => compare(&a, &b),
     }
 }
@@ -125,12 +221,19 @@ struct RenderOptions {
     shading: Option<ShadingMethod>,
 }
 
+fn is_gltf(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"))
+}
+
 fn render(
     scene_path: &Path,
     out: &Path,
     options: RenderOptions,
     reference: bool,
     mask: Option<&Path>,
+    lightmaps: Option<&LightmapArgs>,
 ) -> Result<()> {
     let RenderOptions {
         width,
@@ -140,10 +243,7 @@ fn render(
     } = options;
     // A .gltf/.glb file is rendered directly, as a viewer would: its first
     // camera (or one framing the scene) and its lights (or the default rig).
-    let is_gltf = scene_path
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"));
+    let is_gltf = is_gltf(scene_path);
     enum Loaded {
         Scene(Box<phong_engine::scene::LoadedScene>),
         Gltf(Box<phong_engine::gltf::GltfScene>),
@@ -206,6 +306,24 @@ fn render(
             bail!("size {}x{} must be within 1..=16384", s.width, s.height);
         }
     }
+    // Static lighting: loaded from the cache, or baked now.
+    if let Loaded::Scene(scene) = &loaded
+        && has_static_geometry(&mut world)
+    {
+        match lightmaps {
+            Some(args) => {
+                propagate(&mut world)?;
+                let settings = bake_settings(&scene.bake, args);
+                let cache = BakeCache::new(&args.cache);
+                let report = bake_lightmaps(&mut world, &settings, &cache)?;
+                println!("{}", one_line(&report));
+            }
+            None if reference => {
+                eprintln!("lightmaps: not used by the reference (every light per fragment)")
+            }
+            None => eprintln!("lightmaps: off (--no-lightmaps): every light per fragment"),
+        }
+    }
     schedule.run(&mut world);
     let settings = *world.resource::<RenderSettings>();
     let size = (settings.width, settings.height);
@@ -229,6 +347,289 @@ fn render(
     };
     save(out, size, pixels)?;
     println!("wrote {}", out.display());
+    Ok(())
+}
+
+fn has_static_geometry(world: &mut World) -> bool {
+    let mut q = world.query_filtered::<(), With<StaticGeometry>>();
+    q.iter(world).next().is_some()
+}
+
+/// World transforms, as the engine's schedule would compute them (the bake
+/// reads `GlobalTransform`).
+fn propagate(world: &mut World) -> Result<()> {
+    world
+        .run_system_once(phong_engine::transform::propagate_transforms)
+        .map_err(|e| anyhow!("propagating transforms: {e}"))
+}
+
+/// The scene's bake settings with the command line's overrides.
+fn bake_settings(scene: &BakeSettings, args: &LightmapArgs) -> BakeSettings {
+    BakeSettings {
+        texels_per_metre: args.density.unwrap_or(scene.texels_per_metre),
+        ..scene.clone()
+    }
+}
+
+/// Set by Ctrl-C while a bake runs; the baker polls it.
+static CANCEL: AtomicBool = AtomicBool::new(false);
+/// Whether a bake is running (Ctrl-C cancels it; otherwise it quits).
+static BAKING: AtomicBool = AtomicBool::new(false);
+
+fn install_ctrl_c() -> Result<()> {
+    static INSTALLED: std::sync::Once = std::sync::Once::new();
+    let mut result = Ok(());
+    INSTALLED.call_once(|| {
+        result = ctrlc::set_handler(|| {
+            if BAKING.load(Ordering::SeqCst) && !CANCEL.swap(true, Ordering::SeqCst) {
+                eprintln!("\nCtrl-C: cancelling the bake (press again to quit at once)");
+            } else {
+                std::process::exit(EXIT_CANCELLED as i32);
+            }
+        });
+    });
+    result.context("installing the Ctrl-C handler")
+}
+
+/// Bake progress: an indicatif bar when stderr is a terminal, else a line
+/// every 10%.
+struct BakeProgress {
+    bar: Option<ProgressBar>,
+    started: Instant,
+    /// Highest `done` seen (workers report out of order).
+    done: AtomicU64,
+    /// The next tenth to report as a line.
+    next_tenth: AtomicU64,
+}
+
+impl BakeProgress {
+    fn new() -> Self {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let bar = ProgressBar::new(0);
+            let style = ProgressStyle::with_template(
+                "baking {wide_bar} {human_pos}/{human_len} texels, {per_sec:0} texels/s, ETA {eta}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar());
+            bar.set_style(style);
+            bar
+        });
+        Self {
+            bar,
+            started: Instant::now(),
+            done: AtomicU64::new(0),
+            next_tenth: AtomicU64::new(1),
+        }
+    }
+
+    fn update(&self, done: u64, total: u64) {
+        let done = self.done.fetch_max(done, Ordering::Relaxed).max(done);
+        if let Some(bar) = &self.bar {
+            if bar.length() != Some(total) {
+                bar.set_length(total);
+            }
+            bar.set_position(done);
+            return;
+        }
+        if total == 0 {
+            return;
+        }
+        let tenth = done * 10 / total;
+        let mut next = self.next_tenth.load(Ordering::Relaxed);
+        while tenth >= next {
+            match self.next_tenth.compare_exchange(
+                next,
+                tenth + 1,
+                Ordering::Relaxed,
+                Ordering::Relaxed,
+            ) {
+                Ok(_) => {
+                    let secs = self.started.elapsed().as_secs_f64();
+                    let eta = secs * total.saturating_sub(done) as f64 / done.max(1) as f64;
+                    eprintln!(
+                        "baking: {:3}% ({done}/{total} texels, {secs:.1} s, ETA {eta:.1} s)",
+                        tenth.min(10) * 10
+                    );
+                    break;
+                }
+                Err(n) => next = n,
+            }
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+/// Loads the World's lightmaps from `cache` or bakes them (with progress;
+/// Ctrl-C cancels), and applies them.
+fn bake_lightmaps(
+    world: &mut World,
+    settings: &BakeSettings,
+    cache: &BakeCache,
+) -> Result<BakeReport> {
+    install_ctrl_c()?;
+    CANCEL.store(false, Ordering::SeqCst);
+    BAKING.store(true, Ordering::SeqCst);
+    let progress = BakeProgress::new();
+    let result = lightmap::bake_world(
+        world,
+        settings,
+        Some(cache),
+        &|done, total| progress.update(done, total),
+        &CANCEL,
+    );
+    BAKING.store(false, Ordering::SeqCst);
+    progress.finish();
+    match result {
+        Err(BakeError::Cancelled) => Err(Cancelled.into()),
+        r => r.context("baking lightmaps"),
+    }
+}
+
+fn short_key(report: &BakeReport) -> String {
+    report.key.hex()[..16].to_string()
+}
+
+fn cache_path(report: &BakeReport) -> String {
+    report
+        .path
+        .as_ref()
+        .map_or_else(|| "(none)".into(), |p| p.display().to_string())
+}
+
+/// What `render` says about its lightmaps.
+fn one_line(report: &BakeReport) -> String {
+    let s = &report.stats;
+    if report.from_cache {
+        format!(
+            "lightmaps: cache hit (key {}), no bake: {}",
+            short_key(report),
+            cache_path(report)
+        )
+    } else {
+        format!(
+            "lightmaps: baked {} texels in {:.2} s (key {}), cached in {}",
+            s.texels,
+            s.seconds,
+            short_key(report),
+            cache_path(report)
+        )
+    }
+}
+
+fn mib(bytes: u64) -> String {
+    if bytes >= 1 << 20 {
+        format!("{:.1} MiB", bytes as f64 / (1u64 << 20) as f64)
+    } else {
+        format!("{:.1} KiB", bytes as f64 / 1024.0)
+    }
+}
+
+fn bake(scene_path: &Path, args: &LightmapArgs, force: bool) -> Result<()> {
+    if is_gltf(scene_path) {
+        bail!(
+            "{}: `bake` takes a scene file (.ron): reference the glTF file from a scene with \
+             `gltf: [(path: \"...\", static: true)]` (docs/scene-format.md)",
+            scene_path.display()
+        );
+    }
+    let scene = phong_engine::scene::load_scene(scene_path)?;
+    let mut world = World::new();
+    scene.spawn(&mut world);
+    if !has_static_geometry(&mut world) {
+        bail!(
+            "{}: no static geometry to bake: mark objects or glTF entries `static: true` \
+             (docs/scene-format.md)",
+            scene_path.display()
+        );
+    }
+    propagate(&mut world)?;
+    let settings = bake_settings(&scene.bake, args);
+    let cache = BakeCache::new(&args.cache);
+    if force {
+        let key = lightmap::collect(&mut world, &settings).scene.key;
+        let path = cache.path_for(&key);
+        match std::fs::remove_file(&path) {
+            Ok(()) => println!("--force: removed {}", path.display()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(e).with_context(|| format!("removing {}", path.display())),
+        }
+    }
+    let report = bake_lightmaps(&mut world, &settings, &cache)?;
+    let s = &report.stats;
+    if report.from_cache {
+        println!(
+            "cache hit: {} loaded without baking (numbers below are the stored bake's)",
+            scene_path.display()
+        );
+    } else {
+        println!("baked {}", scene_path.display());
+    }
+    println!("key:          {}...", short_key(&report));
+    let lm = world.resource::<Lightmaps>();
+    let atlases: Vec<String> = lm
+        .output
+        .atlases
+        .iter()
+        .enumerate()
+        .map(|(i, a)| {
+            let occupancy = s.occupancy.get(i).copied().unwrap_or(0.0);
+            format!(
+                "{}x{} ({:.1}% occupied)",
+                a.size[0],
+                a.size[1],
+                occupancy * 100.0
+            )
+        })
+        .collect();
+    println!(
+        "atlases:      {}: {}",
+        atlases.len(),
+        if atlases.is_empty() {
+            "none".into()
+        } else {
+            atlases.join(", ")
+        }
+    );
+    println!(
+        "objects:      {} lightmapped{}",
+        report.applied.lightmapped,
+        if report.applied.unmatched > 0 {
+            format!(
+                ", {} bake instances matched no object",
+                report.applied.unmatched
+            )
+        } else {
+            String::new()
+        }
+    );
+    println!("texels:       {}", s.texels);
+    println!("shadow rays:  {}", s.shadow_rays);
+    println!("triangles:    {} (shadow BVH)", s.triangles);
+    println!("time:         {:.3} s", s.seconds);
+    let per_sec = |n: u64| {
+        if s.seconds > 0.0 {
+            format!("{:.2}", n as f64 / s.seconds / 1e6)
+        } else {
+            "-".into()
+        }
+    };
+    println!(
+        "throughput:   {} M shadow rays/s, {} M texels/s",
+        per_sec(s.shadow_rays),
+        per_sec(s.texels)
+    );
+    let memory = lm.memory_per_layer();
+    let total: u64 = memory.iter().map(|(_, b)| b).sum();
+    let parts: Vec<String> = memory
+        .iter()
+        .map(|(name, bytes)| format!("{name} {}", mib(*bytes)))
+        .collect();
+    println!("memory:       {} (total {})", parts.join(", "), mib(total));
+    println!("cache file:   {}", cache_path(&report));
     Ok(())
 }
 

@@ -1,6 +1,7 @@
 //! The command line as a user runs it: `render` on the GPU and with
-//! `--reference`, then `compare` on the two PNGs, and clear errors for bad
-//! input.
+//! `--reference`, then `compare` on the two PNGs, clear errors for bad
+//! input, and lightmaps: `bake` (cache hits, damaged cache entries, Ctrl-C)
+//! and `render` baking on demand.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -85,4 +86,231 @@ fn a_bad_scene_is_a_clear_error_not_a_panic() {
     );
     assert!(!err.contains("panicked"), "{err}");
     assert!(!dir.join("never.png").exists());
+}
+
+// --- lightmaps -----------------------------------------------------------
+
+/// A fresh directory for one test (removed first), the binary's working
+/// directory there so the default cache `.phong-cache/lightmaps` lands in
+/// it.
+fn fresh_dir(name: &str) -> PathBuf {
+    let d = out_dir().join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A small static scene: a floor and a box that shadows it, a static baked
+/// point light and a dynamic one; `extra` is added to the top level.
+fn static_scene(extra: &str) -> String {
+    format!(
+        "Scene(
+            camera: (position: [0, 3, 4], look_at: [0, 0, 0]),
+            render: (width: 96, height: 72),
+            materials: {{ \"grey\": (diffuse: [0.7, 0.7, 0.7]) }},
+            objects: [
+                (name: \"floor\", mesh: Plane(size: 4), material: \"grey\", static: true),
+                (name: \"box\", mesh: Cube(size: 0.5), material: \"grey\", static: true,
+                 transform: (translation: [0, 0.25, 0])),
+                (name: \"ball\", mesh: Sphere(radius: 0.3), material: \"grey\",
+                 transform: (translation: [1, 0.3, 1])),
+            ],
+            lights: [
+                (name: \"lamp\", kind: Point, position: [0.5, 2, 0.3],
+                 attenuation: (kc: 1, kl: 0.1, kq: 0.05),
+                 mobility: Static(mode: Baked)),
+                (name: \"torch\", kind: Point, position: [-1, 1, 1], diffuse: [0.2, 0.2, 0.3]),
+            ],
+            {extra}
+        )"
+    )
+}
+
+fn run_in(dir: &std::path::Path, args: &[&str]) -> (bool, String, String) {
+    let o = phong().current_dir(dir).args(args).output().unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn cache_files(dir: &std::path::Path) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir.join(".phong-cache/lightmaps")) else {
+        return Vec::new();
+    };
+    let mut v: Vec<PathBuf> = entries
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "lightmap"))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn bake_then_cache_hit_then_rebake_after_truncation() {
+    let dir = fresh_dir("bake_twice");
+    std::fs::write(dir.join("room.ron"), static_scene("")).unwrap();
+    let (ok, out, err) = run_in(&dir, &["bake", "room.ron"]);
+    assert!(ok, "{out}\n{err}");
+    assert!(out.starts_with("baked room.ron"), "{out}");
+    for key in [
+        "key:",
+        "atlases:",
+        "texels:",
+        "shadow rays:",
+        "M shadow rays/s",
+        "M texels/s",
+        "memory:",
+        "base",
+        "cache file:",
+    ] {
+        assert!(out.contains(key), "bake output lacks {key:?}:\n{out}");
+    }
+    // Not a terminal: progress is a line every 10%, ending at 100%.
+    assert!(err.contains("100%"), "{err}");
+    let files = cache_files(&dir);
+    assert_eq!(files.len(), 1, "{files:?}");
+    let name = files[0].file_name().unwrap().to_str().unwrap().to_string();
+    assert!(out.contains(&name), "{out}");
+
+    // The same inputs: loaded, not baked.
+    let (ok, out, err) = run_in(&dir, &["bake", "room.ron"]);
+    assert!(ok, "{out}\n{err}");
+    assert!(out.starts_with("cache hit"), "{out}");
+    assert!(!err.contains('%'), "a cache hit bakes nothing: {err}");
+
+    // A damaged entry is discarded and rebaked, not a crash.
+    let bytes = std::fs::read(&files[0]).unwrap();
+    std::fs::write(&files[0], &bytes[..bytes.len() / 2]).unwrap();
+    let (ok, out, err) = run_in(&dir, &["bake", "room.ron"]);
+    assert!(ok, "{out}\n{err}");
+    assert!(out.starts_with("baked room.ron"), "{out}");
+    assert!(!err.contains("panicked"), "{err}");
+    // Stored again, whole (only the recorded seconds differ).
+    assert_eq!(std::fs::read(&files[0]).unwrap().len(), bytes.len());
+    let (ok, out, _) = run_in(&dir, &["bake", "room.ron"]);
+    assert!(ok && out.starts_with("cache hit"), "{out}");
+
+    // --force bakes again; another density is another entry.
+    let (ok, out, err) = run_in(&dir, &["bake", "room.ron", "--force"]);
+    assert!(ok, "{out}\n{err}");
+    assert!(
+        out.contains("--force: removed") && out.contains("\nbaked room.ron"),
+        "{out}"
+    );
+    let (ok, out, err) = run_in(
+        &dir,
+        &["bake", "room.ron", "--density", "8", "--cache", "elsewhere"],
+    );
+    assert!(ok && out.starts_with("baked"), "{out}\n{err}");
+    assert!(dir.join("elsewhere").read_dir().unwrap().count() == 1);
+    let (ok, _, err) = run_in(&dir, &["bake", "room.ron", "--density", "0"]);
+    assert!(!ok && err.contains("density"), "{err}");
+}
+
+#[test]
+fn bake_with_a_bad_lightmaps_field_names_the_file_and_field() {
+    let dir = fresh_dir("bake_bad");
+    std::fs::write(
+        dir.join("bad_lightmaps.ron"),
+        static_scene("lightmaps: (texels_per_metre: 8, gutter_texels: 1),"),
+    )
+    .unwrap();
+    let (ok, out, err) = run_in(&dir, &["bake", "bad_lightmaps.ron"]);
+    assert!(!ok, "{out}");
+    assert!(
+        err.contains("bad_lightmaps.ron")
+            && err.contains("lightmaps")
+            && err.contains("gutter_texels"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(cache_files(&dir).is_empty());
+    // A scene with nothing static has nothing to bake.
+    std::fs::write(
+        dir.join("dynamic.ron"),
+        "Scene(objects: [(name: \"f\", mesh: Plane(size: 1))])",
+    )
+    .unwrap();
+    let (ok, _, err) = run_in(&dir, &["bake", "dynamic.ron"]);
+    assert!(
+        !ok && err.contains("dynamic.ron") && err.contains("static"),
+        "{err}"
+    );
+}
+
+#[test]
+fn render_of_a_static_scene_bakes_on_demand() {
+    let dir = fresh_dir("render_static");
+    std::fs::write(dir.join("room.ron"), static_scene("")).unwrap();
+    let render = |extra: &[&str]| {
+        let mut args = vec!["render", "room.ron", "--out", "frame.png"];
+        args.extend_from_slice(extra);
+        let _ = std::fs::remove_file(dir.join("frame.png"));
+        let r = run_in(&dir, &args);
+        assert!(r.0, "{}\n{}", r.1, r.2);
+        let img = image::open(dir.join("frame.png")).unwrap();
+        assert_eq!((img.width(), img.height()), (96, 72));
+        r
+    };
+    let (_, out, _) = render(&[]);
+    assert!(out.contains("lightmaps: baked"), "{out}");
+    assert_eq!(cache_files(&dir).len(), 1);
+    let (_, out, _) = render(&[]);
+    assert!(out.contains("lightmaps: cache hit"), "{out}");
+    let (_, out, err) = render(&["--no-lightmaps"]);
+    assert!(
+        !out.contains("lightmaps: baked") && !out.contains("cache hit"),
+        "{out}"
+    );
+    assert!(err.contains("--no-lightmaps"), "{err}");
+}
+
+/// Ctrl-C during a bake: exit status 130, the message, and no cache entry.
+#[cfg(unix)]
+#[test]
+fn ctrl_c_cancels_a_bake_and_writes_nothing() {
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let dir = fresh_dir("bake_cancel");
+    // Dense and soft-shadowed, so the bake lasts long enough to interrupt.
+    std::fs::write(
+        dir.join("slow.ron"),
+        static_scene(
+            "lightmaps: (texels_per_metre: 200, shadow_samples: 256, light_radius: 0.2, \
+             max_atlas_size: 2048),",
+        ),
+    )
+    .unwrap();
+    let mut child = phong()
+        .current_dir(&dir)
+        .args(["bake", "slow.ron"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut seen = String::new();
+    loop {
+        let mut line = String::new();
+        if err.read_line(&mut line).unwrap() == 0 {
+            panic!("the bake ended before it could be interrupted: {seen}");
+        }
+        seen.push_str(&line);
+        if line.contains("10%") {
+            break;
+        }
+    }
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut err, &mut rest).unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{seen}{rest}");
+    assert!(rest.contains("bake cancelled: nothing written"), "{rest}");
+    assert!(cache_files(&dir).is_empty());
 }

@@ -887,3 +887,54 @@ fn a_weight_change_uploads_the_light_block_and_nothing_else() {
     assert_eq!(after.bytes - before.bytes, block);
     assert!(!s.world.resource::<Lightmaps>().stale);
 }
+
+/// Five groups reach one floor: more layers than the four straight-line
+/// slots, so the shader loops over the layer bits. Same answer.
+#[test]
+fn more_than_four_layers_on_one_object_loop_and_still_match() {
+    let mut s = Scene::new(W, H);
+    build::perspective(
+        &mut s.world,
+        DVec3::new(0.0, 2.2, 2.6),
+        DVec3::new(0.0, 0.0, -0.2),
+        55.0,
+    );
+    floor(&mut s.world, 4.0, build::material(0.8, 0.0, 8.0));
+    for k in 0..5 {
+        let x = -1.2 + 0.6 * k as f64;
+        build::point_light(
+            &mut s.world,
+            DVec3::new(x, 0.7, -0.3),
+            static_light(
+                BakeMode::Baked,
+                LightLayer::Group(format!("bank{k}")),
+                0.12,
+                0.0,
+            ),
+        );
+    }
+    bake(
+        &mut s,
+        &BakeSettings {
+            texels_per_metre: FINE_DENSITY,
+            force_visible: true,
+            ..Default::default()
+        },
+    );
+    let lm = s.world.resource::<Lightmaps>();
+    assert_eq!(lm.output.layers.len(), 6, "base + five groups");
+    let gpu = s.gpu_srgb8();
+    let keys = s
+        .world
+        .resource::<phong_engine::gpu::Renderer>()
+        .built_shader_keys();
+    assert!(
+        keys.iter()
+            .any(|k| k.lightmap == Some(phong_engine::shader::LOOPED_LAYERS)),
+        "the looped permutation was not used"
+    );
+    let reference = s.reference();
+    let (mean, p99, max, _) = lit_interior_error(&gpu, &reference);
+    eprintln!("accuracy lightmap five layers: mean {mean:.3}/255, p99 {p99}/255, max {max}/255");
+    assert!(mean <= 1.0 && p99 <= 4);
+}

@@ -209,7 +209,7 @@ pub fn bake(
                 if cancel.load(Ordering::Relaxed) {
                     return Row::default();
                 }
-                let row = ctx.row(&samples[y * width..(y + 1) * width], &rays);
+                let row = ctx.row(y, &samples[y * width..(y + 1) * width], &rays);
                 let n = row.covered;
                 let d = done.fetch_add(n, Ordering::Relaxed) + n;
                 if n > 0 {
@@ -462,35 +462,57 @@ struct TexelContext<'a> {
 }
 
 impl TexelContext<'_> {
-    fn row(&self, samples: &[Option<TexelSample>], rays: &AtomicU64) -> Row {
+    fn row(&self, y: usize, samples: &[Option<TexelSample>], rays: &AtomicU64) -> Row {
         let mut row = Row {
             values: vec![[0.0; 3]; samples.len() * self.layers],
-            masks: vec![[255; 4]; samples.len()],
+            masks: vec![[0; 4]; samples.len()],
             covered: 0,
         };
+        // The lights that can reach any texel of the row: range spheres
+        // against the box of the row's sample positions.
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for s in samples.iter().flatten() {
+            lo = lo.min(s.p);
+            hi = hi.max(s.p);
+        }
+        if lo.x > hi.x {
+            return row;
+        }
+        let candidates: Vec<usize> = (0..self.lights.len())
+            .filter(|&m| match (self.reach[m], self.lights[m].position()) {
+                (Some(r), Some(lp)) => lp.clamp(lo, hi).distance_squared(lp) <= r * r,
+                _ => true,
+            })
+            .collect();
         // The triangle that last blocked each light: neighbouring texels are
         // usually shadowed by the same one.
         let mut hints = vec![u32::MAX; self.lights.len()];
         let mut traced = 0u64;
         let mut sums = vec![DVec3::ZERO; self.layers];
+        let width = samples.len() as u64;
         for (x, s) in samples.iter().enumerate() {
             let Some(s) = s else { continue };
             row.covered += 1;
             sums.fill(DVec3::ZERO);
-            for (m, light) in self.lights.iter().enumerate() {
+            for &m in &candidates {
+                let light = &self.lights[m];
                 if let (Some(r), Some(lp)) = (self.reach[m], light.position())
                     && lp.distance_squared(s.p) > r * r
                 {
                     continue;
                 }
-                let d = light.diffuse(s.p, s.n);
-                if d == DVec3::ZERO {
+                let k = light.diffuse_factor(s.p, s.n);
+                if k == 0.0 {
+                    // Neither D_m nor S_m here: no ray, and a Mixed light's
+                    // mask channel stays 0 (the shader skips it).
                     continue;
                 }
+                let d = light.diffuse_intensity() * k;
                 let vis = if self.settings.force_visible {
                     1.0
                 } else {
-                    let (v, n) = self.visibility(light, s, x as u64, &mut hints[m]);
+                    let seed = y as u64 * width + x as u64;
+                    let (v, n) = self.visibility(light, s, seed, &mut hints[m]);
                     traced += n;
                     v
                 };
@@ -609,7 +631,7 @@ fn assemble_atlas(
                     *seen = true;
                 }
             }
-            if row.masks[x] != [255; 4] {
+            if row.masks[x] != [0; 4] {
                 any_mask = true;
             }
         }
@@ -643,7 +665,7 @@ fn assemble_atlas(
         });
     }
     let mask = any_mask.then(|| {
-        let mut m: Vec<[u8; 4]> = vec![[255; 4]; w * h];
+        let mut m: Vec<[u8; 4]> = vec![[0; 4]; w * h];
         for (y, row) in rows.iter().enumerate() {
             m[y * w..(y + 1) * w].copy_from_slice(&row.masks);
         }

@@ -1478,14 +1478,14 @@ mod tests {
         assert!(reason(decode(b"").unwrap_err()).contains("truncated"));
         assert!(reason(decode(b"PNG\r\n\x1a\n\0\0\0").unwrap_err()).contains("magic"));
         let mut b = bytes.clone();
-        b[8] = 2;
+        b[8..12].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
         match decode(&b).unwrap_err() {
             CacheError::Version {
                 what: "format",
-                found: 2,
+                found,
                 expected: FORMAT_VERSION,
                 ..
-            } => {}
+            } if found == FORMAT_VERSION + 1 => {}
             other => panic!("{other:?}"),
         }
         let mut b = bytes.clone();

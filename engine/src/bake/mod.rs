@@ -90,8 +90,9 @@ pub struct BakedAtlas {
     /// The layers present in this atlas, in ascending layer order.
     pub layers: Vec<BakedLayer>,
     /// Visibility of the Mixed lights, channel k for the lights assigned to
-    /// channel k (0 = shadowed, 255 = visible); `None` when no Mixed light
-    /// reaches the atlas.
+    /// channel k (0 = shadowed or out of the light's reach, 255 = visible:
+    /// the shader skips a Mixed light whose channel reads 0); `None` when no
+    /// Mixed light reaches the atlas.
     pub mask: Option<Vec<[u8; 4]>>,
 }
 
