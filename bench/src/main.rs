@@ -471,24 +471,39 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
 /// frame, compare with the per-fragment evaluation of the same lights (Baked
 /// lights' specular removed) by the CPU reference.
 fn density_point(ctx: &GpuContext, scene: &Path, density: f64, size: (u32, u32)) -> Result<Value> {
-    let (mut world, mut schedule, loaded) = load(scene, Some(ctx), size)?;
-    let settings = BakeSettings {
+    // Bake time and memory: the real, shadowed bake.
+    let (mut timed, _, loaded) = load(scene, None, size)?;
+    let shadowed = BakeSettings {
         texels_per_metre: density,
-        force_visible: true,
         ..bake_settings(&loaded)
     };
     let start = Instant::now();
     let report = lightmap::bake_world(
+        &mut timed,
+        &shadowed,
+        None,
+        &|_, _| {},
+        &AtomicBool::new(false),
+    )?;
+    let bake_seconds = start.elapsed().as_secs_f64();
+    let lm = timed.resource::<Lightmaps>();
+    let memory: u64 = lm.memory_per_layer().iter().map(|(_, b)| b).sum();
+    let sizes: Vec<[u32; 2]> = lm.output.atlases.iter().map(|a| a.size).collect();
+    drop(timed);
+    // Error: the same density with visibility forced to 1, against the
+    // per-fragment evaluation of the same lights.
+    let (mut world, mut schedule, _) = load(scene, Some(ctx), size)?;
+    let settings = BakeSettings {
+        force_visible: true,
+        ..shadowed
+    };
+    lightmap::bake_world(
         &mut world,
         &settings,
         None,
         &|_, _| {},
         &AtomicBool::new(false),
     )?;
-    let bake_seconds = start.elapsed().as_secs_f64();
-    let lm = world.resource::<Lightmaps>();
-    let memory: u64 = lm.memory_per_layer().iter().map(|(_, b)| b).sum();
-    let sizes: Vec<[u32; 2]> = lm.output.atlases.iter().map(|a| a.size).collect();
     schedule.run(&mut world);
     let target = OffscreenTarget::new(ctx, size, wgpu::TextureFormat::Rgba8UnormSrgb);
     world
@@ -522,6 +537,7 @@ fn density_point(ctx: &GpuContext, scene: &Path, density: f64, size: (u32, u32))
         "texels_per_metre": density,
         "atlases": sizes,
         "texels": report.stats.texels,
+        "shadow_rays": report.stats.shadow_rays,
         "memory_bytes": memory,
         "bake_seconds": bake_seconds,
         "error_mean": e.mean,
@@ -532,9 +548,20 @@ fn density_point(ctx: &GpuContext, scene: &Path, density: f64, size: (u32, u32))
 }
 
 fn bench_density(ctx: &GpuContext, scene: &Path, args: &DensityArgs) -> Result<Value> {
+    // The scene's own (shipped) density is always one of the points.
+    let shipped = phong_engine::scene::load_scene(scene)?
+        .bake
+        .texels_per_metre;
+    let mut densities = args.densities.clone();
+    if !densities.contains(&shipped) {
+        densities.push(shipped);
+    }
+    densities.sort_by(f64::total_cmp);
     let mut points = Vec::new();
-    for &d in &args.densities {
-        points.push(density_point(ctx, scene, d, (320, 240))?);
+    for &d in &densities {
+        let mut p = density_point(ctx, scene, d, (320, 240))?;
+        p["shipped"] = json!(d == shipped);
+        points.push(p);
     }
     chart(&points, &args.chart, &machine(ctx))?;
     eprintln!("wrote {}", args.chart.display());

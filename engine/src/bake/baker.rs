@@ -179,19 +179,27 @@ pub fn bake(
     let reach: Vec<Option<f64>> = scene.lights.iter().map(influence_radius).collect();
     let channels = assign_channels(scene, &lights, &reach);
 
-    let total_texels: u64 = plan.instances.iter().map(|i| i.texels).sum();
+    // Every atlas's texel samples first, so progress knows the total.
+    let per_atlas: Vec<(Vec<usize>, Vec<Option<TexelSample>>)> = (0..plan.atlases.len())
+        .map(|a| {
+            let members: Vec<usize> = (0..plan.instances.len())
+                .filter(|&k| plan.instances[k].atlas == a as u32)
+                .collect();
+            let samples =
+                texel_samples(scene, &receivers, &plan, &members, plan.atlases[a], origin);
+            (members, samples)
+        })
+        .collect();
+    let total_texels: u64 = per_atlas
+        .iter()
+        .map(|(_, s)| s.iter().filter(|t| t.is_some()).count() as u64)
+        .sum();
     let done = AtomicU64::new(0);
     let rays = AtomicU64::new(0);
     let mut atlases = Vec::with_capacity(plan.atlases.len());
     let mut instances: Vec<Option<BakedInstance>> = vec![None; receivers.len()];
-    let mut texel_count = 0u64;
     let mut trace_seconds = 0.0;
-    for (a, &size) in plan.atlases.iter().enumerate() {
-        let members: Vec<usize> = (0..plan.instances.len())
-            .filter(|&k| plan.instances[k].atlas == a as u32)
-            .collect();
-        let samples = texel_samples(scene, &receivers, &plan, &members, size, origin);
-        texel_count += samples.iter().filter(|s| s.is_some()).count() as u64;
+    for (a, (&size, (members, samples))) in plan.atlases.iter().zip(&per_atlas).enumerate() {
         let ctx = TexelContext {
             lights: &lights,
             scene,
@@ -225,7 +233,7 @@ pub fn bake(
         let (atlas, masks) = assemble_atlas(
             size,
             &rows,
-            &samples,
+            samples,
             scene.layers.len(),
             settings.gutter_texels,
             members.len(),
@@ -259,7 +267,7 @@ pub fn bake(
             })
             .collect(),
         stats: BakeStats {
-            texels: texel_count,
+            texels: total_texels,
             shadow_rays: rays.load(Ordering::Relaxed),
             seconds,
             trace_seconds,
