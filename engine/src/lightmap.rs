@@ -193,8 +193,9 @@ pub struct Lightmaps {
 }
 
 impl Lightmaps {
-    /// Bytes of one layer of every atlas that carries it, and of the masks:
-    /// `(layer name, bytes)` then `(None, mask bytes)` last.
+    /// GPU bytes per layer (over every atlas that carries it; `"base"` for
+    /// the base layer), then the Mixed lights' masks as
+    /// `("mixed-light masks", bytes)`.
     pub fn memory_per_layer(&self) -> Vec<(String, u64)> {
         let mut out = Vec::new();
         for (g, name) in self.output.layers.iter().enumerate() {
@@ -688,8 +689,8 @@ pub fn check_bake_staleness(world: &mut World) {
     }
 }
 
-/// Installs the layer-weight and staleness systems into a schedule (part of
-/// [`crate::plugin::install_cpu`]).
+/// Inserts the resources the layer-weight and staleness systems use (the
+/// systems themselves are scheduled by [`crate::plugin::install_cpu`]).
 pub fn install(world: &mut World) {
     world.init_resource::<LayerWeights>();
     world.init_resource::<StaticChangePending>();

@@ -76,15 +76,29 @@ fn block(world: &mut World, centre_xz: [f64; 2], size: DVec3) -> Entity {
         .id()
 }
 
-/// sRGB8 frames compared on lit interior pixels: (mean, 99th percentile,
-/// max) of the absolute channel error in 8-bit codes, and the count.
-fn lit_interior_error(
+/// The lightmap tolerance against the per-fragment evaluation: mean <=
+/// 1/255 and 99th percentile <= 4/255 on lit interior pixels (the issue's
+/// bound; the chosen densities keep the interpolation error far below it,
+/// see `interpolation_bound`). Saves both frames under
+/// `target/test-output/<name>/` and prints the numbers.
+fn assert_matches_per_fragment(
+    name: &str,
     gpu: &[u8],
     reference: &phong_engine::reference::ReferenceImage,
-) -> (f64, u8, u8, usize) {
-    let e =
-        phong_engine::compare::lit_interior_error(gpu, reference).expect("no lit interior pixels");
-    (e.mean, e.p99, e.max, e.pixels)
+) {
+    let size = (reference.width, reference.height);
+    let dir = output_dir(name);
+    save_png(&dir.join("actual.png"), size, gpu);
+    save_png(&dir.join("reference.png"), size, &reference.to_srgb8());
+    let e = phong_engine::compare::lit_interior_error(gpu, reference)
+        .unwrap_or_else(|| panic!("{name}: no lit interior pixels"));
+    let (mean, p99, max, n) = (e.mean, e.p99, e.max, e.pixels);
+    eprintln!("accuracy {name}: mean {mean:.3}/255, p99 {p99}/255, max {max}/255 over {n} px");
+    assert!(
+        mean <= 1.0 && p99 <= 4,
+        "{name}: mean {mean:.3}/255 p99 {p99}/255; images in {}",
+        dir.display()
+    );
 }
 
 /// The lightmap's sampling error bound for the floor under a point light:
@@ -155,18 +169,7 @@ fn baked_light_matches_per_fragment_diffuse_once_without_specular() {
     // The truth: the same light per fragment with its specular removed.
     s.world.get_mut::<Light>(light).unwrap().specular = Vec3::ZERO;
     let reference = s.reference();
-    let dir = output_dir("lightmap_baked_vs_per_fragment");
-    save_png(&dir.join("actual.png"), (W, H), &gpu);
-    save_png(&dir.join("reference.png"), (W, H), &reference.to_srgb8());
-    let (mean, p99, max, n) = lit_interior_error(&gpu, &reference);
-    eprintln!(
-        "accuracy lightmap baked: mean {mean:.3}/255, p99 {p99}/255, max {max}/255 over {n} px"
-    );
-    assert!(
-        mean <= 1.0 && p99 <= 4,
-        "mean {mean:.3}/255 p99 {p99}/255; images in {}",
-        dir.display()
-    );
+    assert_matches_per_fragment("lightmap_baked_vs_per_fragment", &gpu, &reference);
     // Counted once: with the specular kept in the truth, the highlight
     // would be missing; with the diffuse counted twice the frame would be
     // far brighter. Both show up as large errors, so a tight mean is the
@@ -184,18 +187,7 @@ fn mixed_light_keeps_its_specular_per_fragment() {
     bake(&mut s, &settings);
     let gpu = s.gpu_srgb8();
     let reference = s.reference();
-    let dir = output_dir("lightmap_mixed_vs_per_fragment");
-    save_png(&dir.join("actual.png"), (W, H), &gpu);
-    save_png(&dir.join("reference.png"), (W, H), &reference.to_srgb8());
-    let (mean, p99, max, n) = lit_interior_error(&gpu, &reference);
-    eprintln!(
-        "accuracy lightmap mixed: mean {mean:.3}/255, p99 {p99}/255, max {max}/255 over {n} px"
-    );
-    assert!(
-        mean <= 1.0 && p99 <= 4,
-        "mean {mean:.3}/255 p99 {p99}/255; images in {}",
-        dir.display()
-    );
+    assert_matches_per_fragment("lightmap_mixed_vs_per_fragment", &gpu, &reference);
 }
 
 /// A wall (1 m tall, 10 cm thick) between a lamp 0.5 m high and the floor
@@ -494,9 +486,7 @@ fn switching_a_group_to_zero_removes_exactly_its_light() {
     // The truth with the bank removed.
     s.world.get_mut::<Light>(bank).unwrap().enabled = false;
     let reference = s.reference();
-    let (mean, p99, max, _) = lit_interior_error(&off, &reference);
-    eprintln!("accuracy lightmap group off: mean {mean:.3}/255, p99 {p99}/255, max {max}/255");
-    assert!(mean <= 1.0 && p99 <= 4);
+    assert_matches_per_fragment("lightmap_group_off", &off, &reference);
     // And the bank did contribute before.
     let differs = both
         .iter()
@@ -843,8 +833,7 @@ fn a_static_light_added_after_the_bake_is_lit_live_not_lost() {
         }
     }
     let reference = s.reference();
-    let (mean, p99, _, _) = lit_interior_error(&gpu, &reference);
-    assert!(mean <= 1.0 && p99 <= 4, "mean {mean:.3} p99 {p99}");
+    assert_matches_per_fragment("lightmap_light_added_after_bake", &gpu, &reference);
 }
 
 #[test]
@@ -934,7 +923,37 @@ fn more_than_four_layers_on_one_object_loop_and_still_match() {
         "the looped permutation was not used"
     );
     let reference = s.reference();
-    let (mean, p99, max, _) = lit_interior_error(&gpu, &reference);
-    eprintln!("accuracy lightmap five layers: mean {mean:.3}/255, p99 {p99}/255, max {max}/255");
-    assert!(mean <= 1.0 && p99 <= 4);
+    assert_matches_per_fragment("lightmap_five_layers", &gpu, &reference);
+}
+
+/// The lightmap is sampled per fragment in every shading method: with only
+/// Baked lights (nothing per vertex or per triangle left to evaluate),
+/// flat, Gouraud and Phong frames of a lightmapped floor are the same.
+#[test]
+fn every_shading_method_samples_the_lightmap_per_fragment() {
+    let frame = |method: ShadingMethod| {
+        let (mut s, _) = light_half_metre_scene(BakeMode::Baked);
+        s.world.resource_mut::<RenderSettings>().shading = method;
+        bake(
+            &mut s,
+            &BakeSettings {
+                texels_per_metre: 16.0,
+                ..Default::default()
+            },
+        );
+        s.gpu_srgb8()
+    };
+    let phong = frame(ShadingMethod::Phong);
+    let lit = phong.chunks(4).filter(|p| p[0] > 8).count();
+    assert!(lit > 5000, "the floor is not lit ({lit} px)");
+    for method in [ShadingMethod::Flat, ShadingMethod::Gouraud] {
+        let other = frame(method);
+        let worst = phong
+            .iter()
+            .zip(&other)
+            .map(|(a, b)| a.abs_diff(*b))
+            .max()
+            .unwrap();
+        assert!(worst <= 1, "{method:?} differs from Phong by {worst}/255");
+    }
 }
