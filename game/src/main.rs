@@ -609,16 +609,19 @@ fn bake(scene_path: &Path, args: &LightmapArgs, force: bool) -> Result<()> {
     println!("texels:       {}", s.texels);
     println!("shadow rays:  {}", s.shadow_rays);
     println!("triangles:    {} (shadow BVH)", s.triangles);
-    println!("time:         {:.3} s", s.seconds);
+    println!(
+        "time:         {:.3} s (texel pass {:.3} s)",
+        s.seconds, s.trace_seconds
+    );
     let per_sec = |n: u64| {
-        if s.seconds > 0.0 {
-            format!("{:.2}", n as f64 / s.seconds / 1e6)
+        if s.trace_seconds > 0.0 {
+            format!("{:.2}", n as f64 / s.trace_seconds / 1e6)
         } else {
             "-".into()
         }
     };
     println!(
-        "throughput:   {} M shadow rays/s, {} M texels/s",
+        "throughput:   {} M shadow rays/s, {} M texels/s (texel pass)",
         per_sec(s.shadow_rays),
         per_sec(s.texels)
     );

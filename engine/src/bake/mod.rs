@@ -21,7 +21,7 @@ use half::f16;
 
 /// Bumped whenever the baker's output for the same input changes; part of
 /// every cache key.
-pub const BAKER_VERSION: u32 = 1;
+pub const BAKER_VERSION: u32 = 2;
 
 /// Settings that affect a bake (all of them are hashed into the key).
 #[derive(Clone, Debug, PartialEq)]
