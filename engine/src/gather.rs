@@ -383,20 +383,21 @@ impl BakedLights<'_> {
 
     /// Partition: 0 live (dynamic, or static but not in the applied bake),
     /// 1 Mixed with a mask channel, 2 in the lightmaps (or static with no
-    /// bake applied).
+    /// bake applied). A light the bake contains stays out of the live range
+    /// even if it has become dynamic since (its diffuse is in the lightmap
+    /// until the stale bake is redone; counting it live too would count it
+    /// twice).
     fn partition(&self, light: &Light, entity: Entity) -> (u64, u32) {
-        match (&light.mobility, self.lightmaps) {
-            (Mobility::Dynamic, _) => (0, 0),
-            (Mobility::Static { .. }, None) => (2, 0),
-            (Mobility::Static { .. }, Some(lm)) => {
-                if !lm.baked.contains(&entity) {
-                    (0, 0)
-                } else if let Some(&c) = lm.mixed.get(&entity) {
-                    (1, c as u32)
-                } else {
-                    (2, 0)
-                }
-            }
+        match self.lightmaps {
+            Some(lm) if lm.baked.contains(&entity) => match lm.mixed.get(&entity) {
+                Some(&c) => (1, c as u32),
+                None => (2, 0),
+            },
+            Some(_) => (0, 0),
+            None => match light.mobility {
+                Mobility::Dynamic => (0, 0),
+                Mobility::Static { .. } => (2, 0),
+            },
         }
     }
 

@@ -22,8 +22,8 @@ use thiserror::Error;
 
 use crate::components::{
     AlphaMode, FilterMode, GlobalTransform, LightmapUv, Mesh, MeshData, PhongMaterial,
-    RenderSettings, SamplerSettings, SceneSettings, Shading, ShadingMethod, TextureData,
-    TextureRef, ToneMapping, WrapMode, effective_shading,
+    RenderSettings, SamplerSettings, SceneSettings, Shading, ShadingMethod, StaticGeometry,
+    TextureData, TextureRef, ToneMapping, WrapMode, effective_shading,
 };
 use crate::gather::{ActiveView, GatheredLights, LIGHT_HEADER_SIZE, LIGHT_STRIDE};
 use crate::lightmap::{Lightmapped, Lightmaps};
@@ -525,8 +525,9 @@ pub struct Renderer {
     /// Bilinear, edge-clamped: lightmaps have no mips (their density is
     /// already low) and charts are dilated into their gutters.
     lightmap_sampler: wgpu::Sampler,
-    /// The applied bake's atlases.
-    lightmap_atlases: Vec<GpuAtlas>,
+    /// The applied bake's atlases (`None`: larger than the device allows;
+    /// its objects are lit per fragment).
+    lightmap_atlases: Vec<Option<GpuAtlas>>,
     /// One bind group per (atlas, set of layers an object samples).
     lightmap_groups: HashMap<(u32, u32), wgpu::BindGroup>,
     /// Which bake the groups were made from.
@@ -1213,6 +1214,17 @@ impl Renderer {
                 .mask
                 .as_ref()
                 .map(|m| bytemuck::cast_slice::<[u8; 4], u8>(m));
+            let max = self.ctx.device.limits().max_texture_dimension_2d;
+            if atlas.size[0] > max || atlas.size[1] > max {
+                log::error!(
+                    "lightmap atlas of {}x{} texels exceeds this device's {max}: its objects are \
+                     lit per fragment (bake with a smaller max_atlas_size)",
+                    atlas.size[0],
+                    atlas.size[1]
+                );
+                self.lightmap_atlases.push(None);
+                continue;
+            }
             let gpu = upload_atlas(
                 &self.ctx.device,
                 &self.ctx.queue,
@@ -1221,7 +1233,7 @@ impl Renderer {
                 mask,
                 &mut self.uploader,
             );
-            self.lightmap_atlases.push(gpu);
+            self.lightmap_atlases.push(Some(gpu));
         }
     }
 
@@ -1231,7 +1243,7 @@ impl Renderer {
         if self.lightmap_groups.contains_key(&(atlas, bits)) {
             return;
         }
-        let Some(gpu) = self.lightmap_atlases.get(atlas as usize) else {
+        let Some(Some(gpu)) = self.lightmap_atlases.get(atlas as usize) else {
             return;
         };
         let group = lightmap_bind_group(
@@ -1563,6 +1575,7 @@ pub type ObjectQuery = (
     Ref<'static, GlobalTransform>,
     Option<&'static Shading>,
     Option<Ref<'static, Lightmapped>>,
+    Has<StaticGeometry>,
 );
 
 /// The change-detected preparation system: uploads the view uniform, the
@@ -1582,6 +1595,7 @@ pub fn prepare_gpu(
     mut removed_mesh: RemovedComponents<Mesh>,
     mut removed_material: RemovedComponents<PhongMaterial>,
     mut removed_lightmap: RemovedComponents<Lightmapped>,
+    mut removed_static: RemovedComponents<StaticGeometry>,
 ) {
     let r = &mut *renderer;
     // Lightmap atlases: uploaded once per applied bake.
@@ -1599,7 +1613,10 @@ pub fn prepare_gpu(
         bake.and_then(|b| b.atlases.get(atlas as usize))
             .map_or(0, |a| a.layers.iter().fold(0, |m, l| m | (1 << l.layer)))
     };
-    let unlit: Vec<Entity> = removed_lightmap.read().collect();
+    let unlit: Vec<Entity> = removed_lightmap
+        .read()
+        .chain(removed_static.read())
+        .collect();
     let settings = render_settings.map(|s| *s).unwrap_or_default();
     if settings.msaa != r.samples {
         r.samples = settings.msaa.max(1);
@@ -1655,7 +1672,7 @@ pub fn prepare_gpu(
         return;
     };
     let view_changed = view.is_changed();
-    for (entity, mesh, material, global, shading, lightmapped) in &objects {
+    for (entity, mesh, material, global, shading, lightmapped, is_static) in &objects {
         let method = effective_shading(&settings, shading);
         // A method switch changes only which (prebuilt) pipeline draws it.
         if let Some(o) = r.objects.get_mut(&entity) {
@@ -1682,7 +1699,18 @@ pub fn prepare_gpu(
             v,
             method,
             transform_changed,
-            lightmapped.as_deref().map(|l| (l, atlas_layers(l.atlas))),
+            // A lightmap only for static objects of the applied bake, drawn
+            // with the mesh it was baked for, whose atlas is on the GPU.
+            lightmapped
+                .as_deref()
+                .filter(|l| {
+                    is_static
+                        && Weak::as_ptr(&l.source) == Arc::as_ptr(&mesh.0)
+                        && r.lightmap_atlases
+                            .get(l.atlas as usize)
+                            .is_some_and(Option::is_some)
+                })
+                .map(|l| (l, atlas_layers(l.atlas))),
         ) && r.error.is_none()
         {
             r.error = Some(e);

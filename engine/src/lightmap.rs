@@ -21,8 +21,8 @@
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Weak};
 
 use bevy_ecs::prelude::*;
 use glam::DVec3;
@@ -189,6 +189,14 @@ pub struct Lightmaps {
     pub baked: HashSet<Entity>,
     /// Static lights or geometry changed since the bake.
     pub stale: bool,
+    /// What the bake read of each static object's material
+    /// ([`material_flags`]), to tell a relevant material change from an
+    /// animated colour.
+    pub material_flags: HashMap<Entity, (bool, bool, bool)>,
+    /// Times the key was recomputed to check staleness (tests and
+    /// profiling: it hashes all static geometry, so it must not happen on
+    /// frames where nothing static changed).
+    pub key_checks: u64,
     warned_stale: bool,
 }
 
@@ -231,6 +239,10 @@ pub struct Lightmapped {
     pub layer_mask: u32,
     /// The mesh with lightmap UVs.
     pub mesh: Arc<MeshData>,
+    /// The object's [`Mesh`] it was made from: if the object's mesh is
+    /// replaced, the renderer draws the new one without a lightmap (and the
+    /// bake is stale).
+    pub source: Weak<MeshData>,
 }
 
 /// The bake inputs of a World, with the entities they came from.
@@ -339,15 +351,12 @@ pub fn collect(world: &mut World, settings: &BakeSettings) -> CollectedScene {
             log::warn!("static object {e} is not baked: {err}");
             continue;
         }
-        let blended = material.is_some_and(|m| matches!(m.alpha_mode, AlphaMode::Blend));
-        let receives = material.is_some() && !blended;
+        let (receives, casts, tiled) = material_flags(data, material);
         let authored: Option<Vec<[f32; 2]>> = match &data.lightmap_uv {
             Some(LightmapUv::Uv1) => data.uv1.clone(),
             Some(LightmapUv::Own(v)) => Some(v.clone()),
             None => None,
         };
-        let tiled =
-            matches!(data.lightmap_uv, Some(LightmapUv::Uv1)) && material.is_some_and(tiles_uv1);
         let mut h = KeyHasher::new("phong static object");
         h.vec3s(&data.positions);
         h.vec3s(&data.normals);
@@ -362,7 +371,7 @@ pub fn collect(world: &mut World, settings: &BakeSettings) -> CollectedScene {
             }
         }
         h.u32(receives as u32);
-        h.u32(!blended as u32);
+        h.u32(casts as u32);
         h.u32(tiled as u32);
         hash_affine(&mut h, g);
         let normal_from_local = crate::transform::normal_from_local(&g.0);
@@ -388,7 +397,7 @@ pub fn collect(world: &mut World, settings: &BakeSettings) -> CollectedScene {
                 authored_uv: authored,
                 tiled_by_material: tiled,
                 receives,
-                casts: !blended,
+                casts,
             },
         ));
     }
@@ -531,26 +540,35 @@ pub fn apply(
             atlas: inst.atlas,
             layer_mask: inst.layer_mask,
             mesh: Arc::new(mesh),
+            source: Arc::downgrade(&collected.meshes[i]),
         });
         report.lightmapped += 1;
     }
-    let light_of: HashMap<[u8; 32], Entity> = collected
+    // The bake's Mixed lights are the collected Mixed lights in the same
+    // order (same key, same sort), so identical lights map one to one.
+    let mixed = collected
         .scene
         .lights
         .iter()
         .zip(&collected.lights)
-        .map(|(l, &e)| (l.hash, e))
+        .filter(|(l, _)| l.mixed)
+        .zip(&output.mixed)
+        .filter(|((l, _), m)| l.hash == m.light_hash)
+        .filter_map(|((_, &e), m)| Some((e, m.channel?)))
         .collect();
-    let mixed = output
-        .mixed
+    let material_flags = collected
+        .objects
         .iter()
-        .filter_map(|m| Some((*light_of.get(&m.light_hash)?, m.channel?)))
+        .zip(&collected.scene.objects)
+        .map(|(&e, o)| (e, (o.receives, o.casts, o.tiled_by_material)))
         .collect();
     world.insert_resource(Lightmaps {
         output,
         mixed,
         baked: collected.lights.iter().copied().collect(),
         stale: false,
+        material_flags,
+        key_checks: 0,
         warned_stale: false,
     });
     world.init_resource::<LayerWeights>();
@@ -619,13 +637,16 @@ pub struct AppliedBakeSettings(pub BakeSettings);
 #[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct StaticChangePending(pub bool);
 
-/// Notices changes that may invalidate the bake: any static light (its
-/// parameters, transform, enabling), any static object (mesh, material,
-/// transform), added or removed. Dynamic lights and objects, and layer
-/// weights, are not looked at.
-#[allow(clippy::type_complexity)]
+/// Notices changes that may invalidate the bake: a static light, or a light
+/// the bake contains (its parameters, mobility, transform, enabling,
+/// removal), a static object's mesh or transform, a static object's
+/// material where it changes what the bake reads (receives, casts, tiles
+/// its lightmap UVs: animating a colour does not count), static geometry
+/// added or removed. Other dynamic lights and objects, and layer weights,
+/// are not looked at.
+#[allow(clippy::type_complexity, clippy::too_many_arguments)]
 pub fn notice_static_changes(
-    lights: Query<(Ref<Light>, Ref<GlobalTransform>)>,
+    lights: Query<(Entity, Ref<Light>, Ref<GlobalTransform>)>,
     objects: Query<
         (),
         (
@@ -633,27 +654,53 @@ pub fn notice_static_changes(
             Or<(
                 Changed<Mesh>,
                 Changed<GlobalTransform>,
-                Changed<PhongMaterial>,
                 Added<StaticGeometry>,
             )>,
         ),
+    >,
+    materials: Query<
+        (Entity, &Mesh, &PhongMaterial),
+        (With<StaticGeometry>, Changed<PhongMaterial>),
     >,
     mut removed_static: RemovedComponents<StaticGeometry>,
     mut removed_lights: RemovedComponents<Light>,
     lightmaps: Option<Res<Lightmaps>>,
     mut pending: ResMut<StaticChangePending>,
 ) {
-    let any_removed = removed_static.read().count() + removed_lights.read().count() > 0;
-    let Some(lightmaps) = lightmaps else { return };
-    if lightmaps.is_added() {
+    let removed_static = removed_static.read().count() > 0;
+    let removed: Vec<Entity> = removed_lights.read().collect();
+    let Some(lm) = lightmaps else { return };
+    if lm.is_added() {
         return;
     }
-    let light_changed = lights.iter().any(|(l, g)| {
-        matches!(l.mobility, Mobility::Static { .. }) && (l.is_changed() || g.is_changed())
-    });
-    if light_changed || any_removed || !objects.is_empty() {
+    let relevant = |e: Entity, l: &Light| {
+        matches!(l.mobility, Mobility::Static { .. }) || lm.baked.contains(&e)
+    };
+    let light_changed = lights
+        .iter()
+        .any(|(e, l, g)| (l.is_changed() || g.is_changed()) && relevant(e, &l));
+    let baked_light_removed = removed.iter().any(|e| lm.baked.contains(e));
+    let material_changed = materials
+        .iter()
+        .any(|(e, mesh, m)| lm.material_flags.get(&e) != Some(&material_flags(&mesh.0, Some(m))));
+    if light_changed
+        || baked_light_removed
+        || removed_static
+        || material_changed
+        || !objects.is_empty()
+    {
         pending.0 = true;
     }
+}
+
+/// What the bake reads of an object's material: (receives a lightmap,
+/// casts shadows, a map tiles its authored lightmap UVs).
+pub fn material_flags(mesh: &MeshData, material: Option<&PhongMaterial>) -> (bool, bool, bool) {
+    let blended = material.is_some_and(|m| matches!(m.alpha_mode, AlphaMode::Blend));
+    let receives = material.is_some() && !blended;
+    let tiled =
+        matches!(mesh.lightmap_uv, Some(LightmapUv::Uv1)) && material.is_some_and(tiles_uv1);
+    (receives, !blended, tiled)
 }
 
 /// Recomputes the bake key when [`StaticChangePending`] is set and marks
@@ -676,6 +723,7 @@ pub fn check_bake_staleness(world: &mut World) {
     let Some(mut lm) = world.get_resource_mut::<Lightmaps>() else {
         return;
     };
+    lm.key_checks += 1;
     let stale = key != lm.output.key;
     if stale && !lm.warned_stale {
         log::warn!(

@@ -957,3 +957,99 @@ fn every_shading_method_samples_the_lightmap_per_fragment() {
         assert!(worst <= 1, "{method:?} differs from Phong by {worst}/255");
     }
 }
+
+#[test]
+fn a_baked_light_turned_dynamic_is_not_counted_twice_and_marks_the_bake_stale() {
+    let (mut s, light) = light_half_metre_scene(BakeMode::Baked);
+    bake(
+        &mut s,
+        &BakeSettings {
+            texels_per_metre: 16.0,
+            ..Default::default()
+        },
+    );
+    let before = s.gpu_srgb8();
+    s.world.get_mut::<Light>(light).unwrap().mobility = Mobility::Dynamic;
+    let after = s.gpu_srgb8();
+    assert!(s.world.resource::<Lightmaps>().stale);
+    let worst = before
+        .iter()
+        .zip(&after)
+        .map(|(a, b)| a.abs_diff(*b))
+        .max()
+        .unwrap();
+    assert!(
+        worst <= 1,
+        "the light now counts twice (frame changed by {worst}/255)"
+    );
+}
+
+#[test]
+fn only_relevant_changes_recompute_the_bake_key() {
+    let mut s = determinism_scene();
+    bake(
+        &mut s,
+        &BakeSettings {
+            texels_per_metre: 8.0,
+            ..Default::default()
+        },
+    );
+    let checks = |s: &mut Scene| {
+        s.update();
+        s.world.resource::<Lightmaps>().key_checks
+    };
+    let base = checks(&mut s);
+    // Short-lived dynamic lights and an animated colour on a static object.
+    for k in 0..3 {
+        let flash = build::point_light(&mut s.world, DVec3::new(0.0, 1.0, 0.0), Light::point());
+        checks(&mut s);
+        s.world.despawn(flash);
+        let wall = s
+            .world
+            .query_filtered::<Entity, With<StaticGeometry>>()
+            .iter(&s.world)
+            .nth(1)
+            .unwrap();
+        s.world.get_mut::<PhongMaterial>(wall).unwrap().diffuse = Vec3::splat(0.1 * k as f32);
+        checks(&mut s);
+    }
+    assert_eq!(
+        checks(&mut s),
+        base,
+        "the key was recomputed for irrelevant changes"
+    );
+    // A material change the bake reads (blending: it stops casting) does.
+    let wall = s
+        .world
+        .query_filtered::<Entity, With<StaticGeometry>>()
+        .iter(&s.world)
+        .nth(1)
+        .unwrap();
+    s.world.get_mut::<PhongMaterial>(wall).unwrap().alpha_mode = AlphaMode::Blend;
+    assert_eq!(checks(&mut s), base + 1);
+    assert!(s.world.resource::<Lightmaps>().stale);
+}
+
+#[test]
+fn a_static_object_with_a_new_mesh_is_lit_per_fragment_until_rebaked() {
+    let (mut s, _) = light_half_metre_scene(BakeMode::Baked);
+    bake(
+        &mut s,
+        &BakeSettings {
+            texels_per_metre: 16.0,
+            ..Default::default()
+        },
+    );
+    let floor = s
+        .world
+        .query_filtered::<Entity, With<StaticGeometry>>()
+        .iter(&s.world)
+        .next()
+        .unwrap();
+    *s.world.get_mut::<Mesh>(floor).unwrap() = Mesh::new(mesh::plane(3.0, 6));
+    let gpu = s.gpu_srgb8();
+    assert!(s.world.resource::<Lightmaps>().stale);
+    // Not lightmapped any more: every light per fragment, specular included.
+    let reference = s.reference();
+    assert_matches_per_fragment("lightmap_new_mesh", &gpu, &reference);
+}

@@ -662,10 +662,14 @@ fn assemble_atlas(
                 .iter()
                 .zip(&filled)
                 .map(|(c, &f)| {
+                    // Beyond f16's range a texel would become infinite (and
+                    // a weight of 0 would make it NaN): clamp to the largest
+                    // finite half.
+                    let h = |x: f32| f16::from_f32(x.clamp(0.0, f16::MAX.to_f32()));
                     [
-                        f16::from_f32(c[0]),
-                        f16::from_f32(c[1]),
-                        f16::from_f32(c[2]),
+                        h(c[0]),
+                        h(c[1]),
+                        h(c[2]),
                         f16::from_f32(if f { 1.0 } else { 0.0 }),
                     ]
                 })
