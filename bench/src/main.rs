@@ -177,15 +177,12 @@ fn load(
     let loaded = phong_engine::scene::load_scene(scene)?;
     let mut world = World::new();
     let mut schedule = Schedule::default();
-    match ctx {
-        Some(ctx) => phong_engine::plugin::install(
-            &mut world,
-            &mut schedule,
-            ctx.clone(),
-            wgpu::TextureFormat::Rgba8UnormSrgb,
-        )?,
-        None => phong_engine::plugin::install_cpu(&mut world, &mut schedule, u32::MAX),
-    }
+    phong_engine::plugin::install_gpu_or_cpu(
+        &mut world,
+        &mut schedule,
+        ctx,
+        wgpu::TextureFormat::Rgba8UnormSrgb,
+    )?;
     loaded.spawn(&mut world);
     {
         let mut s = world.resource_mut::<RenderSettings>();

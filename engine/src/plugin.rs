@@ -81,3 +81,21 @@ pub fn install(
     schedule.add_systems(prepare_gpu.in_set(EngineSet::Prepare));
     Ok(())
 }
+
+/// [`install`] with a device, [`install_cpu`] (unbounded light capacity)
+/// without one: for command-line tools that render either on the GPU or
+/// with the CPU reference.
+pub fn install_gpu_or_cpu(
+    world: &mut World,
+    schedule: &mut Schedule,
+    ctx: Option<&GpuContext>,
+    color_format: wgpu::TextureFormat,
+) -> Result<(), GpuError> {
+    match ctx {
+        Some(ctx) => install(world, schedule, ctx.clone(), color_format),
+        None => {
+            install_cpu(world, schedule, u32::MAX);
+            Ok(())
+        }
+    }
+}

@@ -260,15 +260,12 @@ fn render(
     } else {
         Some(GpuContext::headless()?)
     };
-    match &ctx {
-        Some(ctx) => phong_engine::plugin::install(
-            &mut world,
-            &mut schedule,
-            ctx.clone(),
-            wgpu::TextureFormat::Rgba8UnormSrgb,
-        )?,
-        None => phong_engine::plugin::install_cpu(&mut world, &mut schedule, u32::MAX),
-    }
+    phong_engine::plugin::install_gpu_or_cpu(
+        &mut world,
+        &mut schedule,
+        ctx.as_ref(),
+        wgpu::TextureFormat::Rgba8UnormSrgb,
+    )?;
     match &loaded {
         Loaded::Scene(scene) => {
             scene.spawn(&mut world);

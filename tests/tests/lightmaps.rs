@@ -60,6 +60,27 @@ fn floor(world: &mut World, size: f32, m: PhongMaterial) -> Entity {
         .id()
 }
 
+/// Despawns every camera and looks from `eye` at `target` instead.
+fn replace_camera(world: &mut World, eye: DVec3, target: DVec3, fov_deg: f64) {
+    let cameras: Vec<Entity> = world
+        .query_filtered::<Entity, With<Camera>>()
+        .iter(world)
+        .collect();
+    for e in cameras {
+        world.despawn(e);
+    }
+    build::perspective(world, eye, target, fov_deg);
+}
+
+/// The `n`-th static object in query order.
+fn static_object(world: &mut World, n: usize) -> Entity {
+    world
+        .query_filtered::<Entity, With<StaticGeometry>>()
+        .iter(world)
+        .nth(n)
+        .expect("static object")
+}
+
 /// A box of `size` with its bottom on the floor at `(x, z)` (static).
 fn block(world: &mut World, centre_xz: [f64; 2], size: DVec3) -> Entity {
     world
@@ -326,15 +347,7 @@ fn mixed_highlight_does_not_appear_inside_its_baked_shadow() {
     let mut s = walls_scene(BakeMode::Mixed);
     // Look along the floor from beyond the corner, towards the lamp, so the
     // shadowed floor behind the L would carry the highlight.
-    let cameras: Vec<Entity> = s
-        .world
-        .query_filtered::<Entity, With<Camera>>()
-        .iter(&s.world)
-        .collect();
-    for e in cameras {
-        s.world.despawn(e);
-    }
-    build::perspective(
+    replace_camera(
         &mut s.world,
         DVec3::new(1.7, 0.6, 1.7),
         DVec3::new(1.0, 0.0, 0.9),
@@ -534,15 +547,7 @@ fn dynamic_objects_are_lit_by_every_light_per_fragment() {
     };
     build::sphere(&mut s.world, DVec3::new(0.3, 0.3, -0.95), 0.3, red);
     // Closer, so the sphere fills much of the frame.
-    let cameras: Vec<Entity> = s
-        .world
-        .query_filtered::<Entity, With<Camera>>()
-        .iter(&s.world)
-        .collect();
-    for e in cameras {
-        s.world.despawn(e);
-    }
-    build::perspective(
+    replace_camera(
         &mut s.world,
         DVec3::new(0.3, 1.0, 0.4),
         DVec3::new(0.3, 0.3, -0.95),
@@ -794,12 +799,7 @@ fn only_static_changes_make_the_bake_stale() {
         "undoing the change should make the bake fresh again"
     );
     // Static geometry changes: stale.
-    let wall = s
-        .world
-        .query_filtered::<Entity, With<StaticGeometry>>()
-        .iter(&s.world)
-        .nth(1)
-        .unwrap();
+    let wall = static_object(&mut s.world, 1);
     s.world.get_mut::<Transform>(wall).unwrap().translation.z += 0.2;
     assert!(stale(&mut s));
 }
@@ -1004,12 +1004,7 @@ fn only_relevant_changes_recompute_the_bake_key() {
         let flash = build::point_light(&mut s.world, DVec3::new(0.0, 1.0, 0.0), Light::point());
         checks(&mut s);
         s.world.despawn(flash);
-        let wall = s
-            .world
-            .query_filtered::<Entity, With<StaticGeometry>>()
-            .iter(&s.world)
-            .nth(1)
-            .unwrap();
+        let wall = static_object(&mut s.world, 1);
         s.world.get_mut::<PhongMaterial>(wall).unwrap().diffuse = Vec3::splat(0.1 * k as f32);
         checks(&mut s);
     }
@@ -1019,12 +1014,7 @@ fn only_relevant_changes_recompute_the_bake_key() {
         "the key was recomputed for irrelevant changes"
     );
     // A material change the bake reads (blending: it stops casting) does.
-    let wall = s
-        .world
-        .query_filtered::<Entity, With<StaticGeometry>>()
-        .iter(&s.world)
-        .nth(1)
-        .unwrap();
+    let wall = static_object(&mut s.world, 1);
     s.world.get_mut::<PhongMaterial>(wall).unwrap().alpha_mode = AlphaMode::Blend;
     assert_eq!(checks(&mut s), base + 1);
     assert!(s.world.resource::<Lightmaps>().stale);
@@ -1040,12 +1030,7 @@ fn a_static_object_with_a_new_mesh_is_lit_per_fragment_until_rebaked() {
             ..Default::default()
         },
     );
-    let floor = s
-        .world
-        .query_filtered::<Entity, With<StaticGeometry>>()
-        .iter(&s.world)
-        .next()
-        .unwrap();
+    let floor = static_object(&mut s.world, 0);
     *s.world.get_mut::<Mesh>(floor).unwrap() = Mesh::new(mesh::plane(3.0, 6));
     let gpu = s.gpu_srgb8();
     assert!(s.world.resource::<Lightmaps>().stale);
