@@ -127,6 +127,9 @@ struct VertexIn {
 #ifdef LIGHTMAP
     @location(5) lightmap_uv: vec2<f32>,
 #endif
+#ifdef UNIFORM_INLINING_GUARD
+    @builtin(vertex_index) vertex_index: u32,
+#endif
 }
 
 struct VertexOut {
@@ -170,6 +173,10 @@ fn view_vector(p: vec3<f32>) -> vec3<f32> {
 @vertex
 fn vs_main(in: VertexIn) -> VertexOut {
     var out: VertexOut;
+#ifdef UNIFORM_INLINING_GUARD
+    // Zero (no draw reaches vertex index 2^32 - 1), unknown to the compiler.
+    inlining_guard = u32(in.vertex_index == 0xffffffffu);
+#endif
     let relative = object.world_from_local * vec4<f32>(in.position, 1.0);
     out.clip = view.clip_from_relative * relative;
     out.relative = relative.xyz;
@@ -224,6 +231,10 @@ fn map_uv(row_u: vec4<f32>, row_v: vec4<f32>, uv0: vec2<f32>, uv1: vec2<f32>) ->
 
 @fragment
 fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @location(0) vec4<f32> {
+#ifdef UNIFORM_INLINING_GUARD
+    // Zero (fragment x is never negative), unknown to the compiler.
+    inlining_guard = u32(in.clip.x < 0.0);
+#endif
     let p = in.relative;
     let v = view_vector(p);
     // Face normal from screen derivatives (computed in uniform control flow),

@@ -95,10 +95,29 @@ fn light_terms(light: Light, p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess
     return LightTerms(att * max(n_dot_l, 0.0) * light.diffuse, att * spec * light.specular);
 }
 
+// Lavapipe before Mesa 23.1 compiles a new copy of a shader at every draw
+// when a loop or branch condition depends only on uniform-buffer values
+// ("uniform inlining", engine/src/driver.rs) and never frees it. With
+// UNIFORM_INLINING_GUARD (set only for such a driver) every light-loop bound
+// gets `inlining_guard` added: a zero that the entry points compute from a
+// builtin, so no loop bound is uniform-only and the driver stops inlining
+// after its first try. Other drivers compile the plain bounds.
+#ifdef UNIFORM_INLINING_GUARD
+var<private> inlining_guard: u32 = 0u;
+#endif
+
+fn loop_bound(n: u32) -> u32 {
+#ifdef UNIFORM_INLINING_GUARD
+    return min(n, MAX_LIGHTS) + inlining_guard;
+#else
+    return min(n, MAX_LIGHTS);
+#endif
+}
+
 // Sums D and S over every uploaded light (the loop runs to the count only).
 fn sum_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> LightTerms {
     var total = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
-    let count = min(lights.count, MAX_LIGHTS);
+    let count = loop_bound(lights.count);
     for (var i = 0u; i < count; i = i + 1u) {
         let t = light_terms(lights.lights[i], p, n, v, shininess);
         total.diffuse = total.diffuse + t.diffuse;
@@ -112,13 +131,13 @@ fn sum_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> Light
 // static range) are in the lightmap and never reach this loop.
 fn sum_lights_lightmapped(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: vec4<f32>) -> LightTerms {
     var total = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
-    let live = min(lights.dynamic_count, MAX_LIGHTS);
+    let live = loop_bound(lights.dynamic_count);
     for (var i = 0u; i < live; i = i + 1u) {
         let t = light_terms(lights.lights[i], p, n, v, shininess);
         total.diffuse = total.diffuse + t.diffuse;
         total.specular = total.specular + t.specular;
     }
-    let mixed_end = min(lights.dynamic_count + lights.mixed_count, MAX_LIGHTS);
+    let mixed_end = loop_bound(lights.dynamic_count + lights.mixed_count);
     for (var i = live; i < mixed_end; i = i + 1u) {
         // The mask is 0 where the light is shadowed or cannot reach: skip it
         // there (most Mixed lights, at most fragments).

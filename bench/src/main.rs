@@ -61,6 +61,10 @@ enum Cmd {
     Frames(FrameArgs),
     /// Texel density versus error, bake time and memory (with a chart).
     Density(DensityArgs),
+    /// Memory and frame time over a long run of the corridor: its lamps
+    /// flickering and switching, the camera and flashlight walking the
+    /// corridor (with a chart).
+    Soak(SoakArgs),
     /// Everything, written to `--out` and the chart.
     All {
         /// Bakes to time.
@@ -99,6 +103,28 @@ struct DensityArgs {
     chart: PathBuf,
 }
 
+#[derive(clap::Args, Clone)]
+struct SoakArgs {
+    /// Frame width.
+    #[arg(long, default_value_t = 640)]
+    width: u32,
+    /// Frame height.
+    #[arg(long, default_value_t = 360)]
+    height: u32,
+    /// Frames to run.
+    #[arg(long, default_value_t = 10_000)]
+    frames: usize,
+    /// Frames per sample (median frame time and resident memory at its end).
+    #[arg(long, default_value_t = 100)]
+    every: usize,
+    /// JSON report.
+    #[arg(long, default_value = "docs/bench/soak.json")]
+    out: PathBuf,
+    /// Chart output.
+    #[arg(long, default_value = "docs/images/soak.png")]
+    chart: PathBuf,
+}
+
 fn main() -> Result<()> {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = Cli::parse();
@@ -117,6 +143,21 @@ fn main() -> Result<()> {
         Cmd::Density(args) => {
             let r = bench_density(&ctx, &cli.scene, &args)?;
             println!("{}", serde_json::to_string_pretty(&r)?);
+        }
+        Cmd::Soak(args) => {
+            let r = json!({
+                "machine": machine,
+                "scene": cli.scene.display().to_string(),
+                "soak": bench_soak(&ctx, &cli.scene, &args)?,
+            });
+            soak_chart(&r, &args.chart)?;
+            let text = serde_json::to_string_pretty(&r)?;
+            if let Some(dir) = args.out.parent() {
+                std::fs::create_dir_all(dir)?;
+            }
+            phong_engine::bake::cache::write_atomic(&args.out, text.as_bytes())
+                .with_context(|| format!("writing {}", args.out.display()))?;
+            eprintln!("wrote {} and {}", args.out.display(), args.chart.display());
         }
         Cmd::All {
             runs,
@@ -646,6 +687,193 @@ fn chart(points: &[Value], path: &Path, machine: &Value) -> Result<()> {
                 .border_style(BLACK)
                 .label_font(("sans-serif", 12))
                 .draw()?;
+        }
+        root.present()?;
+    }
+    let png = image::RgbImage::from_raw(w, h, pixels).context("chart buffer size")?;
+    let mut bytes = Vec::new();
+    png.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )?;
+    phong_engine::bake::cache::write_atomic(path, &bytes)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// `soak`: the corridor baked, its `hall_b` lamps flickering (the scene's
+/// own pattern) and `hall_a` switching off and on every 2 s, the camera and
+/// the flashlight walking the corridor there and back, a fixed 1/60 s per
+/// frame; every `every` frames the median frame time and the resident
+/// memory are sampled.
+fn bench_soak(ctx: &GpuContext, scene: &Path, args: &SoakArgs) -> Result<Value> {
+    use bevy_ecs::name::Name;
+    use phong_engine::lightmap::{LayerWeight, LightClock, LightLayers};
+    if args.frames < 2 * args.every || args.every == 0 {
+        bail!("--frames must be at least twice --every (and --every > 0)");
+    }
+    let frame_args = FrameArgs {
+        width: args.width,
+        height: args.height,
+        frames: args.frames,
+    };
+    let (mut run, settings) = Frames::new(ctx, scene, &frame_args)?;
+    lightmap::bake_world(
+        &mut run.world,
+        &settings,
+        None,
+        &|_, _| {},
+        &AtomicBool::new(false),
+    )?;
+    let flashlight = run
+        .world
+        .query::<(Entity, &Name, &Light)>()
+        .iter(&run.world)
+        .find(|(_, n, _)| n.as_str() == "flashlight")
+        .map(|(e, _, _)| e)
+        .context("the soak scene has no light named \"flashlight\"")?;
+    {
+        let mut layers = run.world.get_resource_or_insert_with(LightLayers::default);
+        layers.groups.insert(
+            "hall_a".into(),
+            LayerWeight::Flicker {
+                pattern: "mmmmmmmmmmaaaaaaaaaa".into(),
+                rate_hz: 5.0,
+            },
+        );
+    }
+    run.world.get_resource_or_insert_with(LightClock::default);
+    let mut samples = Vec::new();
+    let mut window = Vec::with_capacity(args.every);
+    let mut all = Vec::with_capacity(args.frames);
+    let started = Instant::now();
+    for k in 0..args.frames {
+        // Walk there and back once over the run.
+        let phase = k as f64 / (args.frames - 1) as f64;
+        let t = 1.0 - (2.0 * phase - 1.0).abs();
+        let pose = camera_at(t);
+        *run.world
+            .get_mut::<Transform>(flashlight)
+            .context("flashlight transform")? = pose;
+        run.world.resource_mut::<LightClock>().seconds = k as f64 / 60.0;
+        let dt = run.frame(ctx, t)?;
+        window.push(dt);
+        all.push(dt);
+        if window.len() == args.every {
+            let resident = phong_engine::memory::resident().map_or(0, |m| m.current);
+            let median_ms = median(&mut window) * 1e3;
+            samples.push(json!({
+                "frame": k + 1,
+                "resident_mib": phong_engine::memory::mib(resident),
+                "median_ms": median_ms,
+            }));
+            if samples.len() % 10 == 0 {
+                eprintln!(
+                    "soak: frame {}: {median_ms:.2} ms, resident {:.1} MiB",
+                    k + 1,
+                    phong_engine::memory::mib(resident)
+                );
+            }
+            window.clear();
+        }
+    }
+    let get = |i: usize, key: &str| samples[i][key].as_f64().unwrap_or(0.0);
+    let last = samples.len() - 1;
+    let peak = phong_engine::memory::resident().map_or(0, |m| m.peak);
+    let growth = get(last, "resident_mib") - get(0, "resident_mib");
+    let report = json!({
+        "width": args.width,
+        "height": args.height,
+        "frames": args.frames,
+        "every": args.every,
+        "seconds": started.elapsed().as_secs_f64(),
+        "median_ms": median(&mut all) * 1e3,
+        "first_sample_median_ms": get(0, "median_ms"),
+        "last_sample_median_ms": get(last, "median_ms"),
+        "resident_first_sample_mib": get(0, "resident_mib"),
+        "resident_last_sample_mib": get(last, "resident_mib"),
+        "resident_growth_mib": growth,
+        "peak_resident_mib": phong_engine::memory::mib(peak),
+        "samples": samples,
+    });
+    eprintln!(
+        "soak ({}x{}, {} frames): median {:.2} ms (first {} frames {:.2}, last {:.2}); resident {:.1} -> {:.1} MiB ({growth:+.1}), peak {:.1} MiB",
+        args.width,
+        args.height,
+        args.frames,
+        report["median_ms"].as_f64().unwrap_or(0.0),
+        args.every,
+        get(0, "median_ms"),
+        get(last, "median_ms"),
+        get(0, "resident_mib"),
+        get(last, "resident_mib"),
+        phong_engine::memory::mib(peak),
+    );
+    Ok(report)
+}
+
+/// Resident memory and frame time against the frame number.
+fn soak_chart(report: &Value, path: &Path) -> Result<()> {
+    use plotters::prelude::*;
+    use plotters::style::{FontStyle, register_font};
+    register_font(
+        "sans-serif",
+        FontStyle::Normal,
+        epaint_default_fonts::UBUNTU_LIGHT,
+    )
+    .map_err(|_| anyhow::anyhow!("the chart font does not load"))?;
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let soak = &report["soak"];
+    let samples = soak["samples"].as_array().context("samples")?;
+    let series = |key: &str| -> Vec<(f64, f64)> {
+        samples
+            .iter()
+            .map(|p| {
+                (
+                    p["frame"].as_f64().unwrap_or(0.0),
+                    p[key].as_f64().unwrap_or(0.0),
+                )
+            })
+            .collect()
+    };
+    let x_max = soak["frames"].as_f64().unwrap_or(1.0);
+    let (w, h) = (1200u32, 400u32);
+    let mut pixels = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let (title, body) = root.split_vertically(40);
+        title.draw(&Text::new(
+            format!(
+                "Corridor soak, {}x{}, {} frames ({})",
+                soak["width"],
+                soak["height"],
+                soak["frames"],
+                report["machine"]["summary"].as_str().unwrap_or_default()
+            ),
+            (10, 12),
+            ("sans-serif", 15).into_font(),
+        ))?;
+        let panels = body.split_evenly((1, 2));
+        for (panel, (caption, key, color)) in panels.iter().zip([
+            ("resident memory (MiB)", "resident_mib", BLUE),
+            ("median frame time per sample (ms)", "median_ms", RED),
+        ]) {
+            let data = series(key);
+            let y_max = data.iter().map(|p| p.1).fold(1e-9, f64::max) * 1.2;
+            let mut c = ChartBuilder::on(panel)
+                .caption(caption, ("sans-serif", 16))
+                .margin(12)
+                .x_label_area_size(36)
+                .y_label_area_size(52)
+                .build_cartesian_2d(0.0..x_max, 0.0..y_max)?;
+            c.configure_mesh()
+                .x_desc("frame")
+                .label_style(("sans-serif", 12))
+                .draw()?;
+            c.draw_series(LineSeries::new(data, color.stroke_width(2)))?;
         }
         root.present()?;
     }

@@ -125,6 +125,12 @@ impl GpuContext {
         })
     }
 
+    /// The known problem of this adapter's driver, if any
+    /// ([`crate::driver::known_issue`]).
+    pub fn driver_issue(&self) -> Option<crate::driver::DriverIssue> {
+        crate::driver::known_issue(&self.adapter_info)
+    }
+
     /// "name (driver, type)" for reports.
     pub fn describe(&self) -> String {
         let i = &self.adapter_info;
@@ -538,6 +544,9 @@ pub struct Renderer {
     white: wgpu::TextureView,
     modules: HashMap<ShaderKey, wgpu::ShaderModule>,
     pipelines: HashMap<PipelineKey, wgpu::RenderPipeline>,
+    /// Compose shaders with `UNIFORM_INLINING_GUARD` (the adapter's driver
+    /// recompiles shaders per draw otherwise; [`crate::driver`]).
+    inlining_guard: bool,
     meshes: HashMap<usize, GpuMesh>,
     invalid_meshes: HashMap<usize, Weak<MeshData>>,
     textures: HashMap<(usize, bool), GpuTexture>,
@@ -557,7 +566,11 @@ pub struct Renderer {
 impl Renderer {
     /// Creates the renderer for a colour format; the light capacity follows
     /// from the device's `max_uniform_buffer_binding_size`.
+    ///
+    /// An adapter with a known driver problem ([`crate::driver::known_issue`])
+    /// is reported once per process as a warning naming the cause and the fix.
     pub fn new(ctx: GpuContext, color_format: wgpu::TextureFormat) -> Result<Self, GpuError> {
+        crate::driver::warn_once(&ctx.adapter_info);
         let limits = ctx.device.limits();
         let capacity =
             crate::gather::capacity_for_binding_size(limits.max_uniform_buffer_binding_size);
@@ -750,6 +763,7 @@ impl Renderer {
                 target_size_hint: (0, 0),
                 draws: DrawList::default(),
                 uploader: Uploader::default(),
+                inlining_guard: crate::driver::needs_inlining_guard(&ctx.adapter_info),
                 error: None,
                 ctx: ctx.clone(),
             }
@@ -759,6 +773,24 @@ impl Renderer {
     /// The light capacity of this device's UBO.
     pub fn light_capacity(&self) -> u32 {
         self.capacity
+    }
+
+    /// Whether shaders are composed with the uniform-inlining guard.
+    pub fn inlining_guard(&self) -> bool {
+        self.inlining_guard
+    }
+
+    /// Turns the uniform-inlining guard on or off (by default it is on
+    /// exactly for the drivers [`crate::driver::needs_inlining_guard`]
+    /// names). Shaders and pipelines built with the other setting are
+    /// dropped and built again on demand. For measuring the guard; a host
+    /// needs no call.
+    pub fn set_inlining_guard(&mut self, on: bool) {
+        if on != self.inlining_guard {
+            self.inlining_guard = on;
+            self.modules.clear();
+            self.pipelines.clear();
+        }
     }
 
     /// Upload totals (every GPU write of the engine goes through them).
@@ -783,7 +815,11 @@ impl Renderer {
             return Ok(());
         }
         if !self.modules.contains_key(&key.shader) {
-            let source = crate::shader::compose_forward(&key.shader, self.capacity)?;
+            let source = crate::shader::compose_forward_for_driver(
+                &key.shader,
+                self.capacity,
+                self.inlining_guard,
+            )?;
             let device = &self.ctx.device;
             let module = self.ctx.scoped("shader creation", || {
                 device.create_shader_module(wgpu::ShaderModuleDescriptor {

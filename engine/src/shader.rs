@@ -229,7 +229,22 @@ pub fn preprocess(source: &str, defs: &[&str]) -> Result<String, ShaderError> {
 
 /// The complete WGSL of the forward pass for one key and light capacity.
 pub fn compose_forward(key: &ShaderKey, max_lights: u32) -> Result<String, ShaderError> {
-    let defs = key.defs();
+    compose_forward_for_driver(key, max_lights, false)
+}
+
+/// [`compose_forward`], with `UNIFORM_INLINING_GUARD` defined when
+/// `inlining_guard` is set: the light-loop bounds stop being uniform-only,
+/// for the lavapipe releases that compile a shader copy per draw otherwise
+/// ([`crate::driver::LAVAPIPE_INLINE_FIX`]).
+pub fn compose_forward_for_driver(
+    key: &ShaderKey,
+    max_lights: u32,
+    inlining_guard: bool,
+) -> Result<String, ShaderError> {
+    let mut defs = key.defs();
+    if inlining_guard {
+        defs.push("UNIFORM_INLINING_GUARD");
+    }
     let mut s = generated_header(max_lights);
     s.push_str(&preprocess(PHONG_WGSL, &defs)?);
     s.push_str(&preprocess(FORWARD_WGSL, &defs)?);
@@ -272,6 +287,19 @@ mod tests {
         }
         assert_eq!(n, 3 * ShaderKey::all().count());
         assert!(ShaderKey::all().count() >= 3 * 64);
+    }
+
+    #[test]
+    fn every_permutation_validates_with_the_inlining_guard() {
+        for key in ShaderKey::all() {
+            let src = compose_forward_for_driver(&key, 64, true).unwrap();
+            validate(&src, &format!("{key:?} guarded")).unwrap_or_else(|e| panic!("{e}"));
+            // Every light-loop bound goes through the guard, and only the
+            // guarded source reads the builtins that feed it.
+            assert!(src.contains("+ inlining_guard"), "{key:?}");
+            let plain = compose_forward(&key, 64).unwrap();
+            assert!(!plain.contains("inlining_guard"), "{key:?}");
+        }
     }
 
     #[test]

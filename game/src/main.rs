@@ -5,7 +5,9 @@
 //! - `render SCENE --out frame.png [--width W --height H] [--msaa N] [--shading M] [--reference]
 //!   [--no-lightmaps] [--cache DIR] [--density D]` (bakes static lighting on demand)
 //! - `bake SCENE [--cache DIR] [--force] [--density D]`
+//! - `render SCENE --frames N` (N frames, camera still: median frame time, peak memory)
 //! - `compare A.png B.png`
+//! - `adapter` (the adapter wgpu picks and known problems of its driver)
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -61,6 +63,14 @@ impl From<Method> for ShadingMethod {
             Method::Phong => ShadingMethod::Phong,
         }
     }
+}
+
+/// `--inlining-guard`.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Guard {
+    Auto,
+    On,
+    Off,
 }
 
 /// Lightmap options shared by `bake` and `render`.
@@ -128,9 +138,22 @@ enum Command {
         /// fragment.
         #[arg(long)]
         no_lightmaps: bool,
+        /// Render this many frames (same scene, camera still), then print
+        /// the median frame time and the peak resident memory; the PNG is
+        /// the last frame. GPU only.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..), conflicts_with = "reference")]
+        frames: u32,
+        /// The shader guard against lavapipe's per-draw recompiles before
+        /// Mesa 23.1: `auto` uses it exactly on those drivers; `on`/`off`
+        /// force it (to measure it).
+        #[arg(long, value_enum, default_value_t = Guard::Auto)]
+        inlining_guard: Guard,
         #[command(flatten)]
         lightmaps: LightmapArgs,
     },
+    /// Print the adapter wgpu picks (name, driver, Mesa version) and any
+    /// known problem of its driver.
+    Adapter,
     /// Compare two PNGs: mean/max absolute error (8-bit), PSNR, FLIP mean.
     Compare {
         /// Reference image.
@@ -190,6 +213,8 @@ fn run(cli: Cli) -> Result<()> {
             reference,
             mask,
             no_lightmaps,
+            frames,
+            inlining_guard,
             lightmaps,
         }) => render(
             &scene,
@@ -199,6 +224,8 @@ fn run(cli: Cli) -> Result<()> {
                 height,
                 msaa,
                 shading: shading.map(Into::into),
+                frames,
+                inlining_guard,
             },
             reference,
             mask.as_deref(),
@@ -210,7 +237,18 @@ fn run(cli: Cli) -> Result<()> {
             force,
         }) => bake(&scene, &lightmaps, force),
         Some(Command::Compare { a, b }) => compare(&a, &b),
+        Some(Command::Adapter) => adapter(),
     }
+}
+
+fn adapter() -> Result<()> {
+    let ctx = GpuContext::headless()?;
+    println!("adapter: {}", ctx.describe());
+    match ctx.driver_issue() {
+        Some(issue) => println!("driver problem: {issue}"),
+        None => println!("driver problems: none known"),
+    }
+    Ok(())
 }
 
 /// Command-line overrides of the scene's render settings.
@@ -219,6 +257,10 @@ struct RenderOptions {
     height: Option<u32>,
     msaa: Option<u32>,
     shading: Option<ShadingMethod>,
+    /// Frames to render (1: a single frame, no timing report).
+    frames: u32,
+    /// The uniform-inlining guard setting.
+    inlining_guard: Guard,
 }
 
 fn is_gltf(path: &Path) -> bool {
@@ -240,6 +282,8 @@ fn render(
         height,
         msaa,
         shading,
+        frames,
+        inlining_guard,
     } = options;
     // A .gltf/.glb file is rendered directly, as a viewer would: its first
     // camera (or one framing the scene) and its lights (or the default rig).
@@ -303,6 +347,11 @@ fn render(
             bail!("size {}x{} must be within 1..=16384", s.width, s.height);
         }
     }
+    if ctx.is_some() && inlining_guard != Guard::Auto {
+        world
+            .resource_mut::<Renderer>()
+            .set_inlining_guard(inlining_guard == Guard::On);
+    }
     // Static lighting: loaded from the cache, or baked now.
     if let Loaded::Scene(scene) = &loaded
         && has_static_geometry(&mut world)
@@ -327,9 +376,13 @@ fn render(
     let pixels = match &ctx {
         Some(ctx) => {
             let target = OffscreenTarget::new(ctx, size, wgpu::TextureFormat::Rgba8UnormSrgb);
-            world
-                .resource_mut::<Renderer>()
-                .render(&target.view, target.format, size)?;
+            if frames > 1 {
+                render_frames(&mut world, &mut schedule, ctx, &target, frames)?;
+            } else {
+                world
+                    .resource_mut::<Renderer>()
+                    .render(&target.view, target.format, size)?;
+            }
             eprintln!("rendered on {}", ctx.describe());
             target.read_bytes(ctx)?
         }
@@ -344,6 +397,63 @@ fn render(
     };
     save(out, size, pixels)?;
     println!("wrote {}", out.display());
+    Ok(())
+}
+
+/// `render --frames N`: N frames as a host's loop runs them (schedule, render,
+/// wait for the queue), the camera still; prints the median frame time and
+/// the peak resident memory. The first frame (pipelines built, everything
+/// uploaded) is reported apart from the median.
+fn render_frames(
+    world: &mut World,
+    schedule: &mut Schedule,
+    ctx: &GpuContext,
+    target: &OffscreenTarget,
+    frames: u32,
+) -> Result<()> {
+    let mut times = Vec::with_capacity(frames as usize);
+    let start_memory = phong_engine::memory::resident();
+    for k in 0..frames {
+        let start = Instant::now();
+        if k > 0 {
+            schedule.run(world);
+        }
+        world
+            .resource_mut::<Renderer>()
+            .render(&target.view, target.format, target.size)?;
+        ctx.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
+        times.push(start.elapsed().as_secs_f64() * 1e3);
+    }
+    let first = times[0];
+    let mut rest = times[1..].to_vec();
+    rest.sort_by(f64::total_cmp);
+    let median = rest[rest.len() / 2];
+    println!(
+        "frames: {frames} at {}x{}: median {median:.2} ms (fastest {:.2}, slowest {:.2}; first frame {first:.2} ms)",
+        target.size.0,
+        target.size.1,
+        rest[0],
+        rest[rest.len() - 1],
+    );
+    match (start_memory, phong_engine::memory::resident()) {
+        (Some(before), Some(after)) => println!(
+            "memory: peak resident {:.1} MiB; resident {:.1} MiB before the first frame, {:.1} MiB after frame {frames}",
+            phong_engine::memory::mib(after.peak),
+            phong_engine::memory::mib(before.current),
+            phong_engine::memory::mib(after.current),
+        ),
+        _ => println!("memory: not reported on this platform"),
+    }
+    let guard = world.resource::<Renderer>().inlining_guard();
+    println!(
+        "uniform-inlining guard: {}",
+        if guard { "on" } else { "off" }
+    );
+    if let Some(issue) = ctx.driver_issue() {
+        println!("warning: the driver has a known problem: {issue}");
+    }
     Ok(())
 }
 
