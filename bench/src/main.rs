@@ -12,6 +12,10 @@
 //!   per-fragment evaluation of the same lights, visibility forced to 1)
 //!   versus bake time versus memory, with a chart.
 //! - `all`: the three, writing `docs/bench/lightmaps.json` and the chart.
+//! - `soak`: 10,000 frames of the corridor with its lamp banks flickering and
+//!   switching and the flashlight walking with the camera; frame time and
+//!   resident memory sampled over the run (`docs/bench/soak.json`, chart
+//!   `docs/images/soak.png`).
 //!
 //! Absolute times on a software rasteriser (lavapipe) are noise between
 //! machines; ratios measured in one run are what the reports compare. Every
@@ -39,7 +43,7 @@ use serde_json::{Value, json};
 #[derive(Parser)]
 #[command(
     name = "phong-bench",
-    about = "Scripted lightmap benchmarks on the corridor"
+    about = "Scripted benchmarks on the corridor: lightmaps, frames, soak"
 )]
 struct Cli {
     /// The scene (a corridor with static and dynamic lights).

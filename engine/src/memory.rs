@@ -67,9 +67,13 @@ mod tests {
         // Unit tests run in parallel threads, so other tests' allocations
         // make any before/after delta unreliable here; the soak tests
         // (tests/tests/soak.rs, serialised) measure deltas.
-        match resident() {
-            Some(m) => assert!(m.current > 0 && m.peak >= m.current, "{m:?}"),
-            None => assert!(!cfg!(target_os = "linux"), "Linux has /proc/self/status"),
+        let m = resident();
+        #[cfg(target_os = "linux")]
+        {
+            let m = m.expect("Linux has /proc/self/status");
+            assert!(m.current > 0 && m.peak >= m.current, "{m:?}");
         }
+        #[cfg(not(target_os = "linux"))]
+        assert_eq!(m, None);
     }
 }

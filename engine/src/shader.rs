@@ -294,11 +294,14 @@ mod tests {
         for key in ShaderKey::all() {
             let src = compose_forward_for_driver(&key, 64, true).unwrap();
             validate(&src, &format!("{key:?} guarded")).unwrap_or_else(|e| panic!("{e}"));
-            // Every light-loop bound goes through the guard, and only the
-            // guarded source reads the builtins that feed it.
-            assert!(src.contains("+ inlining_guard"), "{key:?}");
+            // Every light-loop bound goes through loop_bound (none is read
+            // straight from the block), both entry points set the guard,
+            // and the plain source has none.
+            assert!(!src.contains("min(lights."), "{key:?}");
+            assert_eq!(src.matches("inlining_guard = u32(").count(), 2, "{key:?}");
             let plain = compose_forward(&key, 64).unwrap();
-            assert!(!plain.contains("inlining_guard"), "{key:?}");
+            assert!(!plain.contains("var<private> inlining_guard"), "{key:?}");
+            assert!(!plain.contains("vertex_index"), "{key:?}");
         }
     }
 

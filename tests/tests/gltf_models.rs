@@ -39,13 +39,13 @@ fn render(rel: &str, name: &str) -> phong_tests::Comparison {
 }
 
 #[test]
-// Measured on llvmpipe (Mesa 22.3.6): mean 0.014/255, max 1/255, FLIP 0.0020.
+// Measured on llvmpipe (Mesa 25.0.7): mean 0.013/255, max 1/255, FLIP 0.0018.
 fn box_untextured() {
     render("Box/glTF/Box.gltf", "gltf_box").assert_core_tolerances();
 }
 
 #[test]
-// Measured: mean 0.015/255, max 1/255, FLIP 0.0023.
+// Measured: mean 0.013/255, max 1/255, FLIP 0.0021.
 fn box_vertex_colors() {
     render(
         "BoxVertexColors/glTF/BoxVertexColors.gltf",

@@ -358,3 +358,32 @@ fn resizing_the_target_two_hundred_times_holds_memory_flat() {
         render_frame(&mut s, &target);
     });
 }
+
+/// The shader guard against per-draw recompiles (on by default only for
+/// lavapipe before Mesa 23.1) changes no pixel: the lit room, lightmapped,
+/// with dynamic lights, in every shading method, renders the same bytes
+/// with and without it on the driver at hand.
+#[test]
+fn the_inlining_guard_changes_no_pixel() {
+    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let (mut s, movers) = lit_room(160, 120);
+    animate(&mut s.world, &movers, 17);
+    for method in ShadingMethod::ALL {
+        s.world.resource_mut::<RenderSettings>().shading_override = Some(method);
+        let mut frames = Vec::new();
+        for guard in [false, true] {
+            s.world.resource_mut::<Renderer>().set_inlining_guard(guard);
+            assert_eq!(s.world.resource::<Renderer>().inlining_guard(), guard);
+            frames.push(s.gpu_srgb8());
+        }
+        let lit = frames[0].chunks(4).filter(|p| p[..3] != [0, 0, 0]).count();
+        assert!(
+            lit > frames[0].len() / 4 / 4,
+            "{method:?}: a quarter of the frame is lit"
+        );
+        assert!(
+            frames[0] == frames[1],
+            "{method:?}: the guard changed pixels"
+        );
+    }
+}
