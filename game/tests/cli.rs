@@ -314,3 +314,60 @@ fn ctrl_c_cancels_a_bake_and_writes_nothing() {
     assert!(rest.contains("bake cancelled: nothing written"), "{rest}");
     assert!(cache_files(&dir).is_empty());
 }
+
+#[test]
+fn render_frames_reports_the_median_frame_time_and_peak_memory() {
+    let out = out_dir().join("frames.png");
+    let o = phong()
+        .arg("render")
+        .arg(scene("lights.ron"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--width", "64", "--height", "48", "--frames", "5"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let number_after = |line: &str, key: &str| -> f64 {
+        let rest = &line[line.find(key).unwrap_or_else(|| panic!("{key} in {line}")) + key.len()..];
+        rest.split_whitespace()
+            .next()
+            .and_then(|w| w.parse().ok())
+            .unwrap_or_else(|| panic!("a number after {key} in {line}"))
+    };
+    let frames = stdout
+        .lines()
+        .find(|l| l.starts_with("frames: 5 at 64x48"))
+        .unwrap_or_else(|| panic!("no frames line: {stdout}"));
+    assert!(number_after(frames, "median ") > 0.0, "{frames}");
+    let memory = stdout
+        .lines()
+        .find(|l| l.starts_with("memory: peak resident"))
+        .unwrap_or_else(|| panic!("no memory line: {stdout}"));
+    assert!(number_after(memory, "peak resident ") > 1.0, "{memory}");
+    assert!(stdout.contains("uniform-inlining guard: "), "{stdout}");
+    assert_eq!(
+        image::open(&out).unwrap().width(),
+        64,
+        "the last frame is written"
+    );
+    // --frames needs at least one frame and the GPU.
+    for bad in [["--frames", "0"], ["--frames", "2"]] {
+        let mut c = phong();
+        c.arg("render").arg(scene("lights.ron")).args(bad);
+        if bad[1] == "2" {
+            c.arg("--reference");
+        }
+        let o = c.output().unwrap();
+        assert!(!o.status.success(), "{bad:?} must be refused");
+    }
+}
+
+#[test]
+fn adapter_names_the_driver() {
+    let o = phong().arg("adapter").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.starts_with("adapter: "), "{text}");
+    assert!(text.contains("driver problem"), "{text}");
+}
