@@ -617,16 +617,7 @@ type Panel<'a> = (&'a str, Vec<(&'a str, plotters::style::RGBColor)>, f64);
 /// 8-bit codes), bake time, memory.
 fn chart(points: &[Value], path: &Path, machine: &Value) -> Result<()> {
     use plotters::prelude::*;
-    use plotters::style::{FontStyle, register_font};
-    register_font(
-        "sans-serif",
-        FontStyle::Normal,
-        epaint_default_fonts::UBUNTU_LIGHT,
-    )
-    .map_err(|_| anyhow::anyhow!("the chart font does not load"))?;
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
+    chart_setup(path)?;
     let get = |p: &Value, k: &str| p[k].as_f64().unwrap_or(0.0);
     let xs: Vec<f64> = points.iter().map(|p| get(p, "texels_per_metre")).collect();
     let x_max = xs.iter().copied().fold(1.0, f64::max) * 1.05;
@@ -694,15 +685,7 @@ fn chart(points: &[Value], path: &Path, machine: &Value) -> Result<()> {
         }
         root.present()?;
     }
-    let png = image::RgbImage::from_raw(w, h, pixels).context("chart buffer size")?;
-    let mut bytes = Vec::new();
-    png.write_to(
-        &mut std::io::Cursor::new(&mut bytes),
-        image::ImageFormat::Png,
-    )?;
-    phong_engine::bake::cache::write_atomic(path, &bytes)
-        .with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
+    write_chart_png(path, (w, h), pixels)
 }
 
 /// `soak`: the corridor baked, its `hall_b` lamps flickering (the scene's
@@ -819,16 +802,7 @@ fn bench_soak(ctx: &GpuContext, scene: &Path, args: &SoakArgs) -> Result<Value> 
 /// Resident memory and frame time against the frame number.
 fn soak_chart(report: &Value, path: &Path) -> Result<()> {
     use plotters::prelude::*;
-    use plotters::style::{FontStyle, register_font};
-    register_font(
-        "sans-serif",
-        FontStyle::Normal,
-        epaint_default_fonts::UBUNTU_LIGHT,
-    )
-    .map_err(|_| anyhow::anyhow!("the chart font does not load"))?;
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
+    chart_setup(path)?;
     let soak = &report["soak"];
     let samples = soak["samples"].as_array().context("samples")?;
     let series = |key: &str| -> Vec<(f64, f64)> {
@@ -881,13 +855,33 @@ fn soak_chart(report: &Value, path: &Path) -> Result<()> {
         }
         root.present()?;
     }
-    let png = image::RgbImage::from_raw(w, h, pixels).context("chart buffer size")?;
+    write_chart_png(path, (w, h), pixels)
+}
+
+/// Registers the charts' font (plotters draws no text without one) and
+/// creates the chart's folder.
+fn chart_setup(path: &Path) -> Result<()> {
+    use plotters::style::{FontStyle, register_font};
+    register_font(
+        "sans-serif",
+        FontStyle::Normal,
+        epaint_default_fonts::UBUNTU_LIGHT,
+    )
+    .map_err(|_| anyhow::anyhow!("the chart font does not load"))?;
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    Ok(())
+}
+
+/// Encodes a chart's RGB pixels as PNG and writes it atomically.
+fn write_chart_png(path: &Path, size: (u32, u32), pixels: Vec<u8>) -> Result<()> {
+    let png = image::RgbImage::from_raw(size.0, size.1, pixels).context("chart buffer size")?;
     let mut bytes = Vec::new();
     png.write_to(
         &mut std::io::Cursor::new(&mut bytes),
         image::ImageFormat::Png,
     )?;
     phong_engine::bake::cache::write_atomic(path, &bytes)
-        .with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
+        .with_context(|| format!("writing {}", path.display()))
 }
