@@ -48,8 +48,36 @@ pub const SUPPORTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_specular",
     "KHR_materials_pbrSpecularGlossiness",
     "KHR_materials_emissive_strength",
+    "KHR_materials_unlit",
     "KHR_texture_transform",
 ];
+
+/// What a file loses when it uses an optional extension this importer
+/// ignores (the warning names it); other extensions: "its effect".
+fn lost_with(extension: &str) -> &'static str {
+    match extension {
+        "KHR_materials_clearcoat" => "the clear-coat layer (the base material is shown)",
+        "KHR_materials_transmission" | "KHR_materials_volume" => {
+            "transmission (the surface is shown opaque or alpha-blended)"
+        }
+        "KHR_materials_sheen" => "the sheen layer",
+        "KHR_materials_ior" => "the index of refraction (0.04 dielectric specular is used)",
+        "KHR_materials_iridescence" => "iridescence",
+        "KHR_materials_anisotropy" => "anisotropic highlights",
+        "KHR_materials_variants" => "material variants (the default materials are used)",
+        "KHR_texture_basisu" | "EXT_texture_webp" | "EXT_texture_avif" => {
+            "textures in that format (the file's fallback images, if any, are used)"
+        }
+        "KHR_mesh_quantization" => "quantized vertex attributes (such meshes fail to load)",
+        "KHR_draco_mesh_compression" | "EXT_meshopt_compression" => {
+            "compressed meshes (the uncompressed fallback, if any, is used)"
+        }
+        "EXT_mesh_gpu_instancing" => "instances (each mesh is drawn once)",
+        "KHR_animation_pointer" => "animations (the first pose is shown)",
+        "KHR_materials_dispersion" => "dispersion",
+        _ => "its effect",
+    }
+}
 
 /// Phong light intensity per lux: a glTF light of illuminance `E` lux
 /// (directional) or luminous intensity `I` candela (point, spot; at distance
@@ -79,14 +107,6 @@ pub const INFINITE_FAR_FACTOR: f64 = 1.0e6;
 /// path.
 #[derive(Debug, Error)]
 pub enum GltfError {
-    /// The file itself could not be read.
-    #[error("{file}: cannot read file: {source}")]
-    Io {
-        /// The glTF file.
-        file: String,
-        /// The I/O error.
-        source: std::io::Error,
-    },
     /// The file is not a well-formed glTF (GLB structure, UTF-8, JSON syntax
     /// or schema).
     #[error("{file}: {message}")]
@@ -118,17 +138,25 @@ pub enum GltfError {
         /// What is wrong.
         message: String,
     },
-    /// An external buffer or image file could not be read.
-    #[error("{file}: {at}: cannot read \"{path}\": {source}")]
-    Resource {
+    /// The glTF file itself is not a regular file, is too large, or
+    /// cannot be read.
+    #[error("{file}: {source}")]
+    File {
+        /// The glTF file.
+        file: String,
+        /// Why.
+        source: crate::files::FileError,
+    },
+    /// A buffer or image URI names a file that may not be read: outside the
+    /// glTF file's folder, not a regular file, or larger than the limits.
+    #[error("{file}: {at}: {source}")]
+    Uri {
         /// The glTF file.
         file: String,
         /// The buffer or image, e.g. `buffer 0 (uri "a.bin")`.
         at: String,
-        /// The resolved path.
-        path: String,
-        /// The I/O error.
-        source: std::io::Error,
+        /// Why.
+        source: crate::files::FileError,
     },
     /// An image could not be decoded (or exceeds the decoder limits).
     #[error("{file}: {at}: {source}")]
@@ -333,6 +361,56 @@ impl GltfScene {
         self.nodes.iter().any(|n| n.light.is_some())
     }
 
+    /// The exposure a viewer uses for this file's own lights (`None` when
+    /// it has none: the default rig needs exposure 1). Photometric lights
+    /// (candela, lux) light a model to thousands: the rule scales the
+    /// illuminance `E` that the file's enabled lights deliver to the model
+    /// to 1, so a white surface facing them shows about 1 before tone
+    /// mapping:
+    ///
+    /// `E = sum_directional i + sum_point,spot i / max(d, r / 2)^2` with `i`
+    /// the light's diffuse luminance (`0.2126 R + 0.7152 G + 0.0722 B`,
+    /// after [`PHONG_PER_LUX`] and `extras`), `d` the distance from the light
+    /// to the centre of the scene's bounds and `r` their radius (a light
+    /// inside the model counts as lighting it from its radius: most of the
+    /// surface is that far from it), and exposure `= 1 / E`, clamped to
+    /// `[1e-6, 1e6]`; 1 when `E` is 0.
+    pub fn viewer_exposure(&self) -> Option<f32> {
+        let lights: Vec<(&GltfNode, &GltfLight)> = self
+            .nodes
+            .iter()
+            .filter_map(|n| n.light.as_ref().map(|l| (n, l)))
+            .collect();
+        if lights.is_empty() {
+            return None;
+        }
+        let (centre, radius) = match self.bounds {
+            Some(b) if b.radius().is_finite() => (b.center(), b.radius()),
+            _ => (DVec3::ZERO, 1.0),
+        };
+        let floor = radius.max(1e-3);
+        let mut e = 0.0f64;
+        for (node, l) in lights {
+            if !l.light.enabled {
+                continue;
+            }
+            let d = l.light.diffuse.as_dvec3();
+            let i = 0.2126 * d.x + 0.7152 * d.y + 0.0722 * d.z;
+            e += match l.light.kind {
+                LightKind::Directional { .. } => i,
+                _ => {
+                    let at = node.world_from_local.translation;
+                    i / at.distance(centre).max(floor).powi(2)
+                }
+            };
+        }
+        Some(if e > 0.0 && e.is_finite() {
+            (1.0 / e).clamp(1e-6, 1e6) as f32
+        } else {
+            1.0
+        })
+    }
+
     /// Spawns one entity per node (`Transform`, `Name`, `ChildOf` to its
     /// parent, plus `Camera` and/or `Light` when the node has them) and one
     /// child entity per primitive (`Transform::IDENTITY`, `Mesh`,
@@ -444,16 +522,54 @@ pub fn default_light_rig() -> Vec<(&'static str, Light)> {
 /// Reads and loads a `.gltf` or `.glb` file (buffers and images relative to
 /// it). Touches no World.
 pub fn load_gltf(path: &Path) -> Result<GltfScene, GltfError> {
-    let bytes = std::fs::read(path).map_err(|source| GltfError::Io {
-        file: path.display().to_string(),
-        source,
+    load_gltf_with(path, &GltfLoadOptions::default())
+}
+
+/// How the loader treats the files a glTF file names.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct GltfLoadOptions {
+    /// Read buffer and image URIs that resolve (after percent-decoding and
+    /// following symlinks) outside the folder of the glTF file. Off by
+    /// default: a file from elsewhere cannot make the loader read
+    /// `../../home/user/.ssh/id_rsa` into a texture.
+    pub allow_outside_folder: bool,
+}
+
+/// Largest world-space coordinate (metres) a mesh may reach: f64 spacing
+/// at 1e12 is 1.2e-4 m, so camera-relative positions (f64, narrowed to f32)
+/// keep sub-millimetre precision up to here.
+pub const MAX_WORLD_COORDINATE: f64 = 1e12;
+
+/// Largest glTF or GLB file read: the buffer limit plus room for the JSON.
+pub const MAX_GLTF_FILE_BYTES: u64 = MAX_BUFFER_BYTES + (64 << 20);
+/// Largest image file a URI may name (decoded size is limited separately,
+/// by [`crate::texture::MAX_TEXTURE_ALLOC`]).
+pub const MAX_IMAGE_FILE_BYTES: u64 = crate::texture::MAX_TEXTURE_FILE_BYTES;
+
+/// [`load_gltf`] with options. Only a regular file of at most
+/// [`MAX_GLTF_FILE_BYTES`] is read.
+pub fn load_gltf_with(path: &Path, options: &GltfLoadOptions) -> Result<GltfScene, GltfError> {
+    let bytes = crate::files::read_regular(path, MAX_GLTF_FILE_BYTES).map_err(|source| {
+        GltfError::File {
+            file: path.display().to_string(),
+            source,
+        }
     })?;
-    load_gltf_slice(&bytes, path)
+    load_gltf_slice_with(&bytes, path, options)
 }
 
 /// Loads glTF or GLB bytes as if read from `path` (used in messages and to
 /// resolve relative URIs). Touches no World; never panics.
 pub fn load_gltf_slice(bytes: &[u8], path: &Path) -> Result<GltfScene, GltfError> {
+    load_gltf_slice_with(bytes, path, &GltfLoadOptions::default())
+}
+
+/// [`load_gltf_slice`] with options.
+pub fn load_gltf_slice_with(
+    bytes: &[u8],
+    path: &Path,
+    options: &GltfLoadOptions,
+) -> Result<GltfScene, GltfError> {
     let file = path.display().to_string();
     let format = |message: String| GltfError::Format {
         file: file.clone(),
@@ -485,9 +601,16 @@ pub fn load_gltf_slice(bytes: &[u8], path: &Path) -> Result<GltfScene, GltfError
         }
     }
     validate_document(root).map_err(format)?;
+    // One warning per ignored extension per file (extensionsUsed lists
+    // each once).
+    let mut warned = std::collections::BTreeSet::new();
     for ext in doc.extensions_used() {
-        if !SUPPORTED_EXTENSIONS.contains(&ext) {
-            log::info!("{file}: optional extension {ext} is not supported; ignored");
+        if !SUPPORTED_EXTENSIONS.contains(&ext) && warned.insert(ext) {
+            log::warn!(
+                "{file}: optional extension {ext} is not supported and is ignored: the model \
+                 renders without {}",
+                lost_with(ext)
+            );
         }
     }
     let version = root.asset.version.as_str();
@@ -504,6 +627,7 @@ pub fn load_gltf_slice(bytes: &[u8], path: &Path) -> Result<GltfScene, GltfError
         images: HashMap::new(),
         meshes: HashMap::new(),
         materials: HashMap::new(),
+        options: *options,
     };
     loader.load_buffers(blob)?;
     let nodes = loader.nodes()?;
@@ -521,7 +645,20 @@ pub fn load_gltf_slice(bytes: &[u8], path: &Path) -> Result<GltfScene, GltfError
                         if k & 2 == 0 { b.min.y } else { b.max.y },
                         if k & 4 == 0 { b.min.z } else { b.max.z },
                     );
-                    Aabb::grow(&mut bounds, n.world_from_local.transform_point3(c));
+                    let world = n.world_from_local.transform_point3(c);
+                    if !world.is_finite() || world.abs().max_element() > MAX_WORLD_COORDINATE {
+                        return Err(GltfError::Invalid {
+                            file,
+                            at: format!("node \"{}\"", n.name),
+                            message: format!(
+                                "its mesh reaches world position {world:?} (m), beyond the {MAX_WORLD_COORDINATE:e} m \
+                                 the engine renders: positions are f64, narrowed to f32 relative to \
+                                 the camera, and f64 spacing there is coarser than 0.1 mm \
+                                 (check the node's translation and scale, and its parents')"
+                            ),
+                        });
+                    }
+                    Aabb::grow(&mut bounds, world);
                 }
             }
         }
@@ -671,6 +808,7 @@ struct Loader<'a> {
     images: HashMap<usize, Arc<TextureData>>,
     meshes: HashMap<(usize, usize), Arc<MeshData>>,
     materials: HashMap<usize, PhongMaterial>,
+    options: GltfLoadOptions,
 }
 
 fn quoted(name: Option<&str>) -> String {
@@ -682,29 +820,6 @@ fn list(v: &[f32]) -> String {
     format!("[{}]", items.join(", "))
 }
 
-/// Percent-decodes a relative URI into a path string.
-fn percent_decode(uri: &str) -> String {
-    let b = uri.as_bytes();
-    let mut out = Vec::with_capacity(b.len());
-    let mut i = 0;
-    while i < b.len() {
-        if b[i] == b'%'
-            && i + 2 < b.len()
-            && let (Some(h), Some(l)) = (
-                (b[i + 1] as char).to_digit(16),
-                (b[i + 2] as char).to_digit(16),
-            )
-        {
-            out.push((h * 16 + l) as u8);
-            i += 3;
-            continue;
-        }
-        out.push(b[i]);
-        i += 1;
-    }
-    String::from_utf8_lossy(&out).into_owned()
-}
-
 impl<'a> Loader<'a> {
     fn invalid(&self, at: impl Into<String>, message: impl Into<String>) -> GltfError {
         GltfError::Invalid {
@@ -714,8 +829,16 @@ impl<'a> Loader<'a> {
         }
     }
 
-    /// Bytes of a `data:` URI or of a file relative to the glTF file.
-    fn uri_bytes(&self, uri: &str, at: &str) -> Result<Vec<u8>, GltfError> {
+    /// Bytes of a `data:` URI or of a file relative to the glTF file: at
+    /// most `limit` bytes; with `whole`, a larger file is an error, without
+    /// it only the first `limit` bytes are read (a buffer's `byteLength`).
+    fn uri_bytes(
+        &self,
+        uri: &str,
+        at: &str,
+        limit: u64,
+        whole: bool,
+    ) -> Result<Vec<u8>, GltfError> {
         if let Some(rest) = uri.strip_prefix("data:") {
             let Some((header, payload)) = rest.split_once(',') else {
                 return Err(self.invalid(at, "data: URI without a ',' before the payload"));
@@ -742,24 +865,20 @@ impl<'a> Loader<'a> {
                 format!("URI \"{uri}\" is not a relative file path or data: URI"),
             ));
         }
-        let path = self.dir.join(percent_decode(uri));
-        let resource = |source| GltfError::Resource {
+        let uri_error = |source| GltfError::Uri {
             file: self.file.clone(),
             at: at.to_string(),
-            path: path.display().to_string(),
             source,
         };
-        let len = std::fs::metadata(&path).map_err(resource)?.len();
-        if len > MAX_BUFFER_BYTES {
-            return Err(self.invalid(
-                at,
-                format!(
-                    "file \"{}\" has {len} bytes, more than {MAX_BUFFER_BYTES}",
-                    path.display()
-                ),
-            ));
+        let path =
+            crate::files::resolve_in_folder(&self.dir, uri, self.options.allow_outside_folder)
+                .map_err(uri_error)?;
+        if whole {
+            crate::files::read_regular(&path, limit)
+        } else {
+            crate::files::read_regular_prefix(&path, limit)
         }
-        std::fs::read(&path).map_err(resource)
+        .map_err(uri_error)
     }
 
     fn load_buffers(&mut self, mut blob: Option<Vec<u8>>) -> Result<(), GltfError> {
@@ -783,7 +902,13 @@ impl<'a> Loader<'a> {
                         uri
                     };
                     let at = format!("buffer {} (uri \"{shown}\")", buffer.index());
-                    let data = self.uri_bytes(uri, &at)?;
+                    if declared as u64 > MAX_BUFFER_BYTES {
+                        return Err(self.invalid(
+                            at,
+                            format!("byteLength {declared} is more than {MAX_BUFFER_BYTES}"),
+                        ));
+                    }
+                    let data = self.uri_bytes(uri, &at, declared as u64, false)?;
                     (at, data)
                 }
             };
@@ -1196,11 +1321,14 @@ impl<'a> Loader<'a> {
                     image.index(),
                     quoted(image.name())
                 );
-                let bytes = self.uri_bytes(uri, &at)?;
+                let bytes = self.uri_bytes(uri, &at, MAX_IMAGE_FILE_BYTES, true)?;
                 let label = if data {
                     format!("{}#image{}", self.file, image.index())
                 } else {
-                    self.dir.join(percent_decode(uri)).display().to_string()
+                    self.dir
+                        .join(crate::files::percent_decode(uri))
+                        .display()
+                        .to_string()
                 };
                 (at, label, bytes)
             }
@@ -1401,6 +1529,21 @@ impl<'a> Loader<'a> {
                 }
             }
             out.ambient = out.diffuse;
+        }
+        if mat.unlit() {
+            // KHR_materials_unlit: the base colour shown as is. A Phong
+            // material that is all emission (base colour factor x texture);
+            // the base colour texture stays the diffuse map only for its
+            // alpha (diffuse, ambient and specular are 0, so no light
+            // changes the surface).
+            let b = mat.pbr_metallic_roughness().base_color_factor();
+            out.emission = Vec3::new(b[0], b[1], b[2]);
+            out.emission_map = out.diffuse_map.clone();
+            out.ambient = Vec3::ZERO;
+            out.diffuse = Vec3::ZERO;
+            out.specular = Vec3::ZERO;
+            out.specular_map = None;
+            out.gloss_from_specular_alpha = false;
         }
         self.material_extras(mat, &at, &mut out)?;
         self.materials.insert(index, out.clone());
@@ -2497,9 +2640,15 @@ mod tests {
     fn all_sample_models_load_and_spawn() {
         let mut models = 0;
         let mut files = 0;
-        let mut dirs: Vec<_> = std::fs::read_dir(samples())
-            .expect("shared/gltf-samples is missing")
-            .map(|e| e.unwrap().path())
+        // The Khronos samples and, in wild/, published models (JPEG
+        // textures, metals, photometric lamps).
+        let mut dirs: Vec<_> = [samples(), samples().join("wild")]
+            .iter()
+            .flat_map(|root| {
+                std::fs::read_dir(root)
+                    .unwrap_or_else(|e| panic!("{}: {e}", root.display()))
+                    .map(|e| e.unwrap().path())
+            })
             .filter(|p| p.join("metadata.json").exists())
             .collect();
         dirs.sort();
@@ -2538,8 +2687,8 @@ mod tests {
                 }
             }
         }
-        assert_eq!(models, 14, "expected the 14 sample models");
-        assert!(files >= 28, "only {files} sample files found");
+        assert_eq!(models, 17, "expected the 14 sample models and 3 in wild/");
+        assert!(files >= 31, "only {files} sample files found");
     }
 
     #[test]
@@ -2934,6 +3083,61 @@ mod tests {
         assert_eq!(m.emission, Vec3::new(4.0, 2.0, 0.0));
         assert_eq!(roughness_to_shininess(1.0), 1.0);
         assert_eq!(roughness_to_shininess(0.0), 512.0);
+    }
+
+    #[test]
+    fn unlit_materials_are_all_emission() {
+        let mut doc = triangle_doc();
+        doc["extensionsUsed"] = json!(["KHR_materials_unlit"]);
+        doc["materials"] = json!([{
+            "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.4, 0.2, 0.5], "metallicFactor": 1.0},
+            "alphaMode": "BLEND",
+            "extensions": {"KHR_materials_unlit": {}}
+        }]);
+        doc["meshes"][0]["primitives"][0]["material"] = json!(0);
+        let scene = load_value(&doc).unwrap();
+        let m = &scene.nodes[0].primitives[0].material;
+        assert_eq!(m.emission, Vec3::new(0.8, 0.4, 0.2));
+        assert_eq!(
+            (m.ambient, m.diffuse, m.specular),
+            (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO)
+        );
+        assert_eq!(m.alpha, 0.5);
+        assert!(m.specular_map.is_none());
+    }
+
+    #[test]
+    fn ignored_extensions_say_what_is_lost() {
+        assert!(lost_with("KHR_materials_clearcoat").contains("clear-coat"));
+        assert!(lost_with("KHR_texture_basisu").contains("fallback"));
+        assert_eq!(lost_with("EXT_unknown_thing"), "its effect");
+        assert!(
+            !SUPPORTED_EXTENSIONS
+                .iter()
+                .any(|e| lost_with(e) != "its effect")
+        );
+    }
+
+    #[test]
+    fn meshes_beyond_the_renderable_range_are_errors_naming_the_node() {
+        for t in [1e38f64, -2e12] {
+            let mut doc = triangle_doc();
+            doc["nodes"][0]["translation"] = json!([t, 0.0, 0.0]);
+            doc["nodes"][0]["name"] = json!("far");
+            let e = load_value(&doc).unwrap_err().to_string();
+            assert!(e.contains("node \"far\"") && e.contains("beyond"), "{e}");
+        }
+        // Parent and child scales multiply past the range: caught the same way.
+        let mut doc = triangle_doc();
+        doc["nodes"] = json!([{"children": [1], "scale": [1e30, 1e30, 1e30]},
+                              {"mesh": 0, "scale": [1e30, 1e30, 1e30], "name": "huge"}]);
+        doc["scenes"] = json!([{"nodes": [0]}]);
+        let e = load_value(&doc).unwrap_err().to_string();
+        assert!(e.contains("node \"huge\""), "{e}");
+        // 10 km from the origin is fine.
+        let mut doc = triangle_doc();
+        doc["nodes"][0]["translation"] = json!([1e4, 0.0, -1e4]);
+        load_value(&doc).unwrap();
     }
 
     #[test]

@@ -16,6 +16,7 @@ pub mod compare;
 pub mod components;
 pub mod corridor;
 pub mod driver;
+pub mod files;
 pub mod gather;
 pub mod gltf;
 pub mod gpu;

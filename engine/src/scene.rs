@@ -43,7 +43,9 @@ use crate::components::{
     ShadingMethod, SpotCone, StaticGeometry, TextureData, TextureRef, ToneMapping, Transform,
     UvTransform,
 };
-use crate::gltf::{self as gltf_import, GltfError, GltfScene, SpawnOptions, SpawnedGltf};
+use crate::gltf::{
+    self as gltf_import, GltfError, GltfLoadOptions, GltfScene, SpawnOptions, SpawnedGltf,
+};
 use crate::lightmap::{LayerWeight, LightLayers};
 use crate::mesh::{self, MeshError};
 use crate::texture::{self, TextureError};
@@ -455,16 +457,31 @@ impl SceneGltf {
 /// Reads, parses and validates a scene file, builds its meshes and loads
 /// its textures (paths relative to the scene file). Touches no World.
 pub fn load_scene(path: &Path) -> Result<LoadedScene, SceneError> {
+    load_scene_with(path, &GltfLoadOptions::default())
+}
+
+/// [`load_scene`], with the options for the glTF files the scene names
+/// (their own URIs; the scene's paths are always relative to the scene).
+pub fn load_scene_with(path: &Path, gltf: &GltfLoadOptions) -> Result<LoadedScene, SceneError> {
     let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
         file: path.display().to_string(),
         source,
     })?;
-    parse_scene_str(&text, path)
+    parse_scene_str_with(&text, path, gltf)
 }
 
 /// Parses and validates scene text as if read from `file` (used in error
 /// messages and to resolve texture paths).
 pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneError> {
+    parse_scene_str_with(text, file, &GltfLoadOptions::default())
+}
+
+/// [`parse_scene_str`] with glTF options.
+pub fn parse_scene_str_with(
+    text: &str,
+    file: &Path,
+    gltf: &GltfLoadOptions,
+) -> Result<LoadedScene, SceneError> {
     let file_label = file.display().to_string();
     let options =
         ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
@@ -477,6 +494,7 @@ pub fn parse_scene_str(text: &str, file: &Path) -> Result<LoadedScene, SceneErro
     Builder {
         file: &file_label,
         dir: file.parent().map(Path::to_path_buf).unwrap_or_default(),
+        gltf: *gltf,
     }
     .build(def, file)
 }
@@ -1524,6 +1542,7 @@ impl MeshKey {
 struct Builder<'a> {
     file: &'a str,
     dir: PathBuf,
+    gltf: GltfLoadOptions,
 }
 
 impl Builder<'_> {
@@ -2008,11 +2027,13 @@ impl Builder<'_> {
         }
 
         let resolved = self.dir.join(&g.path);
-        let scene = gltf_import::load_gltf(&resolved).map_err(|source| SceneError::Gltf {
-            file: self.file.to_string(),
-            item: at.item.clone(),
-            path: g.path.clone(),
-            source: Box::new(source),
+        let scene = gltf_import::load_gltf_with(&resolved, &self.gltf).map_err(|source| {
+            SceneError::Gltf {
+                file: self.file.to_string(),
+                item: at.item.clone(),
+                path: g.path.clone(),
+                source: Box::new(source),
+            }
         })?;
 
         let camera = match &g.camera {
@@ -2823,7 +2844,7 @@ mod tests {
         };
         assert_eq!(item, "gltf \"no_such/model.gltf\"");
         assert_eq!(p, "no_such/model.gltf");
-        assert!(matches!(**source, GltfError::Io { .. }), "{msg}");
+        assert!(matches!(**source, GltfError::File { .. }), "{msg}");
         assert!(
             msg.starts_with(&format!(
                 "{}: gltf \"no_such/model.gltf\": path = \"no_such/model.gltf\": ",

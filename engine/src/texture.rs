@@ -16,17 +16,20 @@ use crate::components::TextureData;
 pub const MAX_TEXTURE_EDGE: u32 = 8192;
 /// Largest accepted decoder allocation, bytes.
 pub const MAX_TEXTURE_ALLOC: u64 = 512 << 20;
+/// Largest image file read (only regular files are read).
+pub const MAX_TEXTURE_FILE_BYTES: u64 = 256 << 20;
 
 /// A texture that could not be loaded.
 #[derive(Debug, Error)]
 pub enum TextureError {
-    /// The file could not be read.
+    /// The file could not be read: missing, not a regular file, or larger
+    /// than [`MAX_TEXTURE_FILE_BYTES`].
     #[error("texture `{path}`: cannot read file: {source}")]
     Io {
         /// The path.
         path: String,
-        /// The I/O error.
-        source: std::io::Error,
+        /// Why.
+        source: crate::files::FileError,
     },
     /// The file could not be decoded (or exceeds the limits).
     #[error("texture `{path}`: cannot decode image: {message}")]
@@ -43,9 +46,11 @@ pub enum TextureError {
 /// not an allocation.
 pub fn load_texture(path: &Path) -> Result<TextureData, TextureError> {
     let label = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| TextureError::Io {
-        path: label.clone(),
-        source,
+    let bytes = crate::files::read_regular(path, MAX_TEXTURE_FILE_BYTES).map_err(|source| {
+        TextureError::Io {
+            path: label.clone(),
+            source,
+        }
     })?;
     decode_texture(&bytes, &label)
 }

@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use bevy_ecs::world::World;
-use phong_engine::gltf::{SpawnOptions, load_gltf};
+use phong_engine::gltf::{GltfLoadOptions, SpawnOptions, load_gltf, load_gltf_with};
 
 fn dir(case: &str) -> PathBuf {
     let d = std::env::temp_dir()
@@ -299,4 +299,106 @@ fn fuzzer_crashes_stay_fixed() {
         n += 1;
     }
     assert!(n >= 1);
+}
+
+// ---------------------------------------------------------------------------
+// File access: only regular files, capped reads, confined to the folder.
+
+/// Like [`expect_error`], and the URI (or file) named in the error.
+fn expect_refused(path: &Path, uri: &str, what: &[&str]) {
+    expect_error(path, what);
+    let e = load_gltf(path).unwrap_err().to_string();
+    assert!(e.contains(uri), "the error should name {uri}: {e}");
+}
+
+#[test]
+fn a_buffer_symlinked_to_a_device_file_is_refused_at_once() {
+    let path = gltf_case("dev_zero_link", |j, _, _| {
+        j["buffers"][0]["uri"] = "zero.bin".into();
+        j["buffers"][0]["byteLength"] = (1u64 << 29).into();
+    });
+    std::os::unix::fs::symlink("/dev/zero", path.with_file_name("zero.bin")).unwrap();
+    // The link leads out of the folder, and to a device.
+    expect_refused(&path, "zero.bin", &["outside the folder"]);
+    let allowed = GltfLoadOptions {
+        allow_outside_folder: true,
+    };
+    let e = load_gltf_with(&path, &allowed).unwrap_err().to_string();
+    assert!(
+        e.contains("zero.bin") && e.contains("character device"),
+        "{e}"
+    );
+}
+
+#[test]
+fn uris_that_leave_the_folder_are_refused_unless_allowed() {
+    for (case, uri) in [
+        ("dotdot_dev", "../../../../../../dev/urandom"),
+        ("dotdot_encoded", "%2e%2e/outside.bin"),
+        ("dotdot_plain", "../outside.bin"),
+    ] {
+        let path = gltf_case(case, |j, _, _| j["buffers"][0]["uri"] = uri.into());
+        std::fs::write(
+            path.parent().unwrap().parent().unwrap().join("outside.bin"),
+            bin(TRI, [0, 1, 2]),
+        )
+        .unwrap();
+        expect_refused(&path, "outside the folder", &["--allow-outside-folder"]);
+        let allowed = GltfLoadOptions {
+            allow_outside_folder: true,
+        };
+        let r = load_gltf_with(&path, &allowed);
+        if uri.contains("dev") {
+            // Allowed out of the folder, still not a regular file.
+            let e = r.unwrap_err().to_string();
+            assert!(e.contains("not a regular file"), "{e}");
+        } else {
+            r.unwrap_or_else(|e| panic!("{uri} allowed: {e}"));
+        }
+    }
+}
+
+#[test]
+fn a_symlink_inside_the_folder_to_a_file_outside_is_refused() {
+    let path = gltf_case("symlink_out", |j, _, _| {
+        j["images"][0]["uri"] = "tex_link.png".into()
+    });
+    let outside = path.parent().unwrap().parent().unwrap().join("outside.png");
+    std::fs::write(&outside, png()).unwrap();
+    std::os::unix::fs::symlink(&outside, path.with_file_name("tex_link.png")).unwrap();
+    expect_refused(&path, "tex_link.png", &["outside the folder"]);
+}
+
+#[test]
+fn a_fifo_and_a_directory_are_refused_without_blocking() {
+    let fifo = gltf_case("fifo", |j, _, _| j["images"][0]["uri"] = "pipe.png".into());
+    let status = std::process::Command::new("mkfifo")
+        .arg(fifo.with_file_name("pipe.png"))
+        .status()
+        .expect("mkfifo (coreutils)");
+    assert!(status.success());
+    expect_refused(&fifo, "pipe.png", &["FIFO"]);
+    let dir_case = gltf_case("directory", |j, _, _| j["buffers"][0]["uri"] = "sub".into());
+    std::fs::create_dir_all(dir_case.with_file_name("sub")).unwrap();
+    expect_refused(&dir_case, "sub", &["directory"]);
+}
+
+#[test]
+fn a_glb_that_is_a_symlink_to_a_device_file_is_refused() {
+    let d = dir("glb_dev");
+    let path = d.join("model.glb");
+    let _ = std::fs::remove_file(&path);
+    std::os::unix::fs::symlink("/dev/zero", &path).unwrap();
+    expect_error(&path, &["not a regular file"]);
+}
+
+#[test]
+fn a_buffer_file_longer_than_its_byte_length_reads_only_the_declared_bytes() {
+    // glTF allows a file longer than byteLength; the loader reads the
+    // declared bytes and no more.
+    let path = gltf_case("long_bin", |_, b, _| {
+        b.extend(std::iter::repeat_n(9u8, 1 << 20))
+    });
+    let scene = load_gltf(&path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(scene.nodes.len(), 1);
 }

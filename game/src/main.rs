@@ -25,7 +25,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use phong_engine::bake::BakeSettings;
 use phong_engine::bake::baker::BakeError;
 use phong_engine::bake::cache::BakeCache;
-use phong_engine::components::{RenderSettings, ShadingMethod, StaticGeometry};
+use phong_engine::components::{RenderSettings, SceneSettings, ShadingMethod, StaticGeometry};
 use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
 use phong_engine::lightmap::{self, BakeReport, Lightmaps};
 
@@ -73,6 +73,24 @@ enum Guard {
     Off,
 }
 
+/// File access options shared by `bake` and `render`.
+#[derive(clap::Args)]
+struct AccessArgs {
+    /// Let glTF files read buffer and image URIs that resolve outside their
+    /// own folder (after `../`, percent-decoding and symlinks); refused by
+    /// default.
+    #[arg(long)]
+    allow_outside_folder: bool,
+}
+
+impl AccessArgs {
+    fn gltf(&self) -> phong_engine::gltf::GltfLoadOptions {
+        phong_engine::gltf::GltfLoadOptions {
+            allow_outside_folder: self.allow_outside_folder,
+        }
+    }
+}
+
 /// Lightmap options shared by `bake` and `render`.
 #[derive(clap::Args)]
 struct LightmapArgs {
@@ -83,6 +101,15 @@ struct LightmapArgs {
     /// `lightmaps.texels_per_metre`).
     #[arg(long, value_name = "TEXELS_PER_METRE", value_parser = parse_density)]
     density: Option<f64>,
+}
+
+fn parse_exposure(s: &str) -> Result<f32, String> {
+    let v: f32 = s.parse().map_err(|e| format!("{e}"))?;
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} must be a positive number"))
+    }
 }
 
 fn parse_density(s: &str) -> Result<f64, String> {
@@ -107,6 +134,8 @@ enum Command {
         /// removed first).
         #[arg(long)]
         force: bool,
+        #[command(flatten)]
+        access: AccessArgs,
     },
     /// Render a scene file headless (no window) to a PNG (static lights
     /// from lightmaps, baked on demand or loaded from the cache).
@@ -128,6 +157,10 @@ enum Command {
         /// Shade every object with this method (overrides the scene).
         #[arg(long, value_enum)]
         shading: Option<Method>,
+        /// Exposure (overrides the scene's; for a glTF file, the rule of
+        /// docs/gltf.md picks one for the file's own lights).
+        #[arg(long, value_parser = parse_exposure)]
+        exposure: Option<f32>,
         /// Render with the f64 CPU reference renderer instead of the GPU.
         #[arg(long)]
         reference: bool,
@@ -150,6 +183,8 @@ enum Command {
         inlining_guard: Guard,
         #[command(flatten)]
         lightmaps: LightmapArgs,
+        #[command(flatten)]
+        access: AccessArgs,
     },
     /// Print the adapter wgpu picks (name, driver, Mesa version) and any
     /// known problem of its driver.
@@ -185,10 +220,27 @@ fn main() -> ExitCode {
             ExitCode::from(EXIT_CANCELLED)
         }
         Err(e) => {
-            eprintln!("Error: {e:?}");
+            eprintln!("{}", error_report(&e));
             ExitCode::FAILURE
         }
     }
+}
+
+/// "Error: ..." and each cause on a "Caused by:" line, skipping causes
+/// whose text the message before them already contains (the library's
+/// messages are self-contained and also keep their cause as `source`).
+fn error_report(e: &anyhow::Error) -> String {
+    let mut out = format!("Error: {e}");
+    let mut shown = e.to_string();
+    for cause in e.chain().skip(1) {
+        let text = cause.to_string();
+        if !shown.contains(&text) {
+            out.push_str(&format!("\n\nCaused by:\n    {text}"));
+            shown.push('\n');
+            shown.push_str(&text);
+        }
+    }
+    out
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -210,12 +262,14 @@ fn run(cli: Cli) -> Result<()> {
             height,
             msaa,
             shading,
+            exposure,
             reference,
             mask,
             no_lightmaps,
             frames,
             inlining_guard,
             lightmaps,
+            access,
         }) => render(
             &scene,
             &out,
@@ -224,8 +278,10 @@ fn run(cli: Cli) -> Result<()> {
                 height,
                 msaa,
                 shading: shading.map(Into::into),
+                exposure,
                 frames,
                 inlining_guard,
+                gltf: access.gltf(),
             },
             reference,
             mask.as_deref(),
@@ -235,7 +291,8 @@ fn run(cli: Cli) -> Result<()> {
             scene,
             lightmaps,
             force,
-        }) => bake(&scene, &lightmaps, force),
+            access,
+        }) => bake(&scene, &lightmaps, force, &access.gltf()),
         Some(Command::Compare { a, b }) => compare(&a, &b),
         Some(Command::Adapter) => adapter(),
     }
@@ -257,10 +314,14 @@ struct RenderOptions {
     height: Option<u32>,
     msaa: Option<u32>,
     shading: Option<ShadingMethod>,
+    /// Exposure override.
+    exposure: Option<f32>,
     /// Frames to render (1: a single frame, no timing report).
     frames: u32,
     /// The uniform-inlining guard setting.
     inlining_guard: Guard,
+    /// glTF file access.
+    gltf: phong_engine::gltf::GltfLoadOptions,
 }
 
 fn is_gltf(path: &Path) -> bool {
@@ -282,8 +343,10 @@ fn render(
         height,
         msaa,
         shading,
+        exposure,
         frames,
         inlining_guard,
+        gltf,
     } = options;
     // A .gltf/.glb file is rendered directly, as a viewer would: its first
     // camera (or one framing the scene) and its lights (or the default rig).
@@ -293,9 +356,13 @@ fn render(
         Gltf(Box<phong_engine::gltf::GltfScene>),
     }
     let loaded = if is_gltf {
-        Loaded::Gltf(Box::new(phong_engine::gltf::load_gltf(scene_path)?))
+        Loaded::Gltf(Box::new(phong_engine::gltf::load_gltf_with(
+            scene_path, &gltf,
+        )?))
     } else {
-        Loaded::Scene(Box::new(phong_engine::scene::load_scene(scene_path)?))
+        Loaded::Scene(Box::new(phong_engine::scene::load_scene_with(
+            scene_path, &gltf,
+        )?))
     };
     let mut world = World::new();
     let mut schedule = Schedule::default();
@@ -324,7 +391,18 @@ fn render(
                     ..Default::default()
                 },
             );
+            if exposure.is_none()
+                && let Some(e) = gltf.viewer_exposure()
+            {
+                world.resource_mut::<SceneSettings>().exposure = e;
+                eprintln!(
+                    "exposure: {e:.3e} for the file's own lights (rule in docs/gltf.md; --exposure overrides)"
+                );
+            }
         }
+    }
+    if let Some(e) = exposure {
+        world.resource_mut::<SceneSettings>().exposure = e;
     }
     {
         let mut s = world.resource_mut::<RenderSettings>();
@@ -635,7 +713,12 @@ fn mib(bytes: u64) -> String {
     }
 }
 
-fn bake(scene_path: &Path, args: &LightmapArgs, force: bool) -> Result<()> {
+fn bake(
+    scene_path: &Path,
+    args: &LightmapArgs,
+    force: bool,
+    gltf: &phong_engine::gltf::GltfLoadOptions,
+) -> Result<()> {
     if is_gltf(scene_path) {
         bail!(
             "{}: `bake` takes a scene file (.ron): reference the glTF file from a scene with \
@@ -643,7 +726,7 @@ fn bake(scene_path: &Path, args: &LightmapArgs, force: bool) -> Result<()> {
             scene_path.display()
         );
     }
-    let scene = phong_engine::scene::load_scene(scene_path)?;
+    let scene = phong_engine::scene::load_scene_with(scene_path, gltf)?;
     let mut world = World::new();
     scene.spawn(&mut world);
     if !has_static_geometry(&mut world) {

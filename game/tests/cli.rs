@@ -371,3 +371,58 @@ fn adapter_names_the_driver() {
     assert!(text.starts_with("adapter: "), "{text}");
     assert!(text.contains("driver problem"), "{text}");
 }
+
+#[test]
+fn an_error_chain_prints_each_cause_once_and_outside_uris_need_the_flag() {
+    let dir = fresh_dir("outside_uri");
+    let asset = dir.join("asset");
+    std::fs::create_dir_all(&asset).unwrap();
+    // A triangle whose buffer lies beside its folder, not in it.
+    let mut bin = Vec::new();
+    for p in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
+        for c in p {
+            bin.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    std::fs::write(dir.join("tri.bin"), &bin).unwrap();
+    let gltf = r#"{"asset": {"version": "2.0"},
+        "buffers": [{"byteLength": 36, "uri": "../tri.bin"}],
+        "bufferViews": [{"buffer": 0, "byteLength": 36}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+                       "min": [0, 0, 0], "max": [1, 1, 0]}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+        "nodes": [{"mesh": 0}], "scenes": [{"nodes": [0]}], "scene": 0}"#;
+    std::fs::write(asset.join("tri.gltf"), gltf).unwrap();
+    let out = dir.join("tri.png");
+    let run = |extra: &[&str]| {
+        phong()
+            .arg("render")
+            .arg(asset.join("tri.gltf"))
+            .arg("--out")
+            .arg(&out)
+            .args(["--width", "64", "--height", "48"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = run(&[]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("../tri.bin") && err.contains("--allow-outside-folder"),
+        "{err}"
+    );
+    // Every line of the report is said once.
+    let lines: Vec<&str> = err
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect();
+    for (i, l) in lines.iter().enumerate() {
+        let dup = lines[..i].iter().any(|p| p.contains(l) || l.contains(p))
+            && !l.starts_with("Caused by");
+        assert!(!dup, "repeated in the error report: {l}\n{err}");
+    }
+    let o = run(&["--allow-outside-folder"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

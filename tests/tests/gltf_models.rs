@@ -115,3 +115,86 @@ fn texture_settings_test() {
     )
     .assert_within(1.0, 255, 0.05);
 }
+
+/// A published model from `wild/` rendered on the GPU as `phong render
+/// FILE` does (its camera or a framing one, its lights with the viewer
+/// exposure, or the default rig), against the reference, and judged as a
+/// viewer would: under 5% of the model's pixels saturated (any channel at
+/// 254 or more), and its lit surfaces not black (at least half the model's
+/// pixels above 8/255 in some channel).
+fn wild(rel: &str, name: &str) -> phong_tests::Comparison {
+    let path = sample(&format!("wild/{rel}"));
+    let scene = load_gltf(&path).unwrap_or_else(|e| panic!("{e}"));
+    let (w, h) = (160, 120);
+    let mut s = Scene::new(w, h);
+    scene.spawn(
+        &mut s.world,
+        &SpawnOptions {
+            aspect: w as f64 / h as f64,
+            ..Default::default()
+        },
+    );
+    if let Some(e) = scene.viewer_exposure() {
+        s.world
+            .resource_mut::<phong_engine::components::SceneSettings>()
+            .exposure = e;
+    }
+    let c = s.compare(name);
+    let covered: Vec<&[u8]> = c
+        .gpu
+        .chunks(4)
+        .zip(&c.reference.covered)
+        .filter(|(_, cov)| **cov)
+        .map(|(p, _)| p)
+        .collect();
+    assert!(
+        covered.len() > (w * h / 20) as usize,
+        "{name}: the model covers {} px",
+        covered.len()
+    );
+    let saturated = covered
+        .iter()
+        .filter(|p| p[..3].iter().any(|&v| v >= 254))
+        .count();
+    let lit = covered
+        .iter()
+        .filter(|p| p[..3].iter().any(|&v| v > 8))
+        .count();
+    let n = covered.len() as f64;
+    eprintln!(
+        "wild {name}: {:.1}% saturated, {:.1}% lit of {} px",
+        100.0 * saturated as f64 / n,
+        100.0 * lit as f64 / n,
+        covered.len()
+    );
+    assert!(
+        (saturated as f64) < 0.05 * n,
+        "{name}: {saturated} of {n} pixels saturated"
+    );
+    assert!(
+        (lit as f64) >= 0.5 * n,
+        "{name}: only {lit} of {n} pixels lit"
+    );
+    c
+}
+
+#[test]
+// JPEG textures (baseline), metal-rough with textures, emission, default rig.
+fn wild_damaged_helmet() {
+    wild(
+        "DamagedHelmet/glTF-Binary/DamagedHelmet.glb",
+        "gltf_wild_damaged_helmet",
+    )
+    .assert_within(1.0, 255, 0.05);
+}
+
+#[test]
+// Photometric point and spot lights (1.5 to 180 cd within the lamp's
+// 0.5 m): the viewer exposure keeps them from blowing the frame out.
+fn wild_lights_punctual_lamp() {
+    wild(
+        "LightsPunctualLamp/glTF/LightsPunctualLamp.gltf",
+        "gltf_wild_lamp",
+    )
+    .assert_within(1.0, 255, 0.05);
+}
