@@ -655,16 +655,7 @@ fn chart(points: &[Value], path: &Path, machine: &Value) -> Result<()> {
                 .flat_map(|(k, _)| points.iter().map(move |p| get(p, k) * scale))
                 .fold(1e-9, f64::max)
                 * 1.15;
-            let mut c = ChartBuilder::on(panel)
-                .caption(caption, ("sans-serif", 16))
-                .margin(12)
-                .x_label_area_size(36)
-                .y_label_area_size(52)
-                .build_cartesian_2d(0.0..x_max, 0.0..y_max)?;
-            c.configure_mesh()
-                .x_desc("texels per metre")
-                .label_style(("sans-serif", 12))
-                .draw()?;
+            let mut c = chart_panel(panel, caption, "texels per metre", x_max, y_max)?;
             for (k, color) in lines {
                 let data: Vec<(f64, f64)> = points
                     .iter()
@@ -841,16 +832,7 @@ fn soak_chart(report: &Value, path: &Path) -> Result<()> {
         ]) {
             let data = series(key);
             let y_max = data.iter().map(|p| p.1).fold(1e-9, f64::max) * 1.2;
-            let mut c = ChartBuilder::on(panel)
-                .caption(caption, ("sans-serif", 16))
-                .margin(12)
-                .x_label_area_size(36)
-                .y_label_area_size(52)
-                .build_cartesian_2d(0.0..x_max, 0.0..y_max)?;
-            c.configure_mesh()
-                .x_desc("frame")
-                .label_style(("sans-serif", 12))
-                .draw()?;
+            let mut c = chart_panel(panel, caption, "frame", x_max, y_max)?;
             c.draw_series(LineSeries::new(data, color.stroke_width(2)))?;
         }
         root.present()?;
@@ -884,4 +866,39 @@ fn write_chart_png(path: &Path, size: (u32, u32), pixels: Vec<u8>) -> Result<()>
     )?;
     phong_engine::bake::cache::write_atomic(path, &bytes)
         .with_context(|| format!("writing {}", path.display()))
+}
+
+/// One chart panel: a caption, linear axes from 0 to the maxima, the mesh
+/// with its x label drawn.
+fn chart_panel<'a, 'b>(
+    area: &'a plotters::drawing::DrawingArea<
+        plotters::backend::BitMapBackend<'b>,
+        plotters::coord::Shift,
+    >,
+    caption: &str,
+    x_desc: &str,
+    x_max: f64,
+    y_max: f64,
+) -> Result<
+    plotters::chart::ChartContext<
+        'a,
+        plotters::backend::BitMapBackend<'b>,
+        plotters::coord::cartesian::Cartesian2d<
+            plotters::coord::types::RangedCoordf64,
+            plotters::coord::types::RangedCoordf64,
+        >,
+    >,
+> {
+    use plotters::prelude::*;
+    let mut c = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(52)
+        .build_cartesian_2d(0.0..x_max, 0.0..y_max)?;
+    c.configure_mesh()
+        .x_desc(x_desc)
+        .label_style(("sans-serif", 12))
+        .draw()?;
+    Ok(c)
 }

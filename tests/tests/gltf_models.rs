@@ -16,19 +16,29 @@ fn sample(rel: &str) -> PathBuf {
         .join(rel)
 }
 
-/// Loads a sample, renders it both ways and returns the comparison.
-fn render(rel: &str, name: &str) -> phong_tests::Comparison {
+const W: u32 = 160;
+const H: u32 = 120;
+
+/// A sample loaded and spawned into a GPU scene of W x H, as `phong render
+/// FILE` does (its camera or a framing one, its lights or the default rig).
+fn spawned(rel: &str) -> (phong_engine::gltf::GltfScene, Scene) {
     let path = sample(rel);
     let scene = load_gltf(&path).unwrap_or_else(|e| panic!("{e}"));
-    let (w, h) = (160, 120);
-    let mut s = Scene::new(w, h);
+    let mut s = Scene::new(W, H);
     scene.spawn(
         &mut s.world,
         &SpawnOptions {
-            aspect: w as f64 / h as f64,
+            aspect: W as f64 / H as f64,
             ..Default::default()
         },
     );
+    (scene, s)
+}
+
+/// Loads a sample, renders it both ways and returns the comparison.
+fn render(rel: &str, name: &str) -> phong_tests::Comparison {
+    let (w, h) = (W, H);
+    let (_, mut s) = spawned(rel);
     let c = s.compare(name);
     let covered = c.reference.covered.iter().filter(|&&x| x).count();
     assert!(
@@ -123,17 +133,8 @@ fn texture_settings_test() {
 /// 254 or more), and its lit surfaces not black (at least half the model's
 /// pixels above 8/255 in some channel).
 fn wild(rel: &str, name: &str) -> phong_tests::Comparison {
-    let path = sample(&format!("wild/{rel}"));
-    let scene = load_gltf(&path).unwrap_or_else(|e| panic!("{e}"));
-    let (w, h) = (160, 120);
-    let mut s = Scene::new(w, h);
-    scene.spawn(
-        &mut s.world,
-        &SpawnOptions {
-            aspect: w as f64 / h as f64,
-            ..Default::default()
-        },
-    );
+    let (w, h) = (W, H);
+    let (scene, mut s) = spawned(&format!("wild/{rel}"));
     if let Some(e) = scene.viewer_exposure() {
         s.world
             .resource_mut::<phong_engine::components::SceneSettings>()
