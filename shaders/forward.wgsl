@@ -35,6 +35,8 @@ struct ObjectUniform {
     specular_uv_v: vec4<f32>,
     emission_uv_u: vec4<f32>,
     emission_uv_v: vec4<f32>,
+    ambient_uv_u: vec4<f32>,
+    ambient_uv_v: vec4<f32>,
     lightmap_layers: u32,            // bit g: layer g reaches this object
     atlas_layers: u32,               // bit g: the atlas array has a slice for g
     _pad2: vec2<u32>,
@@ -56,6 +58,11 @@ struct ObjectUniform {
 #ifdef EMISSION_MAP
 @group(1) @binding(3) var emission_sampler: sampler;
 @group(1) @binding(6) var emission_map: texture_2d<f32>;
+#endif
+// The ambient map (an extension: c_a from it instead of the diffuse map).
+#ifdef AMBIENT_MAP
+@group(1) @binding(7) var ambient_sampler: sampler;
+@group(1) @binding(8) var ambient_map: texture_2d<f32>;
 #endif
 
 #ifdef LIGHTMAP
@@ -263,6 +270,15 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
 #ifdef EMISSION_MAP
     tex_e = textureSample(emission_map, emission_sampler, map_uv(object.emission_uv_u, object.emission_uv_v, in.uv0, in.uv1)).rgb;
 #endif
+    // The ambient term's texture: the ambient map (times the vertex
+    // colour) where there is one, else the diffuse map's.
+    var tex_a = tex_d.rgb;
+#ifdef AMBIENT_MAP
+    tex_a = textureSample(ambient_map, ambient_sampler, map_uv(object.ambient_uv_u, object.ambient_uv_v, in.uv0, in.uv1)).rgb;
+#ifdef VERTEX_COLORS
+    tex_a = tex_a * in.color.rgb;
+#endif
+#endif
 
     let alpha = object.alpha * tex_d.a;
 #ifdef ALPHA_MASK
@@ -316,7 +332,7 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
     terms.diffuse = terms.diffuse + lightmap_light(in.lightmap_uv);
 #endif
 
-    let c_a = object.ambient * tex_d.rgb;
+    let c_a = object.ambient * tex_a;
     let c_d = object.diffuse * tex_d.rgb;
     let c_s = object.specular * tex_s.rgb;
     let total = object.emission * tex_e + c_a * lights.ambient + c_d * terms.diffuse + c_s * terms.specular;

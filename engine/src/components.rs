@@ -385,6 +385,11 @@ pub struct PhongMaterial {
     pub specular_map: Option<TextureRef>,
     /// Emission map (modulates emission).
     pub emission_map: Option<TextureRef>,
+    /// Ambient map (rgb modulates c_a in place of the diffuse map; an
+    /// extension of the lecture's model, as MTL's `map_Ka`): lets a glTF
+    /// metal, black in diffuse, show its base colour under ambient light,
+    /// and carries ambient occlusion.
+    pub ambient_map: Option<TextureRef>,
     /// n' = n * specular_map.a when set.
     pub gloss_from_specular_alpha: bool,
     /// Back faces are lit with the flipped normal and not culled.
@@ -404,6 +409,7 @@ impl Default for PhongMaterial {
             diffuse_map: None,
             specular_map: None,
             emission_map: None,
+            ambient_map: None,
             gloss_from_specular_alpha: false,
             two_sided: false,
         }

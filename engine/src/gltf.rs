@@ -345,6 +345,10 @@ impl SpawnedGltf {
     }
 }
 
+/// The share of the lights' illuminance a viewer adds as scene ambient for
+/// files with their own lights ([`GltfScene::viewer_ambient`]).
+pub const VIEWER_AMBIENT_SHARE: f32 = 0.05;
+
 /// Vertical field of view of the default camera, radians (45 degrees).
 pub const DEFAULT_FOV_Y: f64 = std::f64::consts::FRAC_PI_4;
 /// Scene ambient set with the default light rig.
@@ -376,6 +380,32 @@ impl GltfScene {
     /// surface is that far from it), and exposure `= 1 / E`, clamped to
     /// `[1e-6, 1e6]`; 1 when `E` is 0.
     pub fn viewer_exposure(&self) -> Option<f32> {
+        self.viewer_illuminance().map(|e| {
+            if e > 0.0 && e.is_finite() {
+                (1.0 / e).clamp(1e-6, 1e6) as f32
+            } else {
+                1.0
+            }
+        })
+    }
+
+    /// The scene ambient a viewer adds for this file's own lights (`None`
+    /// when it has none: the default rig sets its own): [`VIEWER_AMBIENT_SHARE`]
+    /// of the illuminance `E` of [`Self::viewer_exposure`], so surfaces the
+    /// lamps do not reach, and metals (whose diffuse is 0), show their base
+    /// colour dimly instead of black, as an environment would light them.
+    pub fn viewer_ambient(&self) -> Option<f32> {
+        self.viewer_illuminance().map(|e| {
+            if e.is_finite() {
+                (VIEWER_AMBIENT_SHARE as f64 * e) as f32
+            } else {
+                0.0
+            }
+        })
+    }
+
+    /// `E` of [`Self::viewer_exposure`].
+    fn viewer_illuminance(&self) -> Option<f64> {
         let lights: Vec<(&GltfNode, &GltfLight)> = self
             .nodes
             .iter()
@@ -404,11 +434,7 @@ impl GltfScene {
                 }
             };
         }
-        Some(if e > 0.0 && e.is_finite() {
-            (1.0 / e).clamp(1e-6, 1e6) as f32
-        } else {
-            1.0
-        })
+        Some(e)
     }
 
     /// Spawns one entity per node (`Transform`, `Name`, `ChildOf` to its
@@ -1350,11 +1376,27 @@ impl<'a> Loader<'a> {
         srgb: bool,
         at: &str,
     ) -> Result<TextureRef, GltfError> {
-        let tex = info.texture();
+        self.texture_ref_parts(
+            info.texture(),
+            info.tex_coord(),
+            info.texture_transform(),
+            srgb,
+            at,
+        )
+    }
+
+    fn texture_ref_parts(
+        &mut self,
+        tex: gltf::texture::Texture<'_>,
+        tex_coord: u32,
+        texture_transform: Option<gltf::texture::TextureTransform<'_>>,
+        srgb: bool,
+        at: &str,
+    ) -> Result<TextureRef, GltfError> {
         let at = format!("{at} (texture {})", tex.index());
         let mut transform = UvTransform::default();
-        let mut set = info.tex_coord();
-        if let Some(t) = info.texture_transform() {
+        let mut set = tex_coord;
+        if let Some(t) = texture_transform {
             let (o, r, s) = (t.offset(), t.rotation(), t.scale());
             if !o.iter().chain(&s).chain([&r]).all(|x| x.is_finite()) {
                 return Err(self.invalid(
@@ -1510,25 +1552,78 @@ impl<'a> Loader<'a> {
             out.diffuse = base * (1.0 - metallic);
             out.specular = dielectric.lerp(base, metallic);
             out.shininess = roughness_to_shininess(roughness);
-            if let Some(info) = pbr.metallic_roughness_texture() {
-                let mr =
-                    self.texture_ref(&info, false, &format!("{pat}.metallicRoughnessTexture"))?;
-                if spec_maps {
-                    log::warn!(
-                        "{}: {pat}.metallicRoughnessTexture: ignored (KHR_materials_specular textures take the specular map)",
-                        self.file
-                    );
-                } else {
-                    let (map, n_max, mean_metallic) =
-                        bake_metallic_roughness(&mr, base, dielectric, metallic, roughness);
-                    out.specular = Vec3::ONE;
-                    out.shininess = n_max;
-                    out.gloss_from_specular_alpha = true;
-                    out.specular_map = Some(map);
-                    out.diffuse = base * (1.0 - mean_metallic);
+            // Metals keep their base colour under ambient light (the
+            // diffuse colour of a metal is 0; docs/gltf.md).
+            out.ambient = base;
+            let mut mr = match pbr.metallic_roughness_texture() {
+                Some(info) => Some(self.texture_ref(
+                    &info,
+                    false,
+                    &format!("{pat}.metallicRoughnessTexture"),
+                )?),
+                None => None,
+            };
+            if spec_maps && mr.is_some() {
+                log::warn!(
+                    "{}: {pat}.metallicRoughnessTexture: ignored (KHR_materials_specular textures take the specular map)",
+                    self.file
+                );
+                mr = None;
+            }
+            let occlusion = match mat.occlusion_texture() {
+                Some(o) => {
+                    let strength =
+                        self.unit(&format!("{at}.occlusionTexture.strength"), o.strength())?;
+                    let t = self.texture_ref_parts(
+                        o.texture(),
+                        o.tex_coord(),
+                        None,
+                        false,
+                        &format!("{at}.occlusionTexture"),
+                    )?;
+                    Some((t, strength))
+                }
+                None => None,
+            };
+            // (Unlit materials show the base colour as is: nothing to bake.)
+            if !spec_maps && !mat.unlit() && (mr.is_some() || occlusion.is_some()) {
+                let inputs = MetalRoughInputs {
+                    base_texture: out.diffuse_map.as_ref(),
+                    base,
+                    dielectric,
+                    metallic,
+                    roughness,
+                    metallic_roughness: mr.as_ref(),
+                    occlusion: occlusion.as_ref().map(|(t, s)| (t, *s)),
+                };
+                match bake_metal_rough(&inputs) {
+                    Ok(maps) => {
+                        out.diffuse_map = Some(maps.diffuse);
+                        out.specular_map = Some(maps.specular);
+                        out.ambient_map = Some(maps.ambient);
+                        out.gloss_from_specular_alpha = true;
+                        out.shininess = maps.n_max;
+                        out.diffuse = Vec3::ONE;
+                        out.specular = Vec3::ONE;
+                        out.ambient = Vec3::ONE;
+                    }
+                    Err(why) => {
+                        log::warn!(
+                            "{}: {pat}: {why}; metallic and roughness use the texture's mean, occlusion is ignored",
+                            self.file
+                        );
+                        if let Some(mr) = &mr {
+                            let (map, n_max, mean_metallic) =
+                                bake_metallic_roughness(mr, base, dielectric, metallic, roughness);
+                            out.specular = Vec3::ONE;
+                            out.shininess = n_max;
+                            out.gloss_from_specular_alpha = true;
+                            out.specular_map = Some(map);
+                            out.diffuse = base * (1.0 - mean_metallic);
+                        }
+                    }
                 }
             }
-            out.ambient = out.diffuse;
         }
         if mat.unlit() {
             // KHR_materials_unlit: the base colour shown as is. A Phong
@@ -2172,6 +2267,182 @@ pub fn roughness_to_shininess(r: f32) -> f32 {
     (n as f32).clamp(SHININESS_RANGE.0, SHININESS_RANGE.1)
 }
 
+/// What [`bake_metal_rough`] combines.
+struct MetalRoughInputs<'a> {
+    /// `baseColorTexture` (sRGB), if any.
+    base_texture: Option<&'a TextureRef>,
+    /// `baseColorFactor.rgb`.
+    base: Vec3,
+    /// F0 of dielectrics.
+    dielectric: Vec3,
+    /// `metallicFactor`.
+    metallic: f32,
+    /// `roughnessFactor`.
+    roughness: f32,
+    /// `metallicRoughnessTexture` (linear; G roughness, B metallic).
+    metallic_roughness: Option<&'a TextureRef>,
+    /// `occlusionTexture` (linear, R) and its strength.
+    occlusion: Option<(&'a TextureRef, f32)>,
+}
+
+/// The three Phong maps of a metal-rough material, per texel.
+struct MetalRoughMaps {
+    /// sRGB: `base (1 - m)`, alpha = base alpha.
+    diffuse: TextureRef,
+    /// sRGB: `mix(F0, base, m)`, alpha (linear) = `n(r) / n_max`.
+    specular: TextureRef,
+    /// sRGB: `base * ao`.
+    ambient: TextureRef,
+    /// The material's shininess (with `gloss_from_specular_alpha`).
+    n_max: f32,
+}
+
+/// Bilinear sample of 8-bit texels at `uv` (repeat wrap), channels 0..1
+/// (no colour decoding).
+fn sample_rgba8(t: &TextureData, uv: Vec2) -> [f32; 4] {
+    let (w, h) = (t.width as i64, t.height as i64);
+    let x = uv.x * t.width as f32 - 0.5;
+    let y = uv.y * t.height as f32 - 0.5;
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = (x - x0, y - y0);
+    let texel = |i: i64, j: i64| {
+        let (i, j) = (i.rem_euclid(w) as usize, j.rem_euclid(h) as usize);
+        let k = 4 * (j * t.width as usize + i);
+        [0, 1, 2, 3].map(|c| t.rgba8[k + c] as f32 / 255.0)
+    };
+    let (x0, y0) = (x0 as i64, y0 as i64);
+    let (a, b, c, d) = (
+        texel(x0, y0),
+        texel(x0 + 1, y0),
+        texel(x0, y0 + 1),
+        texel(x0 + 1, y0 + 1),
+    );
+    [0, 1, 2, 3].map(|k| {
+        let top = a[k] + (b[k] - a[k]) * fx;
+        let bottom = c[k] + (d[k] - c[k]) * fx;
+        top + (bottom - top) * fy
+    })
+}
+
+/// Derives the diffuse, specular and ambient maps of a metal-rough material
+/// per texel (docs/gltf.md, "Metals"), on the grid of the base colour
+/// texture (else the metallic-roughness texture, else the occlusion
+/// texture); the other textures are sampled bilinearly at its texel centres.
+/// All the textures must read the same UV set with the same transform (the
+/// baked maps replace them in one slot layout); otherwise `Err` says why.
+fn bake_metal_rough(i: &MetalRoughInputs<'_>) -> Result<MetalRoughMaps, String> {
+    let grid = i
+        .base_texture
+        .or(i.metallic_roughness)
+        .or(i.occlusion.map(|(t, _)| t))
+        .ok_or("no texture to bake")?;
+    for (name, t) in [
+        ("metallicRoughnessTexture", i.metallic_roughness),
+        ("occlusionTexture", i.occlusion.map(|(t, _)| t)),
+    ] {
+        if let Some(t) = t
+            && (t.uv_set != grid.uv_set || t.transform != grid.transform)
+        {
+            return Err(format!(
+                "{name} reads another UV set or transform than the base colour texture, so they cannot be combined per texel"
+            ));
+        }
+    }
+    let (w, h) = (grid.data.width, grid.data.height);
+    let same = |t: &TextureRef| t.data.width == w && t.data.height == h;
+    let at = |t: &TextureRef, k: usize, uv: Vec2| -> [f32; 4] {
+        if same(t) {
+            [0, 1, 2, 3].map(|c| t.data.rgba8[4 * k + c] as f32 / 255.0)
+        } else {
+            sample_rgba8(&t.data, uv)
+        }
+    };
+    let to_linear: Vec<f32> = (0..256)
+        .map(|c| texture::srgb_to_linear(c as f64 / 255.0) as f32)
+        .collect();
+    let decode = |v: f32| {
+        // Exact for the grid's own texels (v = c / 255), interpolated in
+        // between.
+        let x = v.clamp(0.0, 1.0) * 255.0;
+        let (lo, f) = (x.floor() as usize, x.fract());
+        let hi = (lo + 1).min(255);
+        to_linear[lo] + (to_linear[hi] - to_linear[lo]) * f
+    };
+    let encode = |v: f32| texture::linear_to_srgb8(v.clamp(0.0, 1.0) as f64);
+    let n = (w * h) as usize;
+    let mut shininess = Vec::with_capacity(n);
+    let mut texels = Vec::with_capacity(n);
+    for k in 0..n {
+        let uv = Vec2::new(
+            ((k % w as usize) as f32 + 0.5) / w as f32,
+            ((k / w as usize) as f32 + 0.5) / h as f32,
+        );
+        let (base, alpha) = match i.base_texture {
+            Some(t) => {
+                let s = at(t, k, uv);
+                (
+                    i.base * Vec3::new(decode(s[0]), decode(s[1]), decode(s[2])),
+                    s[3],
+                )
+            }
+            None => (i.base, 1.0),
+        };
+        let (rough, metal) = match i.metallic_roughness {
+            Some(t) => {
+                let s = at(t, k, uv);
+                (i.roughness * s[1], i.metallic * s[2])
+            }
+            None => (i.roughness, i.metallic),
+        };
+        let ao = match i.occlusion {
+            Some((t, strength)) => 1.0 + strength * (at(t, k, uv)[0] - 1.0),
+            None => 1.0,
+        };
+        shininess.push(roughness_to_shininess(rough));
+        texels.push((base, alpha, metal, ao));
+    }
+    let n_max = shininess.iter().copied().fold(SHININESS_RANGE.0, f32::max);
+    let mut diffuse = Vec::with_capacity(4 * n);
+    let mut specular = Vec::with_capacity(4 * n);
+    let mut ambient = Vec::with_capacity(4 * n);
+    for ((base, alpha, metal, ao), nt) in texels.into_iter().zip(shininess) {
+        let d = base * (1.0 - metal);
+        let s = i.dielectric.lerp(base, metal);
+        let a = base * ao;
+        diffuse.extend_from_slice(&[
+            encode(d.x),
+            encode(d.y),
+            encode(d.z),
+            (alpha * 255.0).round() as u8,
+        ]);
+        specular.extend_from_slice(&[
+            encode(s.x),
+            encode(s.y),
+            encode(s.z),
+            (nt / n_max * 255.0).round() as u8,
+        ]);
+        ambient.extend_from_slice(&[encode(a.x), encode(a.y), encode(a.z), 255]);
+    }
+    let map = |rgba8: Vec<u8>, what: &str| TextureRef {
+        data: Arc::new(TextureData {
+            label: format!("{} ({what})", grid.data.label),
+            width: w,
+            height: h,
+            rgba8,
+        }),
+        uv_set: grid.uv_set,
+        transform: grid.transform,
+        srgb: true,
+        sampler: grid.sampler,
+    };
+    Ok(MetalRoughMaps {
+        diffuse: map(diffuse, "metal-rough diffuse"),
+        specular: map(specular, "metal-rough specular"),
+        ambient: map(ambient, "metal-rough ambient"),
+        n_max,
+    })
+}
+
 /// Bakes a metallic-roughness texture (G = roughness, B = metallic, linear)
 /// into a linear specular map: rgb = `mix(dielectric, base, metallic)`,
 /// alpha = `n(roughness) / n_max`. Returns the map, `n_max` (the material's
@@ -2778,21 +3049,28 @@ mod tests {
         for i in 5..=7 {
             assert!(material_of(&scene, i).emission_map.as_ref().unwrap().srgb);
         }
-        // Metallic-roughness textures (9-11): linear data, baked into a
-        // linear specular map with shininess in alpha.
+        // Metallic-roughness textures (9-11): linear data, combined per
+        // texel into diffuse, specular (shininess in alpha) and ambient maps.
         for i in 9..=11 {
             let m = material_of(&scene, i);
-            let map = m.specular_map.as_ref().unwrap();
-            assert!(!map.srgb, "material {i}");
+            assert!(
+                m.specular_map.is_some() && m.ambient_map.is_some(),
+                "material {i}"
+            );
             assert!(m.gloss_from_specular_alpha);
+            assert_eq!(
+                (m.diffuse, m.specular, m.ambient),
+                (Vec3::ONE, Vec3::ONE, Vec3::ONE)
+            );
         }
         // 0_136_255.png: roughness 136/255, metallic 1 -> specular = base
-        // colour (white), no diffuse.
+        // colour (white), no diffuse, ambient = base colour.
         let m = material_of(&scene, 9);
-        let t = &m.specular_map.as_ref().unwrap().data.rgba8;
-        assert_eq!(&t[..4], &[255, 255, 255, 255]);
+        let texel = |map: &Option<TextureRef>| map.as_ref().unwrap().data.rgba8[..4].to_vec();
+        assert_eq!(texel(&m.specular_map), [255, 255, 255, 255]);
+        assert_eq!(texel(&m.diffuse_map)[..3], [0, 0, 0]);
+        assert_eq!(texel(&m.ambient_map), [255, 255, 255, 255]);
         assert!((m.shininess - roughness_to_shininess(136.0 / 255.0)).abs() < 1e-3);
-        assert_eq!(m.diffuse, Vec3::ZERO);
         // Mask + double-sided.
         let m = material_of(&scene, 12);
         assert!(m.two_sided);
@@ -3074,7 +3352,8 @@ mod tests {
         let m = &scene.nodes[0].primitives[0].material;
         let base = Vec3::new(0.8, 0.4, 0.2);
         assert!((m.diffuse - base * 0.75).length() < 1e-6);
-        assert_eq!(m.ambient, m.diffuse);
+        // Ambient: the base colour, so metals show under ambient light.
+        assert_eq!(m.ambient, base);
         assert!((m.specular - Vec3::splat(0.04).lerp(base, 0.25)).length() < 1e-6);
         assert_eq!(m.shininess, 7.5); // (2 / 0.25^2 - 2) / 4
         assert_eq!(m.alpha, 0.5);
@@ -3083,6 +3362,63 @@ mod tests {
         assert_eq!(m.emission, Vec3::new(4.0, 2.0, 0.0));
         assert_eq!(roughness_to_shininess(1.0), 1.0);
         assert_eq!(roughness_to_shininess(0.0), 512.0);
+    }
+
+    #[test]
+    fn metal_rough_maps_are_derived_per_texel() {
+        let tex = |w: u32, texels: &[[u8; 4]], srgb: bool| TextureRef {
+            data: Arc::new(TextureData {
+                label: "t".into(),
+                width: w,
+                height: texels.len() as u32 / w,
+                rgba8: texels.concat(),
+            }),
+            srgb,
+            ..TextureRef::srgb(Arc::new(TextureData {
+                label: String::new(),
+                width: 1,
+                height: 1,
+                rgba8: vec![255; 4],
+            }))
+        };
+        // Two texels: a red dielectric and a green metal, half occluded.
+        let base = tex(2, &[[255, 0, 0, 255], [0, 255, 0, 128]], true);
+        let mr = tex(2, &[[0, 255, 0, 255], [0, 0, 255, 255]], false);
+        let ao = tex(2, &[[255, 0, 0, 255], [128, 0, 0, 255]], false);
+        let inputs = MetalRoughInputs {
+            base_texture: Some(&base),
+            base: Vec3::ONE,
+            dielectric: Vec3::splat(0.04),
+            metallic: 1.0,
+            roughness: 1.0,
+            metallic_roughness: Some(&mr),
+            occlusion: Some((&ao, 1.0)),
+        };
+        let maps = bake_metal_rough(&inputs).unwrap();
+        let px = |t: &TextureRef, k: usize| t.data.rgba8[4 * k..4 * k + 4].to_vec();
+        let s = |v: f64| texture::linear_to_srgb8(v);
+        // Texel 0: m = 0, r = 1: diffuse = base, specular = F0, ambient = base.
+        assert_eq!(px(&maps.diffuse, 0), [255, 0, 0, 255]);
+        assert_eq!(px(&maps.specular, 0)[..3], [s(0.04); 3]);
+        assert_eq!(px(&maps.ambient, 0), [255, 0, 0, 255]);
+        // Texel 1: m = 1, r = 0: no diffuse, specular = base, ambient =
+        // base * ao (128/255), alpha kept, gloss = 1 (the sharpest texel).
+        assert_eq!(px(&maps.diffuse, 1), [0, 0, 0, 128]);
+        assert_eq!(px(&maps.specular, 1), [0, 255, 0, 255]);
+        assert_eq!(px(&maps.ambient, 1)[..3], [0, s(128.0 / 255.0), 0]);
+        assert_eq!(maps.n_max, roughness_to_shininess(0.0));
+        assert_eq!(
+            px(&maps.specular, 0)[3],
+            (roughness_to_shininess(1.0) / maps.n_max * 255.0).round() as u8
+        );
+        // Another UV set cannot be combined per texel.
+        let mut other = mr.clone();
+        other.uv_set = 1;
+        let inputs = MetalRoughInputs {
+            metallic_roughness: Some(&other),
+            ..inputs
+        };
+        assert!(bake_metal_rough(&inputs).is_err());
     }
 
     #[test]

@@ -322,6 +322,10 @@ pub struct ObjectUniform {
     pub emission_uv_u: [f32; 4],
     /// Emission map UV transform row 1.
     pub emission_uv_v: [f32; 4],
+    /// Ambient map UV transform row 0 (w = UV set).
+    pub ambient_uv_u: [f32; 4],
+    /// Ambient map UV transform row 1.
+    pub ambient_uv_v: [f32; 4],
     /// Bit g: lightmap layer g reaches this object.
     pub lightmap_layers: u32,
     /// Bit g: the object's atlas has an array slice for layer g.
@@ -371,6 +375,7 @@ impl ObjectUniform {
         let (du, dv) = uv_rows(&m.diffuse_map);
         let (su, sv) = uv_rows(&m.specular_map);
         let (eu, ev) = uv_rows(&m.emission_map);
+        let (au, av) = uv_rows(&m.ambient_map);
         Self {
             world_from_local,
             normal_from_local,
@@ -391,6 +396,8 @@ impl ObjectUniform {
             specular_uv_v: sv,
             emission_uv_u: eu,
             emission_uv_v: ev,
+            ambient_uv_u: au,
+            ambient_uv_v: av,
             lightmap_layers: 0,
             atlas_layers: 0,
             _pad2: [0; 2],
@@ -418,6 +425,7 @@ pub fn shader_key(material: &PhongMaterial, mesh: &MeshData, method: ShadingMeth
         method,
         diffuse_map: material.diffuse_map.is_some(),
         specular_map: material.specular_map.is_some(),
+        ambient_map: material.ambient_map.is_some(),
         emission_map: material.emission_map.is_some(),
         vertex_colors: mesh.colors.is_some(),
         gloss_from_specular_alpha: material.gloss_from_specular_alpha
@@ -460,7 +468,7 @@ struct GpuObject {
     atlas: Option<(u32, u32)>,
     mirrored: bool,
     /// Per slot: the texture key and the sampler settings.
-    textures: [Option<SlotBinding>; 3],
+    textures: [Option<SlotBinding>; 4],
     /// Camera-relative bounding sphere centre and radius.
     sphere: (DVec3, f64),
     /// View-space depth of the centre (for back-to-front sorting).
@@ -615,13 +623,16 @@ impl Renderer {
                 entries: &[
                     uniform_entry(0, vf),
                     // 1, 2, 3: diffuse, specular and emission samplers;
-                    // 4, 5, 6: the three maps.
+                    // 4, 5, 6: the three maps; 7, 8: the ambient map's
+                    // sampler and map.
                     sampler_entry(1),
                     sampler_entry(2),
                     sampler_entry(3),
                     tex_entry(4),
                     tex_entry(5),
                     tex_entry(6),
+                    sampler_entry(7),
+                    tex_entry(8),
                 ],
             });
             let lightmap_layout =
@@ -1055,7 +1066,7 @@ impl Renderer {
     fn bind_object(
         &self,
         uniform: &wgpu::Buffer,
-        textures: &[Option<SlotBinding>; 3],
+        textures: &[Option<SlotBinding>; 4],
     ) -> wgpu::BindGroup {
         let view = |slot: usize| {
             textures[slot]
@@ -1100,6 +1111,14 @@ impl Renderer {
                         binding: 6,
                         resource: wgpu::BindingResource::TextureView(view(2)),
                     },
+                    wgpu::BindGroupEntry {
+                        binding: 7,
+                        resource: sampler(3),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 8,
+                        resource: wgpu::BindingResource::TextureView(view(3)),
+                    },
                 ],
             })
     }
@@ -1134,6 +1153,7 @@ impl Renderer {
             slot(&material.diffuse_map),
             slot(&material.specular_map),
             slot(&material.emission_map),
+            slot(&material.ambient_map),
         ];
         let mut key = shader_key(material, drawn, method);
         let layers = lightmap.map(|(l, atlas_layers)| l.layer_mask & atlas_layers);

@@ -279,7 +279,10 @@ fn tiles_uv1(m: &PhongMaterial) -> bool {
             t.uv_set == 1 && t.transform != crate::components::UvTransform::default()
         })
     };
-    tiles(&m.diffuse_map) || tiles(&m.specular_map) || tiles(&m.emission_map)
+    tiles(&m.diffuse_map)
+        || tiles(&m.specular_map)
+        || tiles(&m.emission_map)
+        || tiles(&m.ambient_map)
 }
 
 fn hash_light(l: &Light, g: &GlobalTransform) -> [u8; 32] {

@@ -729,12 +729,17 @@ struct PMat {
     diffuse: Option<SlotTex>,
     specular: Option<SlotTex>,
     emissive: Option<SlotTex>,
+    /// The ambient map (c_a from it instead of the diffuse map).
+    ambient: Option<SlotTex>,
     gloss_from_specular_alpha: bool,
 }
 
 impl PMat {
     fn textured(&self) -> bool {
-        self.diffuse.is_some() || self.specular.is_some() || self.emissive.is_some()
+        self.diffuse.is_some()
+            || self.specular.is_some()
+            || self.emissive.is_some()
+            || self.ambient.is_some()
     }
 }
 
@@ -1034,6 +1039,7 @@ impl Obj {
             diffuse: textures.slot(&material.diffuse_map),
             specular: textures.slot(&material.specular_map),
             emissive: textures.slot(&material.emission_map),
+            ambient: textures.slot(&material.ambient_map),
             gloss_from_specular_alpha: material.gloss_from_specular_alpha,
         };
         Obj {
@@ -1113,6 +1119,10 @@ impl Obj {
         }
         let tex_s = self.sample(&m.specular, t, &bs);
         let tex_e = self.sample(&m.emissive, t, &bs);
+        let tex_a = match &m.ambient {
+            Some(_) => self.sample(&m.ambient, t, &bs).truncate() * vcol.truncate(),
+            None => tex_d.truncate(),
+        };
         let [i0, i1, i2] = t.idx.map(|i| i as usize);
         let p = self.pos[i0] * b.x + self.pos[i1] * b.y + self.pos[i2] * b.z;
         let v = match ortho_v {
@@ -1138,7 +1148,7 @@ impl Obj {
             p,
             n,
             v,
-            c_a: m.c_a * tex_d.truncate(),
+            c_a: m.c_a * tex_a,
             c_d: m.c_d * tex_d.truncate(),
             c_s: m.c_s * tex_s.truncate(),
             emission: m.emission * tex_e.truncate(),

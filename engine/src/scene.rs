@@ -121,7 +121,8 @@ pub enum SceneError {
         file: String,
         /// The material name.
         material: String,
-        /// The slot: `diffuse_map`, `specular_map` or `emission_map`.
+        /// The slot: `diffuse_map`, `specular_map`, `emission_map` or
+        /// `ambient_map`.
         field: &'static str,
         /// The texture path as written in the scene file.
         path: String,
@@ -895,6 +896,7 @@ struct MaterialDef {
     diffuse_map: Option<MapDef>,
     specular_map: Option<MapDef>,
     emission_map: Option<MapDef>,
+    ambient_map: Option<MapDef>,
     gloss_from_specular_alpha: bool,
     two_sided: bool,
 }
@@ -913,6 +915,7 @@ impl Default for MaterialDef {
             diffuse_map: None,
             specular_map: None,
             emission_map: None,
+            ambient_map: None,
             gloss_from_specular_alpha: d.gloss_from_specular_alpha,
             two_sided: d.two_sided,
         }
@@ -1746,6 +1749,7 @@ impl Builder<'_> {
                 match spec.field {
                     "diffuse_map" => material.diffuse_map = tex,
                     "specular_map" => material.specular_map = tex,
+                    "ambient_map" => material.ambient_map = tex,
                     _ => material.emission_map = tex,
                 }
             }
@@ -2255,6 +2259,7 @@ impl Builder<'_> {
             ("diffuse_map", &m.diffuse_map),
             ("specular_map", &m.specular_map),
             ("emission_map", &m.emission_map),
+            ("ambient_map", &m.ambient_map),
         ] {
             if let Some(map) = map {
                 maps.push(at.map(field, map)?);
@@ -2272,6 +2277,7 @@ impl Builder<'_> {
                 diffuse_map: None,
                 specular_map: None,
                 emission_map: None,
+                ambient_map: None,
                 gloss_from_specular_alpha: m.gloss_from_specular_alpha,
                 two_sided: m.two_sided,
             },

@@ -36,6 +36,8 @@ pub struct ShaderKey {
     pub specular_map: bool,
     /// Sample the emission map.
     pub emission_map: bool,
+    /// Sample the ambient map (c_a from it instead of the diffuse map).
+    pub ambient_map: bool,
     /// Read per-vertex colours.
     pub vertex_colors: bool,
     /// Shininess scaled by the specular map's alpha.
@@ -69,6 +71,7 @@ impl ShaderKey {
             (self.diffuse_map, "DIFFUSE_MAP"),
             (self.specular_map, "SPECULAR_MAP"),
             (self.emission_map, "EMISSION_MAP"),
+            (self.ambient_map, "AMBIENT_MAP"),
             (self.vertex_colors, "VERTEX_COLORS"),
             (self.gloss_from_specular_alpha, "GLOSS_FROM_SPECULAR_ALPHA"),
             (self.alpha_mask, "ALPHA_MASK"),
@@ -112,7 +115,7 @@ impl ShaderKey {
     }
 
     fn material_flags() -> impl Iterator<Item = ShaderKey> {
-        (0u32..256).filter_map(|bits| {
+        (0u32..512).filter_map(|bits| {
             let b = |i: u32| bits & (1 << i) != 0;
             let key = ShaderKey {
                 diffuse_map: b(0),
@@ -123,6 +126,7 @@ impl ShaderKey {
                 alpha_mask: b(5),
                 alpha_blend: b(6),
                 two_sided: b(7),
+                ambient_map: b(8),
                 lightmap: None,
                 method: ShadingMethod::Phong,
             };
@@ -441,6 +445,8 @@ mod tests {
                 specular_uv_v,
                 emission_uv_u,
                 emission_uv_v,
+                ambient_uv_u,
+                ambient_uv_v,
                 lightmap_layers,
                 atlas_layers,
                 _pad2,

@@ -391,13 +391,15 @@ fn render(
                     ..Default::default()
                 },
             );
-            if exposure.is_none()
-                && let Some(e) = gltf.viewer_exposure()
-            {
-                world.resource_mut::<SceneSettings>().exposure = e;
-                eprintln!(
-                    "exposure: {e:.3e} for the file's own lights (rule in docs/gltf.md; --exposure overrides)"
-                );
+            if let (Some(e), Some(a)) = (gltf.viewer_exposure(), gltf.viewer_ambient()) {
+                let mut settings = world.resource_mut::<SceneSettings>();
+                settings.ambient = glam::Vec3::splat(a);
+                if exposure.is_none() {
+                    settings.exposure = e;
+                    eprintln!(
+                        "exposure: {e:.3e}, ambient {a:.3e} for the file's own lights (rules in docs/gltf.md; --exposure overrides)"
+                    );
+                }
             }
         }
     }

@@ -135,10 +135,12 @@ fn texture_settings_test() {
 fn wild(rel: &str, name: &str) -> phong_tests::Comparison {
     let (w, h) = (W, H);
     let (scene, mut s) = spawned(&format!("wild/{rel}"));
-    if let Some(e) = scene.viewer_exposure() {
-        s.world
-            .resource_mut::<phong_engine::components::SceneSettings>()
-            .exposure = e;
+    if let (Some(e), Some(a)) = (scene.viewer_exposure(), scene.viewer_ambient()) {
+        let mut settings = s
+            .world
+            .resource_mut::<phong_engine::components::SceneSettings>();
+        settings.exposure = e;
+        settings.ambient = glam::Vec3::splat(a);
     }
     let c = s.compare(name);
     let covered: Vec<&[u8]> = c
@@ -198,4 +200,12 @@ fn wild_lights_punctual_lamp() {
         "gltf_wild_lamp",
     )
     .assert_within(1.0, 255, 0.05);
+}
+
+#[test]
+// A fully metallic cube (metallicFactor absent means 1) under the default
+// rig: black in diffuse, it shows its base colour texture through the
+// ambient response and its highlights; the emissive logo reads TEXCOORD_1.
+fn wild_multi_uv_test() {
+    wild("MultiUVTest/glTF/MultiUVTest.gltf", "gltf_wild_multi_uv").assert_within(1.0, 255, 0.05);
 }

@@ -126,6 +126,42 @@ fn emission_map() {
 }
 
 #[test]
+fn ambient_map_replaces_the_diffuse_map_in_the_ambient_term() {
+    let mut m = base();
+    m.diffuse_map = Some(tex(1));
+    m.ambient_map = Some(tex(6));
+    check("ambient_map", m.clone(), false);
+    // The term it feeds: with the lights' diffuse and specular gone (a
+    // glTF metal seen under ambient light only), the frame is
+    // c_a * tex_a * A, the ambient map's picture, not the diffuse map's.
+    let mut metal = m.clone();
+    metal.diffuse = Vec3::ZERO;
+    metal.specular = Vec3::ZERO;
+    let mut a = scene(metal.clone());
+    let with_map = a.compare("ambient_map_only");
+    with_map.assert_core_tolerances();
+    metal.ambient_map = None;
+    let without = scene(metal).reference();
+    let differ = with_map
+        .reference
+        .color
+        .iter()
+        .zip(&without.color)
+        .filter(|(x, y)| (x[0] - y[0]).abs() > 2.0 / 255.0)
+        .count();
+    assert!(
+        differ > 100,
+        "the ambient map changes the ambient term ({differ} px differ)"
+    );
+    let lit = with_map
+        .gpu
+        .chunks(4)
+        .filter(|p| p[..3].iter().any(|&v| v > 8))
+        .count();
+    assert!(lit > 100, "ambient light shows a diffuse-black material");
+}
+
+#[test]
 fn linear_texture_and_uv_transform() {
     let mut m = base();
     let mut t = tex(4);
