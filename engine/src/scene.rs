@@ -3709,6 +3709,24 @@ mod tests {
     }
 
     #[test]
+    fn ambient_maps_load_into_their_slot() {
+        let file = scenes_dir().join("virtual.ron");
+        let text = "Scene(materials: { \"m\": (ambient_map: (path: \"../textures/bricks_diffuse.png\", uv_set: 1)) })";
+        let s = parse_scene_str(text, &file).unwrap();
+        let m = &s.materials[0].material;
+        let a = m.ambient_map.as_ref().expect("ambient map");
+        assert_eq!(a.uv_set, 1);
+        assert!(m.diffuse_map.is_none() && m.emission_map.is_none());
+        let e = parse_scene_str(
+            "Scene(materials: { \"m\": (ambient_map: (path: \"no_such.png\")) })",
+            &file,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("ambient_map.path = \"no_such.png\""), "{e}");
+    }
+
+    #[test]
     fn failed_load_leaves_the_world_unchanged() {
         let dir = temp_dir("failed_load");
         let path = dir.join("broken.ron");
