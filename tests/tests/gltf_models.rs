@@ -79,7 +79,7 @@ fn specular_test() {
 }
 
 #[test]
-// Measured: mean 0.004/255, max 2/255, FLIP 0.0002.
+// Measured: mean 0.003/255, max 2/255, FLIP 0.0002.
 fn texture_encoding_test() {
     render(
         "TextureEncodingTest/glTF/TextureEncodingTest.gltf",
