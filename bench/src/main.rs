@@ -617,24 +617,14 @@ type Panel<'a> = (&'a str, Vec<(&'a str, plotters::style::RGBColor)>, f64);
 /// 8-bit codes), bake time, memory.
 fn chart(points: &[Value], path: &Path, machine: &Value) -> Result<()> {
     use plotters::prelude::*;
-    chart_setup(path)?;
     let get = |p: &Value, k: &str| p[k].as_f64().unwrap_or(0.0);
     let xs: Vec<f64> = points.iter().map(|p| get(p, "texels_per_metre")).collect();
     let x_max = xs.iter().copied().fold(1.0, f64::max) * 1.05;
-    let (w, h) = (1200u32, 420u32);
-    let mut pixels = vec![0u8; (w * h * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let (title, body) = root.split_vertically(40);
-        title.draw(&Text::new(
-            format!(
-                "Corridor lightmaps: texel density vs error, bake time, memory ({})",
-                machine["summary"].as_str().unwrap_or_default()
-            ),
-            (10, 12),
-            ("sans-serif", 16).into_font(),
-        ))?;
+    let title = format!(
+        "Corridor lightmaps: texel density vs error, bake time, memory ({})",
+        machine["summary"].as_str().unwrap_or_default()
+    );
+    draw_chart(path, (1200, 420), &title, |body| {
         let panels = body.split_evenly((1, 3));
         let series: [Panel; 3] = [
             (
@@ -674,9 +664,8 @@ fn chart(points: &[Value], path: &Path, machine: &Value) -> Result<()> {
                 .label_font(("sans-serif", 12))
                 .draw()?;
         }
-        root.present()?;
-    }
-    write_chart_png(path, (w, h), pixels)
+        Ok(())
+    })
 }
 
 /// `soak`: the corridor baked, its `hall_b` lamps flickering (the scene's
@@ -793,7 +782,6 @@ fn bench_soak(ctx: &GpuContext, scene: &Path, args: &SoakArgs) -> Result<Value> 
 /// Resident memory and frame time against the frame number.
 fn soak_chart(report: &Value, path: &Path) -> Result<()> {
     use plotters::prelude::*;
-    chart_setup(path)?;
     let soak = &report["soak"];
     let samples = soak["samples"].as_array().context("samples")?;
     let series = |key: &str| -> Vec<(f64, f64)> {
@@ -808,23 +796,14 @@ fn soak_chart(report: &Value, path: &Path) -> Result<()> {
             .collect()
     };
     let x_max = soak["frames"].as_f64().unwrap_or(1.0);
-    let (w, h) = (1200u32, 400u32);
-    let mut pixels = vec![0u8; (w * h * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let (title, body) = root.split_vertically(40);
-        title.draw(&Text::new(
-            format!(
-                "Corridor soak, {}x{}, {} frames ({})",
-                soak["width"],
-                soak["height"],
-                soak["frames"],
-                report["machine"]["summary"].as_str().unwrap_or_default()
-            ),
-            (10, 12),
-            ("sans-serif", 15).into_font(),
-        ))?;
+    let title = format!(
+        "Corridor soak, {}x{}, {} frames ({})",
+        soak["width"],
+        soak["height"],
+        soak["frames"],
+        report["machine"]["summary"].as_str().unwrap_or_default()
+    );
+    draw_chart(path, (1200, 400), &title, |body| {
         let panels = body.split_evenly((1, 2));
         for (panel, (caption, key, color)) in panels.iter().zip([
             ("resident memory (MiB)", "resident_mib", BLUE),
@@ -835,14 +814,25 @@ fn soak_chart(report: &Value, path: &Path) -> Result<()> {
             let mut c = chart_panel(panel, caption, "frame", x_max, y_max)?;
             c.draw_series(LineSeries::new(data, color.stroke_width(2)))?;
         }
-        root.present()?;
-    }
-    write_chart_png(path, (w, h), pixels)
+        Ok(())
+    })
 }
 
-/// Registers the charts' font (plotters draws no text without one) and
-/// creates the chart's folder.
-fn chart_setup(path: &Path) -> Result<()> {
+/// Draws a chart of `size` pixels: a white page, `title` across the top,
+/// `body` drawing the rest; then writes it as PNG atomically. Registers the
+/// charts' font first (plotters draws no text without one).
+fn draw_chart(
+    path: &Path,
+    size: (u32, u32),
+    title: &str,
+    body: impl FnOnce(
+        &plotters::drawing::DrawingArea<
+            plotters::backend::BitMapBackend<'_>,
+            plotters::coord::Shift,
+        >,
+    ) -> Result<()>,
+) -> Result<()> {
+    use plotters::prelude::*;
     use plotters::style::{FontStyle, register_font};
     register_font(
         "sans-serif",
@@ -853,11 +843,19 @@ fn chart_setup(path: &Path) -> Result<()> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)?;
     }
-    Ok(())
-}
-
-/// Encodes a chart's RGB pixels as PNG and writes it atomically.
-fn write_chart_png(path: &Path, size: (u32, u32), pixels: Vec<u8>) -> Result<()> {
+    let mut pixels = vec![0u8; (size.0 * size.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        let (top, rest) = root.split_vertically(40);
+        top.draw(&Text::new(
+            title.to_string(),
+            (10, 12),
+            ("sans-serif", 15).into_font(),
+        ))?;
+        body(&rest)?;
+        root.present()?;
+    }
     let png = image::RgbImage::from_raw(size.0, size.1, pixels).context("chart buffer size")?;
     let mut bytes = Vec::new();
     png.write_to(
