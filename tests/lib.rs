@@ -12,10 +12,10 @@ use std::path::PathBuf;
 use std::sync::OnceLock;
 
 use bevy_ecs::prelude::*;
-use phong_engine::compare::{ImageDiff, compare_rgba8};
 use phong_engine::components::RenderSettings;
 use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
 use phong_engine::reference::{ReferenceImage, render_reference};
+use phong_tools::compare::{ImageDiff, compare_rgba8};
 
 /// The shared GPU context. Panics (fails the test) when no adapter exists,
 /// naming the missing package.

@@ -37,7 +37,7 @@ use phong_engine::components::{
     BakeMode, Camera, Light, Mobility, RenderSettings, StaticGeometry, Transform,
 };
 use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
-use phong_engine::lightmap::{self, Lightmaps};
+use phong_engine::lightmap::Lightmaps;
 use serde_json::{Value, json};
 
 #[derive(Parser)]
@@ -267,7 +267,7 @@ fn bench_bake(scene: &Path, runs: usize) -> Result<Value> {
         let (mut world, _, loaded) = load(scene, None, (64, 64))?;
         let settings = bake_settings(&loaded);
         let start = Instant::now();
-        let report = lightmap::bake_world(
+        let report = phong_engine::bake::world::bake_world(
             &mut world,
             &settings,
             None,
@@ -331,7 +331,7 @@ fn bench_bake(scene: &Path, runs: usize) -> Result<Value> {
 /// The camera path: along the corridor's centreline at eye height, looking
 /// ahead, `frames` evenly spaced stops.
 fn camera_at(t: f64) -> Transform {
-    let line = phong_engine::corridor::CENTRELINE;
+    let line = phong_corridor::CENTRELINE;
     let seg: Vec<f64> = line
         .windows(2)
         .map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt())
@@ -422,7 +422,7 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
     let cancel = AtomicBool::new(false);
     // 1. Static lights baked, dynamic lights per fragment.
     let (mut baked, settings) = Frames::new(ctx, scene, args)?;
-    lightmap::bake_world(&mut baked.world, &settings, None, &|_, _| {}, &cancel)?;
+    phong_engine::bake::world::bake_world(&mut baked.world, &settings, None, &|_, _| {}, &cancel)?;
     let count = |w: &mut World, stat: bool| {
         w.query::<&Light>()
             .iter(w)
@@ -458,7 +458,13 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         }
     }
     all_baked.schedule.run(&mut all_baked.world);
-    lightmap::bake_world(&mut all_baked.world, &settings, None, &|_, _| {}, &cancel)?;
+    phong_engine::bake::world::bake_world(
+        &mut all_baked.world,
+        &settings,
+        None,
+        &|_, _| {},
+        &cancel,
+    )?;
     // Interleaved frame by frame along the same path, so drift in the
     // machine's speed hits the configurations alike.
     let mut configs = [baked, all, dynamic, all_baked];
@@ -520,7 +526,7 @@ fn density_point(ctx: &GpuContext, scene: &Path, density: f64, size: (u32, u32))
         ..bake_settings(&loaded)
     };
     let start = Instant::now();
-    let report = lightmap::bake_world(
+    let report = phong_engine::bake::world::bake_world(
         &mut timed,
         &shadowed,
         None,
@@ -539,7 +545,7 @@ fn density_point(ctx: &GpuContext, scene: &Path, density: f64, size: (u32, u32))
         force_visible: true,
         ..shadowed
     };
-    lightmap::bake_world(
+    phong_engine::bake::world::bake_world(
         &mut world,
         &settings,
         None,
@@ -566,7 +572,7 @@ fn density_point(ctx: &GpuContext, scene: &Path, density: f64, size: (u32, u32))
     }
     schedule.run(&mut world);
     let reference = phong_engine::reference::render_reference(&mut world, size.0, size.1)?;
-    let e = phong_engine::compare::lit_interior_error(&frame, &reference)
+    let e = phong_tools::compare::lit_interior_error(&frame, &reference)
         .context("no lit pixels in the density view")?;
     eprintln!(
         "density {density}: atlases {sizes:?}, {:.2} MiB, bake {bake_seconds:.3} s, error mean {:.3}/255 p99 {}/255 max {}/255",
@@ -685,7 +691,7 @@ fn bench_soak(ctx: &GpuContext, scene: &Path, args: &SoakArgs) -> Result<Value> 
         frames: args.frames,
     };
     let (mut run, settings) = Frames::new(ctx, scene, &frame_args)?;
-    lightmap::bake_world(
+    phong_engine::bake::world::bake_world(
         &mut run.world,
         &settings,
         None,
@@ -727,18 +733,18 @@ fn bench_soak(ctx: &GpuContext, scene: &Path, args: &SoakArgs) -> Result<Value> 
         window.push(dt);
         all.push(dt);
         if window.len() == args.every {
-            let resident = phong_engine::memory::resident().map_or(0, |m| m.current);
+            let resident = phong_tools::memory::resident().map_or(0, |m| m.current);
             let median_ms = median(&mut window) * 1e3;
             samples.push(json!({
                 "frame": k + 1,
-                "resident_mib": phong_engine::memory::mib(resident),
+                "resident_mib": phong_tools::memory::mib(resident),
                 "median_ms": median_ms,
             }));
             if samples.len() % 10 == 0 {
                 eprintln!(
                     "soak: frame {}: {median_ms:.2} ms, resident {:.1} MiB",
                     k + 1,
-                    phong_engine::memory::mib(resident)
+                    phong_tools::memory::mib(resident)
                 );
             }
             window.clear();
@@ -746,7 +752,7 @@ fn bench_soak(ctx: &GpuContext, scene: &Path, args: &SoakArgs) -> Result<Value> 
     }
     let get = |i: usize, key: &str| samples[i][key].as_f64().unwrap_or(0.0);
     let last = samples.len() - 1;
-    let peak = phong_engine::memory::resident().map_or(0, |m| m.peak);
+    let peak = phong_tools::memory::resident().map_or(0, |m| m.peak);
     let growth = get(last, "resident_mib") - get(0, "resident_mib");
     let report = json!({
         "width": args.width,
@@ -760,7 +766,7 @@ fn bench_soak(ctx: &GpuContext, scene: &Path, args: &SoakArgs) -> Result<Value> 
         "resident_first_sample_mib": get(0, "resident_mib"),
         "resident_last_sample_mib": get(last, "resident_mib"),
         "resident_growth_mib": growth,
-        "peak_resident_mib": phong_engine::memory::mib(peak),
+        "peak_resident_mib": phong_tools::memory::mib(peak),
         "samples": samples,
     });
     eprintln!(
@@ -774,7 +780,7 @@ fn bench_soak(ctx: &GpuContext, scene: &Path, args: &SoakArgs) -> Result<Value> 
         get(last, "median_ms"),
         get(0, "resident_mib"),
         get(last, "resident_mib"),
-        phong_engine::memory::mib(peak),
+        phong_tools::memory::mib(peak),
     );
     Ok(report)
 }

@@ -25,9 +25,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use phong_engine::bake::BakeSettings;
 use phong_engine::bake::baker::BakeError;
 use phong_engine::bake::cache::BakeCache;
+use phong_engine::bake::world::BakeReport;
 use phong_engine::components::{RenderSettings, SceneSettings, ShadingMethod, StaticGeometry};
 use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
-use phong_engine::lightmap::{self, BakeReport, Lightmaps};
+use phong_engine::lightmap::Lightmaps;
 
 /// Where baked lightmaps are cached unless `--cache` says otherwise
 /// (relative to the current directory).
@@ -492,7 +493,7 @@ fn render_frames(
     frames: u32,
 ) -> Result<()> {
     let mut times = Vec::with_capacity(frames as usize);
-    let start_memory = phong_engine::memory::resident();
+    let start_memory = phong_tools::memory::resident();
     for k in 0..frames {
         let start = Instant::now();
         if k > 0 {
@@ -517,12 +518,12 @@ fn render_frames(
         rest[0],
         rest[rest.len() - 1],
     );
-    match (start_memory, phong_engine::memory::resident()) {
+    match (start_memory, phong_tools::memory::resident()) {
         (Some(before), Some(after)) => println!(
             "memory: peak resident {:.1} MiB; resident {:.1} MiB before the first frame, {:.1} MiB after frame {frames}",
-            phong_engine::memory::mib(after.peak),
-            phong_engine::memory::mib(before.current),
-            phong_engine::memory::mib(after.current),
+            phong_tools::memory::mib(after.peak),
+            phong_tools::memory::mib(before.current),
+            phong_tools::memory::mib(after.current),
         ),
         _ => println!("memory: not reported on this platform"),
     }
@@ -661,7 +662,7 @@ fn bake_lightmaps(
     CANCEL.store(false, Ordering::SeqCst);
     BAKING.store(true, Ordering::SeqCst);
     let progress = BakeProgress::new();
-    let result = lightmap::bake_world(
+    let result = phong_engine::bake::world::bake_world(
         world,
         settings,
         Some(cache),
@@ -742,7 +743,9 @@ fn bake(
     let settings = bake_settings(&scene.bake, args);
     let cache = BakeCache::new(&args.cache);
     if force {
-        let key = lightmap::collect(&mut world, &settings).scene.key;
+        let key = phong_engine::bake::world::collect(&mut world, &settings)
+            .scene
+            .key;
         let path = cache.path_for(&key);
         match std::fs::remove_file(&path) {
             Ok(()) => println!("--force: removed {}", path.display()),
@@ -844,7 +847,7 @@ fn compare(a: &Path, b: &Path) -> Result<()> {
             .with_context(|| format!("reading {}", p.display()))?
             .to_rgba8())
     };
-    let d = phong_engine::compare::compare_images(&load(a)?, &load(b)?)?;
+    let d = phong_tools::compare::compare_images(&load(a)?, &load(b)?)?;
     println!("mean abs error: {:.4} / 255", d.mean_abs);
     println!("max abs error:  {} / 255", d.max_abs);
     println!("PSNR:           {:.2} dB", d.psnr);

@@ -20,10 +20,10 @@ use phong_engine::bake::BakeSettings;
 use phong_engine::components::*;
 use phong_engine::gltf::{SpawnOptions, load_gltf};
 use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
-use phong_engine::lightmap::{self, LayerWeight, LightClock, LightLayers, Lightmaps};
-use phong_engine::memory;
+use phong_engine::lightmap::{LayerWeight, LightClock, LightLayers, Lightmaps};
 use phong_engine::mesh;
 use phong_tests::{SRGB, Scene, build, gpu};
+use phong_tools::memory;
 
 /// Allowed growth between the warm-up mark and the end.
 const ALLOWED_GROWTH: u64 = 16 << 20;
@@ -212,7 +212,7 @@ fn lit_room(width: u32, height: u32) -> (Scene, Vec<Entity>) {
         ),
     ];
     s.update();
-    lightmap::bake_world(
+    phong_engine::bake::world::bake_world(
         &mut s.world,
         &BakeSettings {
             texels_per_metre: 8.0,
@@ -277,7 +277,7 @@ fn baking_fifty_times_holds_memory_flat() {
     let target = OffscreenTarget::new(&s.ctx, s.size, SRGB);
     let mut texels = Vec::new();
     soak("bake", 50, 5, |_| {
-        let report = lightmap::bake_world(
+        let report = phong_engine::bake::world::bake_world(
             &mut s.world,
             &settings,
             None,

@@ -1,0 +1,458 @@
+//! Shader composition: `shaders/*.wgsl` + a generated constants header +
+//! `#ifdef` defs from a [`ShaderKey`] -> one WGSL module per permutation.
+//!
+//! Data comes from the WGSL files (embedded at compile time) and the Rust
+//! constants in [`phong_core::gather`]; it goes to [`crate::gpu`] pipeline
+//! creation and to the naga validation tests, which compose and validate
+//! every permutation on the CPU.
+//!
+//! The preprocessor understands `#ifdef NAME`, `#ifndef NAME`, `#else` and
+//! `#endif` on lines of their own, nested. That is all permutations need; the
+//! light loop is a count plus a fixed-capacity array, never generated source.
+
+use thiserror::Error;
+
+use phong_core::components::ShadingMethod;
+use phong_core::gather::{cone_mode, kind, range_mode};
+
+/// The shared Phong terms (the light block and `light_terms`).
+pub const PHONG_WGSL: &str = include_str!("../shaders/phong.wgsl");
+/// The forward pass entry points.
+pub const FORWARD_WGSL: &str = include_str!("../shaders/forward.wgsl");
+
+/// Most lightmap layers an object samples in straight-line code.
+pub const UNROLLED_LAYERS: u8 = 4;
+/// [`ShaderKey::lightmap`] value of an object reached by more layers than
+/// [`UNROLLED_LAYERS`]: the shader loops over its layer bits.
+pub const LOOPED_LAYERS: u8 = u8::MAX;
+
+/// The material features a pipeline is specialised for. Each flag becomes a
+/// `#ifdef` def; a scene only builds the keys its materials reach.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ShaderKey {
+    /// Sample the diffuse map.
+    pub diffuse_map: bool,
+    /// Sample the specular map.
+    pub specular_map: bool,
+    /// Sample the emission map.
+    pub emission_map: bool,
+    /// Sample the ambient map (c_a from it instead of the diffuse map).
+    pub ambient_map: bool,
+    /// Read per-vertex colours.
+    pub vertex_colors: bool,
+    /// Shininess scaled by the specular map's alpha.
+    pub gloss_from_specular_alpha: bool,
+    /// Alpha-test against the cutoff.
+    pub alpha_mask: bool,
+    /// Output alpha for blending.
+    pub alpha_blend: bool,
+    /// Flip the normal on back faces.
+    pub two_sided: bool,
+    /// Lightmapped (`Some`): baked layers sampled through the lightmap UVs,
+    /// only the live and masked Mixed lights in the per-fragment loop. The
+    /// value is the number of layers the object samples, in straight-line
+    /// code (up to [`UNROLLED_LAYERS`], as Quake allowed four light styles
+    /// per surface), or [`LOOPED_LAYERS`] for more (a loop over the layer
+    /// bits, slower on software rasterisers).
+    pub lightmap: Option<u8>,
+    /// Shading method (`FLAT_SHADING`, `GOURAUD_SHADING` or `PHONG_SHADING`).
+    pub method: ShadingMethod,
+}
+
+impl ShaderKey {
+    /// The `#ifdef` names this key defines.
+    pub fn defs(&self) -> Vec<&'static str> {
+        let mut d = vec![match self.method {
+            ShadingMethod::Flat => "FLAT_SHADING",
+            ShadingMethod::Gouraud => "GOURAUD_SHADING",
+            ShadingMethod::Phong => "PHONG_SHADING",
+        }];
+        let flags = [
+            (self.diffuse_map, "DIFFUSE_MAP"),
+            (self.specular_map, "SPECULAR_MAP"),
+            (self.emission_map, "EMISSION_MAP"),
+            (self.ambient_map, "AMBIENT_MAP"),
+            (self.vertex_colors, "VERTEX_COLORS"),
+            (self.gloss_from_specular_alpha, "GLOSS_FROM_SPECULAR_ALPHA"),
+            (self.alpha_mask, "ALPHA_MASK"),
+            (self.alpha_blend, "ALPHA_BLEND"),
+            (self.two_sided, "TWO_SIDED"),
+            (self.lightmap.is_some(), "LIGHTMAP"),
+            (self.lightmap == Some(LOOPED_LAYERS), "LIGHTMAP_LOOP"),
+        ];
+        for (on, name) in flags {
+            if on {
+                d.push(name);
+            }
+        }
+        const SLOTS: [&str; UNROLLED_LAYERS as usize] = [
+            "LIGHTMAP_SLOT_0",
+            "LIGHTMAP_SLOT_1",
+            "LIGHTMAP_SLOT_2",
+            "LIGHTMAP_SLOT_3",
+        ];
+        if let Some(n) = self.lightmap.filter(|&n| n <= UNROLLED_LAYERS) {
+            d.extend(&SLOTS[..n as usize]);
+        }
+        d
+    }
+
+    /// Every key a material can reach, for every shading method (mask and
+    /// blend are exclusive; gloss needs a specular map).
+    pub fn all() -> impl Iterator<Item = ShaderKey> {
+        ShadingMethod::ALL
+            .into_iter()
+            .flat_map(|method| Self::all_materials().map(move |k| ShaderKey { method, ..k }))
+    }
+
+    /// Every material key with the default (Phong) method, each without a
+    /// lightmap and with every lightmap layer count.
+    fn all_materials() -> impl Iterator<Item = ShaderKey> {
+        let lightmaps =
+            std::iter::once(None).chain((0..=UNROLLED_LAYERS).chain([LOOPED_LAYERS]).map(Some));
+        lightmaps
+            .flat_map(|lightmap| Self::material_flags().map(move |k| ShaderKey { lightmap, ..k }))
+    }
+
+    fn material_flags() -> impl Iterator<Item = ShaderKey> {
+        (0u32..512).filter_map(|bits| {
+            let b = |i: u32| bits & (1 << i) != 0;
+            let key = ShaderKey {
+                diffuse_map: b(0),
+                specular_map: b(1),
+                emission_map: b(2),
+                vertex_colors: b(3),
+                gloss_from_specular_alpha: b(4),
+                alpha_mask: b(5),
+                alpha_blend: b(6),
+                two_sided: b(7),
+                ambient_map: b(8),
+                lightmap: None,
+                method: ShadingMethod::Phong,
+            };
+            let exclusive_alpha = !(key.alpha_mask && key.alpha_blend);
+            let gloss_has_map = key.specular_map || !key.gloss_from_specular_alpha;
+            let valid = exclusive_alpha && gloss_has_map;
+            valid.then_some(key)
+        })
+    }
+}
+
+/// A shader that could not be composed or validated.
+#[derive(Debug, Error)]
+pub enum ShaderError {
+    /// Unbalanced or unknown preprocessor directive.
+    #[error("shader preprocessor: {0}")]
+    Preprocess(String),
+    /// naga rejected the composed WGSL.
+    #[error("shader `{key}` does not parse: {message}")]
+    Parse {
+        /// The permutation.
+        key: String,
+        /// naga's message with the source location.
+        message: String,
+    },
+    /// naga's validator rejected the module.
+    #[error("shader `{key}` does not validate: {message}")]
+    Validate {
+        /// The permutation.
+        key: String,
+        /// naga's message.
+        message: String,
+    },
+}
+
+/// The generated header: every constant the WGSL shares with Rust.
+pub fn generated_header(max_lights: u32) -> String {
+    format!(
+        "// Generated by engine/src/shader.rs from the Rust definitions.\n\
+         const MAX_LIGHTS: u32 = {max_lights}u;\n\
+         const LIGHT_DIRECTIONAL: u32 = {}u;\n\
+         const LIGHT_POINT: u32 = {}u;\n\
+         const LIGHT_SPOT: u32 = {}u;\n\
+         const RANGE_NONE: u32 = {}u;\n\
+         const RANGE_HARD: u32 = {}u;\n\
+         const RANGE_SMOOTH: u32 = {}u;\n\
+         const CONE_NONE: u32 = {}u;\n\
+         const CONE_EXPONENT: u32 = {}u;\n\
+         const CONE_SMOOTH: u32 = {}u;\n\
+         const TONE_MAP_NONE: u32 = {}u;\n\
+         const TONE_MAP_REINHARD: u32 = {}u;\n",
+        kind::DIRECTIONAL,
+        kind::POINT,
+        kind::SPOT,
+        range_mode::NONE,
+        range_mode::HARD,
+        range_mode::SMOOTH,
+        cone_mode::NONE,
+        cone_mode::EXPONENT,
+        cone_mode::SMOOTH,
+        crate::gpu::TONE_MAP_NONE,
+        crate::gpu::TONE_MAP_REINHARD,
+    )
+}
+
+/// Keeps the lines whose enclosing `#ifdef`s hold for `defs`.
+pub fn preprocess(source: &str, defs: &[&str]) -> Result<String, ShaderError> {
+    let mut out = String::with_capacity(source.len());
+    // Stack of (this branch active, parent active).
+    let mut stack: Vec<(bool, bool)> = Vec::new();
+    let active = |s: &Vec<(bool, bool)>| s.last().is_none_or(|&(a, p)| a && p);
+    for (no, line) in source.lines().enumerate() {
+        let t = line.trim();
+        if let Some(name) = t.strip_prefix("#ifdef ") {
+            let parent = active(&stack);
+            stack.push((defs.contains(&name.trim()), parent));
+        } else if let Some(name) = t.strip_prefix("#ifndef ") {
+            let parent = active(&stack);
+            stack.push((!defs.contains(&name.trim()), parent));
+        } else if t == "#else" {
+            let top = stack.last_mut().ok_or_else(|| {
+                ShaderError::Preprocess(format!("line {}: #else without #ifdef", no + 1))
+            })?;
+            top.0 = !top.0;
+        } else if t == "#endif" {
+            stack.pop().ok_or_else(|| {
+                ShaderError::Preprocess(format!("line {}: #endif without #ifdef", no + 1))
+            })?;
+        } else if t.starts_with('#') {
+            return Err(ShaderError::Preprocess(format!(
+                "line {}: unknown directive `{t}`",
+                no + 1
+            )));
+        } else if active(&stack) {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    if !stack.is_empty() {
+        return Err(ShaderError::Preprocess("unterminated #ifdef".into()));
+    }
+    Ok(out)
+}
+
+/// The complete WGSL of the forward pass for one key and light capacity.
+pub fn compose_forward(key: &ShaderKey, max_lights: u32) -> Result<String, ShaderError> {
+    compose_forward_for_driver(key, max_lights, false)
+}
+
+/// [`compose_forward`], with `UNIFORM_INLINING_GUARD` defined when
+/// `inlining_guard` is set: the light-loop bounds stop being uniform-only,
+/// for the lavapipe releases that compile a shader copy per draw otherwise
+/// ([`crate::driver::LAVAPIPE_INLINE_FIX`]).
+pub fn compose_forward_for_driver(
+    key: &ShaderKey,
+    max_lights: u32,
+    inlining_guard: bool,
+) -> Result<String, ShaderError> {
+    let mut defs = key.defs();
+    if inlining_guard {
+        defs.push("UNIFORM_INLINING_GUARD");
+    }
+    let mut s = generated_header(max_lights);
+    s.push_str(&preprocess(PHONG_WGSL, &defs)?);
+    s.push_str(&preprocess(FORWARD_WGSL, &defs)?);
+    Ok(s)
+}
+
+/// Parses and validates composed WGSL with naga, returning the module.
+pub fn validate(source: &str, key_name: &str) -> Result<naga::Module, ShaderError> {
+    let module = naga::front::wgsl::parse_str(source).map_err(|e| ShaderError::Parse {
+        key: key_name.to_string(),
+        message: e.emit_to_string(source),
+    })?;
+    naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::empty(),
+    )
+    .validate(&module)
+    .map_err(|e| ShaderError::Validate {
+        key: key_name.to_string(),
+        message: e.emit_to_string(source),
+    })?;
+    Ok(module)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gpu::{ObjectUniform, ViewUniform};
+    use phong_core::gather::{GpuLight, LIGHT_HEADER_SIZE, LIGHT_STRIDE, LightHeader};
+
+    #[test]
+    fn every_permutation_validates_with_naga() {
+        let mut n = 0;
+        for key in ShaderKey::all() {
+            for cap in [1, 64, 682] {
+                let src = compose_forward(&key, cap).unwrap();
+                validate(&src, &format!("{key:?}")).unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
+            }
+        }
+        assert_eq!(n, 3 * ShaderKey::all().count());
+        assert!(ShaderKey::all().count() >= 3 * 64);
+    }
+
+    #[test]
+    fn every_permutation_validates_with_the_inlining_guard() {
+        for key in ShaderKey::all() {
+            let src = compose_forward_for_driver(&key, 64, true).unwrap();
+            validate(&src, &format!("{key:?} guarded")).unwrap_or_else(|e| panic!("{e}"));
+            // Every light-loop bound goes through loop_bound (none is read
+            // straight from the block), both entry points set the guard,
+            // and the plain source has none.
+            assert!(!src.contains("min(lights."), "{key:?}");
+            assert_eq!(src.matches("inlining_guard = u32(").count(), 2, "{key:?}");
+            let plain = compose_forward(&key, 64).unwrap();
+            assert!(!plain.contains("var<private> inlining_guard"), "{key:?}");
+            assert!(!plain.contains("vertex_index"), "{key:?}");
+        }
+    }
+
+    #[test]
+    fn preprocessor_nests_and_rejects_unbalanced() {
+        let src = "a\n#ifdef X\nb\n#ifdef Y\nc\n#else\nd\n#endif\n#else\ne\n#endif\nf\n";
+        assert_eq!(preprocess(src, &["X"]).unwrap(), "a\nb\nd\nf\n");
+        assert_eq!(preprocess(src, &["X", "Y"]).unwrap(), "a\nb\nc\nf\n");
+        assert_eq!(preprocess(src, &[]).unwrap(), "a\ne\nf\n");
+        assert!(preprocess("#ifdef X\n", &[]).is_err());
+        assert!(preprocess("#endif\n", &[]).is_err());
+        assert!(preprocess("#define X\n", &[]).is_err());
+    }
+
+    #[test]
+    fn a_material_without_maps_samples_nothing() {
+        let src = compose_forward(&ShaderKey::default(), 8).unwrap();
+        assert!(!src.contains("textureSample"));
+        let src = compose_forward(
+            &ShaderKey {
+                specular_map: true,
+                ..Default::default()
+            },
+            8,
+        )
+        .unwrap();
+        assert_eq!(src.matches("textureSample").count(), 1);
+    }
+
+    /// Members of a WGSL struct as (name, offset), and the struct's span.
+    fn reflect(module: &naga::Module, name: &str) -> (Vec<(String, u32)>, u32) {
+        let (_, ty) = module
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("struct {name} not in WGSL"));
+        match &ty.inner {
+            naga::TypeInner::Struct { members, span } => (
+                members
+                    .iter()
+                    .map(|m| (m.name.clone().unwrap(), m.offset))
+                    .collect(),
+                *span,
+            ),
+            _ => panic!("{name} is not a struct"),
+        }
+    }
+
+    macro_rules! rust_layout {
+        ($t:ty, $($field:ident),*) => {
+            vec![$((stringify!($field).to_string(), std::mem::offset_of!($t, $field) as u32)),*]
+        };
+    }
+
+    /// The Rust structs uploaded to the GPU match naga's reflection of the
+    /// WGSL member by member: names, offsets and sizes.
+    #[test]
+    fn rust_layouts_match_naga_reflection() {
+        let cap = 7;
+        let module = validate(
+            &compose_forward(&ShaderKey::default(), cap).unwrap(),
+            "default",
+        )
+        .unwrap();
+        let (members, span) = reflect(&module, "Light");
+        assert_eq!(
+            members,
+            rust_layout!(
+                GpuLight,
+                position,
+                kind,
+                direction,
+                range,
+                diffuse,
+                range_mode,
+                specular,
+                cone_mode,
+                attenuation,
+                spot_exponent,
+                cos_outer,
+                cos_inner,
+                mask_channel,
+                _pad
+            )
+        );
+        assert_eq!(span as usize, LIGHT_STRIDE);
+        let (members, span) = reflect(&module, "LightBlock");
+        let mut header = rust_layout!(
+            LightHeader,
+            ambient,
+            count,
+            dynamic_count,
+            static_count,
+            mixed_count,
+            _pad,
+            layer_weights
+        );
+        header.push(("lights".into(), LIGHT_HEADER_SIZE as u32));
+        assert_eq!(members, header);
+        assert_eq!(
+            span as usize,
+            LIGHT_HEADER_SIZE + cap as usize * LIGHT_STRIDE
+        );
+
+        let (members, span) = reflect(&module, "ViewUniform");
+        assert_eq!(
+            members,
+            rust_layout!(
+                ViewUniform,
+                clip_from_relative,
+                forward,
+                orthographic,
+                exposure,
+                tone_mapping,
+                _pad
+            )
+        );
+        assert_eq!(span as usize, std::mem::size_of::<ViewUniform>());
+        let (members, span) = reflect(&module, "ObjectUniform");
+        assert_eq!(
+            members,
+            rust_layout!(
+                ObjectUniform,
+                world_from_local,
+                normal_from_local,
+                ambient,
+                shininess,
+                diffuse,
+                alpha,
+                specular,
+                alpha_cutoff,
+                emission,
+                _pad,
+                diffuse_uv_u,
+                diffuse_uv_v,
+                specular_uv_u,
+                specular_uv_v,
+                emission_uv_u,
+                emission_uv_v,
+                ambient_uv_u,
+                ambient_uv_v,
+                lightmap_layers,
+                atlas_layers,
+                _pad2,
+                lightmap_slot_layer
+            )
+        );
+        assert_eq!(span as usize, std::mem::size_of::<ObjectUniform>());
+    }
+}
