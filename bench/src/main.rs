@@ -159,7 +159,7 @@ fn main() -> Result<()> {
             if let Some(dir) = args.out.parent() {
                 std::fs::create_dir_all(dir)?;
             }
-            phong_engine::bake::cache::write_atomic(&args.out, text.as_bytes())
+            phong_engine::files::write_atomic(&args.out, text.as_bytes())
                 .with_context(|| format!("writing {}", args.out.display()))?;
             eprintln!("wrote {} and {}", args.out.display(), args.chart.display());
         }
@@ -180,7 +180,7 @@ fn main() -> Result<()> {
             if let Some(dir) = out.parent() {
                 std::fs::create_dir_all(dir)?;
             }
-            phong_engine::bake::cache::write_atomic(&out, text.as_bytes())
+            phong_engine::files::write_atomic(&out, text.as_bytes())
                 .with_context(|| format!("writing {}", out.display()))?;
             println!("{text}");
             eprintln!("wrote {}", out.display());
@@ -868,7 +868,7 @@ fn draw_chart(
         &mut std::io::Cursor::new(&mut bytes),
         image::ImageFormat::Png,
     )?;
-    phong_engine::bake::cache::write_atomic(path, &bytes)
+    phong_engine::files::write_atomic(path, &bytes)
         .with_context(|| format!("writing {}", path.display()))
 }
 

@@ -36,13 +36,12 @@
 //! checksum         32 bytes: BLAKE3 of every byte before it
 //! ```
 
-use std::ffi::OsString;
-use std::fs::{self, File, OpenOptions};
-use std::io::{self, Write};
+use std::fs;
+use std::io;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use half::f16;
+use phong_core::files::write_atomic;
 
 use super::{
     BAKER_VERSION, BakeKey, BakeOutput, BakeStats, BakedAtlas, BakedInstance, BakedLayer,
@@ -852,69 +851,8 @@ fn decode_instance(
 }
 
 // ---------------------------------------------------------------------------
-// Atomic writes and the cache directory
+// The cache directory (files written with `phong_core::files::write_atomic`)
 // ---------------------------------------------------------------------------
-
-static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
-
-/// Writes `bytes` to `path` atomically: readers see either the old file or
-/// the whole new one, never a partial write.
-///
-/// Writes a temporary file `.<stem>.<pid>.<counter>.tmp` in the same
-/// directory (created exclusively, so never someone else's), flushes and
-/// fsyncs it, then renames it onto `path` (atomic on POSIX; replaces an
-/// existing file) and, on Unix, fsyncs the directory (best effort). On any
-/// error the temporary file is removed. The parent directory must exist.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let stem = path.file_stem().ok_or_else(|| {
-        io::Error::new(
-            io::ErrorKind::InvalidInput,
-            format!("{}: not a file path", path.display()),
-        )
-    })?;
-    let mut attempts = 0;
-    let (tmp, file) = loop {
-        let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-        let mut name = OsString::from(".");
-        name.push(stem);
-        name.push(format!(".{}.{n}.tmp", std::process::id()));
-        let tmp = dir.join(name);
-        match OpenOptions::new().write(true).create_new(true).open(&tmp) {
-            Ok(f) => break (tmp, f),
-            // A stale file of an earlier process with the same pid.
-            Err(e) if e.kind() == io::ErrorKind::AlreadyExists && attempts < 16 => attempts += 1,
-            Err(e) => return Err(e),
-        }
-    };
-    if let Err(e) = write_sync_rename(file, &tmp, path, bytes) {
-        let _ = fs::remove_file(&tmp);
-        return Err(e);
-    }
-    sync_dir(dir);
-    Ok(())
-}
-
-fn write_sync_rename(mut file: File, tmp: &Path, path: &Path, bytes: &[u8]) -> io::Result<()> {
-    file.write_all(bytes)?;
-    file.flush()?;
-    file.sync_all()?;
-    drop(file);
-    fs::rename(tmp, path)
-}
-
-/// Makes a rename durable (best effort; not possible on every platform).
-fn sync_dir(dir: &Path) {
-    #[cfg(unix)]
-    if let Ok(d) = File::open(dir) {
-        let _ = d.sync_all();
-    }
-    #[cfg(not(unix))]
-    let _ = dir;
-}
 
 /// A directory of cache files, one `<key hex>.lightmap` per bake.
 #[derive(Clone, Debug)]
@@ -993,6 +931,7 @@ mod tests {
     use super::*;
     use std::cell::RefCell;
     use std::sync::OnceLock;
+    use std::sync::atomic::{AtomicU64, Ordering};
     use std::time::{Duration, Instant};
 
     // -- helpers ------------------------------------------------------------

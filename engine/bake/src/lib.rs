@@ -11,6 +11,8 @@
 //! runtime (`phong_core::lightmap`) uploads the layers and tells the forward pass
 //! which lights left the per-fragment loop.
 
+#![deny(missing_docs)]
+
 pub mod baker;
 pub mod bvh;
 pub mod cache;

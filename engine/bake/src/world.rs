@@ -182,7 +182,8 @@ pub fn collect(world: &mut World, settings: &BakeSettings) -> CollectedScene {
         let Mobility::Static { mode, layer } = &l.mobility else {
             continue;
         };
-        if !l.enabled {
+        // Invalid lights are shaded nowhere (`phong_core::validate`).
+        if !l.enabled || phong_core::validate::light(l).is_err() {
             continue;
         }
         if let LightLayer::Group(name) = layer {

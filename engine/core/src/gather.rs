@@ -172,7 +172,11 @@ pub struct GatheredLights {
     pub dropped: usize,
     /// Full rebuilds run (for tests and benchmarks).
     pub rebuilds: u64,
+    /// Enabled lights skipped at the last rebuild because they break a rule
+    /// of [`crate::validate::light`] (each warned about once).
+    pub invalid: usize,
     kept: HashSet<Entity>,
+    warned_invalid: HashSet<Entity>,
     warned_over_capacity: bool,
     scratch: Vec<Candidate>,
     order_scratch: Vec<(u64, u32)>,
@@ -260,7 +264,7 @@ pub fn pack_light(
             let dir = world_dir(direction);
             match cone {
                 SpotCone::Exponent { cutoff, exponent }
-                    if (cutoff - std::f32::consts::PI).abs() < 1e-6 =>
+                    if crate::validate::is_unbounded_cutoff(cutoff) =>
                 {
                     (kind::SPOT, dir, cone_mode::NONE, exponent, -1.0, -1.0)
                 }
@@ -430,8 +434,18 @@ pub fn rebuild<'a>(
     let mut candidates = std::mem::take(&mut out.scratch);
     candidates.clear();
     let mut culled = 0;
+    let mut invalid = 0;
     for (entity, light, global) in lights {
         if !light.enabled {
+            continue;
+        }
+        // A light a loader made is valid already; one a host spawned may not
+        // be: it is skipped whole (ambient too), as the CPU reference skips it.
+        if let Err(e) = crate::validate::light(light) {
+            invalid += 1;
+            if out.warned_invalid.insert(entity) {
+                log::warn!("light {entity} is not shaded: {e}; warned once");
+            }
             continue;
         }
         let weight = baked.weight(light);
@@ -497,6 +511,7 @@ pub fn rebuild<'a>(
     }
     out.culled = culled;
     out.dropped = dropped;
+    out.invalid = invalid;
     out.scratch = candidates;
     out.order_scratch = order;
 }

@@ -10,12 +10,16 @@
 //! (`phong_render`), the CPU reference (`phong_reference`) and the baker
 //! (`phong_bake`), which all depend on this crate and on nothing above it.
 
+#![deny(missing_docs)]
+
 pub mod components;
 pub mod files;
 pub mod gather;
+pub mod gpu_data;
 pub mod light_model;
 pub mod lightmap;
 pub mod mesh;
 pub mod texture;
 pub mod transform;
+pub mod validate;
 pub mod view;

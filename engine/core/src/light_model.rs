@@ -17,35 +17,63 @@ pub const SPEC_GATE: f64 = 1e-4;
 /// Floor of the attenuation denominator `kc + kl d + kq d^2`.
 pub const ATTENUATION_FLOOR: f64 = 1e-4;
 
+/// A spot light's cone, with its angles as cosines.
 #[derive(Clone, Copy)]
 pub enum Cone {
+    /// No cone (a cutoff of exactly 180 degrees).
     None,
-    Exponent { cos_cutoff: f64, exponent: f64 },
-    Smooth { cos_outer: f64, cos_inner: f64 },
+    /// The lecture's cone: zero outside the cutoff, `s^exponent` inside.
+    Exponent {
+        /// Cosine of the cutoff half-angle.
+        cos_cutoff: f64,
+        /// Falloff exponent.
+        exponent: f64,
+    },
+    /// A smoothstep between the outer and inner half-angles.
+    Smooth {
+        /// Cosine of the outer half-angle (factor 0).
+        cos_outer: f64,
+        /// Cosine of the inner half-angle (factor 1).
+        cos_inner: f64,
+    },
 }
 
+/// The kind of a light, its directions in world axes.
 #[derive(Clone, Copy)]
 pub enum Kind {
-    /// `l` = unit vector towards the light (-direction).
+    /// Light from one direction, no attenuation.
     Directional {
+        /// Unit vector towards the light (minus its direction).
         l: DVec3,
     },
+    /// Light from a point, in every direction.
     Point,
+    /// Light from a point within a cone.
     Spot {
+        /// Unit vector the spot points along.
         dir: DVec3,
+        /// Its cone.
         cone: Cone,
     },
 }
 
 /// A light in camera-relative f64, ready to evaluate.
 pub struct ModelLight {
+    /// Kind and directions.
     pub kind: Kind,
+    /// Position relative to the chosen origin (unused when directional).
     pub pos: DVec3,
+    /// Diffuse intensity `i_d`, times the layer weight.
     pub i_d: DVec3,
+    /// Specular intensity `i_s`, times the layer weight.
     pub i_s: DVec3,
+    /// Constant attenuation coefficient.
     pub kc: f64,
+    /// Linear attenuation coefficient.
     pub kl: f64,
+    /// Quadratic attenuation coefficient.
     pub kq: f64,
+    /// Range radius and window, if ranged.
     pub range: Option<(f64, RangeWindow)>,
 }
 
@@ -62,9 +90,11 @@ impl ModelLight {
             LightKind::Spot { direction, cone } => Kind::Spot {
                 dir: rotate(direction),
                 cone: match cone {
-                    // The valid cutoffs are [0, 90] degrees or exactly 180:
-                    // anything past 90 is the "no cone" value.
-                    SpotCone::Exponent { cutoff, .. } if cutoff > std::f32::consts::FRAC_PI_2 => {
+                    // The valid cutoffs are [0, 90] degrees or exactly 180
+                    // (`crate::validate::cone`), the "no cone" value.
+                    SpotCone::Exponent { cutoff, .. }
+                        if crate::validate::is_unbounded_cutoff(cutoff) =>
+                    {
                         Cone::None
                     }
                     SpotCone::Exponent { cutoff, exponent } => Cone::Exponent {
@@ -136,6 +166,7 @@ impl LightEval {
     }
 }
 
+/// A vector widened to f64.
 pub fn v3(v: glam::Vec3) -> DVec3 {
     v.as_dvec3()
 }
@@ -151,11 +182,13 @@ pub fn pow0(x: f64, e: f64) -> f64 {
     }
 }
 
+/// Hermite smoothstep of `x` between the edges `e0` and `e1`.
 pub fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
     let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
 }
 
+/// The largest of a colour's channels.
 pub fn max_channel(v: DVec3) -> f64 {
     v.x.max(v.y).max(v.z)
 }
@@ -171,13 +204,19 @@ pub struct Reach {
     pub spot: f64,
     /// The exponent cone's factor as if inside the cone.
     pub cone_value: f64,
+    /// The light has an exponent cone (a hard edge).
     pub exp_cone: bool,
+    /// The point is inside the cone (always, without one).
     pub cone_inside: bool,
+    /// The light has a hard range (an edge at the radius).
     pub hard: bool,
+    /// The point is within the range (always, without one).
     pub in_range: bool,
 }
 
 impl Reach {
+    /// The light's reach at point `p` with unit normal `n` (the normal
+    /// stands in for the direction when `p` is at the light).
     pub fn new(light: &ModelLight, p: DVec3, n: DVec3) -> Reach {
         let (l, d) = match light.kind {
             Kind::Directional { l } => (l, None),

@@ -47,7 +47,9 @@ pub fn propagate_transforms(
 }
 
 /// Deeper than this the hierarchy is treated as cyclic or broken.
-const MAX_DEPTH: usize = 256;
+/// Deepest hierarchy propagation follows (levels below the root); the
+/// loaders reject deeper files, so only a host's own hierarchy can reach it.
+pub const MAX_HIERARCHY_DEPTH: usize = 256;
 
 fn propagate(
     entity: Entity,
@@ -57,8 +59,8 @@ fn propagate(
     globals: &mut Query<&mut GlobalTransform>,
     depth: usize,
 ) {
-    if depth > MAX_DEPTH {
-        log::warn!("transform hierarchy deeper than {MAX_DEPTH}: not propagated further");
+    if depth > MAX_HIERARCHY_DEPTH {
+        log::warn!("transform hierarchy deeper than {MAX_HIERARCHY_DEPTH}: not propagated further");
         return;
     }
     let Ok((transform, child_of, children)) = nodes.get(entity) else {

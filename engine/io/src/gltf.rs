@@ -91,8 +91,8 @@ pub const PHONG_PER_LUX: f32 = 1.0;
 pub const MAX_BUFFER_BYTES: u64 = 1 << 30;
 /// Largest accepted element count of one accessor.
 pub const MAX_ACCESSOR_COUNT: usize = 1 << 22;
-/// Deepest accepted node chain (the depth transform propagation follows).
-pub const MAX_HIERARCHY_DEPTH: usize = 256;
+/// Deepest accepted node chain: the depth transform propagation follows.
+pub use phong_core::transform::MAX_HIERARCHY_DEPTH;
 /// Shininess range the roughness conversion is clamped to.
 pub const SHININESS_RANGE: (f32, f32) = (1.0, 512.0);
 /// Far plane used for a perspective camera without `zfar`, as a multiple of
@@ -1807,16 +1807,6 @@ impl<'a> Loader<'a> {
                 outer_cone_angle,
             } => {
                 let (inner, outer) = (inner_cone_angle, outer_cone_angle);
-                if !(inner.is_finite() && outer.is_finite())
-                    || inner < 0.0
-                    || inner >= outer
-                    || outer > std::f32::consts::FRAC_PI_2
-                {
-                    return Err(self.invalid(
-                        format!("{at}.spot"),
-                        format!("innerConeAngle {inner}, outerConeAngle {outer}: need 0 <= inner < outer <= pi/2"),
-                    ));
-                }
                 LightKind::Spot {
                     direction: Vec3::NEG_Z,
                     cone: SpotCone::Smooth { inner, outer },
@@ -1825,15 +1815,10 @@ impl<'a> Loader<'a> {
         };
         let directional = matches!(kind, LightKind::Directional { .. });
         let range = match l.range() {
-            Some(r) if !directional => {
-                if !(r.is_finite() && r > 0.0) {
-                    return Err(self.invalid(format!("{at}.range"), format!("{r} must be > 0")));
-                }
-                Some(LightRange {
-                    radius: r,
-                    window: RangeWindow::Smooth,
-                })
-            }
+            Some(r) if !directional => Some(LightRange {
+                radius: r,
+                window: RangeWindow::Smooth,
+            }),
             _ => None,
         };
         let phong = color * intensity * PHONG_PER_LUX;
@@ -1851,18 +1836,38 @@ impl<'a> Loader<'a> {
             enabled: true,
             mobility: Mobility::Dynamic,
         };
-        let from_extras = match self.phong_extras(l.extras(), &at)? {
-            Some(m) => {
-                let x = Extras {
-                    loader: self,
-                    at: format!("{at}.extras.phong"),
-                    map: &m,
-                };
-                x.apply_light(&mut light)?;
-                true
-            }
-            None => false,
-        };
+        let extras = self.phong_extras(l.extras(), &at)?;
+        if let Some(m) = &extras {
+            let x = Extras {
+                loader: self,
+                at: format!("{at}.extras.phong"),
+                map: m,
+            };
+            x.apply_light(&mut light)?;
+        }
+        // The component's rules (`phong_core::validate`), named as this file
+        // names the field: the Phong extras' key where the extras set it,
+        // else the KHR_lights_punctual property.
+        if let Err(e) = phong_core::validate::light(&light) {
+            let set = |key: &str| extras.as_ref().is_some_and(|m| m.contains_key(key));
+            let field = match e.field {
+                "kind.cone.cutoff" => "extras.phong.cutoff_deg",
+                "kind.cone.exponent" => "extras.phong.exponent",
+                "kind.cone.inner" => "spot.innerConeAngle",
+                "kind.cone.outer" => "spot.outerConeAngle",
+                "attenuation" | "attenuation.constant" => "extras.phong.kc",
+                "attenuation.linear" => "extras.phong.kl",
+                "attenuation.quadratic" => "extras.phong.kq",
+                "range.radius" if set("range") => "extras.phong.range",
+                "ambient" => "extras.phong.ambient",
+                "diffuse" if set("diffuse") => "extras.phong.diffuse",
+                "specular" if set("specular") => "extras.phong.specular",
+                "diffuse" | "specular" => "color",
+                f => f,
+            };
+            return Err(self.invalid(format!("{at}.{field}"), format!("{} {}", e.value, e.reason)));
+        }
+        let from_extras = extras.is_some();
         Ok(GltfLight {
             gltf_index: l.index(),
             color,
@@ -2705,31 +2710,13 @@ impl Extras<'_, '_> {
                     "a directional light has no attenuation",
                 ));
             }
-            let mut a = Attenuation {
-                constant: 0.0,
-                linear: 0.0,
-                quadratic: 0.0,
+            // Unset coefficients are 0 (the lecture's form, not glTF's
+            // inverse square); the rules are checked on the whole light.
+            light.attenuation = Attenuation {
+                constant: kc.unwrap_or(0.0),
+                linear: kl.unwrap_or(0.0),
+                quadratic: kq.unwrap_or(0.0),
             };
-            for (name, v, slot) in [
-                ("kc", kc, &mut a.constant),
-                ("kl", kl, &mut a.linear),
-                ("kq", kq, &mut a.quadratic),
-            ] {
-                if let Some(v) = v {
-                    if v < 0.0 {
-                        return Err(self.err(name, v, "coefficients must be >= 0"));
-                    }
-                    *slot = v;
-                }
-            }
-            if a.constant == 0.0 && a.linear == 0.0 && a.quadratic == 0.0 {
-                return Err(self.err(
-                    "kc",
-                    "kc = kl = kq = 0",
-                    "at least one coefficient must be > 0",
-                ));
-            }
-            light.attenuation = a;
         }
         let cutoff = self.number("cutoff_deg")?;
         let exponent = self.number("exponent")?;
@@ -2740,17 +2727,7 @@ impl Extras<'_, '_> {
             let Some(cutoff) = cutoff else {
                 return Err(self.err("exponent", exponent.unwrap_or(0.0), "needs cutoff_deg too"));
             };
-            if !((0.0..=90.0).contains(&cutoff) || cutoff == 180.0) {
-                return Err(self.err(
-                    "cutoff_deg",
-                    cutoff,
-                    "cutoff must be in [0, 90] degrees or exactly 180",
-                ));
-            }
             let exponent = exponent.unwrap_or(0.0);
-            if exponent < 0.0 {
-                return Err(self.err("exponent", exponent, "exponent must be >= 0"));
-            }
             *cone = SpotCone::Exponent {
                 cutoff: if cutoff == 180.0 {
                     std::f32::consts::PI
@@ -2769,9 +2746,6 @@ impl Extras<'_, '_> {
         if let Some(r) = self.number("range")? {
             if directional {
                 return Err(self.err("range", r, "a directional light has no range"));
-            }
-            if r <= 0.0 {
-                return Err(self.err("range", r, "must be > 0"));
             }
             light.range = Some(LightRange {
                 radius: r,

@@ -5,5 +5,7 @@
 //! components (or a clear error naming the file and the field); neither
 //! touches the GPU.
 
+#![deny(missing_docs)]
+
 pub mod gltf;
 pub mod scene;

@@ -49,6 +49,7 @@ use phong_core::lightmap::BakeSettings;
 use phong_core::lightmap::{LayerWeight, LightLayers};
 use phong_core::mesh::{self, MeshError};
 use phong_core::texture::{self, TextureError};
+use phong_core::validate;
 
 /// Largest accepted render width or height, pixels.
 pub const MAX_RENDER_EDGE: u32 = 16384;
@@ -58,8 +59,8 @@ pub const MAX_PLANE_SUBDIVISIONS: u32 = 1024;
 pub const MAX_SPHERE_SEGMENTS: u32 = 1024;
 /// Largest accepted sphere ring count.
 pub const MAX_SPHERE_RINGS: u32 = 1024;
-/// Deepest accepted parent chain (the depth transform propagation follows).
-pub const MAX_HIERARCHY_DEPTH: usize = 256;
+/// Deepest accepted parent chain: the depth transform propagation follows.
+pub use phong_core::transform::MAX_HIERARCHY_DEPTH;
 /// Smallest accepted `lightmaps.max_atlas_size` (as the baker).
 pub const MIN_ATLAS_SIZE: u32 = 64;
 /// Largest accepted `lightmaps.max_atlas_size` (as the baker).
@@ -67,8 +68,7 @@ pub const MAX_ATLAS_SIZE: u32 = 16384;
 /// Largest accepted `lightmaps.shadow_samples` (as the baker).
 pub const MAX_SHADOW_SAMPLES: u32 = 256;
 
-/// Directions and axis vectors shorter than this are "zero-length".
-const MIN_DIRECTION_LENGTH: f64 = 1e-6;
+use phong_core::validate::MIN_DIRECTION_LENGTH;
 
 // ---------------------------------------------------------------------------
 // Errors
@@ -1222,6 +1222,21 @@ impl At<'_> {
         }
     }
 
+    /// A broken component rule, named as the scene format names the field.
+    fn invalid(&self, e: validate::Invalid) -> SceneError {
+        let field = match e.field {
+            "attenuation.constant" => "attenuation.kc",
+            "attenuation.linear" => "attenuation.kl",
+            "attenuation.quadratic" => "attenuation.kq",
+            f => f,
+        };
+        let value = match e.field {
+            "attenuation" => "(kc: 0, kl: 0, kq: 0)".to_string(),
+            _ => e.value,
+        };
+        self.err(field, value, e.reason)
+    }
+
     fn finite32(&self, field: &str, v: f32) -> Result<f32, SceneError> {
         if v.is_finite() {
             Ok(v)
@@ -1263,29 +1278,11 @@ impl At<'_> {
         Ok(Vec3::from_array(c))
     }
 
-    /// A finite value >= 0.
-    fn non_negative(&self, field: &str, v: f32, reason: &str) -> Result<f32, SceneError> {
-        let v = self.finite32(field, v)?;
-        if v < 0.0 {
-            return Err(self.err(field, v, reason));
-        }
-        Ok(v)
-    }
-
     /// A finite value > 0.
     fn positive(&self, field: &str, v: f32) -> Result<f32, SceneError> {
         let v = self.finite32(field, v)?;
         if v <= 0.0 {
             return Err(self.err(field, v, "must be > 0"));
-        }
-        Ok(v)
-    }
-
-    /// A value in [0, 1].
-    fn unit_interval(&self, field: &str, v: f32) -> Result<f32, SceneError> {
-        let v = self.finite32(field, v)?;
-        if !(0.0..=1.0).contains(&v) {
-            return Err(self.err(field, v, "must be in [0, 1]"));
         }
         Ok(v)
     }
@@ -2241,17 +2238,9 @@ impl Builder<'_> {
         at: &At<'_>,
         m: &MaterialDef,
     ) -> Result<(PhongMaterial, Vec<MapSpec>), SceneError> {
-        let ambient = at.colour("ambient", m.ambient)?;
-        let diffuse = at.colour("diffuse", m.diffuse)?;
-        let specular = at.colour("specular", m.specular)?;
-        let shininess = at.non_negative("shininess", m.shininess, "shininess must be >= 0")?;
-        let emission = at.colour("emission", m.emission)?;
-        let alpha = at.unit_interval("alpha", m.alpha)?;
         let alpha_mode = match m.alpha_mode {
             AlphaModeDef::Opaque => AlphaMode::Opaque,
-            AlphaModeDef::Mask { cutoff } => AlphaMode::Mask {
-                cutoff: at.unit_interval("alpha_mode.cutoff", cutoff)?,
-            },
+            AlphaModeDef::Mask { cutoff } => AlphaMode::Mask { cutoff },
             AlphaModeDef::Blend => AlphaMode::Blend,
         };
         let mut maps = Vec::new();
@@ -2265,24 +2254,24 @@ impl Builder<'_> {
                 maps.push(at.map(field, map)?);
             }
         }
-        Ok((
-            PhongMaterial {
-                ambient,
-                diffuse,
-                specular,
-                shininess,
-                emission,
-                alpha,
-                alpha_mode,
-                diffuse_map: None,
-                specular_map: None,
-                emission_map: None,
-                ambient_map: None,
-                gloss_from_specular_alpha: m.gloss_from_specular_alpha,
-                two_sided: m.two_sided,
-            },
-            maps,
-        ))
+        let material = PhongMaterial {
+            ambient: Vec3::from_array(m.ambient.0),
+            diffuse: Vec3::from_array(m.diffuse.0),
+            specular: Vec3::from_array(m.specular.0),
+            shininess: m.shininess,
+            emission: Vec3::from_array(m.emission.0),
+            alpha: m.alpha,
+            alpha_mode,
+            diffuse_map: None,
+            specular_map: None,
+            emission_map: None,
+            ambient_map: None,
+            gloss_from_specular_alpha: m.gloss_from_specular_alpha,
+            two_sided: m.two_sided,
+        };
+        // The maps are checked by `At::map` as they are resolved.
+        validate::material(&material).map_err(|e| at.invalid(e))?;
+        Ok((material, maps))
     }
 
     fn mesh(&self, at: &At<'_>, m: MeshDef) -> Result<MeshKey, SceneError> {
@@ -2330,6 +2319,9 @@ impl Builder<'_> {
     }
 
     fn light(&self, at: &At<'_>, l: &LightDef) -> Result<(Transform, Light), SceneError> {
+        // The file's values become the component as written (angles in
+        // radians); the component's rules are `phong_core::validate`'s,
+        // checked once it is whole.
         let kind = match &l.kind {
             LightKindDef::Directional { direction } => LightKind::Directional {
                 direction: at.direction("kind.direction", *direction)?,
@@ -2338,93 +2330,35 @@ impl Builder<'_> {
             LightKindDef::Spot { direction, cone } => {
                 let direction = at.direction("kind.direction", *direction)?;
                 let cone = match *cone {
-                    ConeDef::Exponent { cutoff, exponent } => {
-                        let cutoff = at.finite32("kind.cone.cutoff", cutoff)?;
-                        if !((0.0..=90.0).contains(&cutoff) || cutoff == 180.0) {
-                            return Err(at.err(
-                                "kind.cone.cutoff",
-                                cutoff,
-                                "cutoff must be in [0, 90] degrees or exactly 180",
-                            ));
-                        }
-                        let exponent = at.non_negative(
-                            "kind.cone.exponent",
-                            exponent,
-                            "exponent must be >= 0",
-                        )?;
-                        SpotCone::Exponent {
-                            cutoff: if cutoff == 180.0 {
-                                std::f32::consts::PI
-                            } else {
-                                rad(cutoff)
-                            },
-                            exponent,
-                        }
-                    }
-                    ConeDef::Smooth { inner, outer } => {
-                        let inner =
-                            at.non_negative("kind.cone.inner", inner, "inner angle must be >= 0")?;
-                        let outer = at.finite32("kind.cone.outer", outer)?;
-                        if outer > 90.0 {
-                            return Err(at.err(
-                                "kind.cone.outer",
-                                outer,
-                                "outer angle must be <= 90 degrees",
-                            ));
-                        }
-                        if inner >= outer {
-                            return Err(at.err(
-                                "kind.cone.inner",
-                                inner,
-                                format!("inner angle must be < outer ({outer})"),
-                            ));
-                        }
-                        SpotCone::Smooth {
-                            inner: rad(inner),
-                            outer: rad(outer),
-                        }
-                    }
+                    ConeDef::Exponent { cutoff, exponent } => SpotCone::Exponent {
+                        cutoff: if cutoff == 180.0 {
+                            std::f32::consts::PI
+                        } else {
+                            rad(cutoff)
+                        },
+                        exponent,
+                    },
+                    ConeDef::Smooth { inner, outer } => SpotCone::Smooth {
+                        inner: rad(inner),
+                        outer: rad(outer),
+                    },
                 };
                 LightKind::Spot { direction, cone }
             }
         };
-        let ambient = at.colour("ambient", l.ambient.0)?;
-        let diffuse = at.colour("diffuse", l.diffuse)?;
-        let specular = at.colour("specular", l.specular)?;
         let a = &l.attenuation;
-        let coef = "coefficients must be >= 0";
         let attenuation = Attenuation {
-            constant: at.non_negative("attenuation.kc", a.kc, coef)?,
-            linear: at.non_negative("attenuation.kl", a.kl, coef)?,
-            quadratic: at.non_negative("attenuation.kq", a.kq, coef)?,
+            constant: a.kc,
+            linear: a.kl,
+            quadratic: a.kq,
         };
-        if attenuation.constant == 0.0 && attenuation.linear == 0.0 && attenuation.quadratic == 0.0
-        {
-            return Err(at.err(
-                "attenuation",
-                "(kc: 0, kl: 0, kq: 0)",
-                "at least one coefficient must be > 0",
-            ));
-        }
-        let range = match &l.range {
-            None => None,
-            Some(r) => {
-                if matches!(kind, LightKind::Directional { .. }) {
-                    return Err(at.err(
-                        "range",
-                        format!("(radius: {})", r.radius),
-                        "a directional light has no range",
-                    ));
-                }
-                Some(LightRange {
-                    radius: at.positive("range.radius", r.radius)?,
-                    window: match r.window {
-                        WindowDef::Hard => RangeWindow::Hard,
-                        WindowDef::Smooth => RangeWindow::Smooth,
-                    },
-                })
-            }
-        };
+        let range = l.range.as_ref().map(|r| LightRange {
+            radius: r.radius,
+            window: match r.window {
+                WindowDef::Hard => RangeWindow::Hard,
+                WindowDef::Smooth => RangeWindow::Smooth,
+            },
+        });
         let mobility = match &l.mobility {
             MobilityDef::Dynamic => Mobility::Dynamic,
             MobilityDef::Static { mode, layer } => Mobility::Static {
@@ -2460,19 +2394,18 @@ impl Builder<'_> {
             (None, Some(p)) => Transform::from_translation(at.vec64("position", p)?),
             (None, None) => Transform::IDENTITY,
         };
-        Ok((
-            transform,
-            Light {
-                kind,
-                ambient,
-                diffuse,
-                specular,
-                attenuation,
-                range,
-                enabled: l.enabled,
-                mobility,
-            },
-        ))
+        let light = Light {
+            kind,
+            ambient: Vec3::from_array(l.ambient.0.0),
+            diffuse: Vec3::from_array(l.diffuse.0),
+            specular: Vec3::from_array(l.specular.0),
+            attenuation,
+            range,
+            enabled: l.enabled,
+            mobility,
+        };
+        validate::light(&light).map_err(|e| at.invalid(e))?;
+        Ok((transform, light))
     }
 }
 

@@ -54,6 +54,8 @@
 //!   interpolated normal is almost zero (its direction is ill-conditioned;
 //!   Phong only).
 
+#![deny(missing_docs)]
+
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -1181,7 +1183,9 @@ fn render_frame(
     let mut light_query = world.query::<(Entity, &Light, &GlobalTransform)>();
     let mut found: Vec<_> = light_query
         .iter(world)
-        .filter(|(_, l, _)| l.enabled)
+        // Invalid lights (only a host can spawn one: loaders reject them)
+        // are not shaded, as light gathering skips them for the GPU.
+        .filter(|(_, l, _)| l.enabled && phong_core::validate::light(l).is_ok())
         .map(|(e, l, g)| (e, l.clone(), *g))
         .collect();
     found.sort_by_key(|(e, _, _)| *e);
@@ -1205,6 +1209,9 @@ fn render_frame(
     )>();
     let mut found: Vec<_> = object_query
         .iter(world)
+        // An invalid material (a host's: loaders reject them) is not drawn,
+        // as the renderer does not draw it.
+        .filter(|(_, _, mat, _, _)| phong_core::validate::material(mat).is_ok())
         .map(|(e, m, mat, g, own)| {
             let how = method.unwrap_or_else(|| effective_shading(&render_settings, own));
             (e, m.0.clone(), mat.clone(), *g, how)
@@ -1214,7 +1221,7 @@ fn render_frame(
     let mut textures = TextureCache::default();
     let mut objs = Vec::with_capacity(found.len());
     for (e, mesh, mat, g, how) in found {
-        mesh.validate().map_err(|source| ReferenceError::Mesh {
+        phong_core::validate::mesh(&mesh).map_err(|source| ReferenceError::Mesh {
             entity: format!("{e}"),
             source,
         })?;

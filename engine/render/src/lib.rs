@@ -1,14 +1,41 @@
 //! # phong_render
 //!
 //! The wgpu side of the engine: the context and its counting uploader,
-//! shader composition and permutation keys, the GPU copies of meshes,
-//! textures, objects, lightmaps and lights, the pipelines and the forward
-//! pass, and offscreen targets with read-back.
+//! shader composition and permutation keys, one small manager per kind of
+//! GPU data (meshes, textures, objects, lightmaps, the frame's view and
+//! lights), the pipelines and the forward pass, and offscreen targets with
+//! read-back.
 //!
 //! Data comes from the World as `phong_core` components and resources
-//! (gathered lights, the active view, lightmaps); it goes to the host's
-//! command encoder and target view.
+//! (gathered lights, the active view, lightmaps) through [`prepare_gpu`]; it
+//! goes to the host's command encoder and target view
+//! ([`Renderer::record`]). The engine never creates the device for a host:
+//! [`GpuContext::headless`] exists for the command line and tests.
+//!
+//! Module graph (one way): `context` and `upload` at the bottom; the
+//! managers (`meshes`, `textures`, `lightmaps`, `lights`, `pipelines`) on
+//! them; `objects` on the managers; `pass` on all of those; `renderer` on
+//! top.
 
+#![deny(missing_docs)]
+
+mod context;
 pub mod driver;
-pub mod gpu;
+mod lightmaps;
+mod lights;
+mod meshes;
+mod objects;
+mod pass;
+mod pipelines;
+mod renderer;
 pub mod shader;
+mod target;
+mod textures;
+mod upload;
+
+pub use context::{GpuContext, GpuError};
+pub use pass::DrawList;
+pub use pipelines::DEPTH_FORMAT;
+pub use renderer::{ObjectQuery, Renderer, prepare_gpu};
+pub use target::OffscreenTarget;
+pub use upload::UploadStats;

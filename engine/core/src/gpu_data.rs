@@ -1,0 +1,177 @@
+//! The structs the shaders read, laid out byte for byte as their WGSL
+//! counterparts (`engine/render/shaders/forward.wgsl`), with the codes they
+//! carry: the view uniform and the per-object uniform. The light block's
+//! structs are in [`crate::gather`], which packs them.
+//!
+//! Data comes from the active [`crate::view::View`], each object's
+//! [`GlobalTransform`] and [`PhongMaterial`]; it goes to the renderer, which
+//! uploads the bytes unchanged. Layout tests (`phong_render::shader`) hold
+//! the Rust sizes and offsets against naga's reflection of the WGSL.
+
+use bytemuck::{Pod, Zeroable};
+use glam::{DMat3, DVec3, Mat4};
+
+use crate::components::{AlphaMode, GlobalTransform, PhongMaterial, TextureRef};
+
+/// Tone-mapping code for none (shared with WGSL).
+pub const TONE_MAP_NONE: u32 = 0;
+/// Tone-mapping code for Reinhard (shared with WGSL).
+pub const TONE_MAP_REINHARD: u32 = 1;
+
+/// The view uniform (WGSL `ViewUniform`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ViewUniform {
+    /// `clip_from_relative`, relative = world - camera position.
+    pub clip_from_relative: [[f32; 4]; 4],
+    /// Camera forward, world axes.
+    pub forward: [f32; 3],
+    /// 1 for an orthographic camera.
+    pub orthographic: u32,
+    /// Exposure.
+    pub exposure: f32,
+    /// Tone-mapping code.
+    pub tone_mapping: u32,
+    /// Padding.
+    pub _pad: [f32; 2],
+}
+
+/// Per-object uniform (WGSL `ObjectUniform`): camera-relative transform,
+/// normal matrix and material parameters.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ObjectUniform {
+    /// Camera-relative `world_from_local`.
+    pub world_from_local: [[f32; 4]; 4],
+    /// Normal matrix, three columns padded to vec4.
+    pub normal_from_local: [[f32; 4]; 3],
+    /// c_a.
+    pub ambient: [f32; 3],
+    /// n.
+    pub shininess: f32,
+    /// c_d.
+    pub diffuse: [f32; 3],
+    /// Material alpha.
+    pub alpha: f32,
+    /// c_s.
+    pub specular: [f32; 3],
+    /// Mask cutoff.
+    pub alpha_cutoff: f32,
+    /// Emission.
+    pub emission: [f32; 3],
+    /// Padding.
+    pub _pad: f32,
+    /// Diffuse map UV transform row 0 (w = UV set).
+    pub diffuse_uv_u: [f32; 4],
+    /// Diffuse map UV transform row 1.
+    pub diffuse_uv_v: [f32; 4],
+    /// Specular map UV transform row 0 (w = UV set).
+    pub specular_uv_u: [f32; 4],
+    /// Specular map UV transform row 1.
+    pub specular_uv_v: [f32; 4],
+    /// Emission map UV transform row 0 (w = UV set).
+    pub emission_uv_u: [f32; 4],
+    /// Emission map UV transform row 1.
+    pub emission_uv_v: [f32; 4],
+    /// Ambient map UV transform row 0 (w = UV set).
+    pub ambient_uv_u: [f32; 4],
+    /// Ambient map UV transform row 1.
+    pub ambient_uv_v: [f32; 4],
+    /// Bit g: lightmap layer g reaches this object.
+    pub lightmap_layers: u32,
+    /// Bit g: the object's atlas has an array slice for layer g.
+    pub atlas_layers: u32,
+    /// Padding.
+    pub _pad2: [u32; 2],
+    /// Layer g of each unrolled lightmap slot (the weight index; the slot's
+    /// texture is bound in the lightmap bind group).
+    pub lightmap_slot_layer: [u32; 4],
+}
+
+fn uv_rows(map: &Option<TextureRef>) -> ([f32; 4], [f32; 4]) {
+    match map {
+        None => ([1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]),
+        Some(t) => {
+            let m = t.transform.to_mat3();
+            let set = if t.uv_set == 1 { 1.0 } else { 0.0 };
+            (
+                [m.x_axis.x, m.y_axis.x, m.z_axis.x, set],
+                [m.x_axis.y, m.y_axis.y, m.z_axis.y, 0.0],
+            )
+        }
+    }
+}
+
+impl ObjectUniform {
+    /// The packed normal matrix of a world transform
+    /// ([`crate::transform::normal_from_local`]), columns padded to vec4.
+    pub fn pack_normal_matrix(global: &GlobalTransform) -> [[f32; 4]; 3] {
+        let n: DMat3 = crate::transform::normal_from_local(&global.0);
+        let col = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
+        [col(n.x_axis), col(n.y_axis), col(n.z_axis)]
+    }
+
+    /// Packs an object: `world_from_local` made camera-relative in f64, then
+    /// narrowed; `normal_from_local` from [`Self::pack_normal_matrix`]
+    /// (computed only when the transform changes).
+    pub fn new(
+        global: &GlobalTransform,
+        camera_position: DVec3,
+        m: &PhongMaterial,
+        normal_from_local: [[f32; 4]; 3],
+    ) -> Self {
+        let mut rel = global.0;
+        rel.translation -= camera_position;
+        let world_from_local = Mat4::from(rel.as_affine3a()).to_cols_array_2d();
+        let (du, dv) = uv_rows(&m.diffuse_map);
+        let (su, sv) = uv_rows(&m.specular_map);
+        let (eu, ev) = uv_rows(&m.emission_map);
+        let (au, av) = uv_rows(&m.ambient_map);
+        Self {
+            world_from_local,
+            normal_from_local,
+            ambient: m.ambient.to_array(),
+            shininess: m.shininess,
+            diffuse: m.diffuse.to_array(),
+            alpha: m.alpha,
+            specular: m.specular.to_array(),
+            alpha_cutoff: match m.alpha_mode {
+                AlphaMode::Mask { cutoff } => cutoff,
+                _ => 0.0,
+            },
+            emission: m.emission.to_array(),
+            _pad: 0.0,
+            diffuse_uv_u: du,
+            diffuse_uv_v: dv,
+            specular_uv_u: su,
+            specular_uv_v: sv,
+            emission_uv_u: eu,
+            emission_uv_v: ev,
+            ambient_uv_u: au,
+            ambient_uv_v: av,
+            lightmap_layers: 0,
+            atlas_layers: 0,
+            _pad2: [0; 2],
+            lightmap_slot_layer: [0; 4],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn object_uniform_is_camera_relative_in_f64() {
+        // 10 km from the origin, 1 mm from the camera: the relative offset
+        // survives the narrowing to f32 exactly.
+        let far = DVec3::new(10_000.0, 0.0, -10_000.0);
+        let global = GlobalTransform(glam::DAffine3::from_translation(
+            far + DVec3::new(0.001, 0.0, 0.0),
+        ));
+        let n = ObjectUniform::pack_normal_matrix(&global);
+        let u = ObjectUniform::new(&global, far, &PhongMaterial::default(), n);
+        assert!((u.world_from_local[3][0] - 0.001).abs() < 1e-9);
+        assert_eq!(u.world_from_local[3][2], 0.0);
+    }
+}

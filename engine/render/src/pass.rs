@@ -1,0 +1,219 @@
+//! The forward pass: the frame's draw list (frustum-culled, opaque in
+//! entity order, blended back to front) and its recording into a command
+//! encoder, with the depth buffer (and the multisampled colour target) the
+//! pass owns.
+//!
+//! Data comes from the object manager (prepared objects and their bounds),
+//! the mesh, pipeline and lightmap managers and the frame's uniforms; it
+//! goes to the host's command encoder and target view. The host submits.
+
+use bevy_ecs::prelude::*;
+
+use phong_core::view::View;
+
+use crate::context::{GpuContext, GpuError};
+use crate::lightmaps::Lightmaps;
+use crate::lights::FrameUniforms;
+use crate::meshes::Meshes;
+use crate::objects::Objects;
+use crate::pipelines::{DEPTH_FORMAT, PipelineKey, Pipelines};
+
+/// What one frame draws, in order.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DrawList {
+    /// Opaque and mask objects, in entity order.
+    pub opaque: Vec<Entity>,
+    /// Blend objects, back to front.
+    pub blend: Vec<Entity>,
+    /// Objects outside the view frustum this frame.
+    pub culled: usize,
+}
+
+impl DrawList {
+    /// Every draw in submission order: opaque, then blended.
+    pub fn iter(&self) -> impl Iterator<Item = Entity> + '_ {
+        self.opaque.iter().chain(&self.blend).copied()
+    }
+
+    /// The draw list of the prepared objects seen from `view` (every
+    /// object without a view).
+    pub(crate) fn build(objects: &Objects, view: Option<&View>) -> Self {
+        let mut draws = DrawList::default();
+        let mut blend = Vec::new();
+        for (&e, o) in &objects.map {
+            if let Some(v) = view
+                && !v.sphere_visible(o.sphere.0, o.sphere.1)
+            {
+                draws.culled += 1;
+                continue;
+            }
+            if o.key.alpha_blend {
+                blend.push((o.view_depth, e));
+            } else {
+                draws.opaque.push(e);
+            }
+        }
+        draws.opaque.sort();
+        // Back to front: farthest first; ties by entity.
+        blend.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        draws.blend = blend.into_iter().map(|(_, e)| e).collect();
+        draws
+    }
+}
+
+/// The attachments the pass owns: depth, and the multisampled colour
+/// target when MSAA is on (resolved into the host's target).
+struct Targets {
+    size: (u32, u32),
+    samples: u32,
+    format: wgpu::TextureFormat,
+    depth: wgpu::TextureView,
+    msaa: Option<wgpu::TextureView>,
+}
+
+/// What recording one frame reads.
+pub(crate) struct PassInputs<'a> {
+    pub(crate) draws: &'a DrawList,
+    pub(crate) frame: &'a FrameUniforms,
+    pub(crate) objects: &'a Objects,
+    pub(crate) meshes: &'a Meshes,
+    pub(crate) pipelines: &'a Pipelines,
+    pub(crate) lightmaps: &'a Lightmaps,
+}
+
+/// The pass's own state: attachments, clear colour, sample count.
+pub(crate) struct ForwardPass {
+    targets: Option<Targets>,
+    pub(crate) background: wgpu::Color,
+    pub(crate) samples: u32,
+}
+
+impl ForwardPass {
+    pub(crate) fn new() -> Self {
+        Self {
+            targets: None,
+            background: wgpu::Color::BLACK,
+            samples: 1,
+        }
+    }
+
+    /// Makes the attachments match the target (size, format) and the
+    /// sample count; they are recreated only when one of those changes.
+    pub(crate) fn ensure_targets(
+        &mut self,
+        ctx: &GpuContext,
+        size: (u32, u32),
+        format: wgpu::TextureFormat,
+    ) -> Result<(), GpuError> {
+        let samples = self.samples;
+        if self
+            .targets
+            .as_ref()
+            .is_some_and(|t| t.size == size && t.samples == samples && t.format == format)
+        {
+            return Ok(());
+        }
+        let device = &ctx.device;
+        let targets = ctx.scoped("target creation", || {
+            let extent = wgpu::Extent3d {
+                width: size.0,
+                height: size.1,
+                depth_or_array_layers: 1,
+            };
+            let make = |label, format| {
+                device
+                    .create_texture(&wgpu::TextureDescriptor {
+                        label: Some(label),
+                        size: extent,
+                        mip_level_count: 1,
+                        sample_count: samples,
+                        dimension: wgpu::TextureDimension::D2,
+                        format,
+                        usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                        view_formats: &[],
+                    })
+                    .create_view(&Default::default())
+            };
+            Targets {
+                size,
+                samples,
+                format,
+                depth: make("depth", DEPTH_FORMAT),
+                msaa: (samples > 1).then(|| make("msaa colour", format)),
+            }
+        })?;
+        self.targets = Some(targets);
+        Ok(())
+    }
+
+    /// Records the pass into `encoder`: clears the target and the depth
+    /// buffer, then draws the list. [`Self::ensure_targets`] and the
+    /// pipelines for `format` must be ready.
+    pub(crate) fn record(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        target: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+        inputs: PassInputs<'_>,
+    ) {
+        let targets = self.targets.as_ref().expect("ensure_targets ran first");
+        let (view, resolve) = match &targets.msaa {
+            Some(msaa) => (msaa, Some(target)),
+            None => (target, None),
+        };
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("forward"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: resolve,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(self.background),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &targets.depth,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(0.0),
+                    store: wgpu::StoreOp::Discard,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_bind_group(0, &inputs.frame.bind_group, &[]);
+        for e in inputs.draws.iter() {
+            let o = &inputs.objects.map[&e];
+            let m = inputs.meshes.get(o.mesh);
+            let key = PipelineKey {
+                shader: o.key,
+                mirrored: o.mirrored,
+                samples: self.samples,
+                format,
+            };
+            pass.set_pipeline(inputs.pipelines.get(&key));
+            pass.set_bind_group(1, &o.bind_group, &[]);
+            pass.set_bind_group(2, inputs.lightmaps.group(o.atlas), &[]);
+            pass.set_vertex_buffer(0, m.positions.slice(..));
+            pass.set_vertex_buffer(1, m.normals.slice(..));
+            pass.set_vertex_buffer(2, m.uv0.slice(..));
+            // A mesh without uv1 reads uv0 for maps on UV set 1.
+            pass.set_vertex_buffer(3, m.uv1.as_ref().unwrap_or(&m.uv0).slice(..));
+            if o.key.vertex_colors
+                && let Some(c) = &m.colors
+            {
+                pass.set_vertex_buffer(4, c.slice(..));
+            }
+            if o.key.lightmap.is_some()
+                && let Some(uv) = &m.lightmap_uv
+            {
+                pass.set_vertex_buffer(5, uv.slice(..));
+            }
+            pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..m.index_count, 0, 0..1);
+        }
+    }
+}

@@ -1,0 +1,340 @@
+//! Pipelines: the bind group layouts every draw shares, one shader module
+//! per permutation a scene reaches, and one render pipeline per
+//! (permutation, winding, sample count, target format).
+//!
+//! Data comes from the object manager (the [`ShaderKey`] of each prepared
+//! object) and the forward pass (the target's format and sample count); it
+//! goes to the forward pass, which binds the pipelines. Nothing is built for
+//! a permutation no object uses.
+
+use std::collections::HashMap;
+
+use phong_core::components::{AlphaMode, MeshData, PhongMaterial, ShadingMethod};
+
+use crate::context::{GpuContext, GpuError};
+use crate::shader::{ShaderKey, compose_forward_for_driver};
+
+/// Depth format: 32-bit float with reversed Z (near = 1, far = 0).
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// Everything that selects a render pipeline.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) struct PipelineKey {
+    /// Shader permutation.
+    pub(crate) shader: ShaderKey,
+    /// Mirrored object (negative determinant): front faces wind clockwise.
+    pub(crate) mirrored: bool,
+    /// MSAA samples.
+    pub(crate) samples: u32,
+    /// Colour target format.
+    pub(crate) format: wgpu::TextureFormat,
+}
+
+/// Which shader permutation a material on a mesh needs with a method.
+pub(crate) fn shader_key(
+    material: &PhongMaterial,
+    mesh: &MeshData,
+    method: ShadingMethod,
+) -> ShaderKey {
+    ShaderKey {
+        method,
+        diffuse_map: material.diffuse_map.is_some(),
+        specular_map: material.specular_map.is_some(),
+        ambient_map: material.ambient_map.is_some(),
+        emission_map: material.emission_map.is_some(),
+        vertex_colors: mesh.colors.is_some(),
+        gloss_from_specular_alpha: material.gloss_from_specular_alpha
+            && material.specular_map.is_some(),
+        alpha_mask: matches!(material.alpha_mode, AlphaMode::Mask { .. }),
+        alpha_blend: matches!(material.alpha_mode, AlphaMode::Blend),
+        two_sided: material.two_sided,
+        lightmap: None,
+    }
+}
+
+/// The bind group layouts of the forward pass: group 0 the frame (view and
+/// lights), group 1 an object (uniform, samplers, maps), group 2 its
+/// lightmap.
+pub(crate) struct Layouts {
+    pub(crate) frame: wgpu::BindGroupLayout,
+    pub(crate) object: wgpu::BindGroupLayout,
+    pub(crate) lightmap: wgpu::BindGroupLayout,
+    pub(crate) pipeline: wgpu::PipelineLayout,
+}
+
+impl Layouts {
+    pub(crate) fn new(device: &wgpu::Device) -> Self {
+        let uniform_entry = |binding, visibility| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let vf = wgpu::ShaderStages::VERTEX_FRAGMENT;
+        let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("frame"),
+            entries: &[
+                uniform_entry(0, vf),
+                uniform_entry(1, vf), // lights: read per vertex by Gouraud shading
+            ],
+        });
+        let tex_entry = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                view_dimension: wgpu::TextureViewDimension::D2,
+                multisampled: false,
+            },
+            count: None,
+        };
+        let sampler_entry = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+            count: None,
+        };
+        let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("object"),
+            entries: &[
+                uniform_entry(0, vf),
+                // 1, 2, 3: diffuse, specular and emission samplers;
+                // 4, 5, 6: the three maps; 7, 8: the ambient map's
+                // sampler and map.
+                sampler_entry(1),
+                sampler_entry(2),
+                sampler_entry(3),
+                tex_entry(4),
+                tex_entry(5),
+                tex_entry(6),
+                sampler_entry(7),
+                tex_entry(8),
+            ],
+        });
+        let lightmap_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("lightmap"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2Array,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                // The mask is read per vertex by Gouraud shading.
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: vf,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: vf,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+                // 3-6: the unrolled slots' slices.
+                tex_entry(3),
+                tex_entry(4),
+                tex_entry(5),
+                tex_entry(6),
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("forward"),
+            bind_group_layouts: &[
+                Some(&frame_layout),
+                Some(&object_layout),
+                Some(&lightmap_layout),
+            ],
+            immediate_size: 0,
+        });
+        Self {
+            frame: frame_layout,
+            object: object_layout,
+            lightmap: lightmap_layout,
+            pipeline: pipeline_layout,
+        }
+    }
+}
+
+/// The shader modules and pipelines built so far.
+pub(crate) struct Pipelines {
+    layout: wgpu::PipelineLayout,
+    capacity: u32,
+    /// Compose shaders with `UNIFORM_INLINING_GUARD` (the adapter's driver
+    /// recompiles shaders per draw otherwise; [`crate::driver`]).
+    inlining_guard: bool,
+    modules: HashMap<ShaderKey, wgpu::ShaderModule>,
+    pipelines: HashMap<PipelineKey, wgpu::RenderPipeline>,
+}
+
+impl Pipelines {
+    /// No pipeline yet; shaders for `capacity` lights.
+    pub(crate) fn new(layout: wgpu::PipelineLayout, capacity: u32, inlining_guard: bool) -> Self {
+        Self {
+            layout,
+            capacity,
+            inlining_guard,
+            modules: HashMap::new(),
+            pipelines: HashMap::new(),
+        }
+    }
+
+    pub(crate) fn inlining_guard(&self) -> bool {
+        self.inlining_guard
+    }
+
+    /// Switches the guard; what was built with the other setting is dropped.
+    pub(crate) fn set_inlining_guard(&mut self, on: bool) {
+        if on != self.inlining_guard {
+            self.inlining_guard = on;
+            self.modules.clear();
+            self.pipelines.clear();
+        }
+    }
+
+    pub(crate) fn count(&self) -> usize {
+        self.pipelines.len()
+    }
+
+    pub(crate) fn shader_keys(&self) -> Vec<ShaderKey> {
+        let mut v: Vec<_> = self.modules.keys().copied().collect();
+        v.sort();
+        v
+    }
+
+    pub(crate) fn contains(&self, key: &PipelineKey) -> bool {
+        self.pipelines.contains_key(key)
+    }
+
+    /// A built pipeline (panics if [`Self::ensure`] did not build it).
+    pub(crate) fn get(&self, key: &PipelineKey) -> &wgpu::RenderPipeline {
+        &self.pipelines[key]
+    }
+
+    /// Builds the pipeline for `key` (and its shader module) unless built.
+    pub(crate) fn ensure(&mut self, ctx: &GpuContext, key: PipelineKey) -> Result<(), GpuError> {
+        if self.pipelines.contains_key(&key) {
+            return Ok(());
+        }
+        if !self.modules.contains_key(&key.shader) {
+            let source =
+                compose_forward_for_driver(&key.shader, self.capacity, self.inlining_guard)?;
+            let device = &ctx.device;
+            let module = ctx.scoped("shader creation", || {
+                device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some("forward"),
+                    source: wgpu::ShaderSource::Wgsl(source.into()),
+                })
+            })?;
+            self.modules.insert(key.shader, module);
+        }
+        let module = &self.modules[&key.shader];
+        let attr = |location, format| wgpu::VertexAttribute {
+            format,
+            offset: 0,
+            shader_location: location,
+        };
+        let attrs = [
+            [attr(0, wgpu::VertexFormat::Float32x3)],
+            [attr(1, wgpu::VertexFormat::Float32x3)],
+            [attr(2, wgpu::VertexFormat::Float32x2)],
+            [attr(3, wgpu::VertexFormat::Float32x2)],
+            [attr(4, wgpu::VertexFormat::Float32x4)],
+            [attr(5, wgpu::VertexFormat::Float32x2)],
+        ];
+        let strides = [12, 12, 8, 8, 16, 8];
+        // Slots 0-3 always, 4 with vertex colours, 5 with a lightmap.
+        let used = [
+            true,
+            true,
+            true,
+            true,
+            key.shader.vertex_colors,
+            key.shader.lightmap.is_some(),
+        ];
+        let n = if key.shader.lightmap.is_some() {
+            6
+        } else {
+            4 + used[4] as usize
+        };
+        let buffers: Vec<_> = (0..n)
+            .map(|i| {
+                used[i].then(|| wgpu::VertexBufferLayout {
+                    array_stride: strides[i],
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &attrs[i],
+                })
+            })
+            .collect();
+        let blend = key.shader.alpha_blend;
+        let device = &ctx.device;
+        let layout = &self.layout;
+        let pipeline = ctx.scoped("pipeline creation", || {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("forward"),
+                layout: Some(layout),
+                vertex: wgpu::VertexState {
+                    module,
+                    entry_point: Some("vs_main"),
+                    compilation_options: Default::default(),
+                    buffers: &buffers,
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleList,
+                    front_face: if key.mirrored {
+                        wgpu::FrontFace::Cw
+                    } else {
+                        wgpu::FrontFace::Ccw
+                    },
+                    cull_mode: if key.shader.two_sided {
+                        None
+                    } else {
+                        Some(wgpu::Face::Back)
+                    },
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(!blend),
+                    // Reversed Z: nearer is greater.
+                    depth_compare: Some(wgpu::CompareFunction::Greater),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: wgpu::MultisampleState {
+                    count: key.samples,
+                    ..Default::default()
+                },
+                fragment: Some(wgpu::FragmentState {
+                    module,
+                    entry_point: Some("fs_main"),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: key.format,
+                        // "Over": c = a*src + (1-a)*dst.
+                        blend: blend.then_some(wgpu::BlendState::ALPHA_BLENDING),
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        })?;
+        self.pipelines.insert(key, pipeline);
+        Ok(())
+    }
+}

@@ -1,0 +1,390 @@
+//! The forward renderer (a resource) and its change-detected preparation
+//! system: one small manager per kind of GPU data (meshes, textures,
+//! objects, lightmaps, the frame's view and lights), the pipelines, and the
+//! forward pass that records into a host's command encoder.
+//!
+//! Data comes from the World through [`prepare_gpu`] (components, the
+//! active view, gathered lights, lightmaps); it goes to the host's encoder
+//! and target view through [`Renderer::record`] (the host submits), or
+//! [`Renderer::render`], which records into an encoder of its own and
+//! submits it.
+
+use std::sync::{Arc, Weak};
+
+use bevy_ecs::prelude::*;
+
+use phong_core::components::{
+    GlobalTransform, Mesh, PhongMaterial, RenderSettings, SceneSettings, Shading, ShadingMethod,
+    StaticGeometry, ToneMapping, effective_shading,
+};
+use phong_core::gather::{ActiveView, GatheredLights, capacity_for_binding_size};
+use phong_core::gpu_data::{TONE_MAP_NONE, TONE_MAP_REINHARD, ViewUniform};
+use phong_core::lightmap::{Lightmapped, Lightmaps};
+
+use crate::context::{GpuContext, GpuError};
+use crate::lightmaps::Lightmaps as GpuLightmaps;
+use crate::lights::FrameUniforms;
+use crate::meshes::Meshes;
+use crate::objects::{Objects, Stores};
+use crate::pass::{DrawList, ForwardPass, PassInputs};
+use crate::pipelines::{Layouts, PipelineKey, Pipelines};
+use crate::shader::ShaderKey;
+use crate::textures::Textures;
+use crate::upload::{UploadStats, Uploader};
+
+/// The forward renderer (a resource): GPU copies of everything the scene
+/// uses, the pipelines its materials reach, and the draw list.
+#[derive(Resource)]
+pub struct Renderer {
+    ctx: GpuContext,
+    color_format: wgpu::TextureFormat,
+    capacity: u32,
+    frame: FrameUniforms,
+    meshes: Meshes,
+    textures: Textures,
+    objects: Objects,
+    lightmaps: GpuLightmaps,
+    pipelines: Pipelines,
+    pass: ForwardPass,
+    target_size_hint: (u32, u32),
+    /// This frame's draw list.
+    pub draws: DrawList,
+    uploader: Uploader,
+    error: Option<GpuError>,
+}
+
+impl Renderer {
+    /// Creates the renderer for a colour format; the light capacity follows
+    /// from the device's `max_uniform_buffer_binding_size`.
+    ///
+    /// An adapter with a known driver problem ([`crate::driver::known_issue`])
+    /// is reported once per process as a warning naming the cause and the fix.
+    pub fn new(ctx: GpuContext, color_format: wgpu::TextureFormat) -> Result<Self, GpuError> {
+        Self::with_capacity(ctx, color_format, None)
+    }
+
+    /// [`Self::new`] with at most `light_capacity` lights in the uniform
+    /// buffer (never more than the device's binding size holds).
+    pub fn with_capacity(
+        ctx: GpuContext,
+        color_format: wgpu::TextureFormat,
+        light_capacity: Option<u32>,
+    ) -> Result<Self, GpuError> {
+        crate::driver::warn_once(&ctx.adapter_info);
+        let fits = capacity_for_binding_size(ctx.device.limits().max_uniform_buffer_binding_size);
+        let capacity = light_capacity.map_or(fits, |c| c.clamp(1, fits));
+        let c = &ctx;
+        ctx.scoped("renderer creation", || {
+            let layouts = Layouts::new(&c.device);
+            Self {
+                color_format,
+                capacity,
+                frame: FrameUniforms::new(c, &layouts.frame, capacity),
+                meshes: Meshes::default(),
+                textures: Textures::new(&c.device),
+                objects: Objects::new(layouts.object),
+                lightmaps: GpuLightmaps::new(c, layouts.lightmap),
+                pipelines: Pipelines::new(
+                    layouts.pipeline,
+                    capacity,
+                    crate::driver::needs_inlining_guard(&c.adapter_info),
+                ),
+                pass: ForwardPass::new(),
+                target_size_hint: (0, 0),
+                draws: DrawList::default(),
+                uploader: Uploader::default(),
+                error: None,
+                ctx: c.clone(),
+            }
+        })
+    }
+
+    /// The light capacity of this device's UBO.
+    pub fn light_capacity(&self) -> u32 {
+        self.capacity
+    }
+
+    /// The colour format pipelines are prepared for.
+    pub fn color_format(&self) -> wgpu::TextureFormat {
+        self.color_format
+    }
+
+    /// Whether shaders are composed with the uniform-inlining guard.
+    pub fn inlining_guard(&self) -> bool {
+        self.pipelines.inlining_guard()
+    }
+
+    /// Turns the uniform-inlining guard on or off (by default it is on
+    /// exactly for the drivers [`crate::driver::needs_inlining_guard`]
+    /// names). Shaders and pipelines built with the other setting are
+    /// dropped and built again on demand. For measuring the guard; a host
+    /// needs no call.
+    pub fn set_inlining_guard(&mut self, on: bool) {
+        self.pipelines.set_inlining_guard(on);
+    }
+
+    /// Upload totals (every GPU write of the engine goes through them).
+    pub fn upload_stats(&self) -> UploadStats {
+        self.uploader.stats()
+    }
+
+    /// Number of pipelines built so far (one per reachable permutation).
+    pub fn pipeline_count(&self) -> usize {
+        self.pipelines.count()
+    }
+
+    /// The shader permutations built so far.
+    pub fn built_shader_keys(&self) -> Vec<ShaderKey> {
+        self.pipelines.shader_keys()
+    }
+
+    /// Records the prepared frame into the host's `encoder`, drawing into
+    /// `target` (a view of a texture of `size` pixels and format `format`,
+    /// owned by the host). The host finishes and submits the encoder, and
+    /// may record its own passes before or after this one (a HUD, a post
+    /// effect).
+    ///
+    /// Errors from preparation, and wgpu validation errors while the engine
+    /// creates attachments or pipelines, come back typed. Errors wgpu finds
+    /// in the recorded commands are reported when the host finishes the
+    /// encoder and submits it: to the host's error scope around that call,
+    /// or else to its `Device::on_uncaptured_error` handler. The engine owns
+    /// its depth buffer (reversed-Z `Depth32Float`, cleared each pass); a
+    /// host cannot pass its own.
+    pub fn record(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        target: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+        size: (u32, u32),
+    ) -> Result<(), GpuError> {
+        self.ready(format, size)?;
+        self.pass.record(
+            encoder,
+            target,
+            format,
+            PassInputs {
+                draws: &self.draws,
+                frame: &self.frame,
+                objects: &self.objects,
+                meshes: &self.meshes,
+                pipelines: &self.pipelines,
+                lightmaps: &self.lightmaps,
+            },
+        );
+        Ok(())
+    }
+
+    /// Renders the prepared frame into `target` with an encoder of its own
+    /// and submits it: [`Self::record`] for hosts that have nothing else to
+    /// put in the frame. wgpu's errors from recording and submission come
+    /// back typed too.
+    pub fn render(
+        &mut self,
+        target: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+        size: (u32, u32),
+    ) -> Result<(), GpuError> {
+        self.ready(format, size)?;
+        let ctx = self.ctx.clone();
+        ctx.scoped("forward pass", || {
+            let mut encoder = ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("forward"),
+                });
+            self.record(&mut encoder, target, format, size)?;
+            ctx.queue.submit([encoder.finish()]);
+            Ok(())
+        })?
+    }
+
+    /// Reports a pending preparation error, checks the target's size and
+    /// makes the attachments and the pipelines of this target's format.
+    fn ready(&mut self, format: wgpu::TextureFormat, size: (u32, u32)) -> Result<(), GpuError> {
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        let want = self.target_size_hint;
+        if want != (0, 0) && want != size {
+            return Err(GpuError::TargetSize { got: size, want });
+        }
+        self.pass.ensure_targets(&self.ctx, size, format)?;
+        // Preparation built every pipeline for the renderer's own format and
+        // sample count; a host rendering to another format, or a sample-count
+        // change, gets the missing pipelines built here, once.
+        for e in self.draws.iter() {
+            let o = &self.objects.map[&e];
+            let key = PipelineKey {
+                shader: o.key,
+                mirrored: o.mirrored,
+                samples: self.pass.samples,
+                format,
+            };
+            if !self.pipelines.contains(&key) {
+                self.pipelines.ensure(&self.ctx, key)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Builds every method's pipeline of a prepared object, so switching
+    /// methods at run time never stalls on pipeline creation.
+    fn ensure_pipelines(&mut self, key: ShaderKey, mirrored: bool) -> Result<(), GpuError> {
+        for method in ShadingMethod::ALL {
+            self.pipelines.ensure(
+                &self.ctx,
+                PipelineKey {
+                    shader: ShaderKey { method, ..key },
+                    mirrored,
+                    samples: self.pass.samples,
+                    format: self.color_format,
+                },
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// What [`prepare_gpu`] reads of each drawable object.
+pub type ObjectQuery = (
+    Entity,
+    Ref<'static, Mesh>,
+    Ref<'static, PhongMaterial>,
+    Ref<'static, GlobalTransform>,
+    Option<&'static Shading>,
+    Option<Ref<'static, Lightmapped>>,
+    Has<StaticGeometry>,
+);
+
+/// The change-detected preparation system: uploads the view uniform, the
+/// light block, and each object whose mesh, material or transform changed
+/// (all objects when the camera moved: their transforms are camera-relative),
+/// builds pipelines for new permutations, drops despawned objects, and
+/// builds the frustum-culled draw list.
+#[allow(clippy::too_many_arguments)]
+pub fn prepare_gpu(
+    mut renderer: ResMut<Renderer>,
+    view: Res<ActiveView>,
+    scene: Option<Res<SceneSettings>>,
+    render_settings: Option<Res<RenderSettings>>,
+    gathered: Res<GatheredLights>,
+    objects: Query<ObjectQuery>,
+    lightmaps: Option<Res<Lightmaps>>,
+    mut removed_mesh: RemovedComponents<Mesh>,
+    mut removed_material: RemovedComponents<PhongMaterial>,
+    mut removed_lightmap: RemovedComponents<Lightmapped>,
+    mut removed_static: RemovedComponents<StaticGeometry>,
+) {
+    let r = &mut *renderer;
+    // Lightmap atlases: uploaded once per applied bake.
+    let bake = lightmaps.as_ref().map(|l| &l.output);
+    let same_bake = r.lightmaps.sync(&r.ctx, &mut r.uploader, bake);
+    let atlas_layers = |atlas: u32| -> u32 {
+        bake.and_then(|b| b.atlases.get(atlas as usize))
+            .map_or(0, |a| a.layers.iter().fold(0, |m, l| m | (1 << l.layer)))
+    };
+    let unlit: Vec<Entity> = removed_lightmap
+        .read()
+        .chain(removed_static.read())
+        .collect();
+    let settings = render_settings.map(|s| *s).unwrap_or_default();
+    if settings.msaa != r.pass.samples {
+        r.pass.samples = settings.msaa.max(1);
+    }
+    r.target_size_hint = (settings.width, settings.height);
+    let scene = scene.map(|s| *s).unwrap_or_default();
+    r.pass.background = wgpu::Color {
+        r: scene.background.x.clamp(0.0, 1.0) as f64,
+        g: scene.background.y.clamp(0.0, 1.0) as f64,
+        b: scene.background.z.clamp(0.0, 1.0) as f64,
+        a: 1.0,
+    };
+    if let Some(v) = view.0.as_ref() {
+        let uniform = ViewUniform {
+            clip_from_relative: v.clip_from_relative.as_mat4().to_cols_array_2d(),
+            forward: v.forward.as_vec3().to_array(),
+            orthographic: v.projection.is_orthographic() as u32,
+            exposure: scene.exposure,
+            tone_mapping: match scene.tone_mapping {
+                ToneMapping::None => TONE_MAP_NONE,
+                ToneMapping::Reinhard => TONE_MAP_REINHARD,
+            },
+            _pad: [0.0; 2],
+        };
+        r.frame.write_view(&r.ctx, &mut r.uploader, uniform);
+    }
+    r.frame.write_lights(&r.ctx, &mut r.uploader, &gathered);
+    // Whether the set of objects, their bounds or the view changed: only
+    // then are the draw list and the GPU caches revisited.
+    let mut changed = view.is_changed();
+    for e in removed_mesh.read().chain(removed_material.read()) {
+        changed |= r.objects.map.remove(&e).is_some();
+    }
+    let Some(v) = view.0.as_ref() else {
+        if changed {
+            r.draws = DrawList::build(&r.objects, None);
+        }
+        return;
+    };
+    let view_changed = view.is_changed();
+    for (entity, mesh, material, global, shading, lightmapped, is_static) in &objects {
+        let method = effective_shading(&settings, shading);
+        // A method switch changes only which (prebuilt) pipeline draws it.
+        if let Some(o) = r.objects.map.get_mut(&entity) {
+            o.key.method = method;
+        }
+        let stale = view_changed
+            || !same_bake
+            || mesh.is_changed()
+            || material.is_changed()
+            || global.is_changed()
+            || lightmapped.as_ref().is_some_and(|l| l.is_changed())
+            || unlit.contains(&entity)
+            || !r.objects.map.contains_key(&entity);
+        if !stale {
+            continue;
+        }
+        changed = true;
+        // A lightmap only for static objects of the applied bake, drawn
+        // with the mesh it was baked for, whose atlas is on the GPU.
+        let lightmap = lightmapped
+            .as_deref()
+            .filter(|l| {
+                is_static
+                    && Weak::as_ptr(&l.source) == Arc::as_ptr(&mesh.0)
+                    && r.lightmaps.has_atlas(l.atlas)
+            })
+            .map(|l| (l, atlas_layers(l.atlas)));
+        let prepared = r.objects.prepare(
+            Stores {
+                ctx: &r.ctx,
+                uploader: &mut r.uploader,
+                meshes: &mut r.meshes,
+                textures: &mut r.textures,
+                lightmaps: &mut r.lightmaps,
+            },
+            entity,
+            &mesh,
+            &material,
+            &global,
+            v,
+            method,
+            global.is_changed(),
+            lightmap,
+        );
+        if let Some((key, mirrored)) = prepared
+            && let Err(e) = r.ensure_pipelines(key, mirrored)
+            && r.error.is_none()
+        {
+            r.error = Some(e);
+        }
+    }
+    if !changed {
+        return;
+    }
+    // Forget GPU copies whose source data is gone.
+    r.meshes.sweep();
+    r.textures.sweep();
+    r.draws = DrawList::build(&r.objects, Some(v));
+}
