@@ -2,10 +2,10 @@
 //! scene settings.
 //!
 //! Where the data comes from: a host spawns these components directly, or the
-//! scene loader ([`phong_io::scene`]) spawns them from a RON file. Where it goes:
+//! scene loader (`phong_io::scene`) spawns them from a RON file. Where it goes:
 //! [`crate::transform`] propagates transforms, [`crate::gather`] packs lights,
-//! [`phong_render::gpu`] uploads meshes, materials and textures, and
-//! [`phong_reference`] renders the same data on the CPU. Nothing in this
+//! `phong_render` uploads meshes, materials and textures, and
+//! `phong_reference` renders the same data on the CPU. Nothing in this
 //! module knows about wgpu.
 //!
 //! Units and conventions follow `docs/lighting-model.md`: right-handed, y up,

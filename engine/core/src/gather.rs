@@ -1,7 +1,7 @@
 //! Gathering lights: ECS [`Light`] + [`GlobalTransform`] + the active
 //! [`View`] -> the packed light uniform block ([`GatheredLights`]).
 //!
-//! Where data goes: [`phong_render::gpu`] uploads `header + count * stride` bytes
+//! Where data goes: `phong_render` uploads `header + count * stride` bytes
 //! of [`GatheredLights`] into the light UBO when its `version` changes.
 //!
 //! The steps, each a function below:

@@ -1,7 +1,7 @@
 //! Built-in primitives (plane, cube, UV sphere) and mesh validation.
 //!
 //! Data comes from scene files or hosts; it goes into [`Mesh`] components,
-//! from which [`phong_render::gpu`] builds vertex buffers and [`phong_reference`]
+//! from which `phong_render` builds vertex buffers and `phong_reference`
 //! rasterises. UVs have (0,0) at the texture's top-left, as in glTF.
 //!
 //! Normal generation (the lighting model's "Normals" rules): [`face_normal`]

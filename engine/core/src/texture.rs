@@ -3,7 +3,7 @@
 //!
 //! Data comes from image files named by scene files (or from generators in
 //! tests); it goes into [`TextureData`] held by materials, then to the GPU
-//! upload ([`phong_render::gpu`]) and the CPU reference's sampler, which both use
+//! upload (`phong_render`) and the CPU reference's sampler, which both use
 //! the mip chain built here.
 
 use std::path::Path;

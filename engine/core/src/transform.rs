@@ -2,7 +2,7 @@
 //! [`GlobalTransform`] (`world_from_local`, f64).
 //!
 //! Data comes from the host or the scene loader; it goes to gathering
-//! ([`crate::gather`]), the GPU object uniforms ([`phong_render::gpu`]) and the CPU
+//! ([`crate::gather`]), the GPU object uniforms (`phong_render`) and the CPU
 //! reference. Only changed subtrees are rewritten, so change detection
 //! downstream sees exactly the objects that moved.
 

@@ -4,7 +4,7 @@
 //!
 //! Data comes from the ECS ([`Camera`] + [`GlobalTransform`]); it goes to
 //! [`crate::gather`] (culling, importance, camera-relative light positions),
-//! [`phong_render::gpu`] (the view uniform) and [`phong_reference`].
+//! `phong_render` (the view uniform) and `phong_reference`.
 //!
 //! Camera-relative rendering: every world position is expressed relative to
 //! `camera_position` (in f64) before it is narrowed to f32, so a scene 10 km

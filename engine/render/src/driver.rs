@@ -1,8 +1,8 @@
 //! Known driver problems, recognised from the adapter's [`wgpu::AdapterInfo`]
-//! (which the host hands over inside its [`GpuContext`](crate::gpu::GpuContext)).
+//! (which the host hands over inside its [`GpuContext`](crate::GpuContext)).
 //!
 //! The renderer checks the adapter once when it is created
-//! ([`Renderer::new`](crate::gpu::Renderer::new)) and logs one warning per
+//! ([`Renderer::new`](crate::Renderer::new)) and logs one warning per
 //! process naming the cause and the fix; hosts and tools can ask
 //! [`known_issue`] themselves to show it (the command line prints it with
 //! the adapter).

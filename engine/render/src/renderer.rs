@@ -64,7 +64,7 @@ impl Renderer {
     }
 
     /// [`Self::new`] with at most `light_capacity` lights in the uniform
-    /// buffer (never more than the device's binding size holds).
+    /// buffer (at least 1, never more than the device's binding size holds).
     pub fn with_capacity(
         ctx: GpuContext,
         color_format: wgpu::TextureFormat,

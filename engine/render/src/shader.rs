@@ -2,7 +2,7 @@
 //! `#ifdef` defs from a [`ShaderKey`] -> one WGSL module per permutation.
 //!
 //! Data comes from the WGSL files (embedded at compile time) and the Rust
-//! constants in [`phong_core::gather`]; it goes to [`crate::gpu`] pipeline
+//! constants in [`phong_core::gather`]; it goes to the [`crate::Renderer`]'s pipeline
 //! creation and to the naga validation tests, which compose and validate
 //! every permutation on the CPU.
 //!

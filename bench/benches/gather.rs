@@ -1,6 +1,6 @@
 //! Light gathering cost: 16, 256 and 10,000 lights, every light changed
 //! versus nothing changed. Reported per light (criterion throughput =
-//! elements). Run: `cargo bench -p phong_engine --bench gather`.
+//! elements). Run: `cargo bench -p phong_bench --bench gather`.
 //! "all changed" includes marking every light changed (one write per light).
 
 use bevy_ecs::prelude::*;
