@@ -29,7 +29,7 @@
 use std::f32::consts::{FRAC_PI_2, PI};
 use std::fmt;
 
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 use thiserror::Error;
 
 use crate::components::MeshData;
@@ -93,35 +93,39 @@ fn unit_interval(field: &'static str, v: f32) -> Result<f32, Invalid> {
     Ok(v)
 }
 
+/// Every element of `a` finite, else the rule names what they are.
+fn all_finite(field: &'static str, a: &[f32], what: &str) -> Result<(), Invalid> {
+    if a.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(invalid(
+            field,
+            list(a),
+            format!("every {what} must be a finite number"),
+        ))
+    }
+}
+
 /// A linear RGB colour: finite, every channel >= 0.
 fn colour(field: &'static str, c: Vec3) -> Result<(), Invalid> {
-    let a = c.to_array();
-    if !a.iter().all(|x| x.is_finite()) {
+    all_finite(field, &c.to_array(), "channel")?;
+    if c.min_element() < 0.0 {
         return Err(invalid(
             field,
-            list(&a),
-            "every channel must be a finite number",
+            list(&c.to_array()),
+            "colour channels must be >= 0",
         ));
-    }
-    if a.iter().any(|&x| x < 0.0) {
-        return Err(invalid(field, list(&a), "colour channels must be >= 0"));
     }
     Ok(())
 }
 
+/// A direction: finite and not zero-length.
 fn direction(field: &'static str, d: Vec3) -> Result<(), Invalid> {
-    let a = d.to_array();
-    if !a.iter().all(|x| x.is_finite()) {
-        return Err(invalid(
-            field,
-            list(&a),
-            "every component must be a finite number",
-        ));
-    }
+    all_finite(field, &d.to_array(), "component")?;
     if d.as_dvec3().length() < MIN_DIRECTION_LENGTH {
         return Err(invalid(
             field,
-            list(&a),
+            list(&d.to_array()),
             "direction must not be zero-length",
         ));
     }
@@ -198,7 +202,60 @@ pub fn attenuation(a: &Attenuation) -> Result<(), Invalid> {
 
 /// Checks a light: its direction (directional and spot), cone, colours,
 /// attenuation and range (point and spot only, radius > 0).
+///
+/// Light gathering asks this of every light at every rebuild, so a valid
+/// light is accepted by straight-line comparisons ([`passes_quickly`]);
+/// only a light that fails them is checked rule by rule for the error.
 pub fn light(l: &Light) -> Result<(), Invalid> {
+    if passes_quickly(l) {
+        return Ok(());
+    }
+    light_rule_by_rule(l)
+}
+
+/// The rules of [`light`] as one predicate, without building an error. It
+/// may turn down a valid light at a boundary (a direction barely longer than
+/// [`MIN_DIRECTION_LENGTH`], colours whose sum overflows), which
+/// [`light_rule_by_rule`] then accepts; it never accepts an invalid one (a
+/// test holds it to that at every rule's edges).
+fn passes_quickly(l: &Light) -> bool {
+    // NaN fails every comparison below, and `is_finite` on the sums.
+    let colour = |c: Vec3| c.is_finite() && c.cmpge(Vec3::ZERO).all();
+    let a = &l.attenuation;
+    let att = Vec3::new(a.constant, a.linear, a.quadratic);
+    let direction = |d: Vec3| {
+        d.is_finite() && d.as_dvec3().length_squared() >= (2.0 * MIN_DIRECTION_LENGTH).powi(2)
+    };
+    let kind = match l.kind {
+        LightKind::Point => true,
+        LightKind::Directional { direction: d } => direction(d) && l.range.is_none(),
+        LightKind::Spot { direction: d, cone } => {
+            direction(d)
+                && match cone {
+                    SpotCone::Exponent { cutoff, exponent } => {
+                        ((0.0..=FRAC_PI_2).contains(&cutoff) || cutoff == PI)
+                            && exponent.is_finite()
+                            && exponent >= 0.0
+                    }
+                    SpotCone::Smooth { inner, outer } => {
+                        inner >= 0.0 && inner < outer && outer <= FRAC_PI_2
+                    }
+                }
+        }
+    };
+    let range = l
+        .range
+        .is_none_or(|r| r.radius.is_finite() && r.radius > 0.0);
+    kind && range
+        && colour(l.ambient)
+        && colour(l.diffuse)
+        && colour(l.specular)
+        && colour(att)
+        && att.max_element() > 0.0
+}
+
+/// [`light`]'s rules one by one, returning the first broken.
+fn light_rule_by_rule(l: &Light) -> Result<(), Invalid> {
     match &l.kind {
         LightKind::Directional { direction: d } => direction("kind.direction", *d)?,
         LightKind::Point => {}
@@ -235,20 +292,9 @@ fn texture(fields: [&'static str; 4], t: &Option<TextureRef>) -> Result<(), Inva
     if t.uv_set > 1 {
         return Err(invalid(uv_set, t.uv_set, "must be 0 or 1"));
     }
-    let finite2 = |field, v: Vec2| {
-        if v.is_finite() {
-            Ok(())
-        } else {
-            Err(invalid(
-                field,
-                list(&v.to_array()),
-                "every component must be a finite number",
-            ))
-        }
-    };
-    finite2(offset, t.transform.offset)?;
+    all_finite(offset, &t.transform.offset.to_array(), "component")?;
     finite(rotation, t.transform.rotation)?;
-    finite2(scale, t.transform.scale)?;
+    all_finite(scale, &t.transform.scale.to_array(), "component")?;
     Ok(())
 }
 
@@ -289,4 +335,116 @@ pub fn material(m: &PhongMaterial) -> Result<(), Invalid> {
 /// ([`MeshData::validate`]).
 pub fn mesh(m: &MeshData) -> Result<(), MeshError> {
     m.validate()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::components::{LightRange, RangeWindow};
+
+    /// Lights at every rule's edges: valid, invalid and boundary values.
+    fn edge_lights() -> Vec<Light> {
+        let values = [
+            0.0,
+            -0.0,
+            1e-7,
+            -1e-7,
+            0.5,
+            1.0,
+            FRAC_PI_2,
+            FRAC_PI_2 + 1e-6,
+            PI,
+            PI - 1e-6,
+            3e38,
+            -1.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ];
+        let mut out = Vec::new();
+        for &v in &values {
+            let mut colour = Light::point();
+            colour.diffuse = Vec3::new(1.0, v, 1.0);
+            colour.ambient = Vec3::splat(v);
+            out.push(colour);
+            for i in 0..3 {
+                let mut att = Light::point();
+                let mut a = [0.0, 0.0, 0.0];
+                a[i] = v;
+                (
+                    att.attenuation.constant,
+                    att.attenuation.linear,
+                    att.attenuation.quadratic,
+                ) = (a[0], a[1], a[2]);
+                out.push(att);
+            }
+            for &w in &values {
+                for cone in [
+                    SpotCone::Exponent {
+                        cutoff: v,
+                        exponent: w,
+                    },
+                    SpotCone::Smooth { inner: v, outer: w },
+                ] {
+                    let mut spot = Light::point();
+                    spot.kind = LightKind::Spot {
+                        direction: Vec3::new(0.0, v, w),
+                        cone,
+                    };
+                    out.push(spot.clone());
+                    spot.kind = LightKind::Spot {
+                        direction: Vec3::NEG_Y,
+                        cone,
+                    };
+                    out.push(spot);
+                }
+                let mut dir = Light::directional(Vec3::new(v, w, 0.0));
+                out.push(dir.clone());
+                dir.range = Some(LightRange {
+                    radius: 1.0,
+                    window: RangeWindow::Hard,
+                });
+                out.push(dir);
+            }
+            let mut ranged = Light::point();
+            ranged.range = Some(LightRange {
+                radius: v,
+                window: RangeWindow::Smooth,
+            });
+            out.push(ranged);
+        }
+        let mut tiny = Light::directional(Vec3::new(0.0, 1.5e-6, 0.0));
+        out.push(tiny.clone());
+        tiny.kind = LightKind::Directional {
+            direction: Vec3::new(0.0, 0.9e-6, 0.0),
+        };
+        out.push(tiny);
+        out
+    }
+
+    #[test]
+    fn the_quick_check_never_accepts_an_invalid_light() {
+        let lights = edge_lights();
+        let (mut valid, mut quick) = (0, 0);
+        for l in &lights {
+            let rules = light_rule_by_rule(l);
+            if passes_quickly(l) {
+                quick += 1;
+                assert!(
+                    rules.is_ok(),
+                    "quick check accepted {l:?}: {}",
+                    rules.unwrap_err()
+                );
+            }
+            valid += rules.is_ok() as usize;
+            assert_eq!(light(l).is_ok(), rules.is_ok(), "{l:?}");
+        }
+        // Both outcomes occur, and the quick check takes nearly every valid light.
+        assert!(
+            valid > 100 && valid < lights.len(),
+            "{valid} of {}",
+            lights.len()
+        );
+        assert!(quick + 10 >= valid, "quick {quick}, valid {valid}");
+    }
 }
