@@ -159,6 +159,17 @@ impl Renderer {
         size: (u32, u32),
     ) -> Result<(), GpuError> {
         self.ready(format, size)?;
+        self.encode(encoder, target, format);
+        Ok(())
+    }
+
+    /// Records the forward pass ([`Self::ready`] ran for this target).
+    fn encode(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        target: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+    ) {
         self.pass.record(
             encoder,
             target,
@@ -172,7 +183,6 @@ impl Renderer {
                 lightmaps: &self.lightmaps,
             },
         );
-        Ok(())
     }
 
     /// Renders the prepared frame into `target` with an encoder of its own
@@ -186,17 +196,16 @@ impl Renderer {
         size: (u32, u32),
     ) -> Result<(), GpuError> {
         self.ready(format, size)?;
-        let ctx = self.ctx.clone();
+        let ctx = &self.ctx;
         ctx.scoped("forward pass", || {
             let mut encoder = ctx
                 .device
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                     label: Some("forward"),
                 });
-            self.record(&mut encoder, target, format, size)?;
+            self.encode(&mut encoder, target, format);
             ctx.queue.submit([encoder.finish()]);
-            Ok(())
-        })?
+        })
     }
 
     /// Reports a pending preparation error, checks the target's size and
