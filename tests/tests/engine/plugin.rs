@@ -198,10 +198,12 @@ fn a_downlevel_device_gets_the_capacity_that_fits_and_keeps_the_most_important_l
 fn a_host_may_run_its_own_transform_propagation() {
     #[derive(Resource, Default)]
     struct Propagated(u32);
-    // The host's propagation: roots only, counting its runs.
+    type RootsChanged = (Changed<Transform>, Without<bevy_ecs::hierarchy::ChildOf>);
+    // The host's propagation: roots only (a host that has no hierarchy),
+    // counting its runs.
     fn host_propagation(
         mut count: ResMut<Propagated>,
-        mut q: Query<(&Transform, &mut GlobalTransform), Changed<Transform>>,
+        mut q: Query<(&Transform, &mut GlobalTransform), RootsChanged>,
     ) {
         count.0 += 1;
         for (t, mut g) in &mut q {
@@ -222,8 +224,19 @@ fn a_host_may_run_its_own_transform_propagation() {
             GlobalTransform::default(),
         ))
         .id();
+    let child = world
+        .spawn((
+            Transform::from_translation(DVec3::new(0.0, 1.0, 0.0)),
+            GlobalTransform::default(),
+            bevy_ecs::hierarchy::ChildOf(e),
+        ))
+        .id();
     schedule.run(&mut world);
     assert_eq!(world.resource::<Propagated>().0, 1);
     let g = world.get::<GlobalTransform>(e).unwrap();
     assert_eq!(g.translation(), DVec3::new(1.0, 2.0, 3.0));
+    // The engine's propagation did not run: it would have placed the child
+    // at (1, 3, 3); the host's leaves it where it was spawned.
+    let g = world.get::<GlobalTransform>(child).unwrap();
+    assert_eq!(g.translation(), DVec3::ZERO);
 }
