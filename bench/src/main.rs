@@ -17,6 +17,10 @@
 //!   resident memory sampled over the run (`docs/bench/soak.json`, chart
 //!   `docs/images/soak.png`).
 //!
+//! - `fill`: the fragment cost of the light loop on a full-screen quad with
+//!   N point lights (module [`fill`]), the workload of
+//!   `../shared/anchor-raster` cases 1 and 2.
+//!
 //! Absolute times on a software rasteriser (lavapipe) are noise between
 //! machines; ratios measured in one run are what the reports compare. Every
 //! report names the adapter (name, driver) and the CPU.
@@ -40,10 +44,12 @@ use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
 use phong_engine::lightmap::Lightmaps;
 use serde_json::{Value, json};
 
+mod fill;
+
 #[derive(Parser)]
 #[command(
     name = "phong-bench",
-    about = "Scripted benchmarks on the corridor: lightmaps, frames, soak"
+    about = "Scripted benchmarks: lightmaps, frames, soak on the corridor; fill (fragment cost)"
 )]
 struct Cli {
     /// The scene (a corridor with static and dynamic lights).
@@ -69,6 +75,9 @@ enum Cmd {
     /// flickering and switching, the camera and flashlight walking the
     /// corridor (with a chart).
     Soak(SoakArgs),
+    /// Fragment cost: a full-screen quad with N point lights (the
+    /// workload of `../shared/anchor-raster --cases 1,2`).
+    Fill(fill::FillArgs),
     /// Everything, written to `--out` and the chart.
     All {
         /// Bakes to time.
@@ -147,6 +156,10 @@ fn main() -> Result<()> {
         Cmd::Density(args) => {
             let r = bench_density(&ctx, &cli.scene, &args)?;
             println!("{}", serde_json::to_string_pretty(&r)?);
+        }
+        Cmd::Fill(args) => {
+            let r = json!({"machine": machine, "fill": fill::run(&ctx, &args)?});
+            eprintln!("{}", serde_json::to_string_pretty(&r)?);
         }
         Cmd::Soak(args) => {
             let r = json!({

@@ -43,25 +43,31 @@ struct LightTerms {
     specular: vec3<f32>,
 }
 
-// x^n with x >= 0 and x^0 := 1 for every x (so n = 0 is legal).
+// x^n with x >= 0 and x^0 := 1 for every x (so n = 0 is legal). Selects,
+// not branches: the two conditions cost two compares, where branches split
+// a software rasteriser's SIMD lanes.
 fn pow0(x: f32, n: f32) -> f32 {
-    if n == 0.0 {
-        return 1.0;
-    }
-    if x <= 0.0 {
-        return 0.0;
-    }
-    return pow(x, n);
+    return select(select(pow(x, n), 0.0, x <= 0.0), 1.0, n == 0.0);
 }
 
 // D_m and S_m of one light at camera-relative point p with unit normal n,
-// unit view vector v and shininess `shininess`.
+// unit view vector v and shininess `shininess`. The light loop carries the
+// code of the kinds the frame's block holds only (the LIGHTS_* defs, from
+// the renderer's LightFeatures): a block of unranged point lights reads no
+// kind, range or cone field and takes no branch.
 fn light_terms(light: Light, p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> LightTerms {
-    var l = -light.direction;
+    var l = n;
     var att = 1.0;
+#ifdef LIGHTS_DIRECTIONAL
+    l = -light.direction;
+#endif
+#ifdef LIGHTS_POSITIONAL
+#ifdef LIGHTS_DIRECTIONAL
     if light.kind != LIGHT_DIRECTIONAL {
+#endif
         let to_light = light.position - p;
         let d = length(to_light);
+#ifdef LIGHTS_RANGED
         // The lecture's "source too far -> skip": beyond a hard range, and
         // beyond a smooth one (where its window is exactly 0).
         let beyond_hard = light.range_mode == RANGE_HARD && d > light.range;
@@ -69,15 +75,22 @@ fn light_terms(light: Light, p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess
         if beyond_hard || beyond_smooth {
             return LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
         }
+#endif
         l = select(n, to_light / d, d > 0.0);
         let k = light.attenuation;
         att = 1.0 / max(k.x + k.y * d + k.z * d * d, 1e-4);
+#ifdef LIGHTS_RANGED
         if light.range_mode == RANGE_SMOOTH {
             let q = d / light.range;
             let w = clamp(1.0 - q * q * q * q, 0.0, 1.0);
             att = att * w * w;
         }
+#endif
+#ifdef LIGHTS_DIRECTIONAL
     }
+#endif
+#endif
+#ifdef LIGHTS_SPOT
     if light.kind == LIGHT_SPOT {
         let s = min(dot(light.direction, -l), 1.0);
         if light.cone_mode == CONE_EXPONENT {
@@ -86,12 +99,10 @@ fn light_terms(light: Light, p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess
             att = att * smoothstep(light.cos_outer, light.cos_inner, s);
         }
     }
+#endif
     let n_dot_l = dot(n, l);
-    var spec = 0.0;
-    if n_dot_l > 1e-4 {
-        let r = 2.0 * n_dot_l * n - l;
-        spec = pow0(max(dot(r, v), 0.0), shininess);
-    }
+    let r = 2.0 * n_dot_l * n - l;
+    let spec = select(0.0, pow0(max(dot(r, v), 0.0), shininess), n_dot_l > 1e-4);
     return LightTerms(att * max(n_dot_l, 0.0) * light.diffuse, att * spec * light.specular);
 }
 

@@ -11,6 +11,7 @@ use phong_core::gather::{GatheredLights, LIGHT_HEADER_SIZE, LIGHT_STRIDE};
 use phong_core::gpu_data::ViewUniform;
 
 use crate::context::GpuContext;
+use crate::shader::LightFeatures;
 use crate::upload::Uploader;
 
 /// The frame's uniforms on the GPU.
@@ -22,6 +23,8 @@ pub(crate) struct FrameUniforms {
     view: Option<ViewUniform>,
     /// The [`GatheredLights::version`] the light buffer holds.
     light_version: u64,
+    /// The light kinds the buffer holds: selects the light loop's code.
+    pub(crate) features: LightFeatures,
 }
 
 impl FrameUniforms {
@@ -59,6 +62,7 @@ impl FrameUniforms {
             bind_group,
             view: None,
             light_version: 0,
+            features: LightFeatures::default(),
         }
     }
 
@@ -71,7 +75,7 @@ impl FrameUniforms {
     }
 
     /// Writes the light block (header + count * stride) when its version
-    /// moved.
+    /// moved, and notes which light kinds it holds.
     pub(crate) fn write_lights(
         &mut self,
         ctx: &GpuContext,
@@ -81,6 +85,7 @@ impl FrameUniforms {
         if gathered.version != self.light_version {
             up.write_buffer(&ctx.queue, &self.light_buffer, 0, &gathered.bytes());
             self.light_version = gathered.version;
+            self.features = LightFeatures::of(&gathered.lights);
         }
     }
 }

@@ -17,6 +17,7 @@ use crate::lights::FrameUniforms;
 use crate::meshes::Meshes;
 use crate::objects::Objects;
 use crate::pipelines::{DEPTH_FORMAT, PipelineKey, Pipelines};
+use crate::shader::ShaderKey;
 
 /// What one frame draws, in order.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -189,7 +190,10 @@ impl ForwardPass {
             let o = &inputs.objects.map[&e];
             let m = inputs.meshes.get(o.mesh);
             let key = PipelineKey {
-                shader: o.key,
+                shader: ShaderKey {
+                    lights: inputs.frame.features,
+                    ..o.key
+                },
                 mirrored: o.mirrored,
                 samples: self.samples,
                 format,

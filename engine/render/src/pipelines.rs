@@ -49,6 +49,7 @@ pub(crate) fn shader_key(
         alpha_blend: matches!(material.alpha_mode, AlphaMode::Blend),
         two_sided: material.two_sided,
         lightmap: None,
+        lights: Default::default(),
     }
 }
 

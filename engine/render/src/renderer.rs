@@ -225,7 +225,10 @@ impl Renderer {
         for e in self.draws.iter() {
             let o = &self.objects.map[&e];
             let key = PipelineKey {
-                shader: o.key,
+                shader: ShaderKey {
+                    lights: self.frame.features,
+                    ..o.key
+                },
                 mirrored: o.mirrored,
                 samples: self.pass.samples,
                 format,
@@ -244,7 +247,11 @@ impl Renderer {
             self.pipelines.ensure(
                 &self.ctx,
                 PipelineKey {
-                    shader: ShaderKey { method, ..key },
+                    shader: ShaderKey {
+                        method,
+                        lights: self.frame.features,
+                        ..key
+                    },
                     mirrored,
                     samples: self.pass.samples,
                     format: self.color_format,

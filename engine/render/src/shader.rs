@@ -26,6 +26,67 @@ pub const UNROLLED_LAYERS: u8 = 4;
 /// [`UNROLLED_LAYERS`]: the shader loops over its layer bits.
 pub const LOOPED_LAYERS: u8 = u8::MAX;
 
+/// The light kinds and options the frame's light block holds: the light
+/// loop carries the code of these only (a scene of unranged point lights
+/// compiles no directional, spot or range branch). Each flag becomes a
+/// `LIGHTS_*` def. Computed from the uploaded lights whenever the block
+/// changes ([`LightFeatures::of`]); a scene that gains a spot light gets the
+/// spot permutation built once, then cached.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct LightFeatures {
+    /// Some directional light (`LIGHTS_DIRECTIONAL`).
+    pub directional: bool,
+    /// Some point or spot light (`LIGHTS_POSITIONAL`).
+    pub positional: bool,
+    /// Some spot light (`LIGHTS_SPOT`).
+    pub spot: bool,
+    /// Some point or spot light with a range (`LIGHTS_RANGED`).
+    pub ranged: bool,
+}
+
+impl LightFeatures {
+    /// Every feature: the light loop of the lighting model in full.
+    pub const ALL: Self = Self {
+        directional: true,
+        positional: true,
+        spot: true,
+        ranged: true,
+    };
+
+    /// What a light block of these lights needs.
+    pub fn of(lights: &[phong_core::gather::GpuLight]) -> Self {
+        let mut f = Self::default();
+        for l in lights {
+            f.directional |= l.kind == kind::DIRECTIONAL;
+            f.positional |= l.kind != kind::DIRECTIONAL;
+            f.spot |= l.kind == kind::SPOT;
+            f.ranged |= l.kind != kind::DIRECTIONAL && l.range_mode != range_mode::NONE;
+        }
+        f
+    }
+
+    /// Every combination (16).
+    pub fn every() -> impl Iterator<Item = Self> {
+        (0u8..16).map(|b| Self {
+            directional: b & 1 != 0,
+            positional: b & 2 != 0,
+            spot: b & 4 != 0,
+            ranged: b & 8 != 0,
+        })
+    }
+
+    fn defs(&self) -> impl Iterator<Item = &'static str> {
+        [
+            (self.directional, "LIGHTS_DIRECTIONAL"),
+            (self.positional, "LIGHTS_POSITIONAL"),
+            (self.spot, "LIGHTS_SPOT"),
+            (self.ranged, "LIGHTS_RANGED"),
+        ]
+        .into_iter()
+        .filter_map(|(on, name)| on.then_some(name))
+    }
+}
+
 /// The material features a pipeline is specialised for. Each flag becomes a
 /// `#ifdef` def; a scene only builds the keys its materials reach.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -57,6 +118,9 @@ pub struct ShaderKey {
     pub lightmap: Option<u8>,
     /// Shading method (`FLAT_SHADING`, `GOURAUD_SHADING` or `PHONG_SHADING`).
     pub method: ShadingMethod,
+    /// The light kinds of the frame's light block (set by the renderer at
+    /// draw time; an object's own key leaves it default).
+    pub lights: LightFeatures,
 }
 
 impl ShaderKey {
@@ -94,11 +158,14 @@ impl ShaderKey {
         if let Some(n) = self.lightmap.filter(|&n| n <= UNROLLED_LAYERS) {
             d.extend(&SLOTS[..n as usize]);
         }
+        d.extend(self.lights.defs());
         d
     }
 
     /// Every key a material can reach, for every shading method (mask and
-    /// blend are exclusive; gloss needs a specular map).
+    /// blend are exclusive; gloss needs a specular map), with every light
+    /// feature on ([`LightFeatures::every`] covers the light loop's
+    /// combinations).
     pub fn all() -> impl Iterator<Item = ShaderKey> {
         ShadingMethod::ALL
             .into_iter()
@@ -129,6 +196,7 @@ impl ShaderKey {
                 ambient_map: b(8),
                 lightmap: None,
                 method: ShadingMethod::Phong,
+                lights: LightFeatures::ALL,
             };
             let exclusive_alpha = !(key.alpha_mask && key.alpha_blend);
             let gloss_has_map = key.specular_map || !key.gloss_from_specular_alpha;
@@ -293,6 +361,85 @@ mod tests {
         }
         assert_eq!(n, 3 * ShaderKey::all().count());
         assert!(ShaderKey::all().count() >= 3 * 64);
+    }
+
+    #[test]
+    fn every_light_feature_combination_validates_and_carries_only_its_code() {
+        let materials = [
+            ShaderKey::default(),
+            ShaderKey {
+                diffuse_map: true,
+                specular_map: true,
+                two_sided: true,
+                ..Default::default()
+            },
+        ];
+        for lights in LightFeatures::every() {
+            for method in ShadingMethod::ALL {
+                for lightmap in [None, Some(1)] {
+                    for m in materials {
+                        let key = ShaderKey {
+                            method,
+                            lightmap,
+                            lights,
+                            ..m
+                        };
+                        let src = compose_forward(&key, 64).unwrap();
+                        validate(&src, &format!("{key:?}")).unwrap_or_else(|e| panic!("{e}"));
+                        // A permutation reads a light field only for a
+                        // feature it has.
+                        assert_eq!(src.contains("== LIGHT_SPOT"), lights.spot, "{key:?}");
+                        assert_eq!(
+                            src.contains("light.range"),
+                            lights.positional && lights.ranged,
+                            "{key:?}"
+                        );
+                        assert_eq!(
+                            src.contains("light.kind"),
+                            lights.spot || (lights.directional && lights.positional),
+                            "{key:?}"
+                        );
+                        assert_eq!(
+                            src.contains("light.attenuation"),
+                            lights.positional,
+                            "{key:?}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn light_features_follow_the_uploaded_lights() {
+        let light = |k, r| GpuLight {
+            kind: k,
+            range_mode: r,
+            ..bytemuck::Zeroable::zeroed()
+        };
+        assert_eq!(LightFeatures::of(&[]), LightFeatures::default());
+        let points = LightFeatures::of(&[light(kind::POINT, range_mode::NONE)]);
+        assert_eq!(
+            points,
+            LightFeatures {
+                positional: true,
+                ..Default::default()
+            }
+        );
+        let f = LightFeatures::of(&[
+            light(kind::DIRECTIONAL, range_mode::HARD),
+            light(kind::SPOT, range_mode::SMOOTH),
+        ]);
+        assert_eq!(f, LightFeatures::ALL);
+        // A directional light's range mode is never read.
+        let f = LightFeatures::of(&[light(kind::DIRECTIONAL, range_mode::HARD)]);
+        assert_eq!(
+            f,
+            LightFeatures {
+                directional: true,
+                ..Default::default()
+            }
+        );
     }
 
     #[test]
