@@ -417,6 +417,21 @@ impl Frames {
         Ok(start.elapsed().as_secs_f64())
     }
 
+    /// A frame in which nothing moves (the camera is left alone).
+    fn frame_idle(&mut self, ctx: &GpuContext) -> Result<f64> {
+        let start = Instant::now();
+        self.schedule.run(&mut self.world);
+        self.world.resource_mut::<Renderer>().render(
+            &self.target.view,
+            self.target.format,
+            self.size,
+        )?;
+        ctx.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| anyhow::anyhow!("device poll: {e}"))?;
+        Ok(start.elapsed().as_secs_f64())
+    }
+
     fn warm_up(&mut self, ctx: &GpuContext) -> Result<()> {
         for k in 0..3 {
             self.frame(ctx, k as f64 * 0.01)?;
@@ -492,6 +507,71 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         }
     }
     let [mut tb, mut ta, mut td, mut tbb] = times;
+    // What a layer weight change costs (a flicker step, a bank switched):
+    // the baked configuration at rest mid-corridor, frames alternating
+    // between a weight change of one group (the composites redrawn, the
+    // light block rewritten) and no change at all.
+    let weight_change = {
+        use phong_engine::lightmap::{LayerWeight, LightLayers};
+        let baked = &mut configs[0];
+        baked.frame(ctx, 0.5)?;
+        let group = baked
+            .world
+            .resource::<Lightmaps>()
+            .output
+            .layers
+            .iter()
+            .flatten()
+            .next()
+            .cloned();
+        match group {
+            None => Value::Null,
+            Some(group) => {
+                let (mut changed, mut idle) = (Vec::new(), Vec::new());
+                let (composites_before, uploads_before) = {
+                    let r = baked.world.resource::<Renderer>();
+                    (r.lightmap_composites(), r.upload_stats())
+                };
+                for k in 0..args.frames {
+                    let w = if k % 2 == 0 {
+                        LayerWeight::Dimmed(0.5)
+                    } else {
+                        LayerWeight::On
+                    };
+                    baked
+                        .world
+                        .get_resource_or_insert_with(LightLayers::default)
+                        .groups
+                        .insert(group.clone(), w);
+                    changed.push(baked.frame_idle(ctx)?);
+                    idle.push(baked.frame_idle(ctx)?);
+                }
+                let r = baked.world.resource::<Renderer>();
+                let composites = r.lightmap_composites() - composites_before;
+                let bytes = r.upload_stats().bytes - uploads_before.bytes;
+                let (c, i) = (median(&mut changed), median(&mut idle));
+                eprintln!(
+                    "layer weight change (group {group}): frame {:.2} ms against {:.2} ms idle: +{:.2} ms ({:.1}% of the idle frame); {} composite passes and {} bytes written over {} changes",
+                    c * 1e3,
+                    i * 1e3,
+                    (c - i) * 1e3,
+                    (c - i) / i * 100.0,
+                    composites,
+                    bytes,
+                    args.frames
+                );
+                json!({
+                    "group": group,
+                    "changed_frame_ms": c * 1e3,
+                    "idle_frame_ms": i * 1e3,
+                    "cost_ms": (c - i) * 1e3,
+                    "composite_passes": composites,
+                    "bytes_written": bytes,
+                    "changes": args.frames,
+                })
+            }
+        }
+    };
     let (baked_median, all_median, dyn_median) =
         (median(&mut tb), median(&mut ta), median(&mut td));
     let baked_only_median = median(&mut tbb);
@@ -522,6 +602,7 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         "dynamic_only_ms": stats_ms(&mut td),
         "baked_no_mixed_ms": stats_ms(&mut tbb),
         "all_over_baked_no_mixed": all_median / baked_only_median,
+        "layer_weight_change": weight_change,
         "baked_no_mixed_over_dynamic_only": baked_only_median / dyn_median,
         "all_over_baked": all_median / baked_median,
         "baked_over_dynamic_only": baked_median / dyn_median,

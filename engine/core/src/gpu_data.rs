@@ -77,15 +77,6 @@ pub struct ObjectUniform {
     pub ambient_uv_u: [f32; 4],
     /// Ambient map UV transform row 1.
     pub ambient_uv_v: [f32; 4],
-    /// Bit g: lightmap layer g reaches this object.
-    pub lightmap_layers: u32,
-    /// Bit g: the object's atlas has an array slice for layer g.
-    pub atlas_layers: u32,
-    /// Padding.
-    pub _pad2: [u32; 2],
-    /// Layer g of each unrolled lightmap slot (the weight index; the slot's
-    /// texture is bound in the lightmap bind group).
-    pub lightmap_slot_layer: [u32; 4],
 }
 
 fn uv_rows(map: &Option<TextureRef>) -> ([f32; 4], [f32; 4]) {
@@ -149,10 +140,6 @@ impl ObjectUniform {
             emission_uv_v: ev,
             ambient_uv_u: au,
             ambient_uv_v: av,
-            lightmap_layers: 0,
-            atlas_layers: 0,
-            _pad2: [0; 2],
-            lightmap_slot_layer: [0; 4],
         }
     }
 }

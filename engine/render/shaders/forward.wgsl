@@ -37,10 +37,6 @@ struct ObjectUniform {
     emission_uv_v: vec4<f32>,
     ambient_uv_u: vec4<f32>,
     ambient_uv_v: vec4<f32>,
-    lightmap_layers: u32,            // bit g: layer g reaches this object
-    atlas_layers: u32,               // bit g: the atlas array has a slice for g
-    _pad2: vec2<u32>,
-    lightmap_slot_layer: vec4<u32>,  // unrolled slots: layer g (weight index)
 }
 
 @group(0) @binding(0) var<uniform> view: ViewUniform;
@@ -66,56 +62,16 @@ struct ObjectUniform {
 #endif
 
 #ifdef LIGHTMAP
-// The object's atlas: one array slice per layer present in it (ascending
-// layer order), the Mixed lights' shadow mask, a bilinear clamped sampler.
-@group(2) @binding(0) var lightmap: texture_2d_array<f32>;
+// The object's atlas: its composite (sum_g w_g E_g over the bake's layers,
+// redrawn by composite.wgsl when a weight changes), the Mixed lights'
+// shadow mask, a bilinear clamped sampler.
+@group(2) @binding(0) var lightmap: texture_2d<f32>;
 @group(2) @binding(1) var shadow_mask: texture_2d<f32>;
 @group(2) @binding(2) var lightmap_sampler: sampler;
-// The unrolled slots: the slices of the (up to four) layers the object
-// samples, bound as textures of their own.
-#ifdef LIGHTMAP_SLOT_0
-@group(2) @binding(3) var lightmap_slot_0: texture_2d<f32>;
-#endif
-#ifdef LIGHTMAP_SLOT_1
-@group(2) @binding(4) var lightmap_slot_1: texture_2d<f32>;
-#endif
-#ifdef LIGHTMAP_SLOT_2
-@group(2) @binding(5) var lightmap_slot_2: texture_2d<f32>;
-#endif
-#ifdef LIGHTMAP_SLOT_3
-@group(2) @binding(6) var lightmap_slot_3: texture_2d<f32>;
-#endif
 
-// sum_g w_g E_g at a lightmap UV, over the layers that reach the object:
-// one straight-line sample per slot (up to four layers, the common case),
-// or a loop over the layer bits for more.
+// sum_g w_g E_g at a lightmap UV: one sample whatever the number of layers.
 fn lightmap_light(uv: vec2<f32>) -> vec3<f32> {
-    var e = vec3<f32>(0.0);
-#ifdef LIGHTMAP_LOOP
-    var bits = object.lightmap_layers;
-    loop {
-        if bits == 0u {
-            break;
-        }
-        let g = firstTrailingBit(bits);
-        let slice = countOneBits(object.atlas_layers & ((1u << g) - 1u));
-        e = e + layer_weight(g) * textureSampleLevel(lightmap, lightmap_sampler, uv, slice, 0.0).rgb;
-        bits = bits & (bits - 1u);
-    }
-#endif
-#ifdef LIGHTMAP_SLOT_0
-    e = e + layer_weight(object.lightmap_slot_layer.x) * textureSampleLevel(lightmap_slot_0, lightmap_sampler, uv, 0.0).rgb;
-#endif
-#ifdef LIGHTMAP_SLOT_1
-    e = e + layer_weight(object.lightmap_slot_layer.y) * textureSampleLevel(lightmap_slot_1, lightmap_sampler, uv, 0.0).rgb;
-#endif
-#ifdef LIGHTMAP_SLOT_2
-    e = e + layer_weight(object.lightmap_slot_layer.z) * textureSampleLevel(lightmap_slot_2, lightmap_sampler, uv, 0.0).rgb;
-#endif
-#ifdef LIGHTMAP_SLOT_3
-    e = e + layer_weight(object.lightmap_slot_layer.w) * textureSampleLevel(lightmap_slot_3, lightmap_sampler, uv, 0.0).rgb;
-#endif
-    return e;
+    return textureSampleLevel(lightmap, lightmap_sampler, uv, 0.0).rgb;
 }
 
 fn mask_at(uv: vec2<f32>) -> vec4<f32> {

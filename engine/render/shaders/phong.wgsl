@@ -29,7 +29,9 @@ struct LightBlock {
     static_count: u32,
     mixed_count: u32,        // static range starts with the masked Mixed lights
     _pad: u32,
-    layer_weights: array<vec4<f32>, 8>, // w_g at [g / 4][g % 4]
+    // w_g at [g / 4][g % 4]: the renderer composites the layers with them
+    // (composite.wgsl); the forward pass samples the composite.
+    layer_weights: array<vec4<f32>, 8>,
     lights: array<Light, MAX_LIGHTS>,
 }
 
@@ -160,11 +162,6 @@ fn sum_lights_lightmapped(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f
         }
     }
     return total;
-}
-
-// The run-time weight of lightmap layer g.
-fn layer_weight(g: u32) -> f32 {
-    return lights.layer_weights[g / 4u][g % 4u];
 }
 
 // Exposure, optional tone mapping, clamp: the last step of every method.

@@ -1,23 +1,55 @@
 //! The lightmap manager: the applied bake's atlases on the GPU (layers as
-//! one RGBA16F array, the Mixed lights' mask) and one bind group per
-//! (atlas, set of layers an object samples).
+//! one RGBA16F array, the Mixed lights' mask), each atlas's composite (the
+//! weighted sum of its layers in one RGBA16F texture), and one bind group
+//! per atlas.
 //!
 //! Data comes from the [`phong_core::lightmap::Lightmaps`] resource (a bake
-//! applied to the World), uploaded once per bake; it goes to the forward
-//! pass as bind group 2. Objects without a lightmap bind an empty group
-//! their shader never reads.
+//! applied to the World), uploaded once per bake, and from the layer
+//! weights of the gathered light block. When a weight or the bake changes,
+//! the composites are redrawn on the GPU (one full-screen triangle per
+//! atlas, `shaders/composite.wgsl`), recorded into the host's encoder ahead
+//! of the forward pass; an idle frame records and writes nothing. The
+//! composite goes to the forward pass as bind group 2, so a fragment samples
+//! one texture whatever the number of layers. Objects without a lightmap
+//! bind an empty group their shader never reads.
 
-use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Weak};
 
+use bytemuck::{Pod, Zeroable};
 use phong_core::lightmap::BakeOutput;
 
 use crate::context::GpuContext;
 use crate::upload::Uploader;
 
+/// The composite pass's source.
+pub(crate) const COMPOSITE_WGSL: &str = include_str!("../shaders/composite.wgsl");
+/// Format of the layers and of the composite.
+const LIGHTMAP_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+/// Most layers a bake has (the light block's 8 x vec4 weights).
+const MAX_LAYERS: usize = 32;
+
+/// The composite pass's uniform (WGSL `Composite` in `composite.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub(crate) struct CompositeUniform {
+    /// Weight of array slice s at `[s / 4][s % 4]`.
+    pub(crate) weights: [[f32; 4]; 8],
+    /// Slices in the atlas's layer array.
+    pub(crate) count: u32,
+    /// Padding.
+    pub(crate) _pad0: u32,
+    /// Padding.
+    pub(crate) _pad1: u32,
+    /// Padding.
+    pub(crate) _pad2: u32,
+}
+
 /// The applied bake on the GPU.
 pub(crate) struct Lightmaps {
     layout: wgpu::BindGroupLayout,
+    composite_layout: wgpu::BindGroupLayout,
+    composite_pipeline: wgpu::RenderPipeline,
     /// Bilinear, edge-clamped: lightmaps have no mips (their density is
     /// already low) and charts are dilated into their gutters.
     sampler: wgpu::Sampler,
@@ -26,10 +58,14 @@ pub(crate) struct Lightmaps {
     /// The applied bake's atlases (`None`: larger than the device allows;
     /// its objects are lit per fragment).
     atlases: Vec<Option<GpuAtlas>>,
-    /// One bind group per (atlas, set of layers an object samples).
-    groups: HashMap<(u32, u32), wgpu::BindGroup>,
     /// Which bake the atlases were made from.
     source: Option<Weak<BakeOutput>>,
+    /// The layer weights the composites were drawn with (`None`: not yet).
+    composited: Option<[[f32; 4]; 8]>,
+    /// Composites to redraw at the next recording.
+    pending: AtomicBool,
+    /// Composite passes recorded so far (one per atlas per weight change).
+    passes: AtomicU64,
 }
 
 impl Lightmaps {
@@ -43,22 +79,92 @@ impl Lightmaps {
             min_filter: wgpu::FilterMode::Linear,
             ..Default::default()
         });
-        let empty = upload_atlas(
+        let composite_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("lightmap composite"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2Array,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+            ],
+        });
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("lightmap composite"),
+            source: wgpu::ShaderSource::Wgsl(COMPOSITE_WGSL.into()),
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("lightmap composite"),
+            bind_group_layouts: &[Some(&composite_layout)],
+            immediate_size: 0,
+        });
+        let composite_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("lightmap composite"),
+            layout: Some(&pipeline_layout),
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: Default::default(),
+            depth_stencil: None,
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &module,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: LIGHTMAP_FORMAT,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let empty = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("no lightmap"),
+            ..empty_descriptor()
+        });
+        let empty_mask = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("no shadow mask"),
+            format: wgpu::TextureFormat::Rgba8Unorm,
+            ..empty_descriptor()
+        });
+        let empty = lightmap_bind_group(
             device,
-            &ctx.queue,
-            [1, 1],
-            &[&[0u8; 8][..]],
-            None,
-            &mut Uploader::default(),
+            &layout,
+            &empty.create_view(&Default::default()),
+            &empty_mask.create_view(&Default::default()),
+            &sampler,
         );
-        let empty = lightmap_bind_group(device, &layout, &empty, &sampler, &[]);
         Self {
             layout,
+            composite_layout,
+            composite_pipeline,
             sampler,
             empty,
             atlases: Vec::new(),
-            groups: HashMap::new(),
             source: None,
+            composited: None,
+            pending: AtomicBool::new(false),
+            passes: AtomicU64::new(0),
         }
     }
 
@@ -89,26 +195,105 @@ impl Lightmaps {
             .is_some_and(Option::is_some)
     }
 
-    /// The bind group of an object's (atlas, layer set), or the empty one.
-    pub(crate) fn group(&self, atlas: Option<(u32, u32)>) -> &wgpu::BindGroup {
+    /// The bind group of an object's atlas, or the empty one.
+    pub(crate) fn group(&self, atlas: Option<u32>) -> &wgpu::BindGroup {
         atlas
-            .and_then(|a| self.groups.get(&a))
-            .unwrap_or(&self.empty)
+            .and_then(|a| self.atlases.get(a as usize))
+            .and_then(Option::as_ref)
+            .map_or(&self.empty, |a| &a.group)
     }
 
-    /// Makes one bind group per atlas of a bake (layers as an RGBA16F array,
-    /// the Mixed-light mask as RGBA8); `None` drops them.
+    /// Composite passes recorded so far.
+    pub(crate) fn composite_passes(&self) -> u64 {
+        self.passes.load(Ordering::Relaxed)
+    }
+
+    /// Writes each atlas's slice weights when the layer weights (`w_g` at
+    /// `[g / 4][g % 4]`, as in the light block) differ from those the
+    /// composites hold, and marks the composites for redrawing.
+    pub(crate) fn set_weights(
+        &mut self,
+        ctx: &GpuContext,
+        uploader: &mut Uploader,
+        weights: &[[f32; 4]; 8],
+    ) {
+        if self.composited.as_ref() == Some(weights) {
+            return;
+        }
+        for atlas in self.atlases.iter().flatten() {
+            let mut u = CompositeUniform::zeroed();
+            u.count = atlas.slice_layers.len() as u32;
+            for (s, &g) in atlas.slice_layers.iter().enumerate() {
+                let g = g as usize;
+                u.weights[s / 4][s % 4] = weights[g / 4][g % 4];
+            }
+            uploader.write_buffer(&ctx.queue, &atlas.weights, 0, bytemuck::bytes_of(&u));
+        }
+        self.composited = Some(*weights);
+        self.pending
+            .store(!self.atlases.is_empty(), Ordering::Relaxed);
+    }
+
+    /// Records the composite passes into `encoder` if a weight or the bake
+    /// changed since the last recording (nothing otherwise).
+    pub(crate) fn record_composites(&self, encoder: &mut wgpu::CommandEncoder) {
+        if !self.pending.swap(false, Ordering::Relaxed) {
+            return;
+        }
+        for atlas in self.atlases.iter().flatten() {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("lightmap composite"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &atlas.composite,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.composite_pipeline);
+            pass.set_bind_group(0, &atlas.composite_group, &[]);
+            pass.draw(0..3, 0..1);
+            self.passes.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// The composite texture of an atlas (for read-back).
+    pub(crate) fn composite_texture(&self, atlas: u32) -> Option<&wgpu::Texture> {
+        self.atlases
+            .get(atlas as usize)
+            .and_then(Option::as_ref)
+            .map(|a| &a.composite_texture)
+    }
+
+    /// Uploads every atlas of a bake (layers as an RGBA16F array, the
+    /// Mixed-light mask as RGBA8) with its composite and bind groups;
+    /// `None` drops them. The composites are drawn at the next recording.
     fn upload(&mut self, ctx: &GpuContext, uploader: &mut Uploader, bake: Option<&BakeOutput>) {
-        self.groups.clear();
         self.atlases.clear();
+        self.composited = None;
+        self.pending.store(false, Ordering::Relaxed);
         let Some(bake) = bake else { return };
         for atlas in &bake.atlases {
             let slices: Vec<&[u8]> = atlas
                 .layers
                 .iter()
+                .take(MAX_LAYERS)
                 .map(|l| bytemuck::cast_slice::<[half::f16; 4], u8>(&l.texels))
                 .collect();
             let black = vec![0u8; atlas.size[0] as usize * atlas.size[1] as usize * 8];
+            let slice_layers: Vec<u32> = atlas
+                .layers
+                .iter()
+                .take(MAX_LAYERS)
+                .map(|l| l.layer)
+                .collect();
             let slices = if slices.is_empty() {
                 vec![&black[..]]
             } else {
@@ -129,156 +314,166 @@ impl Lightmaps {
                 self.atlases.push(None);
                 continue;
             }
-            let gpu = upload_atlas(&ctx.device, &ctx.queue, atlas.size, &slices, mask, uploader);
+            let gpu = self.upload_atlas(ctx, atlas.size, &slices, slice_layers, mask, uploader);
             self.atlases.push(Some(gpu));
         }
     }
 
-    /// The bind group of an atlas for an object sampling the layer set
-    /// `bits` (made once per distinct pair).
-    pub(crate) fn ensure_group(
-        &mut self,
-        device: &wgpu::Device,
-        atlas: u32,
-        bits: u32,
-        slices: &[u32],
-    ) {
-        if self.groups.contains_key(&(atlas, bits)) {
-            return;
-        }
-        let Some(Some(gpu)) = self.atlases.get(atlas as usize) else {
-            return;
-        };
-        let group = lightmap_bind_group(device, &self.layout, gpu, &self.sampler, slices);
-        self.groups.insert((atlas, bits), group);
-    }
-}
-
-/// One atlas on the GPU: its layers as one RGBA16F array, a
-/// single-layer view of each slice (what the unrolled slots bind), and the
-/// Mixed lights' mask.
-struct GpuAtlas {
-    array: wgpu::TextureView,
-    slices: Vec<wgpu::TextureView>,
-    mask: wgpu::TextureView,
-}
-
-/// Creates and uploads an atlas's textures (`slices`: RGBA16F bytes per
-/// layer; `mask`: RGBA8 bytes, `None` = no Mixed light reaches it).
-fn upload_atlas(
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-    size: [u32; 2],
-    slices: &[&[u8]],
-    mask: Option<&[u8]>,
-    uploader: &mut Uploader,
-) -> GpuAtlas {
-    let layers = device.create_texture(&wgpu::TextureDescriptor {
-        label: Some("lightmap layers"),
-        size: wgpu::Extent3d {
+    /// Creates and uploads an atlas's textures (`slices`: RGBA16F bytes per
+    /// layer; `mask`: RGBA8 bytes, `None` = no Mixed light reaches it), its
+    /// composite target and its bind groups.
+    fn upload_atlas(
+        &self,
+        ctx: &GpuContext,
+        size: [u32; 2],
+        slices: &[&[u8]],
+        slice_layers: Vec<u32>,
+        mask: Option<&[u8]>,
+        uploader: &mut Uploader,
+    ) -> GpuAtlas {
+        let (device, queue) = (&ctx.device, &ctx.queue);
+        let extent = |layers| wgpu::Extent3d {
             width: size[0],
             height: size[1],
-            depth_or_array_layers: slices.len() as u32,
-        },
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format: wgpu::TextureFormat::Rgba16Float,
-        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-        view_formats: &[],
-    });
-    for (i, bytes) in slices.iter().enumerate() {
-        uploader.write_texture_layer(queue, &layers, i as u32, size, 8, bytes);
+            depth_or_array_layers: layers,
+        };
+        let layers = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("lightmap layers"),
+            size: extent(slices.len() as u32),
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            ..empty_descriptor()
+        });
+        for (i, bytes) in slices.iter().enumerate() {
+            uploader.write_texture_layer(queue, &layers, i as u32, size, 8, bytes);
+        }
+        let composite_texture = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("lightmap composite"),
+            size: extent(1),
+            usage: wgpu::TextureUsages::TEXTURE_BINDING
+                | wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::COPY_SRC,
+            ..empty_descriptor()
+        });
+        let mask_size = if mask.is_some() { size } else { [1, 1] };
+        let mask_texture = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("shadow mask"),
+            size: wgpu::Extent3d {
+                width: mask_size[0],
+                height: mask_size[1],
+                depth_or_array_layers: 1,
+            },
+            format: wgpu::TextureFormat::Rgba8Unorm,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            ..empty_descriptor()
+        });
+        // No mask: no Mixed light reaches the atlas (the shader skips them all).
+        let none_visible = [0u8; 4];
+        uploader.write_texture_layer(
+            queue,
+            &mask_texture,
+            0,
+            mask_size,
+            4,
+            mask.unwrap_or(&none_visible),
+        );
+        let weights = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("lightmap composite weights"),
+            size: std::mem::size_of::<CompositeUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let array = layers.create_view(&wgpu::TextureViewDescriptor {
+            dimension: Some(wgpu::TextureViewDimension::D2Array),
+            ..Default::default()
+        });
+        let composite_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("lightmap composite"),
+            layout: &self.composite_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(&array),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: weights.as_entire_binding(),
+                },
+            ],
+        });
+        let composite = composite_texture.create_view(&Default::default());
+        let group = lightmap_bind_group(
+            device,
+            &self.layout,
+            &composite,
+            &mask_texture.create_view(&Default::default()),
+            &self.sampler,
+        );
+        GpuAtlas {
+            composite_texture,
+            composite,
+            slice_layers,
+            weights,
+            composite_group,
+            group,
+        }
     }
-    let mask_size = if mask.is_some() { size } else { [1, 1] };
-    let mask_texture = device.create_texture(&wgpu::TextureDescriptor {
-        label: Some("shadow mask"),
+}
+
+/// A 1x1 RGBA16F texture binding only: the base the atlas textures change.
+fn empty_descriptor() -> wgpu::TextureDescriptor<'static> {
+    wgpu::TextureDescriptor {
+        label: None,
         size: wgpu::Extent3d {
-            width: mask_size[0],
-            height: mask_size[1],
+            width: 1,
+            height: 1,
             depth_or_array_layers: 1,
         },
         mip_level_count: 1,
         sample_count: 1,
         dimension: wgpu::TextureDimension::D2,
-        format: wgpu::TextureFormat::Rgba8Unorm,
-        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        format: LIGHTMAP_FORMAT,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING,
         view_formats: &[],
-    });
-    // No mask: no Mixed light reaches the atlas (the shader skips them all).
-    let none_visible = [0u8; 4];
-    uploader.write_texture_layer(
-        queue,
-        &mask_texture,
-        0,
-        mask_size,
-        4,
-        mask.unwrap_or(&none_visible),
-    );
-    GpuAtlas {
-        array: layers.create_view(&wgpu::TextureViewDescriptor {
-            dimension: Some(wgpu::TextureViewDimension::D2Array),
-            ..Default::default()
-        }),
-        slices: (0..slices.len() as u32)
-            .map(|i| {
-                layers.create_view(&wgpu::TextureViewDescriptor {
-                    dimension: Some(wgpu::TextureViewDimension::D2),
-                    base_array_layer: i,
-                    array_layer_count: Some(1),
-                    ..Default::default()
-                })
-            })
-            .collect(),
-        mask: mask_texture.create_view(&Default::default()),
     }
 }
 
-/// Binds an atlas for one set of layers: the array (looped path), the
-/// mask, the sampler, and the slices of the first four layers in `slots`
-/// (unrolled path; unused slots bind slice 0, never sampled).
+/// One atlas on the GPU: the composite the forward pass samples, what the
+/// composite pass reads (the layer array through `composite_group`, the
+/// slice weights), and the forward pass's bind group (composite, mask,
+/// sampler).
+struct GpuAtlas {
+    composite_texture: wgpu::Texture,
+    composite: wgpu::TextureView,
+    /// The bake layer of each array slice.
+    slice_layers: Vec<u32>,
+    weights: wgpu::Buffer,
+    composite_group: wgpu::BindGroup,
+    group: wgpu::BindGroup,
+}
+
+/// The forward pass's group 2: the composite, the mask, the sampler.
 fn lightmap_bind_group(
     device: &wgpu::Device,
     layout: &wgpu::BindGroupLayout,
-    atlas: &GpuAtlas,
+    composite: &wgpu::TextureView,
+    mask: &wgpu::TextureView,
     sampler: &wgpu::Sampler,
-    slots: &[u32],
 ) -> wgpu::BindGroup {
-    let slot = |k: usize| {
-        let slice = slots.get(k).copied().unwrap_or(0) as usize;
-        wgpu::BindingResource::TextureView(&atlas.slices[slice.min(atlas.slices.len() - 1)])
-    };
     device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("lightmap"),
         layout,
         entries: &[
             wgpu::BindGroupEntry {
                 binding: 0,
-                resource: wgpu::BindingResource::TextureView(&atlas.array),
+                resource: wgpu::BindingResource::TextureView(composite),
             },
             wgpu::BindGroupEntry {
                 binding: 1,
-                resource: wgpu::BindingResource::TextureView(&atlas.mask),
+                resource: wgpu::BindingResource::TextureView(mask),
             },
             wgpu::BindGroupEntry {
                 binding: 2,
                 resource: wgpu::BindingResource::Sampler(sampler),
-            },
-            wgpu::BindGroupEntry {
-                binding: 3,
-                resource: slot(0),
-            },
-            wgpu::BindGroupEntry {
-                binding: 4,
-                resource: slot(1),
-            },
-            wgpu::BindGroupEntry {
-                binding: 5,
-                resource: slot(2),
-            },
-            wgpu::BindGroupEntry {
-                binding: 6,
-                resource: slot(3),
             },
         ],
     })

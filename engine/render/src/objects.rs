@@ -19,10 +19,9 @@ use phong_core::lightmap::Lightmapped;
 use phong_core::view::View;
 
 use crate::context::GpuContext;
-use crate::lightmaps::Lightmaps;
 use crate::meshes::Meshes;
 use crate::pipelines::shader_key;
-use crate::shader::{LOOPED_LAYERS, ShaderKey, UNROLLED_LAYERS};
+use crate::shader::ShaderKey;
 use crate::textures::{SlotBinding, Textures};
 use crate::upload::Uploader;
 
@@ -33,8 +32,8 @@ pub(crate) struct GpuObject {
     pub(crate) bind_group: wgpu::BindGroup,
     pub(crate) mesh: usize,
     pub(crate) key: ShaderKey,
-    /// Atlas index and sampled layer set when lightmapped.
-    pub(crate) atlas: Option<(u32, u32)>,
+    /// Atlas index when lightmapped.
+    pub(crate) atlas: Option<u32>,
     pub(crate) mirrored: bool,
     /// Per slot: the texture key and the sampler settings.
     textures: [Option<SlotBinding>; 4],
@@ -50,7 +49,6 @@ pub(crate) struct Stores<'a> {
     pub(crate) uploader: &'a mut Uploader,
     pub(crate) meshes: &'a mut Meshes,
     pub(crate) textures: &'a mut Textures,
-    pub(crate) lightmaps: &'a mut Lightmaps,
 }
 
 /// Every prepared object.
@@ -138,14 +136,13 @@ impl Objects {
         view: &View,
         method: ShadingMethod,
         transform_changed: bool,
-        lightmap: Option<(&Lightmapped, u32)>,
+        lightmap: Option<&Lightmapped>,
     ) -> Option<(ShaderKey, bool)> {
         let Stores {
             ctx,
             uploader,
             meshes,
             textures: store,
-            lightmaps,
         } = gpu;
         // An invalid material (only a host can spawn one: loaders reject
         // them) is not drawn, as the CPU reference does not draw it.
@@ -158,7 +155,7 @@ impl Objects {
         }
         // A lightmapped object draws its lightmap mesh (same vertices, or
         // split at generated chart boundaries, plus the atlas UVs).
-        let drawn = lightmap.map_or(&mesh.0, |(l, _)| &l.mesh);
+        let drawn = lightmap.map_or(&mesh.0, |l| &l.mesh);
         let Some(mesh_id) = meshes.upload(ctx, uploader, drawn) else {
             // Invalid mesh data: logged once per mesh, not drawn.
             self.map.remove(&entity);
@@ -177,33 +174,16 @@ impl Objects {
             slot(&material.ambient_map),
         ];
         let mut key = shader_key(material, drawn, method);
-        let layers = lightmap.map(|(l, atlas_layers)| l.layer_mask & atlas_layers);
         let mirrored = global.0.matrix3.determinant() < 0.0;
         // The normal matrix needs an inverse: only when the transform moved.
         let normal_from_local = match self.map.get(&entity) {
             Some(o) if !transform_changed => o.written.normal_from_local,
             _ => ObjectUniform::pack_normal_matrix(global),
         };
-        let mut uniform =
-            ObjectUniform::new(global, view.camera_position, material, normal_from_local);
-        if let (Some((_, atlas_layers)), Some(bits)) = (lightmap, layers) {
-            uniform.lightmap_layers = bits;
-            uniform.atlas_layers = atlas_layers;
-            let n = bits.count_ones() as u8;
-            let mut slices = Vec::new();
-            for (slot, g) in (0..32).filter(|g| bits & (1 << g) != 0).take(4).enumerate() {
-                uniform.lightmap_slot_layer[slot] = g;
-                slices.push((atlas_layers & ((1 << g) - 1)).count_ones());
-            }
-            key.lightmap = Some(if n <= UNROLLED_LAYERS {
-                n
-            } else {
-                LOOPED_LAYERS
-            });
-            if let Some((l, _)) = lightmap {
-                lightmaps.ensure_group(&ctx.device, l.atlas, bits, &slices);
-            }
-        }
+        let uniform = ObjectUniform::new(global, view.camera_position, material, normal_from_local);
+        // The atlas's composite holds every layer's weighted sum (a layer
+        // that does not reach the object is zero on its charts).
+        key.lightmap = lightmap.is_some();
         let needs_bind = match self.map.get(&entity) {
             Some(o) => o.textures != textures,
             None => true,
@@ -248,7 +228,7 @@ impl Objects {
                 bind_group,
                 mesh: mesh_id,
                 key,
-                atlas: lightmap.map(|(l, _)| (l.atlas, layers.unwrap_or(0))),
+                atlas: lightmap.map(|l| l.atlas),
                 mirrored,
                 textures,
                 sphere: (center, r as f64 * scale),

@@ -211,7 +211,7 @@ impl ForwardPass {
             {
                 pass.set_vertex_buffer(4, c.slice(..));
             }
-            if o.key.lightmap.is_some()
+            if o.key.lightmap
                 && let Some(uv) = &m.lightmap_uv
             {
                 pass.set_vertex_buffer(5, uv.slice(..));

@@ -48,7 +48,7 @@ pub(crate) fn shader_key(
         alpha_mask: matches!(material.alpha_mode, AlphaMode::Mask { .. }),
         alpha_blend: matches!(material.alpha_mode, AlphaMode::Blend),
         two_sided: material.two_sided,
-        lightmap: None,
+        lightmap: false,
         lights: Default::default(),
     }
 }
@@ -119,16 +119,8 @@ impl Layouts {
         let lightmap_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("lightmap"),
             entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                        view_dimension: wgpu::TextureViewDimension::D2Array,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
+                // The atlas's composite (the weighted sum of its layers).
+                tex_entry(0),
                 // The mask is read per vertex by Gouraud shading.
                 wgpu::BindGroupLayoutEntry {
                     binding: 1,
@@ -146,11 +138,6 @@ impl Layouts {
                     ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
                     count: None,
                 },
-                // 3-6: the unrolled slots' slices.
-                tex_entry(3),
-                tex_entry(4),
-                tex_entry(5),
-                tex_entry(6),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -265,9 +252,9 @@ impl Pipelines {
             true,
             true,
             key.shader.vertex_colors,
-            key.shader.lightmap.is_some(),
+            key.shader.lightmap,
         ];
-        let n = if key.shader.lightmap.is_some() {
+        let n = if key.shader.lightmap {
             6
         } else {
             4 + used[4] as usize

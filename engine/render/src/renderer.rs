@@ -133,6 +133,29 @@ impl Renderer {
         self.pipelines.count()
     }
 
+    /// Lightmap composite passes recorded so far: one per atlas each time
+    /// a layer weight or the applied bake changed (an idle frame adds
+    /// none).
+    pub fn lightmap_composites(&self) -> u64 {
+        self.lightmaps.composite_passes()
+    }
+
+    /// Reads back the composite of lightmap atlas `atlas` (the weighted sum
+    /// of its layers the forward pass samples) as linear RGBA, rows top to
+    /// bottom; `None` when that atlas is not on the GPU. For tests and
+    /// debug views.
+    pub fn read_lightmap_composite(&self, atlas: u32) -> Result<Option<Vec<[f32; 4]>>, GpuError> {
+        let Some(texture) = self.lightmaps.composite_texture(atlas) else {
+            return Ok(None);
+        };
+        let size = (texture.width(), texture.height());
+        let bytes = crate::target::read_texture(&self.ctx, texture, texture.format(), size)?;
+        let halves: &[[half::f16; 4]] = bytemuck::cast_slice(&bytes);
+        Ok(Some(
+            halves.iter().map(|t| t.map(half::f16::to_f32)).collect(),
+        ))
+    }
+
     /// The shader permutations built so far.
     pub fn built_shader_keys(&self) -> Vec<ShaderKey> {
         self.pipelines.shader_keys()
@@ -170,6 +193,7 @@ impl Renderer {
         target: &wgpu::TextureView,
         format: wgpu::TextureFormat,
     ) {
+        self.lightmaps.record_composites(encoder);
         self.pass.record(
             encoder,
             target,
@@ -296,10 +320,6 @@ pub fn prepare_gpu(
     // Lightmap atlases: uploaded once per applied bake.
     let bake = lightmaps.as_ref().map(|l| &l.output);
     let same_bake = r.lightmaps.sync(&r.ctx, &mut r.uploader, bake);
-    let atlas_layers = |atlas: u32| -> u32 {
-        bake.and_then(|b| b.atlases.get(atlas as usize))
-            .map_or(0, |a| a.layers.iter().fold(0, |m, l| m | (1 << l.layer)))
-    };
     let unlit: Vec<Entity> = removed_lightmap
         .read()
         .chain(removed_static.read())
@@ -331,6 +351,10 @@ pub fn prepare_gpu(
         r.frame.write_view(&r.ctx, &mut r.uploader, uniform);
     }
     r.frame.write_lights(&r.ctx, &mut r.uploader, &gathered);
+    // The composites follow the layer weights (redrawn at the next
+    // recording only when a weight or the bake changed).
+    r.lightmaps
+        .set_weights(&r.ctx, &mut r.uploader, &gathered.header.layer_weights);
     // Whether the set of objects, their bounds or the view changed: only
     // then are the draw list and the GPU caches revisited.
     let mut changed = view.is_changed();
@@ -364,21 +388,17 @@ pub fn prepare_gpu(
         changed = true;
         // A lightmap only for static objects of the applied bake, drawn
         // with the mesh it was baked for, whose atlas is on the GPU.
-        let lightmap = lightmapped
-            .as_deref()
-            .filter(|l| {
-                is_static
-                    && Weak::as_ptr(&l.source) == Arc::as_ptr(&mesh.0)
-                    && r.lightmaps.has_atlas(l.atlas)
-            })
-            .map(|l| (l, atlas_layers(l.atlas)));
+        let lightmap = lightmapped.as_deref().filter(|l| {
+            is_static
+                && Weak::as_ptr(&l.source) == Arc::as_ptr(&mesh.0)
+                && r.lightmaps.has_atlas(l.atlas)
+        });
         let prepared = r.objects.prepare(
             Stores {
                 ctx: &r.ctx,
                 uploader: &mut r.uploader,
                 meshes: &mut r.meshes,
                 textures: &mut r.textures,
-                lightmaps: &mut r.lightmaps,
             },
             entity,
             &mesh,

@@ -20,12 +20,6 @@ pub(crate) const PHONG_WGSL: &str = include_str!("../shaders/phong.wgsl");
 /// The forward pass entry points.
 pub(crate) const FORWARD_WGSL: &str = include_str!("../shaders/forward.wgsl");
 
-/// Most lightmap layers an object samples in straight-line code.
-pub const UNROLLED_LAYERS: u8 = 4;
-/// [`ShaderKey::lightmap`] value of an object reached by more layers than
-/// [`UNROLLED_LAYERS`]: the shader loops over its layer bits.
-pub const LOOPED_LAYERS: u8 = u8::MAX;
-
 /// The light kinds and options the frame's light block holds: the light
 /// loop carries the code of these only (a scene of unranged point lights
 /// compiles no directional, spot or range branch). Each flag becomes a
@@ -109,13 +103,10 @@ pub struct ShaderKey {
     pub alpha_blend: bool,
     /// Flip the normal on back faces.
     pub two_sided: bool,
-    /// Lightmapped (`Some`): baked layers sampled through the lightmap UVs,
-    /// only the live and masked Mixed lights in the per-fragment loop. The
-    /// value is the number of layers the object samples, in straight-line
-    /// code (up to [`UNROLLED_LAYERS`], as Quake allowed four light styles
-    /// per surface), or [`LOOPED_LAYERS`] for more (a loop over the layer
-    /// bits, slower on software rasterisers).
-    pub lightmap: Option<u8>,
+    /// Lightmapped: the baked layers' weighted sum sampled once through the
+    /// lightmap UVs (the atlas's composite, whatever the number of layers),
+    /// only the live and masked Mixed lights in the per-fragment loop.
+    pub lightmap: bool,
     /// Shading method (`FLAT_SHADING`, `GOURAUD_SHADING` or `PHONG_SHADING`).
     pub method: ShadingMethod,
     /// The light kinds of the frame's light block (set by the renderer at
@@ -141,22 +132,12 @@ impl ShaderKey {
             (self.alpha_mask, "ALPHA_MASK"),
             (self.alpha_blend, "ALPHA_BLEND"),
             (self.two_sided, "TWO_SIDED"),
-            (self.lightmap.is_some(), "LIGHTMAP"),
-            (self.lightmap == Some(LOOPED_LAYERS), "LIGHTMAP_LOOP"),
+            (self.lightmap, "LIGHTMAP"),
         ];
         for (on, name) in flags {
             if on {
                 d.push(name);
             }
-        }
-        const SLOTS: [&str; UNROLLED_LAYERS as usize] = [
-            "LIGHTMAP_SLOT_0",
-            "LIGHTMAP_SLOT_1",
-            "LIGHTMAP_SLOT_2",
-            "LIGHTMAP_SLOT_3",
-        ];
-        if let Some(n) = self.lightmap.filter(|&n| n <= UNROLLED_LAYERS) {
-            d.extend(&SLOTS[..n as usize]);
         }
         d.extend(self.lights.defs());
         d
@@ -173,11 +154,10 @@ impl ShaderKey {
     }
 
     /// Every material key with the default (Phong) method, each without a
-    /// lightmap and with every lightmap layer count.
+    /// lightmap and with one.
     fn all_materials() -> impl Iterator<Item = ShaderKey> {
-        let lightmaps =
-            std::iter::once(None).chain((0..=UNROLLED_LAYERS).chain([LOOPED_LAYERS]).map(Some));
-        lightmaps
+        [false, true]
+            .into_iter()
             .flat_map(|lightmap| Self::material_flags().map(move |k| ShaderKey { lightmap, ..k }))
     }
 
@@ -194,7 +174,7 @@ impl ShaderKey {
                 alpha_blend: b(6),
                 two_sided: b(7),
                 ambient_map: b(8),
-                lightmap: None,
+                lightmap: false,
                 method: ShadingMethod::Phong,
                 lights: LightFeatures::ALL,
             };
@@ -376,7 +356,7 @@ mod tests {
         ];
         for lights in LightFeatures::every() {
             for method in ShadingMethod::ALL {
-                for lightmap in [None, Some(1)] {
+                for lightmap in [false, true] {
                     for m in materials {
                         let key = ShaderKey {
                             method,
@@ -595,13 +575,18 @@ mod tests {
                 emission_uv_u,
                 emission_uv_v,
                 ambient_uv_u,
-                ambient_uv_v,
-                lightmap_layers,
-                atlas_layers,
-                _pad2,
-                lightmap_slot_layer
+                ambient_uv_v
             )
         );
         assert_eq!(span as usize, std::mem::size_of::<ObjectUniform>());
+
+        let composite = validate(crate::lightmaps::COMPOSITE_WGSL, "composite").unwrap();
+        let (members, span) = reflect(&composite, "Composite");
+        use crate::lightmaps::CompositeUniform;
+        assert_eq!(
+            members,
+            rust_layout!(CompositeUniform, weights, count, _pad0, _pad1, _pad2)
+        );
+        assert_eq!(span as usize, std::mem::size_of::<CompositeUniform>());
     }
 }

@@ -837,8 +837,12 @@ fn a_static_light_added_after_the_bake_is_lit_live_not_lost() {
     assert_matches_per_fragment("lightmap_light_added_after_bake", &gpu, &reference);
 }
 
+/// Bytes of one atlas's composite weights (WGSL `Composite` in
+/// engine/render/shaders/composite.wgsl: 8 x vec4 weights, count, padding).
+const COMPOSITE_WEIGHTS_BYTES: u64 = 8 * 16 + 16;
+
 #[test]
-fn a_weight_change_uploads_the_light_block_and_nothing_else() {
+fn a_weight_change_writes_the_light_block_and_the_composite_weights_only() {
     let mut s = determinism_scene();
     bake(
         &mut s,
@@ -848,40 +852,129 @@ fn a_weight_change_uploads_the_light_block_and_nothing_else() {
         },
     );
     s.gpu_srgb8();
-    let renderer_stats = |s: &Scene| {
-        s.world
-            .resource::<phong_engine::gpu::Renderer>()
-            .upload_stats()
+    let renderer = |s: &Scene| {
+        let r = s.world.resource::<phong_engine::gpu::Renderer>();
+        (r.upload_stats(), r.lightmap_composites())
     };
-    let before = renderer_stats(&s);
-    s.update();
+    let atlases = s.world.resource::<Lightmaps>().output.atlases.len() as u64;
+    assert!(atlases >= 1);
+    let before = renderer(&s);
+    s.gpu_srgb8();
     assert_eq!(
-        renderer_stats(&s),
+        renderer(&s),
         before,
-        "a frame with no change uploaded something"
+        "a frame with no change uploaded or composited something"
     );
     s.world.insert_resource(LightLayers {
         groups: [("g".to_string(), LayerWeight::Dimmed(0.25))].into(),
         ..Default::default()
     });
-    s.update();
-    let after = renderer_stats(&s);
+    s.gpu_srgb8();
+    let after = renderer(&s);
     let gathered = s.world.resource::<phong_engine::gather::GatheredLights>();
     let block = (phong_engine::gather::LIGHT_HEADER_SIZE
         + gathered.lights.len() * phong_engine::gather::LIGHT_STRIDE) as u64;
     assert_eq!(
-        after.writes - before.writes,
-        1,
-        "only the light block is written"
+        after.0.writes - before.0.writes,
+        1 + atlases,
+        "only the light block and each atlas's weights are written"
     );
-    assert_eq!(after.bytes - before.bytes, block);
+    assert_eq!(
+        after.0.bytes - before.0.bytes,
+        block + atlases * COMPOSITE_WEIGHTS_BYTES
+    );
+    assert_eq!(after.1 - before.1, atlases, "one composite pass per atlas");
+    // And the next idle frame neither writes nor composites.
+    s.gpu_srgb8();
+    assert_eq!(renderer(&s), after);
     assert!(!s.world.resource::<Lightmaps>().stale);
 }
 
-/// Five groups reach one floor: more layers than the four straight-line
-/// slots, so the shader loops over the layer bits. Same answer.
+/// The composite the fragment samples is the weighted sum of the bake's
+/// layers, texel by texel, within 1/255 (it is stored as RGBA16F: 11
+/// significant bits, so about 1/1000 at the brightest texels here).
 #[test]
-fn more_than_four_layers_on_one_object_loop_and_still_match() {
+fn the_composite_equals_the_weighted_sum_of_the_layers() {
+    let mut s = Scene::new(W, H);
+    build::perspective(
+        &mut s.world,
+        DVec3::new(0.0, 2.2, 2.6),
+        DVec3::new(0.0, 0.0, -0.2),
+        55.0,
+    );
+    floor(&mut s.world, 4.0, build::material(0.8, 0.0, 8.0));
+    for (k, x) in [-0.8, 0.0, 0.8].into_iter().enumerate() {
+        let layer = if k == 0 {
+            LightLayer::Base
+        } else {
+            LightLayer::Group(format!("bank{k}"))
+        };
+        build::point_light(
+            &mut s.world,
+            DVec3::new(x, 0.6, -0.3),
+            static_light(BakeMode::Baked, layer, 0.4, 0.0),
+        );
+    }
+    bake(
+        &mut s,
+        &BakeSettings {
+            texels_per_metre: 8.0,
+            ..Default::default()
+        },
+    );
+    for weights in [(1.0, 1.0, 1.0), (0.5, 0.0, 2.0), (0.0, 0.25, 1.0)] {
+        s.world.insert_resource(LightLayers {
+            base: LayerWeight::Dimmed(weights.0),
+            groups: [
+                ("bank1".to_string(), LayerWeight::Dimmed(weights.1)),
+                ("bank2".to_string(), LayerWeight::Dimmed(weights.2)),
+            ]
+            .into(),
+        });
+        s.gpu_srgb8();
+        let lm = s.world.resource::<Lightmaps>();
+        let w = s.world.resource::<phong_engine::lightmap::LayerWeights>();
+        let r = s.world.resource::<phong_engine::gpu::Renderer>();
+        let mut worst = 0f32;
+        let mut brightest = 0f32;
+        for (a, atlas) in lm.output.atlases.iter().enumerate() {
+            let gpu = r
+                .read_lightmap_composite(a as u32)
+                .unwrap()
+                .expect("atlas on the GPU");
+            assert_eq!(gpu.len(), (atlas.size[0] * atlas.size[1]) as usize);
+            for (t, texel) in gpu.iter().enumerate() {
+                for (c, &value) in texel.iter().take(3).enumerate() {
+                    let sum: f32 = atlas
+                        .layers
+                        .iter()
+                        .map(|l| {
+                            w.of_name(lm.output.layers[l.layer as usize].as_deref())
+                                * l.texels[t][c].to_f32()
+                        })
+                        .sum();
+                    worst = worst.max((value - sum).abs());
+                    brightest = brightest.max(sum);
+                }
+            }
+        }
+        eprintln!(
+            "accuracy composite {weights:?}: worst {:.5} (x255 = {:.3}), brightest texel {brightest:.3}",
+            worst,
+            worst * 255.0
+        );
+        assert!(brightest > 0.05, "the layers are dark");
+        assert!(
+            worst <= 1.0 / 255.0,
+            "composite off by {worst} at weights {weights:?}"
+        );
+    }
+}
+
+/// Five groups reach one floor (Quake allowed four light styles per
+/// surface): the fragment still samples one composite. Same answer.
+#[test]
+fn more_than_four_layers_on_one_object_sample_one_composite_and_match() {
     let mut s = Scene::new(W, H);
     build::perspective(
         &mut s.world,
@@ -919,9 +1012,8 @@ fn more_than_four_layers_on_one_object_loop_and_still_match() {
         .resource::<phong_engine::gpu::Renderer>()
         .built_shader_keys();
     assert!(
-        keys.iter()
-            .any(|k| k.lightmap == Some(phong_engine::shader::LOOPED_LAYERS)),
-        "the looped permutation was not used"
+        keys.iter().any(|k| k.lightmap),
+        "the lightmapped permutation was not used"
     );
     let reference = s.reference();
     assert_matches_per_fragment("lightmap_five_layers", &gpu, &reference);
