@@ -77,6 +77,11 @@ pub struct FillArgs {
     /// medians is reported).
     #[arg(long, default_value_t = 3)]
     pub rounds: usize,
+    /// Overdraw instead: three full-screen quads stacked 5 cm apart, each
+    /// light count measured with the opaque draws sorted (the default:
+    /// front to back) and back to front.
+    #[arg(long)]
+    pub overdraw: bool,
 }
 
 /// The anchor's median and minimum frame time (ms) on the same workload:
@@ -246,7 +251,7 @@ pub struct Fill {
 
 impl Fill {
     /// The quad (or grid) and camera, no light yet.
-    pub fn new(ctx: &GpuContext, size: (u32, u32), gouraud: bool) -> Result<Self> {
+    pub fn new(ctx: &GpuContext, size: (u32, u32), gouraud: bool, layers: u32) -> Result<Self> {
         let format = wgpu::TextureFormat::Rgba8UnormSrgb;
         let mut world = World::new();
         let mut schedule = Schedule::default();
@@ -285,7 +290,14 @@ impl Fill {
             specular_map: Some(specular),
             ..Default::default()
         };
-        world.spawn((Mesh::new(mesh), material, Transform::default()));
+        let mesh = Mesh::new(mesh);
+        for k in 0..layers.max(1) {
+            world.spawn((
+                mesh.clone(),
+                material.clone(),
+                Transform::from_translation(DVec3::new(0.0, 0.05 * k as f64, 0.0)),
+            ));
+        }
         // Straight down at the plane, screen up = world -Z.
         let mut camera = Transform::from_translation(DVec3::new(0.0, 2.5, 0.0));
         camera.rotation = DQuat::from_rotation_x(-std::f64::consts::FRAC_PI_2);
@@ -379,7 +391,10 @@ pub fn run(ctx: &GpuContext, args: &FillArgs) -> Result<Value> {
     } else {
         "phong quad"
     };
-    let mut fill = Fill::new(ctx, size, args.gouraud)?;
+    if args.overdraw {
+        return overdraw(ctx, args);
+    }
+    let mut fill = Fill::new(ctx, size, args.gouraud, 1)?;
     let mut rows = Vec::new();
     for &n in &args.lights {
         fill.set_lights(n, args.range);
@@ -464,4 +479,48 @@ pub fn run(ctx: &GpuContext, args: &FillArgs) -> Result<Value> {
         "warmup": args.warmup,
         "rows": rows,
     }))
+}
+
+/// Three stacked full-screen quads: the frame with the opaque draws sorted
+/// front to back against the same frame drawn back to front, alternating
+/// in rounds.
+fn overdraw(ctx: &GpuContext, args: &FillArgs) -> Result<Value> {
+    use phong_engine::gpu::OpaqueOrder;
+    let size = (args.width, args.height);
+    let mut fill = Fill::new(ctx, size, args.gouraud, 3)?;
+    let mut rows = Vec::new();
+    for &n in &args.lights {
+        fill.set_lights(n, args.range);
+        let mut med = [Vec::new(), Vec::new()];
+        for _ in 0..args.rounds.max(1) {
+            for (k, order) in [OpaqueOrder::PipelineFrontToBack, OpaqueOrder::BackToFront]
+                .into_iter()
+                .enumerate()
+            {
+                fill.world
+                    .resource_mut::<Renderer>()
+                    .set_opaque_order(order);
+                for _ in 0..args.warmup.max(1) {
+                    fill.frame(ctx)?;
+                }
+                let mut times: Vec<f64> = (0..args.frames.max(1))
+                    .map(|_| fill.frame(ctx))
+                    .collect::<Result<_>>()?;
+                med[k].push(med_min(&mut times).0);
+            }
+        }
+        let mid = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let (sorted, entity) = (mid(&mut med[0]), mid(&mut med[1]));
+        println!(
+            "overdraw 3 quads {}x{} N={n:<4} front to back (sorted) {sorted:8.2} ms | back to front {entity:8.2} ms | {:.2}x",
+            size.0,
+            size.1,
+            entity / sorted
+        );
+        rows.push(json!({"lights": n, "sorted_ms": sorted, "back_to_front_ms": entity}));
+    }
+    Ok(json!({"overdraw_layers": 3, "width": size.0, "height": size.1, "rows": rows}))
 }

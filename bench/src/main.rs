@@ -493,20 +493,35 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         &|_, _| {},
         &cancel,
     )?;
+    // 5. Baked, the opaque draws in entity order (what the renderer did
+    // before sorting them by pipeline and front to back).
+    let (mut unsorted, _) = Frames::new(ctx, scene, args)?;
+    phong_engine::bake::world::bake_world(
+        &mut unsorted.world,
+        &settings,
+        None,
+        &|_, _| {},
+        &cancel,
+    )?;
+    unsorted
+        .world
+        .resource_mut::<Renderer>()
+        .set_opaque_order(phong_engine::gpu::OpaqueOrder::Entity);
     // Interleaved frame by frame along the same path, so drift in the
     // machine's speed hits the configurations alike.
-    let mut configs = [baked, all, dynamic, all_baked];
+    let mut configs = [baked, all, dynamic, all_baked, unsorted];
     for c in configs.iter_mut() {
         c.warm_up(ctx)?;
     }
-    let mut times = [Vec::new(), Vec::new(), Vec::new(), Vec::new()];
+    let mut times = [Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new()];
     for k in 0..args.frames {
         let t = k as f64 / (args.frames.max(2) - 1) as f64;
         for (c, out) in configs.iter_mut().zip(times.iter_mut()) {
             out.push(c.frame(ctx, t)?);
         }
     }
-    let [mut tb, mut ta, mut td, mut tbb] = times;
+    let [mut tb, mut ta, mut td, mut tbb, mut tu] = times;
+    let unsorted_median = median(&mut tu);
     // What a layer weight change costs (a flicker step, a bank switched):
     // the baked configuration at rest mid-corridor, frames alternating
     // between a weight change of one group (the composites redrawn, the
@@ -527,7 +542,13 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         match group {
             None => Value::Null,
             Some(group) => {
-                let (mut changed, mut idle) = (Vec::new(), Vec::new());
+                let (mut changed, mut idle, mut block_only) = (Vec::new(), Vec::new(), Vec::new());
+                let dynamic_light = baked
+                    .world
+                    .query::<(Entity, &Light)>()
+                    .iter(&baked.world)
+                    .find(|(_, l)| l.enabled && l.mobility == Mobility::Dynamic)
+                    .map(|(e, _)| e);
                 let (composites_before, uploads_before) = {
                     let r = baked.world.resource::<Renderer>();
                     (r.lightmap_composites(), r.upload_stats())
@@ -545,11 +566,20 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
                         .insert(group.clone(), w);
                     changed.push(baked.frame_idle(ctx)?);
                     idle.push(baked.frame_idle(ctx)?);
+                    // The same light block rewrite without a composite: a
+                    // dynamic light's colour nudged.
+                    if let Some(e) = dynamic_light {
+                        let mut l = baked.world.get_mut::<Light>(e).expect("light");
+                        l.diffuse *= if k % 2 == 0 { 0.999 } else { 1.0 / 0.999 };
+                        block_only.push(baked.frame_idle(ctx)?);
+                        idle.push(baked.frame_idle(ctx)?);
+                    }
                 }
                 let r = baked.world.resource::<Renderer>();
                 let composites = r.lightmap_composites() - composites_before;
                 let bytes = r.upload_stats().bytes - uploads_before.bytes;
                 let (c, i) = (median(&mut changed), median(&mut idle));
+                let b = (!block_only.is_empty()).then(|| median(&mut block_only));
                 eprintln!(
                     "layer weight change (group {group}): frame {:.2} ms against {:.2} ms idle: +{:.2} ms ({:.1}% of the idle frame); {} composite passes and {} bytes written over {} changes",
                     c * 1e3,
@@ -560,11 +590,19 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
                     bytes,
                     args.frames
                 );
+                if let Some(b) = b {
+                    eprintln!(
+                        "  of which the composite: +{:.2} ms against a frame rewriting the light block only ({:.2} ms)",
+                        (c - b) * 1e3,
+                        b * 1e3
+                    );
+                }
                 json!({
                     "group": group,
                     "changed_frame_ms": c * 1e3,
                     "idle_frame_ms": i * 1e3,
                     "cost_ms": (c - i) * 1e3,
+                    "light_block_only_frame_ms": b.map(|b| b * 1e3),
                     "composite_passes": composites,
                     "bytes_written": bytes,
                     "changes": args.frames,
@@ -591,6 +629,12 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         all_median / baked_only_median,
         baked_only_median / dyn_median
     );
+    eprintln!(
+        "draw order: baked frame with opaque draws in entity order {:.2} ms against {:.2} ms sorted by pipeline and front to back: {:.2}x",
+        unsorted_median * 1e3,
+        baked_median * 1e3,
+        unsorted_median / baked_median
+    );
     Ok(json!({
         "width": args.width,
         "height": args.height,
@@ -602,6 +646,8 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         "dynamic_only_ms": stats_ms(&mut td),
         "baked_no_mixed_ms": stats_ms(&mut tbb),
         "all_over_baked_no_mixed": all_median / baked_only_median,
+        "baked_entity_order_ms": stats_ms(&mut tu),
+        "entity_order_over_sorted": unsorted_median / baked_median,
         "layer_weight_change": weight_change,
         "baked_no_mixed_over_dynamic_only": baked_only_median / dyn_median,
         "all_over_baked": all_median / baked_median,

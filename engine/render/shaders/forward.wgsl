@@ -74,8 +74,14 @@ fn lightmap_light(uv: vec2<f32>) -> vec3<f32> {
     return textureSampleLevel(lightmap, lightmap_sampler, uv, 0.0).rgb;
 }
 
+// The Mixed lights' visibility at a lightmap UV (nothing to sample when the
+// block holds no Mixed light).
 fn mask_at(uv: vec2<f32>) -> vec4<f32> {
+#ifdef LIGHTS_MIXED
     return textureSampleLevel(shadow_mask, lightmap_sampler, uv, 0.0);
+#else
+    return vec4<f32>(0.0);
+#endif
 }
 #endif
 

@@ -139,9 +139,10 @@ fn sum_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> Light
     return total;
 }
 
-// A lightmapped surface: the live lights in full, then the Mixed lights'
-// specular under their shadow-mask channel. Baked lights (the rest of the
-// static range) are in the lightmap and never reach this loop.
+// A lightmapped surface: the live lights in full, then (LIGHTS_MIXED: the
+// block holds Mixed lights) the Mixed lights' specular under their
+// shadow-mask channel. Baked lights (the rest of the static range) are in
+// the lightmap and never reach this loop.
 fn sum_lights_lightmapped(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: vec4<f32>) -> LightTerms {
     var total = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
     let live = loop_bound(lights.dynamic_count);
@@ -150,6 +151,7 @@ fn sum_lights_lightmapped(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f
         total.diffuse = total.diffuse + t.diffuse;
         total.specular = total.specular + t.specular;
     }
+#ifdef LIGHTS_MIXED
     let mixed_end = loop_bound(lights.dynamic_count + lights.mixed_count);
     for (var i = live; i < mixed_end; i = i + 1u) {
         // The mask is 0 where the light is shadowed or cannot reach: skip it
@@ -161,6 +163,7 @@ fn sum_lights_lightmapped(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f
             total.specular = total.specular + visible * t.specular;
         }
     }
+#endif
     return total;
 }
 

@@ -34,7 +34,7 @@ mod textures;
 mod upload;
 
 pub use context::{GpuContext, GpuError};
-pub use pass::DrawList;
+pub use pass::{DrawList, OpaqueOrder};
 pub use pipelines::DEPTH_FORMAT;
 pub use renderer::{ObjectQuery, Renderer, prepare_gpu};
 pub use target::OffscreenTarget;

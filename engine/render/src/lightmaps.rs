@@ -13,7 +13,6 @@
 //! one texture whatever the number of layers. Objects without a lightmap
 //! bind an empty group their shader never reads.
 
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Weak};
 
 use bytemuck::{Pod, Zeroable};
@@ -60,12 +59,24 @@ pub(crate) struct Lightmaps {
     atlases: Vec<Option<GpuAtlas>>,
     /// Which bake the atlases were made from.
     source: Option<Weak<BakeOutput>>,
-    /// The layer weights the composites were drawn with (`None`: not yet).
+    /// The layer weights the composites hold once the pending passes are
+    /// recorded (`None`: not yet).
     composited: Option<[[f32; 4]; 8]>,
-    /// Composites to redraw at the next recording.
-    pending: AtomicBool,
-    /// Composite passes recorded so far (one per atlas per weight change).
-    passes: AtomicU64,
+    /// Composite passes handed out for recording so far.
+    passes: u64,
+}
+
+/// Side of the square tiles a weight change redraws, texels.
+const TILE: u32 = 64;
+
+/// A composite pass to record: which atlas, and either the whole atlas
+/// (cleared first) or the texel rectangles `[x0, y0, x1, y1)` to redraw
+/// (the rest keeps its texels): the tiles that the changed layers light.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct CompositePass {
+    atlas: usize,
+    rects: Vec<[u32; 4]>,
+    whole: bool,
 }
 
 impl Lightmaps {
@@ -163,8 +174,7 @@ impl Lightmaps {
             atlases: Vec::new(),
             source: None,
             composited: None,
-            pending: AtomicBool::new(false),
-            passes: AtomicU64::new(0),
+            passes: 0,
         }
     }
 
@@ -205,12 +215,13 @@ impl Lightmaps {
 
     /// Composite passes recorded so far.
     pub(crate) fn composite_passes(&self) -> u64 {
-        self.passes.load(Ordering::Relaxed)
+        self.passes
     }
 
     /// Writes each atlas's slice weights when the layer weights (`w_g` at
     /// `[g / 4][g % 4]`, as in the light block) differ from those the
-    /// composites hold, and marks the composites for redrawing.
+    /// composites hold, and marks for redrawing the tiles the changed layers
+    /// light (every texel after a new bake).
     pub(crate) fn set_weights(
         &mut self,
         ctx: &GpuContext,
@@ -220,27 +231,72 @@ impl Lightmaps {
         if self.composited.as_ref() == Some(weights) {
             return;
         }
-        for atlas in self.atlases.iter().flatten() {
+        let old = self.composited;
+        let weight = |w: &[[f32; 4]; 8], g: u32| w[g as usize / 4][g as usize % 4];
+        for atlas in self.atlases.iter_mut().flatten() {
+            // The texels whose sum moves: the tiles lit by the layers whose
+            // weight changed (all of them after a new bake).
+            let whole = old.is_none() || atlas.pending_whole;
+            let mut any = whole;
+            for (s, &g) in atlas.slice_layers.iter().enumerate() {
+                if whole || old.is_some_and(|o| weight(&o, g) == weight(weights, g)) {
+                    continue;
+                }
+                for (d, &lit) in atlas.pending_tiles.iter_mut().zip(&atlas.slice_tiles[s]) {
+                    *d |= lit;
+                    any |= lit;
+                }
+            }
+            atlas.pending_whole = whole;
+            if !any {
+                continue;
+            }
             let mut u = CompositeUniform::zeroed();
             u.count = atlas.slice_layers.len() as u32;
             for (s, &g) in atlas.slice_layers.iter().enumerate() {
-                let g = g as usize;
-                u.weights[s / 4][s % 4] = weights[g / 4][g % 4];
+                u.weights[s / 4][s % 4] = weight(weights, g);
             }
             uploader.write_buffer(&ctx.queue, &atlas.weights, 0, bytemuck::bytes_of(&u));
         }
         self.composited = Some(*weights);
-        self.pending
-            .store(!self.atlases.is_empty(), Ordering::Relaxed);
     }
 
-    /// Records the composite passes into `encoder` if a weight or the bake
-    /// changed since the last recording (nothing otherwise).
-    pub(crate) fn record_composites(&self, encoder: &mut wgpu::CommandEncoder) {
-        if !self.pending.swap(false, Ordering::Relaxed) {
-            return;
+    /// The composite passes due (each atlas at most once), handed out for
+    /// recording: after this they count as done.
+    pub(crate) fn take_pending(&mut self) -> Vec<CompositePass> {
+        let mut out = Vec::new();
+        for (i, atlas) in self.atlases.iter_mut().enumerate() {
+            let Some(a) = atlas else { continue };
+            let whole = std::mem::take(&mut a.pending_whole);
+            let rects = tile_rects(&a.pending_tiles, a.size);
+            a.pending_tiles.iter_mut().for_each(|t| *t = false);
+            if whole || !rects.is_empty() {
+                out.push(CompositePass {
+                    atlas: i,
+                    rects: if whole {
+                        vec![[0, 0, a.size[0], a.size[1]]]
+                    } else {
+                        rects
+                    },
+                    whole,
+                });
+            }
         }
-        for atlas in self.atlases.iter().flatten() {
+        self.passes += out.len() as u64;
+        out
+    }
+
+    /// Records composite passes ([`Self::take_pending`]) into `encoder`:
+    /// one triangle per atlas, scissored to the texels that change.
+    pub(crate) fn record_composites(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        passes: &[CompositePass],
+    ) {
+        for p in passes {
+            let Some(Some(atlas)) = self.atlases.get(p.atlas) else {
+                continue;
+            };
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("lightmap composite"),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -248,7 +304,11 @@ impl Lightmaps {
                     depth_slice: None,
                     resolve_target: None,
                     ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        load: if p.whole {
+                            wgpu::LoadOp::Clear(wgpu::Color::BLACK)
+                        } else {
+                            wgpu::LoadOp::Load
+                        },
                         store: wgpu::StoreOp::Store,
                     },
                 })],
@@ -259,8 +319,10 @@ impl Lightmaps {
             });
             pass.set_pipeline(&self.composite_pipeline);
             pass.set_bind_group(0, &atlas.composite_group, &[]);
-            pass.draw(0..3, 0..1);
-            self.passes.fetch_add(1, Ordering::Relaxed);
+            for &[x0, y0, x1, y1] in &p.rects {
+                pass.set_scissor_rect(x0, y0, x1 - x0, y1 - y0);
+                pass.draw(0..3, 0..1);
+            }
         }
     }
 
@@ -278,7 +340,6 @@ impl Lightmaps {
     fn upload(&mut self, ctx: &GpuContext, uploader: &mut Uploader, bake: Option<&BakeOutput>) {
         self.atlases.clear();
         self.composited = None;
-        self.pending.store(false, Ordering::Relaxed);
         let Some(bake) = bake else { return };
         for atlas in &bake.atlases {
             let slices: Vec<&[u8]> = atlas
@@ -293,6 +354,12 @@ impl Lightmaps {
                 .iter()
                 .take(MAX_LAYERS)
                 .map(|l| l.layer)
+                .collect();
+            let slice_tiles = atlas
+                .layers
+                .iter()
+                .take(MAX_LAYERS)
+                .map(|l| lit_tiles(&l.texels, atlas.size))
                 .collect();
             let slices = if slices.is_empty() {
                 vec![&black[..]]
@@ -314,7 +381,9 @@ impl Lightmaps {
                 self.atlases.push(None);
                 continue;
             }
-            let gpu = self.upload_atlas(ctx, atlas.size, &slices, slice_layers, mask, uploader);
+            let mut gpu = self.upload_atlas(ctx, atlas.size, &slices, slice_layers, mask, uploader);
+            gpu.pending_tiles = vec![false; tile_count(atlas.size)];
+            gpu.slice_tiles = slice_tiles;
             self.atlases.push(Some(gpu));
         }
     }
@@ -409,14 +478,64 @@ impl Lightmaps {
             &self.sampler,
         );
         GpuAtlas {
+            size,
             composite_texture,
             composite,
             slice_layers,
+            slice_tiles: Vec::new(),
+            pending_tiles: Vec::new(),
+            pending_whole: false,
             weights,
             composite_group,
             group,
         }
     }
+}
+
+/// Tiles of an atlas of `size` texels (row-major, [`TILE`] texels a side).
+fn tile_count(size: [u32; 2]) -> usize {
+    (size[0].div_ceil(TILE) * size[1].div_ceil(TILE)) as usize
+}
+
+/// Which tiles of a layer hold a texel whose colour is not black.
+fn lit_tiles(texels: &[[half::f16; 4]], size: [u32; 2]) -> Vec<bool> {
+    let tiles_x = size[0].div_ceil(TILE);
+    let mut lit = vec![false; tile_count(size)];
+    for (i, t) in texels.iter().enumerate() {
+        if t[..3].iter().any(|c| c.to_bits() & 0x7fff != 0) {
+            let (x, y) = (i as u32 % size[0], i as u32 / size[0]);
+            lit[((y / TILE) * tiles_x + x / TILE) as usize] = true;
+        }
+    }
+    lit
+}
+
+/// The marked tiles as rectangles: runs of marked tiles along each tile
+/// row, clipped to the atlas.
+fn tile_rects(tiles: &[bool], size: [u32; 2]) -> Vec<[u32; 4]> {
+    let tiles_x = size[0].div_ceil(TILE);
+    let mut out = Vec::new();
+    for (ty, row) in tiles.chunks(tiles_x.max(1) as usize).enumerate() {
+        let ty = ty as u32;
+        let mut x = 0;
+        while x < row.len() {
+            if !row[x] {
+                x += 1;
+                continue;
+            }
+            let start = x;
+            while x < row.len() && row[x] {
+                x += 1;
+            }
+            out.push([
+                start as u32 * TILE,
+                ty * TILE,
+                (x as u32 * TILE).min(size[0]),
+                ((ty + 1) * TILE).min(size[1]),
+            ]);
+        }
+    }
+    out
 }
 
 /// A 1x1 RGBA16F texture binding only: the base the atlas textures change.
@@ -442,10 +561,18 @@ fn empty_descriptor() -> wgpu::TextureDescriptor<'static> {
 /// slice weights), and the forward pass's bind group (composite, mask,
 /// sampler).
 struct GpuAtlas {
+    size: [u32; 2],
     composite_texture: wgpu::Texture,
     composite: wgpu::TextureView,
     /// The bake layer of each array slice.
     slice_layers: Vec<u32>,
+    /// Per slice, which tiles hold a non-black texel: what a change of its
+    /// weight redraws.
+    slice_tiles: Vec<Vec<bool>>,
+    /// Tiles due for redrawing at the next recording.
+    pending_tiles: Vec<bool>,
+    /// The whole atlas is due (a new bake).
+    pending_whole: bool,
     weights: wgpu::Buffer,
     composite_group: wgpu::BindGroup,
     group: wgpu::BindGroup,
@@ -477,4 +604,32 @@ fn lightmap_bind_group(
             },
         ],
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use half::f16;
+
+    #[test]
+    fn lit_tiles_and_their_rectangles_cover_exactly_the_lit_texels() {
+        // 150 x 70 texels: 3 x 2 tiles, the last column and row partial.
+        let size = [150, 70];
+        let mut texels = vec![[f16::ZERO; 4]; 150 * 70];
+        let lit = f16::from_f32(0.5);
+        // Lit: texel (10, 10) in tile (0, 0), texel (149, 69) in tile
+        // (2, 1), texel (70, 5) in tile (1, 0); alpha alone lights nothing.
+        texels[10 * 150 + 10][1] = lit;
+        texels[69 * 150 + 149][0] = lit;
+        texels[5 * 150 + 70][2] = lit;
+        texels[40 * 150 + 20][3] = lit;
+        let tiles = lit_tiles(&texels, size);
+        assert_eq!(tiles, vec![true, true, false, false, false, true]);
+        assert_eq!(
+            tile_rects(&tiles, size),
+            vec![[0, 0, 128, 64], [128, 64, 150, 70]]
+        );
+        assert!(tile_rects(&[false; 6], size).is_empty());
+        assert_eq!(tile_count(size), 6);
+    }
 }

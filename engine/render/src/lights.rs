@@ -85,7 +85,7 @@ impl FrameUniforms {
         if gathered.version != self.light_version {
             up.write_buffer(&ctx.queue, &self.light_buffer, 0, &gathered.bytes());
             self.light_version = gathered.version;
-            self.features = LightFeatures::of(&gathered.lights);
+            self.features = LightFeatures::of(&gathered.lights, gathered.header.mixed_count);
         }
     }
 }

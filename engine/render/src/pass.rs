@@ -1,7 +1,7 @@
-//! The forward pass: the frame's draw list (frustum-culled, opaque in
-//! entity order, blended back to front) and its recording into a command
-//! encoder, with the depth buffer (and the multisampled colour target) the
-//! pass owns.
+//! The forward pass: the frame's draw list (frustum-culled, opaque sorted
+//! by pipeline then front to back, blended back to front) and its recording
+//! into a command encoder, with the depth buffer (and the multisampled
+//! colour target) the pass owns.
 //!
 //! Data comes from the object manager (prepared objects and their bounds),
 //! the mesh, pipeline and lightmap managers and the frame's uniforms; it
@@ -19,10 +19,26 @@ use crate::objects::Objects;
 use crate::pipelines::{DEPTH_FORMAT, PipelineKey, Pipelines};
 use crate::shader::ShaderKey;
 
+/// The order of the opaque draws.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum OpaqueOrder {
+    /// Grouped by pipeline, front to back within a pipeline (the default).
+    #[default]
+    PipelineFrontToBack,
+    /// Entity order: what the renderer did before sorting, kept to measure
+    /// the sort's gain.
+    Entity,
+    /// Back to front: the worst case for the early depth test, kept to
+    /// measure it.
+    BackToFront,
+}
+
 /// What one frame draws, in order.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct DrawList {
-    /// Opaque and mask objects, in entity order.
+    /// Opaque and mask objects, grouped by pipeline (fewest state changes),
+    /// front to back within a pipeline (the early depth test then rejects
+    /// the fragments nearer objects hide), ties by entity.
     pub opaque: Vec<Entity>,
     /// Blend objects, back to front.
     pub blend: Vec<Entity>,
@@ -38,9 +54,10 @@ impl DrawList {
 
     /// The draw list of the prepared objects seen from `view` (every
     /// object without a view).
-    pub(crate) fn build(objects: &Objects, view: Option<&View>) -> Self {
+    pub(crate) fn build(objects: &Objects, view: Option<&View>, order: OpaqueOrder) -> Self {
         let mut draws = DrawList::default();
         let mut blend = Vec::new();
+        let mut opaque = Vec::new();
         for (&e, o) in &objects.map {
             if let Some(v) = view
                 && !v.sphere_visible(o.sphere.0, o.sphere.1)
@@ -51,10 +68,19 @@ impl DrawList {
             if o.key.alpha_blend {
                 blend.push((o.view_depth, e));
             } else {
-                draws.opaque.push(e);
+                opaque.push(((o.key, o.mirrored), o.view_depth, e));
             }
         }
-        draws.opaque.sort();
+        match order {
+            OpaqueOrder::PipelineFrontToBack => {
+                opaque.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)))
+            }
+            OpaqueOrder::Entity => opaque.sort_by_key(|o| o.2),
+            OpaqueOrder::BackToFront => {
+                opaque.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.2.cmp(&b.2)))
+            }
+        }
+        draws.opaque = opaque.into_iter().map(|(_, _, e)| e).collect();
         // Back to front: farthest first; ties by entity.
         blend.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
         draws.blend = blend.into_iter().map(|(_, e)| e).collect();

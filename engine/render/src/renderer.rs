@@ -22,11 +22,11 @@ use phong_core::gpu_data::{TONE_MAP_NONE, TONE_MAP_REINHARD, ViewUniform};
 use phong_core::lightmap::{Lightmapped, Lightmaps};
 
 use crate::context::{GpuContext, GpuError};
-use crate::lightmaps::Lightmaps as GpuLightmaps;
+use crate::lightmaps::{CompositePass, Lightmaps as GpuLightmaps};
 use crate::lights::FrameUniforms;
 use crate::meshes::Meshes;
 use crate::objects::{Objects, Stores};
-use crate::pass::{DrawList, ForwardPass, PassInputs};
+use crate::pass::{DrawList, ForwardPass, OpaqueOrder, PassInputs};
 use crate::pipelines::{Layouts, PipelineKey, Pipelines};
 use crate::shader::ShaderKey;
 use crate::textures::Textures;
@@ -49,6 +49,9 @@ pub struct Renderer {
     target_size_hint: (u32, u32),
     /// This frame's draw list.
     pub draws: DrawList,
+    opaque_order: OpaqueOrder,
+    /// The draw list must be rebuilt at the next preparation.
+    draws_dirty: bool,
     uploader: Uploader,
     error: Option<GpuError>,
 }
@@ -92,6 +95,8 @@ impl Renderer {
                 pass: ForwardPass::new(),
                 target_size_hint: (0, 0),
                 draws: DrawList::default(),
+                opaque_order: OpaqueOrder::default(),
+                draws_dirty: false,
                 uploader: Uploader::default(),
                 error: None,
                 ctx: c.clone(),
@@ -121,6 +126,16 @@ impl Renderer {
     /// needs no call.
     pub fn set_inlining_guard(&mut self, on: bool) {
         self.pipelines.set_inlining_guard(on);
+    }
+
+    /// Sets the order of the opaque draws (by default grouped by pipeline
+    /// and front to back; [`OpaqueOrder::Entity`] exists to measure that
+    /// sort). Takes effect at the next preparation. A host needs no call.
+    pub fn set_opaque_order(&mut self, order: OpaqueOrder) {
+        if order != self.opaque_order {
+            self.opaque_order = order;
+            self.draws_dirty = true;
+        }
     }
 
     /// Upload totals (every GPU write of the engine goes through them).
@@ -181,8 +196,8 @@ impl Renderer {
         format: wgpu::TextureFormat,
         size: (u32, u32),
     ) -> Result<(), GpuError> {
-        self.ready(format, size)?;
-        self.encode(encoder, target, format);
+        let composites = self.ready(format, size)?;
+        self.encode(encoder, target, format, &composites);
         Ok(())
     }
 
@@ -192,8 +207,9 @@ impl Renderer {
         encoder: &mut wgpu::CommandEncoder,
         target: &wgpu::TextureView,
         format: wgpu::TextureFormat,
+        composites: &[CompositePass],
     ) {
-        self.lightmaps.record_composites(encoder);
+        self.lightmaps.record_composites(encoder, composites);
         self.pass.record(
             encoder,
             target,
@@ -219,7 +235,7 @@ impl Renderer {
         format: wgpu::TextureFormat,
         size: (u32, u32),
     ) -> Result<(), GpuError> {
-        self.ready(format, size)?;
+        let composites = self.ready(format, size)?;
         let ctx = &self.ctx;
         ctx.scoped("forward pass", || {
             let mut encoder = ctx
@@ -227,14 +243,19 @@ impl Renderer {
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                     label: Some("forward"),
                 });
-            self.encode(&mut encoder, target, format);
+            self.encode(&mut encoder, target, format, &composites);
             ctx.queue.submit([encoder.finish()]);
         })
     }
 
-    /// Reports a pending preparation error, checks the target's size and
-    /// makes the attachments and the pipelines of this target's format.
-    fn ready(&mut self, format: wgpu::TextureFormat, size: (u32, u32)) -> Result<(), GpuError> {
+    /// Reports a pending preparation error, checks the target's size,
+    /// makes the attachments and the pipelines of this target's format, and
+    /// hands out the lightmap composite passes due.
+    fn ready(
+        &mut self,
+        format: wgpu::TextureFormat,
+        size: (u32, u32),
+    ) -> Result<Vec<CompositePass>, GpuError> {
         if let Some(e) = self.error.take() {
             return Err(e);
         }
@@ -261,7 +282,7 @@ impl Renderer {
                 self.pipelines.ensure(&self.ctx, key)?;
             }
         }
-        Ok(())
+        Ok(self.lightmaps.take_pending())
     }
 
     /// Builds every method's pipeline of a prepared object, so switching
@@ -357,13 +378,13 @@ pub fn prepare_gpu(
         .set_weights(&r.ctx, &mut r.uploader, &gathered.header.layer_weights);
     // Whether the set of objects, their bounds or the view changed: only
     // then are the draw list and the GPU caches revisited.
-    let mut changed = view.is_changed();
+    let mut changed = view.is_changed() || std::mem::take(&mut r.draws_dirty);
     for e in removed_mesh.read().chain(removed_material.read()) {
         changed |= r.objects.map.remove(&e).is_some();
     }
     let Some(v) = view.0.as_ref() else {
         if changed {
-            r.draws = DrawList::build(&r.objects, None);
+            r.draws = DrawList::build(&r.objects, None, r.opaque_order);
         }
         return;
     };
@@ -422,5 +443,5 @@ pub fn prepare_gpu(
     // Forget GPU copies whose source data is gone.
     r.meshes.sweep();
     r.textures.sweep();
-    r.draws = DrawList::build(&r.objects, Some(v));
+    r.draws = DrawList::build(&r.objects, Some(v), r.opaque_order);
 }

@@ -36,6 +36,9 @@ pub struct LightFeatures {
     pub spot: bool,
     /// Some point or spot light with a range (`LIGHTS_RANGED`).
     pub ranged: bool,
+    /// Some Mixed light with a shadow-mask channel (`LIGHTS_MIXED`):
+    /// lightmapped surfaces sample the mask and loop over them.
+    pub mixed: bool,
 }
 
 impl LightFeatures {
@@ -45,11 +48,16 @@ impl LightFeatures {
         positional: true,
         spot: true,
         ranged: true,
+        mixed: true,
     };
 
-    /// What a light block of these lights needs.
-    pub fn of(lights: &[phong_core::gather::GpuLight]) -> Self {
-        let mut f = Self::default();
+    /// What a light block of these lights needs, `mixed_count` of them
+    /// Mixed lights with a mask channel.
+    pub fn of(lights: &[phong_core::gather::GpuLight], mixed_count: u32) -> Self {
+        let mut f = Self {
+            mixed: mixed_count > 0,
+            ..Self::default()
+        };
         for l in lights {
             f.directional |= l.kind == kind::DIRECTIONAL;
             f.positional |= l.kind != kind::DIRECTIONAL;
@@ -59,13 +67,14 @@ impl LightFeatures {
         f
     }
 
-    /// Every combination (16).
+    /// Every combination (32).
     pub fn every() -> impl Iterator<Item = Self> {
-        (0u8..16).map(|b| Self {
+        (0u8..32).map(|b| Self {
             directional: b & 1 != 0,
             positional: b & 2 != 0,
             spot: b & 4 != 0,
             ranged: b & 8 != 0,
+            mixed: b & 16 != 0,
         })
     }
 
@@ -75,6 +84,7 @@ impl LightFeatures {
             (self.positional, "LIGHTS_POSITIONAL"),
             (self.spot, "LIGHTS_SPOT"),
             (self.ranged, "LIGHTS_RANGED"),
+            (self.mixed, "LIGHTS_MIXED"),
         ]
         .into_iter()
         .filter_map(|(on, name)| on.then_some(name))
@@ -397,8 +407,8 @@ mod tests {
             range_mode: r,
             ..bytemuck::Zeroable::zeroed()
         };
-        assert_eq!(LightFeatures::of(&[]), LightFeatures::default());
-        let points = LightFeatures::of(&[light(kind::POINT, range_mode::NONE)]);
+        assert_eq!(LightFeatures::of(&[], 0), LightFeatures::default());
+        let points = LightFeatures::of(&[light(kind::POINT, range_mode::NONE)], 0);
         assert_eq!(
             points,
             LightFeatures {
@@ -406,13 +416,16 @@ mod tests {
                 ..Default::default()
             }
         );
-        let f = LightFeatures::of(&[
-            light(kind::DIRECTIONAL, range_mode::HARD),
-            light(kind::SPOT, range_mode::SMOOTH),
-        ]);
+        let f = LightFeatures::of(
+            &[
+                light(kind::DIRECTIONAL, range_mode::HARD),
+                light(kind::SPOT, range_mode::SMOOTH),
+            ],
+            1,
+        );
         assert_eq!(f, LightFeatures::ALL);
         // A directional light's range mode is never read.
-        let f = LightFeatures::of(&[light(kind::DIRECTIONAL, range_mode::HARD)]);
+        let f = LightFeatures::of(&[light(kind::DIRECTIONAL, range_mode::HARD)], 0);
         assert_eq!(
             f,
             LightFeatures {

@@ -151,3 +151,70 @@ fn reversed_float_depth_resolves_one_centimetre_at_one_kilometre() {
         );
     }
 }
+
+/// Opaque draws come grouped by pipeline (all of one material permutation,
+/// then the next) and front to back within each group, so the early depth
+/// test rejects what nearer objects hide; the frame is the same as ever.
+#[test]
+fn opaque_draws_are_grouped_by_pipeline_and_sorted_front_to_back() {
+    let mut s = Scene::new(96, 96);
+    let eye = DVec3::new(0.0, 1.0, 6.0);
+    build::perspective(&mut s.world, eye, DVec3::new(0.0, 0.5, 0.0), 60.0);
+    let textured = PhongMaterial {
+        diffuse_map: Some(TextureRef::srgb(build::smooth_texture(16, 3))),
+        ..build::material(0.8, 0.2, 8.0)
+    };
+    let mut depth_of = std::collections::HashMap::new();
+    // Spawned far to near, alternating two materials: entity order is
+    // neither depth order nor grouped.
+    for k in 0..8 {
+        let z = -4.0 + k as f64;
+        let m = if k % 2 == 0 {
+            build::material(0.5, 0.5, 32.0)
+        } else {
+            textured.clone()
+        };
+        let e = build::sphere(
+            &mut s.world,
+            DVec3::new(0.3 * k as f64 - 1.0, 0.5, z),
+            0.3,
+            m,
+        );
+        depth_of.insert(e, eye.z - z);
+    }
+    build::point_light(&mut s.world, DVec3::new(0.0, 3.0, 2.0), Light::point());
+    let gpu = s.gpu_srgb8();
+    let order = s
+        .world
+        .resource::<phong_engine::gpu::Renderer>()
+        .draws
+        .opaque
+        .clone();
+    assert_eq!(order.len(), 8);
+    let has_map = |e| {
+        s.world
+            .get::<PhongMaterial>(e)
+            .unwrap()
+            .diffuse_map
+            .is_some()
+    };
+    // One switch between the two groups at most.
+    let switches = order
+        .windows(2)
+        .filter(|w| has_map(w[0]) != has_map(w[1]))
+        .count();
+    assert_eq!(switches, 1, "pipelines interleaved: {order:?}");
+    for w in order.windows(2) {
+        if has_map(w[0]) == has_map(w[1]) {
+            assert!(
+                depth_of[&w[0]] < depth_of[&w[1]],
+                "not front to back: {order:?}"
+            );
+        }
+    }
+    // Draw order changes no pixel of an opaque frame: the reference agrees.
+    let c = s.compare("opaque_sorted");
+    c.assert_core_tolerances();
+    let lit = gpu.chunks(4).filter(|p| p[0] > 0).count();
+    assert!(lit > 40, "nothing drawn ({lit} px)");
+}
