@@ -77,6 +77,10 @@ pub struct FillArgs {
     /// medians is reported).
     #[arg(long, default_value_t = 3)]
     pub rounds: usize,
+    /// Turn per-cluster light culling off (every fragment loops over every
+    /// light): the configuration culling is measured against.
+    #[arg(long)]
+    pub no_culling: bool,
     /// Overdraw instead: three full-screen quads stacked 5 cm apart, each
     /// light count measured with the opaque draws sorted (the default:
     /// front to back) and back to front.
@@ -395,6 +399,9 @@ pub fn run(ctx: &GpuContext, args: &FillArgs) -> Result<Value> {
         return overdraw(ctx, args);
     }
     let mut fill = Fill::new(ctx, size, args.gouraud, 1)?;
+    fill.world
+        .resource_mut::<Renderer>()
+        .set_light_culling(!args.no_culling);
     let mut rows = Vec::new();
     for &n in &args.lights {
         fill.set_lights(n, args.range);
@@ -475,6 +482,7 @@ pub fn run(ctx: &GpuContext, args: &FillArgs) -> Result<Value> {
         "width": size.0,
         "height": size.1,
         "range": args.range,
+        "culling": !args.no_culling,
         "frames": args.frames,
         "warmup": args.warmup,
         "rows": rows,

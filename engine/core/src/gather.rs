@@ -113,8 +113,11 @@ pub struct LightHeader {
     /// The static range starts with this many Mixed lights that have a
     /// shadow-mask channel; the rest of it is in the lightmaps.
     pub mixed_count: u32,
-    /// Padding.
-    pub _pad: u32,
+    /// The live range starts with this many lights without a range
+    /// (directional lights, unranged point and spot lights); the ranged
+    /// live lights follow, up to `dynamic_count` (what the renderer culls
+    /// per screen cluster).
+    pub unranged_count: u32,
     /// Run-time weight `w_g` of lightmap layer g at `[g / 4][g % 4]`.
     pub layer_weights: [[f32; 4]; 8],
 }
@@ -483,6 +486,7 @@ pub fn rebuild<'a>(
         order.sort_unstable();
     }
     let dynamic_count = order.iter().take_while(|(k, _)| k >> 62 == 0).count() as u32;
+    let unranged_count = order.iter().take_while(|(k, _)| k >> 61 == 0).count() as u32;
     let mixed_count = order.iter().filter(|(k, _)| k >> 62 == 1).count() as u32;
     let header = LightHeader {
         ambient: ambient.to_array(),
@@ -490,7 +494,7 @@ pub fn rebuild<'a>(
         dynamic_count,
         static_count: order.len() as u32 - dynamic_count,
         mixed_count,
-        _pad: 0,
+        unranged_count,
         layer_weights: baked.layer_weights(),
     };
     // Write in shader order, noting whether anything differs.
@@ -517,15 +521,18 @@ pub fn rebuild<'a>(
 }
 
 /// The packing order as one integer: the partition ([`BakedLights`]: live
-/// 0, mixed 1, baked 2) in the top two bits, then the kind code, then the
-/// entity index (the stable id).
+/// 0, mixed 1, baked 2) in the top two bits, then whether the light has a
+/// range (unranged first), then the kind code, then the entity index (the
+/// stable id).
 fn order_key(partition: u64, light: &Light, entity: Entity) -> u64 {
     let k = match light.kind {
         LightKind::Directional { .. } => kind::DIRECTIONAL,
         LightKind::Point => kind::POINT,
         LightKind::Spot { .. } => kind::SPOT,
     } as u64;
-    (partition << 62) | (k << 32) | entity.index_u32() as u64
+    let ranged =
+        (light.range.is_some() && !matches!(light.kind, LightKind::Directional { .. })) as u64;
+    (partition << 62) | (ranged << 61) | (k << 32) | entity.index_u32() as u64
 }
 
 /// Keeps the `capacity` most important candidates (with the hysteresis

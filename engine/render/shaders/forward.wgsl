@@ -266,10 +266,17 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
 #ifdef GLOSS_FROM_SPECULAR_ALPHA
     shininess = shininess * tex_s.a;
 #endif
-#ifdef LIGHTMAP
-    var terms = sum_lights_lightmapped(p, n, v, shininess, mask_at(in.lightmap_uv));
+    // The live lights: with LIGHTS_CLUSTERED the ranged ones of this
+    // fragment's cluster only.
+#ifdef LIGHTS_CLUSTERED
+    let live = live_lights_clustered(p, n, v, shininess, in.clip.xy, dot(p, view.forward));
 #else
-    var terms = sum_lights(p, n, v, shininess);
+    let live = live_lights(p, n, v, shininess);
+#endif
+#ifdef LIGHTMAP
+    var terms = add_terms(live, mixed_lights(p, n, v, shininess, mask_at(in.lightmap_uv)));
+#else
+    var terms = add_terms(live, static_lights(p, n, v, shininess));
 #endif
 #endif
 #ifdef GOURAUD_SHADING

@@ -28,7 +28,7 @@ struct LightBlock {
     dynamic_count: u32,      // live range [0, dynamic_count)
     static_count: u32,
     mixed_count: u32,        // static range starts with the masked Mixed lights
-    _pad: u32,
+    unranged_count: u32,     // live range starts with the lights without a range
     // w_g at [g / 4][g % 4]: the renderer composites the layers with them
     // (composite.wgsl); the forward pass samples the composite.
     layer_weights: array<vec4<f32>, 8>,
@@ -127,11 +127,16 @@ fn loop_bound(n: u32) -> u32 {
 #endif
 }
 
-// Sums D and S over every uploaded light (the loop runs to the count only).
-fn sum_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> LightTerms {
+fn add_terms(a: LightTerms, b: LightTerms) -> LightTerms {
+    return LightTerms(a.diffuse + b.diffuse, a.specular + b.specular);
+}
+
+// D and S over the block's lights [start, end) (the loop runs to the count
+// only).
+fn sum_range(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, start: u32, end: u32) -> LightTerms {
     var total = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
-    let count = loop_bound(lights.count);
-    for (var i = 0u; i < count; i = i + 1u) {
+    let stop = loop_bound(end);
+    for (var i = start; i < stop; i = i + 1u) {
         let t = light_terms(lights.lights[i], p, n, v, shininess);
         total.diffuse = total.diffuse + t.diffuse;
         total.specular = total.specular + t.specular;
@@ -139,21 +144,28 @@ fn sum_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> Light
     return total;
 }
 
-// A lightmapped surface: the live lights in full, then (LIGHTS_MIXED: the
-// block holds Mixed lights) the Mixed lights' specular under their
-// shadow-mask channel. Baked lights (the rest of the static range) are in
-// the lightmap and never reach this loop.
-fn sum_lights_lightmapped(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: vec4<f32>) -> LightTerms {
+// The live range: dynamic lights, and static ones no applied bake holds.
+fn live_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> LightTerms {
+    return sum_range(p, n, v, shininess, 0u, lights.dynamic_count);
+}
+
+// The static range, for surfaces without a lightmap.
+fn static_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> LightTerms {
+    return sum_range(p, n, v, shininess, lights.dynamic_count, lights.count);
+}
+
+// Sums D and S over every uploaded light.
+fn sum_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> LightTerms {
+    return add_terms(live_lights(p, n, v, shininess), static_lights(p, n, v, shininess));
+}
+
+// The Mixed lights' specular under their shadow-mask channel (LIGHTS_MIXED:
+// the block holds Mixed lights; nothing otherwise).
+fn mixed_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: vec4<f32>) -> LightTerms {
     var total = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
-    let live = loop_bound(lights.dynamic_count);
-    for (var i = 0u; i < live; i = i + 1u) {
-        let t = light_terms(lights.lights[i], p, n, v, shininess);
-        total.diffuse = total.diffuse + t.diffuse;
-        total.specular = total.specular + t.specular;
-    }
 #ifdef LIGHTS_MIXED
     let mixed_end = loop_bound(lights.dynamic_count + lights.mixed_count);
-    for (var i = live; i < mixed_end; i = i + 1u) {
+    for (var i = lights.dynamic_count; i < mixed_end; i = i + 1u) {
         // The mask is 0 where the light is shadowed or cannot reach: skip it
         // there (most Mixed lights, at most fragments).
         let channel = lights.lights[i].mask_channel;
@@ -166,6 +178,55 @@ fn sum_lights_lightmapped(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f
 #endif
     return total;
 }
+
+// A lightmapped surface: the live lights in full, then the Mixed lights'
+// specular. Baked lights (the rest of the static range) are in the lightmap
+// and never reach this loop.
+fn sum_lights_lightmapped(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: vec4<f32>) -> LightTerms {
+    return add_terms(live_lights(p, n, v, shininess), mixed_lights(p, n, v, shininess, mask));
+}
+
+#ifdef LIGHTS_CLUSTERED
+// Rust: clusters::ClusterHeader.
+struct ClusterHeader {
+    grid: vec4<u32>,  // tiles across, tiles down, slices, tile size (px)
+    depth: vec4<f32>, // near, slice scale, orthographic (1) or not, unused
+}
+
+// The light clusters (Rust: clusters::build): per cluster an offset into
+// `data` and a count, then the lists of light indices.
+struct Clusters {
+    header: ClusterHeader,
+    data: array<u32>,
+}
+
+@group(0) @binding(2) var<storage, read> clusters: Clusters;
+
+// The live lights at a fragment: the unranged ones in full, the ranged ones
+// of its cluster only (pixel: framebuffer position; depth: distance along
+// the camera's forward axis).
+fn live_lights_clustered(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, pixel: vec2<f32>, depth: f32) -> LightTerms {
+    var total = sum_range(p, n, v, shininess, 0u, lights.unranged_count);
+    let g = clusters.header.grid;
+    let dp = clusters.header.depth;
+    let tx = min(u32(pixel.x) / g.w, g.x - 1u);
+    let ty = min(u32(pixel.y) / g.w, g.y - 1u);
+    var s = (depth - dp.x) * dp.y;
+    if dp.z < 0.5 {
+        s = log(max(depth, dp.x) / dp.x) * dp.y;
+    }
+    let k = min(u32(max(s, 0.0)), g.z - 1u);
+    let cell = 2u * ((k * g.y + ty) * g.x + tx);
+    let start = clusters.data[cell];
+    let stop = start + loop_bound(clusters.data[cell + 1u]);
+    for (var j = start; j < stop; j = j + 1u) {
+        let t = light_terms(lights.lights[min(clusters.data[j], MAX_LIGHTS - 1u)], p, n, v, shininess);
+        total.diffuse = total.diffuse + t.diffuse;
+        total.specular = total.specular + t.specular;
+    }
+    return total;
+}
+#endif
 
 // Exposure, optional tone mapping, clamp: the last step of every method.
 fn finish_color(c: vec3<f32>, exposure: f32, tone_mapping: u32) -> vec3<f32> {

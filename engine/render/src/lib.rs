@@ -12,13 +12,15 @@
 //! ([`Renderer::record`]). The engine never creates the device for a host:
 //! [`GpuContext::headless`] exists for the command line and tests.
 //!
-//! Module graph (one way): `context` and `upload` at the bottom; the
-//! managers (`meshes`, `textures`, `lightmaps`, `lights`, `pipelines`) on
-//! them; `objects` on the managers; `pass` on all of those; `renderer` on
+//! Module graph (one way): `context` and `upload` at the bottom, with
+//! `shader` (composition, permutation keys) and `clusters` (light culling,
+//! CPU only) beside them; the managers (`meshes`, `textures`, `lightmaps`,
+//! `lights`, `pipelines`) on them; `objects` on the managers; `pass` on all of those; `renderer` on
 //! top.
 
 #![deny(missing_docs)]
 
+mod clusters;
 mod context;
 pub mod driver;
 mod lightmaps;

@@ -1,30 +1,77 @@
 //! The light manager: the light block's uniform buffer (header plus
-//! `capacity` lights) and the frame's bind group (group 0: the view uniform
-//! and the lights), each written only when its bytes change.
+//! `capacity` lights), the light clusters' storage buffer, and the frame's
+//! bind group (group 0: the view uniform, the lights, the clusters), each
+//! written only when its bytes change.
 //!
 //! Data comes from [`GatheredLights`] (gathered on the CPU by
-//! `phong_core::gather`, versioned) and the view uniform; it goes to every
-//! draw's group 0. The capacity follows from the device's uniform binding
-//! size ([`phong_core::gather::capacity_for_binding_size`]).
+//! `phong_core::gather`, versioned), the view uniform and the active view;
+//! it goes to every draw's group 0. The capacity follows from the device's
+//! uniform binding size ([`phong_core::gather::capacity_for_binding_size`]).
+//! The clusters ([`crate::clusters`]) are rebuilt when the light block or
+//! the view changes, and only while the block holds ranged live lights.
 
 use phong_core::gather::{GatheredLights, LIGHT_HEADER_SIZE, LIGHT_STRIDE};
 use phong_core::gpu_data::ViewUniform;
+use phong_core::view::View;
 
 use crate::context::GpuContext;
 use crate::shader::LightFeatures;
 use crate::upload::Uploader;
 
+/// Initial size of the cluster buffer, bytes (it grows by doubling).
+const INITIAL_CLUSTER_BYTES: u64 = 64 * 1024;
+
 /// The frame's uniforms on the GPU.
 pub(crate) struct FrameUniforms {
     view_buffer: wgpu::Buffer,
     light_buffer: wgpu::Buffer,
+    cluster_buffer: wgpu::Buffer,
+    layout: wgpu::BindGroupLayout,
     pub(crate) bind_group: wgpu::BindGroup,
     /// What the view buffer holds.
     view: Option<ViewUniform>,
     /// The [`GatheredLights::version`] the light buffer holds.
     light_version: u64,
+    /// The light version and view the clusters were built for.
+    clusters_for: Option<(u64, View)>,
+    /// Cull ranged live lights per cluster (on by default; off to measure).
+    pub(crate) culling: bool,
     /// The light kinds the buffer holds: selects the light loop's code.
     pub(crate) features: LightFeatures,
+}
+
+fn frame_bind_group(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    buffers: [&wgpu::Buffer; 3],
+) -> wgpu::BindGroup {
+    device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("frame"),
+        layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: buffers[0].as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: buffers[1].as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: buffers[2].as_entire_binding(),
+            },
+        ],
+    })
+}
+
+fn cluster_buffer(device: &wgpu::Device, size: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("light clusters"),
+        size,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
 }
 
 impl FrameUniforms {
@@ -42,26 +89,22 @@ impl FrameUniforms {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("frame"),
+        let cluster_buffer = cluster_buffer(device, INITIAL_CLUSTER_BYTES);
+        let bind_group = frame_bind_group(
+            device,
             layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: view_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: light_buffer.as_entire_binding(),
-                },
-            ],
-        });
+            [&view_buffer, &light_buffer, &cluster_buffer],
+        );
         Self {
             view_buffer,
             light_buffer,
+            cluster_buffer,
+            layout: layout.clone(),
             bind_group,
             view: None,
             light_version: 0,
+            clusters_for: None,
+            culling: true,
             features: LightFeatures::default(),
         }
     }
@@ -75,17 +118,53 @@ impl FrameUniforms {
     }
 
     /// Writes the light block (header + count * stride) when its version
-    /// moved, and notes which light kinds it holds.
+    /// moved, notes which light kinds it holds, and rebuilds the clusters
+    /// when the block or the view changed and the block has ranged live
+    /// lights to cull.
     pub(crate) fn write_lights(
         &mut self,
         ctx: &GpuContext,
         up: &mut Uploader,
         gathered: &GatheredLights,
+        view: Option<&View>,
     ) {
         if gathered.version != self.light_version {
             up.write_buffer(&ctx.queue, &self.light_buffer, 0, &gathered.bytes());
             self.light_version = gathered.version;
-            self.features = LightFeatures::of(&gathered.lights, gathered.header.mixed_count);
         }
+        let h = &gathered.header;
+        let ranged_live = h.unranged_count..h.dynamic_count;
+        let cull = self.culling && !ranged_live.is_empty() && view.is_some();
+        self.features = LightFeatures {
+            clustered: cull,
+            ..LightFeatures::of(&gathered.lights, h.mixed_count)
+        };
+        let Some(view) = view.filter(|_| cull) else {
+            return;
+        };
+        if self
+            .clusters_for
+            .as_ref()
+            .is_some_and(|(v, at)| *v == gathered.version && at == view)
+        {
+            return;
+        }
+        let data = crate::clusters::build(
+            view,
+            &gathered.lights,
+            ranged_live.start as usize..ranged_live.end as usize,
+        );
+        let bytes: &[u8] = bytemuck::cast_slice(&data);
+        if bytes.len() as u64 > self.cluster_buffer.size() {
+            let size = (bytes.len() as u64).next_power_of_two();
+            self.cluster_buffer = cluster_buffer(&ctx.device, size);
+            self.bind_group = frame_bind_group(
+                &ctx.device,
+                &self.layout,
+                [&self.view_buffer, &self.light_buffer, &self.cluster_buffer],
+            );
+        }
+        up.write_buffer(&ctx.queue, &self.cluster_buffer, 0, bytes);
+        self.clusters_for = Some((gathered.version, *view));
     }
 }

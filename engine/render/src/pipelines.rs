@@ -81,6 +81,17 @@ impl Layouts {
             entries: &[
                 uniform_entry(0, vf),
                 uniform_entry(1, vf), // lights: read per vertex by Gouraud shading
+                // The light clusters (per-fragment Phong only).
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Storage { read_only: true },
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
             ],
         });
         let tex_entry = |binding| wgpu::BindGroupLayoutEntry {

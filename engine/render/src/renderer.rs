@@ -138,6 +138,13 @@ impl Renderer {
         }
     }
 
+    /// Turns per-cluster culling of the ranged live lights on (the default)
+    /// or off (every fragment loops over every live light, skipping by
+    /// range in the loop). For measuring the culling; a host needs no call.
+    pub fn set_light_culling(&mut self, on: bool) {
+        self.frame.culling = on;
+    }
+
     /// Upload totals (every GPU write of the engine goes through them).
     pub fn upload_stats(&self) -> UploadStats {
         self.uploader.stats()
@@ -371,7 +378,8 @@ pub fn prepare_gpu(
         };
         r.frame.write_view(&r.ctx, &mut r.uploader, uniform);
     }
-    r.frame.write_lights(&r.ctx, &mut r.uploader, &gathered);
+    r.frame
+        .write_lights(&r.ctx, &mut r.uploader, &gathered, view.0.as_ref());
     // The composites follow the layer weights (redrawn at the next
     // recording only when a weight or the bake changed).
     r.lightmaps

@@ -39,6 +39,11 @@ pub struct LightFeatures {
     /// Some Mixed light with a shadow-mask channel (`LIGHTS_MIXED`):
     /// lightmapped surfaces sample the mask and loop over them.
     pub mixed: bool,
+    /// The ranged live lights are culled per screen cluster
+    /// (`LIGHTS_CLUSTERED`): per-fragment Phong loops over the unranged live
+    /// lights and its cluster's list ([`crate::clusters`]). Set by the
+    /// renderer, not by [`Self::of`].
+    pub clustered: bool,
 }
 
 impl LightFeatures {
@@ -49,6 +54,7 @@ impl LightFeatures {
         spot: true,
         ranged: true,
         mixed: true,
+        clustered: true,
     };
 
     /// What a light block of these lights needs, `mixed_count` of them
@@ -67,14 +73,15 @@ impl LightFeatures {
         f
     }
 
-    /// Every combination (32).
+    /// Every combination (64).
     pub fn every() -> impl Iterator<Item = Self> {
-        (0u8..32).map(|b| Self {
+        (0u8..64).map(|b| Self {
             directional: b & 1 != 0,
             positional: b & 2 != 0,
             spot: b & 4 != 0,
             ranged: b & 8 != 0,
             mixed: b & 16 != 0,
+            clustered: b & 32 != 0,
         })
     }
 
@@ -85,6 +92,7 @@ impl LightFeatures {
             (self.spot, "LIGHTS_SPOT"),
             (self.ranged, "LIGHTS_RANGED"),
             (self.mixed, "LIGHTS_MIXED"),
+            (self.clustered, "LIGHTS_CLUSTERED"),
         ]
         .into_iter()
         .filter_map(|(on, name)| on.then_some(name))
@@ -423,7 +431,14 @@ mod tests {
             ],
             1,
         );
-        assert_eq!(f, LightFeatures::ALL);
+        // Clustering is the renderer's choice, never the block's.
+        assert_eq!(
+            f,
+            LightFeatures {
+                clustered: false,
+                ..LightFeatures::ALL
+            }
+        );
         // A directional light's range mode is never read.
         let f = LightFeatures::of(&[light(kind::DIRECTIONAL, range_mode::HARD)], 0);
         assert_eq!(
@@ -542,7 +557,7 @@ mod tests {
             dynamic_count,
             static_count,
             mixed_count,
-            _pad,
+            unranged_count,
             layer_weights
         );
         header.push(("lights".into(), LIGHT_HEADER_SIZE as u32));
@@ -592,6 +607,16 @@ mod tests {
             )
         );
         assert_eq!(span as usize, std::mem::size_of::<ObjectUniform>());
+
+        let clustered = ShaderKey {
+            lights: LightFeatures::ALL,
+            ..Default::default()
+        };
+        let module = validate(&compose_forward(&clustered, cap).unwrap(), "clustered").unwrap();
+        let (members, span) = reflect(&module, "ClusterHeader");
+        use crate::clusters::ClusterHeader;
+        assert_eq!(members, rust_layout!(ClusterHeader, grid, depth));
+        assert_eq!(span as usize, std::mem::size_of::<ClusterHeader>());
 
         let composite = validate(crate::lightmaps::COMPOSITE_WGSL, "composite").unwrap();
         let (members, span) = reflect(&composite, "Composite");

@@ -7,6 +7,7 @@
 //! in one process would disturb.
 
 mod change_detection;
+mod culling;
 mod gltf_broken;
 mod gltf_models;
 mod light_types;

@@ -1,0 +1,170 @@
+//! Per-cluster light culling: a fragment loops over the unranged live
+//! lights and its screen cluster's ranged ones. Culling never removes a
+//! light from a pixel it reaches: frames with culling equal frames without
+//! it and the CPU reference, with lights centred on the rays of tile
+//! corners, a light whose range touches the view frustum only at a corner,
+//! and lights spread through the depth slices.
+
+use glam::{DMat4, DVec3, DVec4, Vec3};
+use phong_engine::components::*;
+use phong_engine::gpu::Renderer;
+use phong_engine::view::View;
+use phong_tests::{Scene, build};
+
+const W: u32 = 160;
+const H: u32 = 120;
+/// The engine's tile size (phong_render::clusters), pixels.
+const TILE: u32 = 32;
+
+/// Where the ray through pixel (x, y) meets the floor y = 0.
+fn floor_point(view: &View, x: f64, y: f64) -> Option<DVec3> {
+    let ndc = (2.0 * x / W as f64 - 1.0, 1.0 - 2.0 * y / H as f64);
+    let inv: DMat4 = view.clip_from_relative.inverse();
+    let at = |z: f64| {
+        let p = inv * DVec4::new(ndc.0, ndc.1, z, 1.0);
+        p.truncate() / p.w
+    };
+    // Reversed Z: 1 near, 0 far (at infinity for the ray direction).
+    let (a, b) = (at(1.0), at(0.5));
+    let dir = (b - a).normalize();
+    let origin = a + view.camera_position;
+    (dir.y < -1e-6).then(|| origin + dir * (-origin.y / dir.y))
+}
+
+fn ranged(diffuse: Vec3, radius: f32) -> Light {
+    Light {
+        diffuse,
+        specular: diffuse,
+        attenuation: Attenuation {
+            constant: 1.0,
+            linear: 0.0,
+            quadratic: 0.0,
+        },
+        range: Some(LightRange {
+            radius,
+            window: RangeWindow::Hard,
+        }),
+        ..Light::point()
+    }
+}
+
+fn scene() -> (Scene, bevy_ecs::entity::Entity) {
+    let mut s = Scene::new(W, H);
+    build::perspective(
+        &mut s.world,
+        DVec3::new(0.0, 3.0, 3.0),
+        DVec3::new(0.0, 0.0, -0.5),
+        60.0,
+    );
+    build::plane(&mut s.world, 40.0, 8, build::material(0.7, 0.4, 16.0));
+    // An unranged light lights everything a little.
+    build::point_light(
+        &mut s.world,
+        DVec3::new(0.0, 4.0, 0.0),
+        Light {
+            diffuse: Vec3::splat(0.15),
+            specular: Vec3::splat(0.1),
+            ..Light::point()
+        },
+    );
+    s.update();
+    let view = s
+        .world
+        .resource::<phong_engine::gather::ActiveView>()
+        .0
+        .expect("a view");
+    // On the rays of tile corners: the light's disc straddles four tiles.
+    let mut k = 0;
+    for ty in 1..H / TILE {
+        for tx in 1..W / TILE {
+            let p = floor_point(&view, (tx * TILE) as f64, (ty * TILE) as f64).expect("floor");
+            let hue = Vec3::new((k % 3) as f32, ((k + 1) % 3) as f32, ((k + 2) % 3) as f32) * 0.4;
+            build::point_light(
+                &mut s.world,
+                p + DVec3::Y * 0.08,
+                ranged(hue + Vec3::splat(0.1), 0.3),
+            );
+            k += 1;
+        }
+    }
+    // Through the depth: lights along the view at many distances.
+    for i in 0..24 {
+        let y = 2.0 + (H as f64 - 4.0) * i as f64 / 23.0;
+        let x = 10.0 + (W as f64 - 20.0) * ((i * 7) % 24) as f64 / 23.0;
+        if let Some(p) = floor_point(&view, x, y) {
+            build::point_light(
+                &mut s.world,
+                p + DVec3::Y * 0.2,
+                ranged(Vec3::new(0.3, 0.25, 0.1), 0.45),
+            );
+        }
+    }
+    // Outside the frustum beyond its bottom-left corner: only the rim of
+    // its range reaches into the view, at the corner.
+    let corner = floor_point(&view, 0.0, H as f64).expect("floor");
+    let outward =
+        (corner - floor_point(&view, W as f64 * 0.5, H as f64 * 0.5).unwrap()).normalize();
+    let corner = build::point_light(
+        &mut s.world,
+        corner + outward * 0.35 + DVec3::Y * 0.05,
+        ranged(Vec3::new(0.0, 0.6, 0.6), 0.5),
+    );
+    (s, corner)
+}
+
+#[test]
+fn culled_frames_equal_unculled_frames_and_the_reference() {
+    let (mut s, _) = scene();
+    let culled = s.gpu_srgb8();
+    let features = s
+        .world
+        .resource::<phong_engine::gather::GatheredLights>()
+        .header;
+    assert!(
+        features.dynamic_count > features.unranged_count + 20,
+        "not enough ranged lights"
+    );
+    let c = s.compare("culling_on");
+    c.assert_core_tolerances();
+    s.world.resource_mut::<Renderer>().set_light_culling(false);
+    let unculled = s.gpu_srgb8();
+    let worst = culled
+        .iter()
+        .zip(&unculled)
+        .map(|(a, b)| a.abs_diff(*b))
+        .max()
+        .unwrap();
+    eprintln!("accuracy culling: culled against unculled frame, max {worst}/255");
+    assert!(worst <= 1, "culling changed a pixel by {worst}/255");
+    // The ranged lights light the floor (the test sees them).
+    s.world.resource_mut::<Renderer>().set_light_culling(true);
+    let lit = culled.chunks(4).filter(|p| p[1] > 40).count();
+    assert!(lit > 2000, "the ranged lights are not visible ({lit} px)");
+}
+
+/// The corner light alone: what it lights at the frame's edge is there
+/// with culling on.
+#[test]
+fn a_range_touching_the_frustum_only_at_a_corner_still_lights_it() {
+    let (mut s, corner) = scene();
+    // Keep only the corner light and the floor.
+    let lights: Vec<_> = s
+        .world
+        .query_filtered::<bevy_ecs::entity::Entity, bevy_ecs::query::With<Light>>()
+        .iter(&s.world)
+        .collect();
+    for e in lights {
+        if e != corner {
+            s.world.despawn(e);
+        }
+    }
+    let culled = s.gpu_srgb8();
+    let lit = culled.chunks(4).filter(|p| p[2] > 0).count();
+    assert!(
+        lit > 0 && lit < (W * H / 10) as usize,
+        "corner light lights {lit} px"
+    );
+    s.world.resource_mut::<Renderer>().set_light_culling(false);
+    assert_eq!(s.gpu_srgb8(), culled, "culling changed the corner");
+    s.compare("culling_corner").assert_core_tolerances();
+}
