@@ -507,21 +507,43 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         .world
         .resource_mut::<Renderer>()
         .set_opaque_order(phong_engine::gpu::OpaqueOrder::Entity);
+    // 6. Baked, with per-cluster light culling off: every fragment loops
+    // over every Mixed lamp (and every ranged live light).
+    let (mut unculled, _) = Frames::new(ctx, scene, args)?;
+    phong_engine::bake::world::bake_world(
+        &mut unculled.world,
+        &settings,
+        None,
+        &|_, _| {},
+        &cancel,
+    )?;
+    unculled
+        .world
+        .resource_mut::<Renderer>()
+        .set_light_culling(false);
     // Interleaved frame by frame along the same path, so drift in the
     // machine's speed hits the configurations alike.
-    let mut configs = [baked, all, dynamic, all_baked, unsorted];
+    let mut configs = [baked, all, dynamic, all_baked, unsorted, unculled];
     for c in configs.iter_mut() {
         c.warm_up(ctx)?;
     }
-    let mut times = [Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new()];
+    let mut times = [
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+    ];
     for k in 0..args.frames {
         let t = k as f64 / (args.frames.max(2) - 1) as f64;
         for (c, out) in configs.iter_mut().zip(times.iter_mut()) {
             out.push(c.frame(ctx, t)?);
         }
     }
-    let [mut tb, mut ta, mut td, mut tbb, mut tu] = times;
+    let [mut tb, mut ta, mut td, mut tbb, mut tu, mut tc] = times;
     let unsorted_median = median(&mut tu);
+    let unculled_median = median(&mut tc);
     // What a layer weight change costs (a flicker step, a bank switched):
     // the baked configuration at rest mid-corridor, frames alternating
     // between a weight change of one group (the composites redrawn, the
@@ -630,6 +652,12 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         baked_only_median / dyn_median
     );
     eprintln!(
+        "culling: baked frame with every Mixed lamp looped per fragment {:.2} ms against {:.2} ms with per-cluster lists: {:.2}x",
+        unculled_median * 1e3,
+        baked_median * 1e3,
+        unculled_median / baked_median
+    );
+    eprintln!(
         "draw order: baked frame with opaque draws in entity order {:.2} ms against {:.2} ms sorted by pipeline and front to back: {:.2}x",
         unsorted_median * 1e3,
         baked_median * 1e3,
@@ -648,6 +676,8 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         "all_over_baked_no_mixed": all_median / baked_only_median,
         "baked_entity_order_ms": stats_ms(&mut tu),
         "entity_order_over_sorted": unsorted_median / baked_median,
+        "baked_unculled_ms": stats_ms(&mut tc),
+        "unculled_over_culled": unculled_median / baked_median,
         "layer_weight_change": weight_change,
         "baked_no_mixed_over_dynamic_only": baked_only_median / dyn_median,
         "all_over_baked": all_median / baked_median,

@@ -274,7 +274,16 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
     let live = live_lights(p, n, v, shininess);
 #endif
 #ifdef LIGHTMAP
-    var terms = add_terms(live, mixed_lights(p, n, v, shininess, mask_at(in.lightmap_uv)));
+#ifdef LIGHTS_CLUSTERED
+#ifdef LIGHTS_MIXED
+    let mixed = mixed_lights_clustered(p, n, v, shininess, mask_at(in.lightmap_uv), in.clip.xy, dot(p, view.forward));
+#else
+    let mixed = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
+#endif
+#else
+    let mixed = mixed_lights(p, n, v, shininess, mask_at(in.lightmap_uv));
+#endif
+    var terms = add_terms(live, mixed);
 #else
     var terms = add_terms(live, static_lights(p, n, v, shininess));
 #endif

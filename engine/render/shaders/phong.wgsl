@@ -202,11 +202,9 @@ struct Clusters {
 
 @group(0) @binding(2) var<storage, read> clusters: Clusters;
 
-// The live lights at a fragment: the unranged ones in full, the ranged ones
-// of its cluster only (pixel: framebuffer position; depth: distance along
-// the camera's forward axis).
-fn live_lights_clustered(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, pixel: vec2<f32>, depth: f32) -> LightTerms {
-    var total = sum_range(p, n, v, shininess, 0u, lights.unranged_count);
+// The cluster of a fragment (pixel: framebuffer position; depth: distance
+// along the camera's forward axis): the index of its first cell word.
+fn cluster_cell(pixel: vec2<f32>, depth: f32) -> u32 {
     let g = clusters.header.grid;
     let dp = clusters.header.depth;
     let tx = min(u32(pixel.x) / g.w, g.x - 1u);
@@ -216,7 +214,14 @@ fn live_lights_clustered(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f3
         s = log(max(depth, dp.x) / dp.x) * dp.y;
     }
     let k = min(u32(max(s, 0.0)), g.z - 1u);
-    let cell = 2u * ((k * g.y + ty) * g.x + tx);
+    return 4u * ((k * g.y + ty) * g.x + tx);
+}
+
+// The live lights at a fragment: the unranged ones in full, the ranged ones
+// of its cluster only.
+fn live_lights_clustered(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, pixel: vec2<f32>, depth: f32) -> LightTerms {
+    var total = sum_range(p, n, v, shininess, 0u, lights.unranged_count);
+    let cell = cluster_cell(pixel, depth);
     let start = clusters.data[cell];
     let stop = start + loop_bound(clusters.data[cell + 1u]);
     for (var j = start; j < stop; j = j + 1u) {
@@ -226,6 +231,27 @@ fn live_lights_clustered(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f3
     }
     return total;
 }
+
+#ifdef LIGHTS_MIXED
+// The Mixed lights' specular at a lightmapped fragment: those of its
+// cluster only, each under its mask channel.
+fn mixed_lights_clustered(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: vec4<f32>, pixel: vec2<f32>, depth: f32) -> LightTerms {
+    var total = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
+    let cell = cluster_cell(pixel, depth);
+    let start = clusters.data[cell + 2u];
+    let stop = start + loop_bound(clusters.data[cell + 3u]);
+    for (var j = start; j < stop; j = j + 1u) {
+        let i = min(clusters.data[j], MAX_LIGHTS - 1u);
+        let channel = lights.lights[i].mask_channel;
+        let visible = select(select(mask.x, mask.y, channel == 1u), select(mask.z, mask.w, channel == 3u), channel >= 2u);
+        if visible > 0.0 {
+            let t = light_terms(lights.lights[i], p, n, v, shininess);
+            total.specular = total.specular + visible * t.specular;
+        }
+    }
+    return total;
+}
+#endif
 #endif
 
 // Exposure, optional tone mapping, clamp: the last step of every method.

@@ -8,7 +8,8 @@
 //! it goes to every draw's group 0. The capacity follows from the device's
 //! uniform binding size ([`phong_core::gather::capacity_for_binding_size`]).
 //! The clusters ([`crate::clusters`]) are rebuilt when the light block or
-//! the view changes, and only while the block holds ranged live lights.
+//! the view changes, and only while the block holds ranged live lights or
+//! Mixed lights.
 
 use phong_core::gather::{GatheredLights, LIGHT_HEADER_SIZE, LIGHT_STRIDE};
 use phong_core::gpu_data::ViewUniform;
@@ -32,8 +33,10 @@ pub(crate) struct FrameUniforms {
     view: Option<ViewUniform>,
     /// The [`GatheredLights::version`] the light buffer holds.
     light_version: u64,
-    /// The light version and view the clusters were built for.
-    clusters_for: Option<(u64, View)>,
+    /// What the clusters were built from: the culled lights' spheres (and
+    /// which ranges they came from) and the view. An intensity change (a
+    /// layer weight, a colour) leaves them as they are.
+    clusters_for: Option<(Vec<u32>, View)>,
     /// Cull ranged live lights per cluster (on by default; off to measure).
     pub(crate) culling: bool,
     /// The light kinds the buffer holds: selects the light loop's code.
@@ -134,7 +137,8 @@ impl FrameUniforms {
         }
         let h = &gathered.header;
         let ranged_live = h.unranged_count..h.dynamic_count;
-        let cull = self.culling && !ranged_live.is_empty() && view.is_some();
+        let mixed = h.dynamic_count..h.dynamic_count + h.mixed_count;
+        let cull = self.culling && (!ranged_live.is_empty() || !mixed.is_empty()) && view.is_some();
         self.features = LightFeatures {
             clustered: cull,
             ..LightFeatures::of(&gathered.lights, h.mixed_count)
@@ -142,10 +146,19 @@ impl FrameUniforms {
         let Some(view) = view.filter(|_| cull) else {
             return;
         };
+        let mut inputs = vec![ranged_live.start, ranged_live.end, mixed.start, mixed.end];
+        for l in gathered
+            .lights
+            .get(ranged_live.start as usize..mixed.end as usize)
+            .unwrap_or(&[])
+        {
+            inputs.extend(l.position.map(f32::to_bits));
+            inputs.extend([l.range.to_bits(), l.range_mode]);
+        }
         if self
             .clusters_for
             .as_ref()
-            .is_some_and(|(v, at)| *v == gathered.version && at == view)
+            .is_some_and(|(i, at)| *i == inputs && at == view)
         {
             return;
         }
@@ -153,6 +166,7 @@ impl FrameUniforms {
             view,
             &gathered.lights,
             ranged_live.start as usize..ranged_live.end as usize,
+            mixed.start as usize..mixed.end as usize,
         );
         let bytes: &[u8] = bytemuck::cast_slice(&data);
         if bytes.len() as u64 > self.cluster_buffer.size() {
@@ -165,6 +179,6 @@ impl FrameUniforms {
             );
         }
         up.write_buffer(&ctx.queue, &self.cluster_buffer, 0, bytes);
-        self.clusters_for = Some((gathered.version, *view));
+        self.clusters_for = Some((inputs, *view));
     }
 }

@@ -1131,3 +1131,67 @@ fn a_static_object_with_a_new_mesh_is_lit_per_fragment_until_rebaked() {
     let reference = s.reference();
     assert_matches_per_fragment("lightmap_new_mesh", &gpu, &reference);
 }
+
+/// Mixed lamps with ranges, some overlapping (different mask channels):
+/// a lightmapped fragment evaluates the Mixed lights of its screen cluster
+/// only, and the frame equals the one looping over every Mixed light and
+/// the per-fragment reference.
+#[test]
+fn mixed_lights_culled_per_cluster_match_the_full_loop() {
+    let mut s = Scene::new(128, 96);
+    build::perspective(
+        &mut s.world,
+        DVec3::new(0.0, 1.6, 2.4),
+        DVec3::new(0.0, 0.0, -0.6),
+        60.0,
+    );
+    floor(&mut s.world, 5.0, build::material(0.6, 0.8, 24.0));
+    for k in 0..6 {
+        let mut l = static_light(BakeMode::Mixed, LightLayer::Base, 0.3, 0.8);
+        l.range = Some(LightRange {
+            radius: 0.9,
+            window: RangeWindow::Smooth,
+        });
+        let x = -1.5 + 0.6 * k as f64;
+        build::point_light(
+            &mut s.world,
+            DVec3::new(x, 0.4, -0.4 - 0.2 * (k % 2) as f64),
+            l,
+        );
+    }
+    bake(
+        &mut s,
+        &BakeSettings {
+            texels_per_metre: FINE_DENSITY,
+            force_visible: true,
+            ..Default::default()
+        },
+    );
+    let culled = s.gpu_srgb8();
+    let keys = s
+        .world
+        .resource::<phong_engine::gpu::Renderer>()
+        .built_shader_keys();
+    assert!(
+        keys.iter()
+            .any(|k| k.lightmap && k.lights.clustered && k.lights.mixed),
+        "the clustered Mixed permutation was not used: {keys:?}"
+    );
+    let reference = s.reference();
+    assert_matches_per_fragment("lightmap_mixed_clustered", &culled, &reference);
+    s.world
+        .resource_mut::<phong_engine::gpu::Renderer>()
+        .set_light_culling(false);
+    let full = s.gpu_srgb8();
+    let worst = culled
+        .iter()
+        .zip(&full)
+        .map(|(a, b)| a.abs_diff(*b))
+        .max()
+        .unwrap();
+    eprintln!("accuracy mixed culling: culled against the full loop, max {worst}/255");
+    assert!(
+        worst <= 1,
+        "culling the Mixed lights changed a pixel by {worst}/255"
+    );
+}
