@@ -81,6 +81,9 @@ pub struct FillArgs {
     /// light): the configuration culling is measured against.
     #[arg(long)]
     pub no_culling: bool,
+    /// Also write the report (JSON, with the adapter) to this file.
+    #[arg(long)]
+    pub out: Option<std::path::PathBuf>,
     /// Overdraw instead: three full-screen quads stacked 5 cm apart, each
     /// light count measured with the opaque draws sorted (the default:
     /// front to back) and back to front.
@@ -401,7 +404,11 @@ pub fn run(ctx: &GpuContext, args: &FillArgs) -> Result<Value> {
     let mut fill = Fill::new(ctx, size, args.gouraud, 1)?;
     fill.world
         .resource_mut::<Renderer>()
-        .set_light_culling(!args.no_culling);
+        .set_light_culling(if args.no_culling {
+            phong_engine::gpu::LightCulling::Off
+        } else {
+            phong_engine::gpu::LightCulling::Auto
+        });
     let mut rows = Vec::new();
     for &n in &args.lights {
         fill.set_lights(n, args.range);

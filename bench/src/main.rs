@@ -159,7 +159,18 @@ fn main() -> Result<()> {
         }
         Cmd::Fill(args) => {
             let r = json!({"machine": machine, "fill": fill::run(&ctx, &args)?});
-            eprintln!("{}", serde_json::to_string_pretty(&r)?);
+            let text = serde_json::to_string_pretty(&r)?;
+            match &args.out {
+                Some(out) => {
+                    if let Some(dir) = out.parent() {
+                        std::fs::create_dir_all(dir)?;
+                    }
+                    phong_engine::files::write_atomic(out, text.as_bytes())
+                        .with_context(|| format!("writing {}", out.display()))?;
+                    eprintln!("wrote {}", out.display());
+                }
+                None => eprintln!("{text}"),
+            }
         }
         Cmd::Soak(args) => {
             let r = json!({
@@ -520,7 +531,7 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
     unculled
         .world
         .resource_mut::<Renderer>()
-        .set_light_culling(false);
+        .set_light_culling(phong_engine::gpu::LightCulling::Off);
     // Interleaved frame by frame along the same path, so drift in the
     // machine's speed hits the configurations alike.
     let mut configs = [baked, all, dynamic, all_baked, unsorted, unculled];
@@ -632,6 +643,16 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
             }
         }
     };
+    let cluster_stats = configs[0]
+        .world
+        .resource::<Renderer>()
+        .light_cluster_stats();
+    if let Some(c) = cluster_stats {
+        eprintln!(
+            "light clusters (baked, last frame): {} clusters, longest live list {}, longest Mixed list {}, {} entries",
+            c.clusters, c.live_max, c.mixed_max, c.entries
+        );
+    }
     let (baked_median, all_median, dyn_median) =
         (median(&mut tb), median(&mut ta), median(&mut td));
     let baked_only_median = median(&mut tbb);
@@ -677,6 +698,12 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         "baked_entity_order_ms": stats_ms(&mut tu),
         "entity_order_over_sorted": unsorted_median / baked_median,
         "baked_unculled_ms": stats_ms(&mut tc),
+        "clusters": cluster_stats.map(|c| json!({
+            "clusters": c.clusters,
+            "live_max": c.live_max,
+            "mixed_max": c.mixed_max,
+            "entries": c.entries,
+        })),
         "unculled_over_culled": unculled_median / baked_median,
         "layer_weight_change": weight_change,
         "baked_no_mixed_over_dynamic_only": baked_only_median / dyn_median,

@@ -266,26 +266,26 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
 #ifdef GLOSS_FROM_SPECULAR_ALPHA
     shininess = shininess * tex_s.a;
 #endif
-    // The live lights: with LIGHTS_CLUSTERED the ranged ones of this
-    // fragment's cluster only.
+    // With LIGHTS_CLUSTERED the ranged live lights and the Mixed lights of
+    // this fragment's cluster only; otherwise one loop over the block.
 #ifdef LIGHTS_CLUSTERED
     let live = live_lights_clustered(p, n, v, shininess, in.clip.xy, dot(p, view.forward));
-#else
-    let live = live_lights(p, n, v, shininess);
-#endif
 #ifdef LIGHTMAP
-#ifdef LIGHTS_CLUSTERED
 #ifdef LIGHTS_MIXED
     let mixed = mixed_lights_clustered(p, n, v, shininess, mask_at(in.lightmap_uv), in.clip.xy, dot(p, view.forward));
 #else
     let mixed = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
 #endif
-#else
-    let mixed = mixed_lights(p, n, v, shininess, mask_at(in.lightmap_uv));
-#endif
     var terms = add_terms(live, mixed);
 #else
     var terms = add_terms(live, static_lights(p, n, v, shininess));
+#endif
+#else
+#ifdef LIGHTMAP
+    var terms = sum_lights_lightmapped(p, n, v, shininess, mask_at(in.lightmap_uv));
+#else
+    var terms = sum_lights(p, n, v, shininess);
+#endif
 #endif
 #endif
 #ifdef GOURAUD_SHADING

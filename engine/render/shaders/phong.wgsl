@@ -154,9 +154,10 @@ fn static_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> Li
     return sum_range(p, n, v, shininess, lights.dynamic_count, lights.count);
 }
 
-// Sums D and S over every uploaded light.
+// Sums D and S over every uploaded light (one loop: live and static
+// ranges are contiguous).
 fn sum_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> LightTerms {
-    return add_terms(live_lights(p, n, v, shininess), static_lights(p, n, v, shininess));
+    return sum_range(p, n, v, shininess, 0u, lights.count);
 }
 
 // The Mixed lights' specular under their shadow-mask channel (LIGHTS_MIXED:

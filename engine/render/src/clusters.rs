@@ -202,6 +202,39 @@ impl Grid {
     }
 }
 
+/// What one build of the clusters holds (for reports and tests).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ClusterStats {
+    /// Clusters in the grid.
+    pub clusters: u32,
+    /// Longest live list (ranged live lights a fragment may loop over).
+    pub live_max: u32,
+    /// Longest Mixed list.
+    pub mixed_max: u32,
+    /// Light indices over all lists.
+    pub entries: u32,
+}
+
+impl ClusterStats {
+    /// The numbers of a cluster buffer made by [`build`].
+    pub(crate) fn of(buf: &[u32]) -> Self {
+        let head = std::mem::size_of::<ClusterHeader>() / 4;
+        let h: ClusterHeader = bytemuck::cast_slice(&buf[..head])[0];
+        let n = (h.grid[0] * h.grid[1] * h.grid[2]) as usize;
+        let cells = &buf[head..head + CELL_WORDS * n];
+        let mut s = Self {
+            clusters: n as u32,
+            ..Self::default()
+        };
+        for c in cells.chunks(CELL_WORDS) {
+            s.live_max = s.live_max.max(c[1]);
+            s.mixed_max = s.mixed_max.max(c[3]);
+            s.entries += c[1] + c[3];
+        }
+        s
+    }
+}
+
 /// Squared distance from `p` to the box `[lo, hi]`.
 fn box_distance_squared(p: DVec3, lo: DVec3, hi: DVec3) -> f64 {
     let d = (lo - p).max(DVec3::ZERO).max(p - hi);

@@ -35,7 +35,9 @@ mod target;
 mod textures;
 mod upload;
 
+pub use clusters::ClusterStats;
 pub use context::{GpuContext, GpuError};
+pub use lights::LightCulling;
 pub use pass::{DrawList, OpaqueOrder};
 pub use pipelines::DEPTH_FORMAT;
 pub use renderer::{ObjectQuery, Renderer, prepare_gpu};

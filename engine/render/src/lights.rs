@@ -7,9 +7,9 @@
 //! `phong_core::gather`, versioned), the view uniform and the active view;
 //! it goes to every draw's group 0. The capacity follows from the device's
 //! uniform binding size ([`phong_core::gather::capacity_for_binding_size`]).
-//! The clusters ([`crate::clusters`]) are rebuilt when the light block or
-//! the view changes, and only while the block holds ranged live lights or
-//! Mixed lights.
+//! The clusters ([`crate::clusters`]) are rebuilt when the culled lights or
+//! the view change, and only while the block holds enough ranged live
+//! lights for culling to pay ([`CULL_FROM`]).
 
 use phong_core::gather::{GatheredLights, LIGHT_HEADER_SIZE, LIGHT_STRIDE};
 use phong_core::gpu_data::ViewUniform;
@@ -18,6 +18,29 @@ use phong_core::view::View;
 use crate::context::GpuContext;
 use crate::shader::LightFeatures;
 use crate::upload::Uploader;
+
+/// Fewest ranged live lights for clustering to pay ([`LightCulling::Auto`]):
+/// on lavapipe a fragment's cluster lookup costs about what five light
+/// evaluations do (`phong-bench fill --range 0.4`: 4 ranged lights 28.0 ms
+/// culled against 26.4 unculled, 16 lights 29.8 against 47.8).
+pub(crate) const CULL_FROM: u32 = 8;
+
+/// When the renderer culls lights per screen cluster.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LightCulling {
+    /// From [`CULL_FROM`] ranged live lights (the Mixed lights then go in
+    /// the clusters too); below, the full loop, which is faster there (for
+    /// Mixed lamps as well: the loop skips them where the mask is 0 without
+    /// a cluster lookup; the corridor's baked frame took 25.3 ms with the
+    /// loop against 32.7 ms with clustered Mixed lists).
+    #[default]
+    Auto,
+    /// Whenever there are ranged live or Mixed lights (for tests and
+    /// measurements).
+    Always,
+    /// Never: every fragment loops over every light (for measurements).
+    Off,
+}
 
 /// Initial size of the cluster buffer, bytes (it grows by doubling).
 const INITIAL_CLUSTER_BYTES: u64 = 64 * 1024;
@@ -37,8 +60,11 @@ pub(crate) struct FrameUniforms {
     /// which ranges they came from) and the view. An intensity change (a
     /// layer weight, a colour) leaves them as they are.
     clusters_for: Option<(Vec<u32>, View)>,
-    /// Cull ranged live lights per cluster (on by default; off to measure).
-    pub(crate) culling: bool,
+    /// What the last cluster build holds (`None`: none built, or culling
+    /// not in use this frame).
+    pub(crate) cluster_stats: Option<crate::clusters::ClusterStats>,
+    /// When to cull ranged live lights per cluster.
+    pub(crate) culling: LightCulling,
     /// The light kinds the buffer holds: selects the light loop's code.
     pub(crate) features: LightFeatures,
 }
@@ -107,7 +133,8 @@ impl FrameUniforms {
             view: None,
             light_version: 0,
             clusters_for: None,
-            culling: true,
+            cluster_stats: None,
+            culling: LightCulling::Auto,
             features: LightFeatures::default(),
         }
     }
@@ -138,12 +165,24 @@ impl FrameUniforms {
         let h = &gathered.header;
         let ranged_live = h.unranged_count..h.dynamic_count;
         let mixed = h.dynamic_count..h.dynamic_count + h.mixed_count;
-        let cull = self.culling && (!ranged_live.is_empty() || !mixed.is_empty()) && view.is_some();
+        // Culling pays from CULL_FROM ranged live lights; the Mixed lights
+        // then go in the clusters too. Below, the full loop is faster (for
+        // Mixed lamps as well: it skips them where the mask is 0 without
+        // the cluster lookup; the corridor's baked frame is 25.3 ms with
+        // the loop against 32.7 ms with clustered Mixed lists).
+        let cull = view.is_some()
+            && match self.culling {
+                LightCulling::Auto => ranged_live.len() >= CULL_FROM as usize,
+                LightCulling::Always => !ranged_live.is_empty() || !mixed.is_empty(),
+                LightCulling::Off => false,
+            };
         self.features = LightFeatures {
             clustered: cull,
             ..LightFeatures::of(&gathered.lights, h.mixed_count)
         };
         let Some(view) = view.filter(|_| cull) else {
+            self.cluster_stats = None;
+            self.clusters_for = None;
             return;
         };
         let mut inputs = vec![ranged_live.start, ranged_live.end, mixed.start, mixed.end];
@@ -179,6 +218,7 @@ impl FrameUniforms {
             );
         }
         up.write_buffer(&ctx.queue, &self.cluster_buffer, 0, bytes);
+        self.cluster_stats = Some(crate::clusters::ClusterStats::of(&data));
         self.clusters_for = Some((inputs, *view));
     }
 }

@@ -21,9 +21,10 @@ use phong_core::gather::{ActiveView, GatheredLights, capacity_for_binding_size};
 use phong_core::gpu_data::{TONE_MAP_NONE, TONE_MAP_REINHARD, ViewUniform};
 use phong_core::lightmap::{Lightmapped, Lightmaps};
 
+use crate::clusters::ClusterStats;
 use crate::context::{GpuContext, GpuError};
 use crate::lightmaps::{CompositePass, Lightmaps as GpuLightmaps};
-use crate::lights::FrameUniforms;
+use crate::lights::{FrameUniforms, LightCulling};
 use crate::meshes::Meshes;
 use crate::objects::{Objects, Stores};
 use crate::pass::{DrawList, ForwardPass, OpaqueOrder, PassInputs};
@@ -138,11 +139,18 @@ impl Renderer {
         }
     }
 
-    /// Turns per-cluster culling of the ranged live lights on (the default)
-    /// or off (every fragment loops over every live light, skipping by
-    /// range in the loop). For measuring the culling; a host needs no call.
-    pub fn set_light_culling(&mut self, on: bool) {
-        self.frame.culling = on;
+    /// When to cull lights per screen cluster: [`LightCulling::Auto`] (the
+    /// default: where it pays), `Always` or `Off` (every fragment loops over
+    /// every light, skipping by range in the loop). For tests and
+    /// measurements; a host needs no call.
+    pub fn set_light_culling(&mut self, culling: LightCulling) {
+        self.frame.culling = culling;
+    }
+
+    /// What this frame's light clusters hold (`None` when no light is
+    /// culled per cluster: no ranged live or Mixed light, or culling off).
+    pub fn light_cluster_stats(&self) -> Option<ClusterStats> {
+        self.frame.cluster_stats
     }
 
     /// Upload totals (every GPU write of the engine goes through them).

@@ -7,7 +7,7 @@
 
 use glam::{DMat4, DVec3, DVec4, Vec3};
 use phong_engine::components::*;
-use phong_engine::gpu::Renderer;
+use phong_engine::gpu::{LightCulling, Renderer};
 use phong_engine::view::View;
 use phong_tests::{Scene, build};
 
@@ -115,7 +115,12 @@ fn scene() -> (Scene, bevy_ecs::entity::Entity) {
 #[test]
 fn culled_frames_equal_unculled_frames_and_the_reference() {
     let (mut s, _) = scene();
+    // Enough ranged lights for the default (Auto) to cull.
     let culled = s.gpu_srgb8();
+    let stats = s.world.resource::<Renderer>().light_cluster_stats();
+    let stats = stats.expect("the lights were not culled per cluster");
+    eprintln!("clusters: {stats:?}");
+    assert!(stats.live_max >= 1 && stats.entries > 0);
     let features = s
         .world
         .resource::<phong_engine::gather::GatheredLights>()
@@ -126,7 +131,9 @@ fn culled_frames_equal_unculled_frames_and_the_reference() {
     );
     let c = s.compare("culling_on");
     c.assert_core_tolerances();
-    s.world.resource_mut::<Renderer>().set_light_culling(false);
+    s.world
+        .resource_mut::<Renderer>()
+        .set_light_culling(LightCulling::Off);
     let unculled = s.gpu_srgb8();
     let worst = culled
         .iter()
@@ -137,7 +144,9 @@ fn culled_frames_equal_unculled_frames_and_the_reference() {
     eprintln!("accuracy culling: culled against unculled frame, max {worst}/255");
     assert!(worst <= 1, "culling changed a pixel by {worst}/255");
     // The ranged lights light the floor (the test sees them).
-    s.world.resource_mut::<Renderer>().set_light_culling(true);
+    s.world
+        .resource_mut::<Renderer>()
+        .set_light_culling(LightCulling::Always);
     let lit = culled.chunks(4).filter(|p| p[1] > 40).count();
     assert!(lit > 2000, "the ranged lights are not visible ({lit} px)");
 }
@@ -158,13 +167,25 @@ fn a_range_touching_the_frustum_only_at_a_corner_still_lights_it() {
             s.world.despawn(e);
         }
     }
+    // One ranged light: below the Auto threshold, so culling is forced.
+    s.world
+        .resource_mut::<Renderer>()
+        .set_light_culling(LightCulling::Always);
     let culled = s.gpu_srgb8();
+    assert!(
+        s.world
+            .resource::<Renderer>()
+            .light_cluster_stats()
+            .is_some()
+    );
     let lit = culled.chunks(4).filter(|p| p[2] > 0).count();
     assert!(
         lit > 0 && lit < (W * H / 10) as usize,
         "corner light lights {lit} px"
     );
-    s.world.resource_mut::<Renderer>().set_light_culling(false);
+    s.world
+        .resource_mut::<Renderer>()
+        .set_light_culling(LightCulling::Off);
     assert_eq!(s.gpu_srgb8(), culled, "culling changed the corner");
     s.compare("culling_corner").assert_core_tolerances();
 }

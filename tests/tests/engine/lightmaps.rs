@@ -1167,7 +1167,18 @@ fn mixed_lights_culled_per_cluster_match_the_full_loop() {
             ..Default::default()
         },
     );
+    // No ranged live light: below the Auto threshold, so culling is forced.
+    s.world
+        .resource_mut::<phong_engine::gpu::Renderer>()
+        .set_light_culling(phong_engine::gpu::LightCulling::Always);
     let culled = s.gpu_srgb8();
+    let stats = s
+        .world
+        .resource::<phong_engine::gpu::Renderer>()
+        .light_cluster_stats()
+        .expect("the Mixed lights were not culled per cluster");
+    eprintln!("clusters: {stats:?}");
+    assert!(stats.mixed_max >= 1);
     let keys = s
         .world
         .resource::<phong_engine::gpu::Renderer>()
@@ -1181,7 +1192,7 @@ fn mixed_lights_culled_per_cluster_match_the_full_loop() {
     assert_matches_per_fragment("lightmap_mixed_clustered", &culled, &reference);
     s.world
         .resource_mut::<phong_engine::gpu::Renderer>()
-        .set_light_culling(false);
+        .set_light_culling(phong_engine::gpu::LightCulling::Off);
     let full = s.gpu_srgb8();
     let worst = culled
         .iter()
