@@ -519,7 +519,7 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         .resource_mut::<Renderer>()
         .set_opaque_order(phong_engine::gpu::OpaqueOrder::Entity);
     // 6. Baked, with per-cluster light culling off: every fragment loops
-    // over every Mixed lamp (and every ranged live light).
+    // over every ranged live light.
     let (mut unculled, _) = Frames::new(ctx, scene, args)?;
     phong_engine::bake::world::bake_world(
         &mut unculled.world,
@@ -649,8 +649,8 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         .light_cluster_stats();
     if let Some(c) = cluster_stats {
         eprintln!(
-            "light clusters (baked, last frame): {} clusters, longest live list {}, longest Mixed list {}, {} entries",
-            c.clusters, c.live_max, c.mixed_max, c.entries
+            "light clusters (baked, last frame): {} clusters, longest list {}, {} entries",
+            c.clusters, c.live_max, c.entries
         );
     }
     let (baked_median, all_median, dyn_median) =
@@ -673,7 +673,7 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         baked_only_median / dyn_median
     );
     eprintln!(
-        "culling: baked frame with every Mixed lamp looped per fragment {:.2} ms against {:.2} ms with per-cluster lists: {:.2}x",
+        "culling: baked frame with culling off {:.2} ms against {:.2} ms with it (Auto): {:.2}x",
         unculled_median * 1e3,
         baked_median * 1e3,
         unculled_median / baked_median
@@ -701,7 +701,6 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         "clusters": cluster_stats.map(|c| json!({
             "clusters": c.clusters,
             "live_max": c.live_max,
-            "mixed_max": c.mixed_max,
             "entries": c.entries,
         })),
         "unculled_over_culled": unculled_median / baked_median,

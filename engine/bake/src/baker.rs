@@ -178,6 +178,21 @@ pub fn bake(
         .collect();
     let reach: Vec<Option<f64>> = scene.lights.iter().map(influence_radius).collect();
     let channels = assign_channels(scene, &lights, &reach);
+    // Each Mixed light's number in the bake's Mixed list, plus one (what a
+    // texel's light indices hold; 0 = no light on that channel).
+    let mut next = 0u16;
+    let mixed_ids: Vec<u16> = scene
+        .lights
+        .iter()
+        .map(|l| {
+            if l.mixed {
+                next = next.saturating_add(1);
+                next
+            } else {
+                0
+            }
+        })
+        .collect();
 
     // Every atlas's texel samples first, so progress knows the total.
     let per_atlas: Vec<(Vec<usize>, Vec<Option<TexelSample>>)> = (0..plan.atlases.len())
@@ -205,6 +220,7 @@ pub fn bake(
             scene,
             reach: &reach,
             channels: &channels,
+            mixed_ids: &mixed_ids,
             bvh: &bvh,
             settings,
             layers: scene.layers.len(),
@@ -456,6 +472,9 @@ struct Row {
     /// `width * layers` RGB values, texel-major: `values[x * layers + g]`.
     values: Vec<[f32; 3]>,
     masks: Vec<[u8; 4]>,
+    /// Per texel and mask channel, the Mixed light there (its number in
+    /// the bake's Mixed list plus one; 0 = none).
+    mask_lights: Vec<[u16; 4]>,
     covered: u64,
 }
 
@@ -464,6 +483,7 @@ struct TexelContext<'a> {
     scene: &'a BakeScene,
     reach: &'a [Option<f64>],
     channels: &'a [Option<u8>],
+    mixed_ids: &'a [u16],
     bvh: &'a Bvh,
     settings: &'a BakeSettings,
     layers: usize,
@@ -474,6 +494,7 @@ impl TexelContext<'_> {
         let mut row = Row {
             values: vec![[0.0; 3]; samples.len() * self.layers],
             masks: vec![[0; 4]; samples.len()],
+            mask_lights: vec![[0; 4]; samples.len()],
             covered: 0,
         };
         // The lights that can reach any texel of the row: range spheres
@@ -530,6 +551,7 @@ impl TexelContext<'_> {
                     && let Some(c) = self.channels[m]
                 {
                     row.masks[x][c as usize] = (vis * 255.0).round().clamp(0.0, 255.0) as u8;
+                    row.mask_lights[x][c as usize] = self.mixed_ids[m];
                 }
             }
             for (g, v) in sums.iter().enumerate() {
@@ -683,11 +705,19 @@ fn assemble_atlas(
         }
         dilate_mask(&m, &covered, w, h, gutter)
     });
+    let mask_lights = any_mask.then(|| {
+        let mut m: Vec<[u16; 4]> = vec![[0; 4]; w * h];
+        for (y, row) in rows.iter().enumerate() {
+            m[y * w..(y + 1) * w].copy_from_slice(&row.mask_lights);
+        }
+        dilate_ids(&m, &covered, w, h, gutter)
+    });
     (
         BakedAtlas {
             size,
             layers: out_layers,
             mask,
+            mask_lights,
         },
         masks_of,
     )
@@ -757,6 +787,43 @@ fn dilate_mask(
             [q(c[0]), q(c[1]), q(c[2]), q(a[0])]
         })
         .collect()
+}
+
+/// Fills empty texels next to filled ones with the light indices of the
+/// first filled 8-neighbour (indices do not average), `passes` times, as
+/// [`dilate`] fills the values beside them.
+fn dilate_ids(
+    values: &[[u16; 4]],
+    covered: &[bool],
+    w: usize,
+    h: usize,
+    passes: u32,
+) -> Vec<[u16; 4]> {
+    let mut v = values.to_vec();
+    let mut f = covered.to_vec();
+    for _ in 0..passes {
+        let (pv, pf) = (v.clone(), f.clone());
+        for y in 0..h {
+            for x in 0..w {
+                if pf[y * w + x] {
+                    continue;
+                }
+                let filled = NEIGHBOURS.iter().find_map(|&(dx, dy)| {
+                    let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                    if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                        return None;
+                    }
+                    let i = ny as usize * w + nx as usize;
+                    pf[i].then(|| pv[i])
+                });
+                if let Some(ids) = filled {
+                    v[y * w + x] = ids;
+                    f[y * w + x] = true;
+                }
+            }
+        }
+    }
+    v
 }
 
 const NEIGHBOURS: [(i64, i64); 8] = [

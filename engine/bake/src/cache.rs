@@ -23,7 +23,9 @@
 //!                    width u32, height u32,
 //!                    len, per layer: layer index u32, len (= w*h),
 //!                                    RGBA16F texels as 4 x u16 bits
-//!                    mask: u8 0 | u8 1, len (= w*h), RGBA8 texels
+//!                    mask: u8 0 | u8 1, len (= w*h), RGBA8 texels,
+//!                      then (with a mask) len (= w*h), per texel 4 x u16:
+//!                      the Mixed light of each channel (index + 1, 0 none)
 //! instances        len, then per instance:
 //!                    object_hash 32 bytes, atlas u32, layer_mask u32,
 //!                    len, uv as 2 x f32 bits,
@@ -52,7 +54,7 @@ use super::{
 pub const MAGIC: [u8; 8] = *b"PHONGLM\x1a";
 
 /// Version of the file layout above; bumped whenever it changes.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
 /// File name extension of cache files.
 pub const EXTENSION: &str = "lightmap";
@@ -359,6 +361,7 @@ fn encoded_len_hint(out: &BakeOutput) -> usize {
         .sum::<usize>();
     for a in &out.atlases {
         n += 17 + a.mask.as_ref().map_or(0, |m| 8 + 4 * m.len());
+        n += a.mask_lights.as_ref().map_or(0, |m| 8 + 8 * m.len());
         n += a
             .layers
             .iter()
@@ -421,6 +424,14 @@ pub fn encode(out: &BakeOutput) -> Vec<u8> {
                 put_len(&mut w, mask.len());
                 for t in mask {
                     w.extend_from_slice(t);
+                }
+                let none = vec![[0u16; 4]; mask.len()];
+                let lights = atlas.mask_lights.as_ref().unwrap_or(&none);
+                put_len(&mut w, lights.len());
+                for t in lights {
+                    for id in t {
+                        w.extend_from_slice(&id.to_le_bytes());
+                    }
                 }
             }
         }
@@ -713,6 +724,15 @@ pub fn decode(bytes: &[u8]) -> Result<BakeOutput, CacheError> {
             r.remaining()
         )));
     }
+    for (a, atlas) in atlases.iter().enumerate() {
+        let worst = atlas.mask_lights.iter().flatten().flatten().max().copied();
+        if let Some(id) = worst.filter(|&id| id as usize > mixed.len()) {
+            return Err(corrupt(format!(
+                "atlas {a}: mask names Mixed light {id} of {}",
+                mixed.len()
+            )));
+        }
+    }
 
     Ok(BakeOutput {
         key,
@@ -764,22 +784,33 @@ fn decode_atlas(r: &mut Reader<'_>, a: usize, n_layers: usize) -> Result<BakedAt
             .collect();
         baked.push(BakedLayer { layer, texels });
     }
-    let mask = if r.flag(&format!("{what} mask"))? {
+    let (mask, mask_lights) = if r.flag(&format!("{what} mask"))? {
         let mw = format!("{what} mask");
         let count = r.texel_count(texel_count, 4, &mw)?;
-        Some(
-            r.take(count * 4, &mw)?
-                .chunks_exact(4)
-                .map(|c| [c[0], c[1], c[2], c[3]])
-                .collect(),
-        )
+        let mask = r
+            .take(count * 4, &mw)?
+            .chunks_exact(4)
+            .map(|c| [c[0], c[1], c[2], c[3]])
+            .collect();
+        let lw = format!("{what} mask lights");
+        let count = r.texel_count(texel_count, 8, &lw)?;
+        let lights = r
+            .take(count * 8, &lw)?
+            .chunks_exact(8)
+            .map(|c| {
+                let id = |i: usize| u16::from_le_bytes([c[2 * i], c[2 * i + 1]]);
+                [id(0), id(1), id(2), id(3)]
+            })
+            .collect();
+        (Some(mask), Some(lights))
     } else {
-        None
+        (None, None)
     };
     Ok(BakedAtlas {
         size,
         layers: baked,
         mask,
+        mask_lights,
     })
 }
 
@@ -1067,6 +1098,7 @@ mod tests {
                         },
                     ],
                     mask: Some((0..12).map(|i| [i as u8 * 20, 255, 0, 7]).collect()),
+                    mask_lights: Some((0..12).map(|i| [1, 0, (i % 2) as u16, 0]).collect()),
                 },
                 BakedAtlas {
                     size: [2, 2],
@@ -1075,6 +1107,7 @@ mod tests {
                         texels: a1_base,
                     }],
                     mask: None,
+                    mask_lights: None,
                 },
             ],
             instances: vec![
@@ -1130,6 +1163,7 @@ mod tests {
                     texels: vec![h(&[2.0, -0.0, 0.5, 1.0]), h(&[0.0; 4])],
                 }],
                 mask: Some(vec![[255, 0, 0, 0], [0, 0, 0, 0]]),
+                mask_lights: Some(vec![[1, 0, 0, 0], [0, 0, 0, 0]]),
             }],
             instances: vec![BakedInstance {
                 object_hash: [5; 32],
@@ -1521,6 +1555,16 @@ mod tests {
         );
         check(&|o| o.instances[1].uv.push([0.0; 2]), "output vertices");
         check(&|o| o.mixed[0].channel = Some(4), "channel 4");
+        check(
+            &|o| o.atlases[0].mask_lights.as_mut().unwrap()[3] = [0, 4, 0, 0],
+            "mask names Mixed light 4 of 3",
+        );
+        check(
+            &|o| {
+                o.atlases[0].mask_lights.as_mut().unwrap().pop();
+            },
+            "mask lights",
+        );
         check(&|o| o.mixed[1].channel = Some(255), "channel 255");
         // An invalid UTF-8 name, patched into the bytes.
         let mut out = small();

@@ -319,16 +319,22 @@ pub fn apply(
     }
     // The bake's Mixed lights are the collected Mixed lights in the same
     // order (same key, same sort), so identical lights map one to one.
-    let mixed = collected
+    let matched: Vec<Option<(Entity, Option<u8>)>> = collected
         .scene
         .lights
         .iter()
         .zip(&collected.lights)
         .filter(|(l, _)| l.mixed)
         .zip(&output.mixed)
-        .filter(|((l, _), m)| l.hash == m.light_hash)
-        .filter_map(|((_, &e), m)| Some((e, m.channel?)))
+        .map(|((l, &e), m)| (l.hash == m.light_hash).then_some((e, m.channel)))
         .collect();
+    let mixed = matched
+        .iter()
+        .flatten()
+        .filter_map(|&(e, c)| Some((e, c?)))
+        .collect();
+    let mut mixed_lights: Vec<Option<Entity>> = matched.iter().map(|m| m.map(|(e, _)| e)).collect();
+    mixed_lights.resize(output.mixed.len(), None);
     let material_flags = collected
         .objects
         .iter()
@@ -338,6 +344,7 @@ pub fn apply(
     world.insert_resource(Lightmaps::new(
         output,
         mixed,
+        mixed_lights,
         collected.lights.iter().copied().collect(),
         material_flags,
     ));

@@ -180,6 +180,10 @@ pub struct Lightmaps {
     pub output: Arc<BakeOutput>,
     /// Mixed lights with a mask channel.
     pub mixed: HashMap<Entity, u8>,
+    /// The entity of each of the bake's Mixed lights, in the order of
+    /// [`BakeOutput::mixed`] (what the texels' mask light indices count);
+    /// `None` for one not found in the World.
+    pub mixed_lights: Vec<Option<Entity>>,
     /// Every static light the bake contains (its diffuse is in a layer).
     pub baked: HashSet<Entity>,
     /// Static lights or geometry changed since the bake.
@@ -200,12 +204,14 @@ impl Lightmaps {
     pub fn new(
         output: Arc<BakeOutput>,
         mixed: HashMap<Entity, u8>,
+        mixed_lights: Vec<Option<Entity>>,
         baked: HashSet<Entity>,
         material_flags: HashMap<Entity, (bool, bool, bool)>,
     ) -> Self {
         Self {
             output,
             mixed,
+            mixed_lights,
             baked,
             stale: false,
             material_flags,
@@ -440,6 +446,11 @@ pub struct BakedAtlas {
     /// the shader skips a Mixed light whose channel reads 0); `None` when no
     /// Mixed light reaches the atlas.
     pub mask: Option<Vec<[u8; 4]>>,
+    /// Beside the mask (present exactly when it is): per texel and channel,
+    /// which Mixed light the channel holds there, as its index in
+    /// [`BakeOutput::mixed`] plus one (0 = none). A fragment evaluates
+    /// these (four at most), not every Mixed light.
+    pub mask_lights: Option<Vec<[u16; 4]>>,
 }
 
 /// One lightmapped object as the bake placed it.

@@ -74,6 +74,15 @@ fn lightmap_light(uv: vec2<f32>) -> vec3<f32> {
     return textureSampleLevel(lightmap, lightmap_sampler, uv, 0.0).rgb;
 }
 
+// Beside the mask: per texel, which Mixed light each channel holds (its
+// index in the bake's Mixed list plus one, 0 = none), and each Mixed light's
+// slot in the light block (Rust: lightmaps::MAX_MIXED_LIGHTS, NO_SLOT).
+@group(2) @binding(3) var mask_lights: texture_2d<u32>;
+struct MixedSlots {
+    slots: array<vec4<u32>, MIXED_SLOT_ROWS>,
+}
+@group(2) @binding(4) var<uniform> mixed_slots: MixedSlots;
+
 // The Mixed lights' visibility at a lightmap UV (nothing to sample when the
 // block holds no Mixed light).
 fn mask_at(uv: vec2<f32>) -> vec4<f32> {
@@ -82,6 +91,47 @@ fn mask_at(uv: vec2<f32>) -> vec4<f32> {
 #else
     return vec4<f32>(0.0);
 #endif
+}
+
+// The Mixed light of each mask channel at the texel under a lightmap UV
+// (nearest: indices do not filter).
+fn mask_lights_at(uv: vec2<f32>) -> vec4<u32> {
+#ifdef LIGHTS_MIXED
+    let size = vec2<i32>(textureDimensions(mask_lights));
+    let texel = clamp(vec2<i32>(floor(uv * vec2<f32>(size))), vec2<i32>(0), size - vec2<i32>(1));
+    return textureLoad(mask_lights, texel, 0);
+#else
+    return vec4<u32>(0u);
+#endif
+}
+
+// The Mixed lights' specular at a lightmapped point: the light each mask
+// channel names at its texel (four at most, not a loop over every Mixed
+// light), under that channel's visibility. Baked lights are in the
+// lightmap and never reach here.
+fn mixed_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: vec4<f32>, ids: vec4<u32>) -> LightTerms {
+    var total = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
+#ifdef LIGHTS_MIXED
+    for (var c = 0u; c < 4u; c = c + 1u) {
+        let id = ids[c];
+        let visible = mask[c];
+        if id > 0u && id <= 4u * MIXED_SLOT_ROWS && visible > 0.0 {
+            let j = id - 1u;
+            let slot = mixed_slots.slots[j / 4u][j % 4u];
+            if slot < lights.count {
+                let t = light_terms(lights.lights[min(slot, MAX_LIGHTS - 1u)], p, n, v, shininess);
+                total.specular = total.specular + visible * t.specular;
+            }
+        }
+    }
+#endif
+    return total;
+}
+
+// A lightmapped surface: the live lights in full, then the Mixed lights'
+// specular.
+fn sum_lights_lightmapped(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, uv: vec2<f32>) -> LightTerms {
+    return add_terms(live_lights(p, n, v, shininess), mixed_lights(p, n, v, shininess, mask_at(uv), mask_lights_at(uv)));
 }
 #endif
 
@@ -161,8 +211,7 @@ fn vs_main(in: VertexIn) -> VertexOut {
     let nv = select(v, out.normal, n2 > 0.0);
 #ifdef LIGHTMAP
     // Per vertex, like the rest of Gouraud: the mask at the vertex.
-    let vertex_mask = mask_at(in.lightmap_uv);
-    let front = sum_lights_lightmapped(out.relative, nv, v, object.shininess, vertex_mask);
+    let front = sum_lights_lightmapped(out.relative, nv, v, object.shininess, in.lightmap_uv);
 #else
     let front = sum_lights(out.relative, nv, v, object.shininess);
 #endif
@@ -170,7 +219,7 @@ fn vs_main(in: VertexIn) -> VertexOut {
     out.s_front = front.specular;
 #ifdef TWO_SIDED
 #ifdef LIGHTMAP
-    let back = sum_lights_lightmapped(out.relative, -nv, v, object.shininess, vertex_mask);
+    let back = sum_lights_lightmapped(out.relative, -nv, v, object.shininess, in.lightmap_uv);
 #else
     let back = sum_lights(out.relative, -nv, v, object.shininess);
 #endif
@@ -266,23 +315,19 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
 #ifdef GLOSS_FROM_SPECULAR_ALPHA
     shininess = shininess * tex_s.a;
 #endif
-    // With LIGHTS_CLUSTERED the ranged live lights and the Mixed lights of
-    // this fragment's cluster only; otherwise one loop over the block.
+    // With LIGHTS_CLUSTERED the ranged live lights of this fragment's
+    // cluster only; otherwise one loop over the block.
 #ifdef LIGHTS_CLUSTERED
     let live = live_lights_clustered(p, n, v, shininess, in.clip.xy, dot(p, view.forward));
 #ifdef LIGHTMAP
-#ifdef LIGHTS_MIXED
-    let mixed = mixed_lights_clustered(p, n, v, shininess, mask_at(in.lightmap_uv), in.clip.xy, dot(p, view.forward));
-#else
-    let mixed = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
-#endif
+    let mixed = mixed_lights(p, n, v, shininess, mask_at(in.lightmap_uv), mask_lights_at(in.lightmap_uv));
     var terms = add_terms(live, mixed);
 #else
     var terms = add_terms(live, static_lights(p, n, v, shininess));
 #endif
 #else
 #ifdef LIGHTMAP
-    var terms = sum_lights_lightmapped(p, n, v, shininess, mask_at(in.lightmap_uv));
+    var terms = sum_lights_lightmapped(p, n, v, shininess, in.lightmap_uv);
 #else
     var terms = sum_lights(p, n, v, shininess);
 #endif
@@ -300,7 +345,7 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
     // One value per triangle: at the provoking vertex, with the face normal
     // (already facing the viewer, so flipped on a two-sided back face).
 #ifdef LIGHTMAP
-    var terms = sum_lights_lightmapped(in.flat_position, n_face, view_vector(in.flat_position), object.shininess, mask_at(in.lightmap_uv));
+    var terms = sum_lights_lightmapped(in.flat_position, n_face, view_vector(in.flat_position), object.shininess, in.lightmap_uv);
 #else
     var terms = sum_lights(in.flat_position, n_face, view_vector(in.flat_position), object.shininess);
 #endif

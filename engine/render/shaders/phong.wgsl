@@ -160,33 +160,6 @@ fn sum_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> Light
     return sum_range(p, n, v, shininess, 0u, lights.count);
 }
 
-// The Mixed lights' specular under their shadow-mask channel (LIGHTS_MIXED:
-// the block holds Mixed lights; nothing otherwise).
-fn mixed_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: vec4<f32>) -> LightTerms {
-    var total = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
-#ifdef LIGHTS_MIXED
-    let mixed_end = loop_bound(lights.dynamic_count + lights.mixed_count);
-    for (var i = lights.dynamic_count; i < mixed_end; i = i + 1u) {
-        // The mask is 0 where the light is shadowed or cannot reach: skip it
-        // there (most Mixed lights, at most fragments).
-        let channel = lights.lights[i].mask_channel;
-        let visible = select(select(mask.x, mask.y, channel == 1u), select(mask.z, mask.w, channel == 3u), channel >= 2u);
-        if visible > 0.0 {
-            let t = light_terms(lights.lights[i], p, n, v, shininess);
-            total.specular = total.specular + visible * t.specular;
-        }
-    }
-#endif
-    return total;
-}
-
-// A lightmapped surface: the live lights in full, then the Mixed lights'
-// specular. Baked lights (the rest of the static range) are in the lightmap
-// and never reach this loop.
-fn sum_lights_lightmapped(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: vec4<f32>) -> LightTerms {
-    return add_terms(live_lights(p, n, v, shininess), mixed_lights(p, n, v, shininess, mask));
-}
-
 #ifdef LIGHTS_CLUSTERED
 // Rust: clusters::ClusterHeader.
 struct ClusterHeader {
@@ -215,7 +188,7 @@ fn cluster_cell(pixel: vec2<f32>, depth: f32) -> u32 {
         s = log(max(depth, dp.x) / dp.x) * dp.y;
     }
     let k = min(u32(max(s, 0.0)), g.z - 1u);
-    return 4u * ((k * g.y + ty) * g.x + tx);
+    return 2u * ((k * g.y + ty) * g.x + tx);
 }
 
 // The live lights at a fragment: the unranged ones in full, the ranged ones
@@ -233,26 +206,6 @@ fn live_lights_clustered(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f3
     return total;
 }
 
-#ifdef LIGHTS_MIXED
-// The Mixed lights' specular at a lightmapped fragment: those of its
-// cluster only, each under its mask channel.
-fn mixed_lights_clustered(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: vec4<f32>, pixel: vec2<f32>, depth: f32) -> LightTerms {
-    var total = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
-    let cell = cluster_cell(pixel, depth);
-    let start = clusters.data[cell + 2u];
-    let stop = start + loop_bound(clusters.data[cell + 3u]);
-    for (var j = start; j < stop; j = j + 1u) {
-        let i = min(clusters.data[j], MAX_LIGHTS - 1u);
-        let channel = lights.lights[i].mask_channel;
-        let visible = select(select(mask.x, mask.y, channel == 1u), select(mask.z, mask.w, channel == 3u), channel >= 2u);
-        if visible > 0.0 {
-            let t = light_terms(lights.lights[i], p, n, v, shininess);
-            total.specular = total.specular + visible * t.specular;
-        }
-    }
-    return total;
-}
-#endif
 #endif
 
 // Exposure, optional tone mapping, clamp: the last step of every method.

@@ -1,19 +1,16 @@
 //! Clustered light culling: the view frustum cut into screen tiles of
 //! [`TILE_PIXELS`] pixels and [`SLICES`] depth slices (exponential in depth
 //! for a perspective camera, even for an orthographic one), each cluster
-//! listing the ranged live lights whose range sphere can reach it, and the
-//! Mixed lights that can (every cluster for an unranged one). A fragment
-//! then loops over the unranged live lights and its own cluster's lists,
-//! not over every light: the lecture's "skip the lights too far away", per
-//! region of the screen; a lightmapped fragment evaluates the Mixed lights
-//! of its cluster only (a handful: the bake gives lights whose ranges
-//! overlap different mask channels, four at most).
+//! listing the ranged live lights whose range sphere can reach it. A
+//! fragment then loops over the unranged live lights and its own cluster's
+//! list, not over every light: the lecture's "skip the lights too far
+//! away", per region of the screen. (Mixed lights need no clusters: a
+//! lightmapped texel names the four at most that reach it.)
 //!
 //! Data comes from the gathered light block (the ranged live lights,
-//! `[unranged_count, dynamic_count)`, and the Mixed lights,
-//! `[dynamic_count, dynamic_count + mixed_count)`, camera-relative) and the
-//! active view; it goes to the frame's storage buffer (`Clusters` in
-//! `phong.wgsl`), rebuilt only when the light block or the view changes.
+//! `[unranged_count, dynamic_count)`, camera-relative) and the active view;
+//! it goes to the frame's storage buffer (`Clusters` in `phong.wgsl`),
+//! rebuilt only when those lights' spheres or the view change.
 //!
 //! The assignment is conservative: a light is listed in every cluster whose
 //! bounding box (in view space, padded in depth) its sphere touches, and
@@ -207,10 +204,8 @@ impl Grid {
 pub struct ClusterStats {
     /// Clusters in the grid.
     pub clusters: u32,
-    /// Longest live list (ranged live lights a fragment may loop over).
+    /// Longest list (ranged live lights a fragment may loop over).
     pub live_max: u32,
-    /// Longest Mixed list.
-    pub mixed_max: u32,
     /// Light indices over all lists.
     pub entries: u32,
 }
@@ -228,8 +223,7 @@ impl ClusterStats {
         };
         for c in cells.chunks(CELL_WORDS) {
             s.live_max = s.live_max.max(c[1]);
-            s.mixed_max = s.mixed_max.max(c[3]);
-            s.entries += c[1] + c[3];
+            s.entries += c[1];
         }
         s
     }
@@ -241,45 +235,19 @@ fn box_distance_squared(p: DVec3, lo: DVec3, hi: DVec3) -> f64 {
     d.length_squared()
 }
 
-/// Words per cluster cell: offset and count of its live list, offset and
-/// count of its Mixed list.
-pub(crate) const CELL_WORDS: usize = 4;
+/// Words per cluster cell: offset and count of its list.
+pub(crate) const CELL_WORDS: usize = 2;
 
 /// The cluster buffer of a view: the header's bytes, then per cluster the
-/// offset and count of its live list and of its Mixed list in the index
-/// lists, then the lists (indices into the light block). `lights` is the
-/// whole uploaded block; `live` the ranged live lights to cull, `mixed` the
-/// Mixed lights (an unranged one goes in every cluster).
-pub(crate) fn build(
-    view: &View,
-    lights: &[GpuLight],
-    live: std::ops::Range<usize>,
-    mixed: std::ops::Range<usize>,
-) -> Vec<u32> {
+/// offset and count of its list in the index lists, then the lists
+/// (indices into the light block). `lights` is the whole uploaded block;
+/// `live` the ranged live lights to cull.
+pub(crate) fn build(view: &View, lights: &[GpuLight], live: std::ops::Range<usize>) -> Vec<u32> {
     let grid = Grid::of(view);
     let n = grid.clusters();
-    let mut lists: Vec<Vec<u32>> = vec![Vec::new(); 2 * n];
-    for i in mixed.clone() {
-        if lights
-            .get(i)
-            .is_some_and(|l| l.range_mode == phong_core::gather::range_mode::NONE)
-        {
-            for cell in 0..n {
-                lists[n + cell].push(i as u32);
-            }
-        }
-    }
+    let mut lists: Vec<Vec<u32>> = vec![Vec::new(); n];
     let view_from_relative = view.view_from_relative;
-    let ranged = live.clone().map(|i| (i, 0)).chain(
-        mixed
-            .filter(|&i| {
-                lights
-                    .get(i)
-                    .is_some_and(|l| l.range_mode != phong_core::gather::range_mode::NONE)
-            })
-            .map(|i| (i, n)),
-    );
-    for (i, list_base) in ranged {
+    for i in live {
         let Some(light) = lights.get(i) else { break };
         let c = view_from_relative * DVec4::from((DVec3::from(light.position.map(f64::from)), 1.0));
         let c = c.truncate();
@@ -311,7 +279,7 @@ pub(crate) fn build(
                     let (blo, bhi) = grid.tile_box(tx, ty, s0, s1);
                     if box_distance_squared(c, blo, bhi) <= r * r {
                         let cell = ((k * grid.tiles.1 + ty) * grid.tiles.0 + tx) as usize;
-                        lists[list_base + cell].push(i as u32);
+                        lists[cell].push(i as u32);
                     }
                 }
             }
@@ -322,19 +290,15 @@ pub(crate) fn build(
     let total: usize = lists.iter().map(Vec::len).sum();
     let mut out = Vec::with_capacity(head_words + CELL_WORDS * n + total);
     out.extend_from_slice(bytemuck::cast_slice(&[header]));
-    // Offsets count from the start of the array after the header; the
-    // lists are stored cell by cell, live then Mixed.
+    // Offsets count from the start of the array after the header.
     let mut offset = (CELL_WORDS * n) as u32;
-    for cell in 0..n {
-        for l in [&lists[cell], &lists[n + cell]] {
-            out.push(offset);
-            out.push(l.len() as u32);
-            offset += l.len() as u32;
-        }
+    for l in &lists {
+        out.push(offset);
+        out.push(l.len() as u32);
+        offset += l.len() as u32;
     }
-    for cell in 0..n {
-        out.extend_from_slice(&lists[cell]);
-        out.extend_from_slice(&lists[n + cell]);
+    for l in &lists {
+        out.extend_from_slice(l);
     }
     out
 }
@@ -365,35 +329,8 @@ mod tests {
         }
     }
 
-    #[test]
-    fn an_unranged_mixed_light_is_in_every_cluster_and_nothing_else_is() {
-        let v = view(
-            Camera::perspective(60f64.to_radians(), 0.1, 50.0),
-            DVec3::ZERO,
-            DVec3::new(0.0, 0.0, -1.0),
-            (64, 64),
-        );
-        let unranged = GpuLight {
-            range_mode: phong_core::gather::range_mode::NONE,
-            ..light(DVec3::new(0.0, 0.0, -4.0), 0.0)
-        };
-        let far_away = light(DVec3::new(0.0, 0.0, 400.0), 1.0);
-        let buf = build(&v, &[far_away, unranged], 0..1, 1..2);
-        let cells = Grid::of(&v).clusters();
-        let data = &buf[8..];
-        for c in 0..cells {
-            assert_eq!(
-                data[CELL_WORDS * c + 1],
-                0,
-                "the light behind the camera is listed"
-            );
-            assert_eq!(data[CELL_WORDS * c + 3], 1);
-            assert_eq!(data[data[CELL_WORDS * c + 2] as usize], 1);
-        }
-    }
-
     /// Decodes the cluster of pixel (x, y) at view depth d as the shader
-    /// does, and returns its live and Mixed lists together.
+    /// does, and returns its list.
     fn lights_at(buf: &[u32], x: f64, y: f64, d: f64) -> Vec<u32> {
         let h: ClusterHeader = bytemuck::cast_slice(&buf[..8])[0];
         let [tx_n, ty_n, slices, tile] = h.grid;
@@ -409,10 +346,7 @@ mod tests {
         let cell = CELL_WORDS * ((k * ty_n + ty) * tx_n + tx) as usize;
         let data = &buf[8..];
         let (off, count) = (data[cell] as usize, data[cell + 1] as usize);
-        let (moff, mcount) = (data[cell + 2] as usize, data[cell + 3] as usize);
-        let mut out = data[off..off + count].to_vec();
-        out.extend_from_slice(&data[moff..moff + mcount]);
-        out
+        data[off..off + count].to_vec()
     }
 
     /// Every visible point within a light's range finds the light in its
@@ -452,9 +386,7 @@ mod tests {
             -d,
         );
         lights.push(light(at_view(corner + DVec3::new(0.3, 0.3, 0.0)), 0.45));
-        // The first half as live lights, the second as Mixed ones.
-        let half = lights.len() / 2;
-        let buf = build(v, &lights, 0..half, half..lights.len());
+        let buf = build(v, &lights, 0..lights.len());
         let mut checked = 0;
         for py in (0..size.1).step_by(3) {
             for px in (0..size.0).step_by(3) {
@@ -533,7 +465,7 @@ mod tests {
             (320, 240),
         );
         let grid = Grid::of(&v);
-        let buf = build(&v, &[light(DVec3::new(0.0, 0.0, -4.0), 0.2)], 0..1, 1..1);
+        let buf = build(&v, &[light(DVec3::new(0.0, 0.0, -4.0), 0.2)], 0..1);
         let listed = buf[8 + CELL_WORDS * grid.clusters()..].len();
         assert!(
             (1..=12).contains(&listed),

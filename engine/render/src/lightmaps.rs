@@ -27,6 +27,12 @@ pub(crate) const COMPOSITE_WGSL: &str = include_str!("../shaders/composite.wgsl"
 const LIGHTMAP_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 /// Most layers a bake has (the light block's 8 x vec4 weights).
 const MAX_LAYERS: usize = 32;
+/// Most Mixed lights whose light-block slots the shader can look up (a
+/// uniform of `MAX_MIXED_LIGHTS / 4` vec4s); Mixed lights past it keep their
+/// baked diffuse but lose their per-fragment specular.
+pub(crate) const MAX_MIXED_LIGHTS: u32 = 1024;
+/// Slot-table value of a Mixed light not in the light block this frame.
+pub(crate) const NO_SLOT: u32 = u32::MAX;
 
 /// The composite pass's uniform (WGSL `Composite` in `composite.wgsl`).
 #[repr(C)]
@@ -64,6 +70,11 @@ pub(crate) struct Lightmaps {
     composited: Option<[[f32; 4]; 8]>,
     /// Composite passes handed out for recording so far.
     passes: u64,
+    /// The light-block slot of each of the bake's Mixed lights (WGSL
+    /// `mixed_slots`), shared by every atlas's bind group.
+    mixed_slots: wgpu::Buffer,
+    /// What `mixed_slots` holds.
+    slots_written: Vec<u32>,
 }
 
 /// Side of the square tiles a weight change redraws, texels.
@@ -158,12 +169,27 @@ impl Lightmaps {
             format: wgpu::TextureFormat::Rgba8Unorm,
             ..empty_descriptor()
         });
+        let empty_ids = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("no mask lights"),
+            format: wgpu::TextureFormat::Rgba16Uint,
+            ..empty_descriptor()
+        });
+        let mixed_slots = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("mixed light slots"),
+            size: MAX_MIXED_LIGHTS as u64 * 4,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
         let empty = lightmap_bind_group(
             device,
             &layout,
-            &empty.create_view(&Default::default()),
-            &empty_mask.create_view(&Default::default()),
+            [
+                &empty.create_view(&Default::default()),
+                &empty_mask.create_view(&Default::default()),
+                &empty_ids.create_view(&Default::default()),
+            ],
             &sampler,
+            &mixed_slots,
         );
         Self {
             layout,
@@ -175,6 +201,8 @@ impl Lightmaps {
             source: None,
             composited: None,
             passes: 0,
+            mixed_slots,
+            slots_written: Vec::new(),
         }
     }
 
@@ -326,6 +354,29 @@ impl Lightmaps {
         }
     }
 
+    /// Writes the light-block slot of each of the bake's Mixed lights
+    /// ([`NO_SLOT`] for one not uploaded this frame) when it changed.
+    pub(crate) fn set_mixed_slots(
+        &mut self,
+        ctx: &GpuContext,
+        uploader: &mut Uploader,
+        slots: &[u32],
+    ) {
+        let slots = &slots[..slots.len().min(MAX_MIXED_LIGHTS as usize)];
+        if self.slots_written == slots {
+            return;
+        }
+        if !slots.is_empty() {
+            uploader.write_buffer(
+                &ctx.queue,
+                &self.mixed_slots,
+                0,
+                bytemuck::cast_slice(slots),
+            );
+        }
+        self.slots_written = slots.to_vec();
+    }
+
     /// The composite texture of an atlas (for read-back).
     pub(crate) fn composite_texture(&self, atlas: u32) -> Option<&wgpu::Texture> {
         self.atlases
@@ -370,6 +421,11 @@ impl Lightmaps {
                 .mask
                 .as_ref()
                 .map(|m| bytemuck::cast_slice::<[u8; 4], u8>(m));
+            let mask_lights = atlas
+                .mask_lights
+                .as_ref()
+                .filter(|_| mask.is_some())
+                .map(|m| bytemuck::cast_slice::<[u16; 4], u8>(m));
             let max = ctx.device.limits().max_texture_dimension_2d;
             if atlas.size[0] > max || atlas.size[1] > max {
                 log::error!(
@@ -381,7 +437,14 @@ impl Lightmaps {
                 self.atlases.push(None);
                 continue;
             }
-            let mut gpu = self.upload_atlas(ctx, atlas.size, &slices, slice_layers, mask, uploader);
+            let mut gpu = self.upload_atlas(
+                ctx,
+                atlas.size,
+                &slices,
+                slice_layers,
+                (mask, mask_lights),
+                uploader,
+            );
             gpu.pending_tiles = vec![false; tile_count(atlas.size)];
             gpu.slice_tiles = slice_tiles;
             self.atlases.push(Some(gpu));
@@ -397,7 +460,7 @@ impl Lightmaps {
         size: [u32; 2],
         slices: &[&[u8]],
         slice_layers: Vec<u32>,
-        mask: Option<&[u8]>,
+        (mask, mask_lights): (Option<&[u8]>, Option<&[u8]>),
         uploader: &mut Uploader,
     ) -> GpuAtlas {
         let (device, queue) = (&ctx.device, &ctx.queue);
@@ -445,6 +508,29 @@ impl Lightmaps {
             4,
             mask.unwrap_or(&none_visible),
         );
+        // The Mixed light of each channel per texel (nearest: indices do
+        // not filter); 1 x 1 of none without a mask.
+        let ids_size = if mask_lights.is_some() { size } else { [1, 1] };
+        let ids_texture = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("mask lights"),
+            size: wgpu::Extent3d {
+                width: ids_size[0],
+                height: ids_size[1],
+                depth_or_array_layers: 1,
+            },
+            format: wgpu::TextureFormat::Rgba16Uint,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            ..empty_descriptor()
+        });
+        let no_ids = [0u8; 8];
+        uploader.write_texture_layer(
+            queue,
+            &ids_texture,
+            0,
+            ids_size,
+            8,
+            mask_lights.unwrap_or(&no_ids),
+        );
         let weights = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("lightmap composite weights"),
             size: std::mem::size_of::<CompositeUniform>() as u64,
@@ -473,9 +559,13 @@ impl Lightmaps {
         let group = lightmap_bind_group(
             device,
             &self.layout,
-            &composite,
-            &mask_texture.create_view(&Default::default()),
+            [
+                &composite,
+                &mask_texture.create_view(&Default::default()),
+                &ids_texture.create_view(&Default::default()),
+            ],
             &self.sampler,
+            &self.mixed_slots,
         );
         GpuAtlas {
             size,
@@ -578,13 +668,14 @@ struct GpuAtlas {
     group: wgpu::BindGroup,
 }
 
-/// The forward pass's group 2: the composite, the mask, the sampler.
+/// The forward pass's group 2: the composite, the mask, the sampler, the
+/// mask's light indices, the Mixed lights' slots.
 fn lightmap_bind_group(
     device: &wgpu::Device,
     layout: &wgpu::BindGroupLayout,
-    composite: &wgpu::TextureView,
-    mask: &wgpu::TextureView,
+    [composite, mask, ids]: [&wgpu::TextureView; 3],
     sampler: &wgpu::Sampler,
+    slots: &wgpu::Buffer,
 ) -> wgpu::BindGroup {
     device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("lightmap"),
@@ -601,6 +692,14 @@ fn lightmap_bind_group(
             wgpu::BindGroupEntry {
                 binding: 2,
                 resource: wgpu::BindingResource::Sampler(sampler),
+            },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: wgpu::BindingResource::TextureView(ids),
+            },
+            wgpu::BindGroupEntry {
+                binding: 4,
+                resource: slots.as_entire_binding(),
             },
         ],
     })

@@ -28,15 +28,11 @@ pub(crate) const CULL_FROM: u32 = 8;
 /// When the renderer culls lights per screen cluster.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum LightCulling {
-    /// From [`CULL_FROM`] ranged live lights (the Mixed lights then go in
-    /// the clusters too); below, the full loop, which is faster there (for
-    /// Mixed lamps as well: the loop skips them where the mask is 0 without
-    /// a cluster lookup; the corridor's baked frame took 25.3 ms with the
-    /// loop against 32.7 ms with clustered Mixed lists).
+    /// From [`CULL_FROM`] ranged live lights; below, the full loop, which
+    /// is faster there.
     #[default]
     Auto,
-    /// Whenever there are ranged live or Mixed lights (for tests and
-    /// measurements).
+    /// Whenever there are ranged live lights (for tests and measurements).
     Always,
     /// Never: every fragment loops over every light (for measurements).
     Off,
@@ -164,16 +160,12 @@ impl FrameUniforms {
         }
         let h = &gathered.header;
         let ranged_live = h.unranged_count..h.dynamic_count;
-        let mixed = h.dynamic_count..h.dynamic_count + h.mixed_count;
-        // Culling pays from CULL_FROM ranged live lights; the Mixed lights
-        // then go in the clusters too. Below, the full loop is faster (for
-        // Mixed lamps as well: it skips them where the mask is 0 without
-        // the cluster lookup; the corridor's baked frame is 25.3 ms with
-        // the loop against 32.7 ms with clustered Mixed lists).
+        // Culling pays from CULL_FROM ranged live lights; below, the full
+        // loop is faster.
         let cull = view.is_some()
             && match self.culling {
                 LightCulling::Auto => ranged_live.len() >= CULL_FROM as usize,
-                LightCulling::Always => !ranged_live.is_empty() || !mixed.is_empty(),
+                LightCulling::Always => !ranged_live.is_empty(),
                 LightCulling::Off => false,
             };
         self.features = LightFeatures {
@@ -185,10 +177,10 @@ impl FrameUniforms {
             self.clusters_for = None;
             return;
         };
-        let mut inputs = vec![ranged_live.start, ranged_live.end, mixed.start, mixed.end];
+        let mut inputs = vec![ranged_live.start, ranged_live.end];
         for l in gathered
             .lights
-            .get(ranged_live.start as usize..mixed.end as usize)
+            .get(ranged_live.start as usize..ranged_live.end as usize)
             .unwrap_or(&[])
         {
             inputs.extend(l.position.map(f32::to_bits));
@@ -205,7 +197,6 @@ impl FrameUniforms {
             view,
             &gathered.lights,
             ranged_live.start as usize..ranged_live.end as usize,
-            mixed.start as usize..mixed.end as usize,
         );
         let bytes: &[u8] = bytemuck::cast_slice(&data);
         if bytes.len() as u64 > self.cluster_buffer.size() {

@@ -9,6 +9,7 @@
 //! [`Renderer::render`], which records into an encoder of its own and
 //! submits it.
 
+use std::collections::HashMap;
 use std::sync::{Arc, Weak};
 
 use bevy_ecs::prelude::*;
@@ -23,7 +24,7 @@ use phong_core::lightmap::{Lightmapped, Lightmaps};
 
 use crate::clusters::ClusterStats;
 use crate::context::{GpuContext, GpuError};
-use crate::lightmaps::{CompositePass, Lightmaps as GpuLightmaps};
+use crate::lightmaps::{CompositePass, Lightmaps as GpuLightmaps, NO_SLOT};
 use crate::lights::{FrameUniforms, LightCulling};
 use crate::meshes::Meshes;
 use crate::objects::{Objects, Stores};
@@ -51,6 +52,9 @@ pub struct Renderer {
     /// This frame's draw list.
     pub draws: DrawList,
     opaque_order: OpaqueOrder,
+    /// The [`GatheredLights::version`] the Mixed lights' slot table was
+    /// made for.
+    mixed_slots_version: Option<u64>,
     /// The draw list must be rebuilt at the next preparation.
     draws_dirty: bool,
     uploader: Uploader,
@@ -97,6 +101,7 @@ impl Renderer {
                 target_size_hint: (0, 0),
                 draws: DrawList::default(),
                 opaque_order: OpaqueOrder::default(),
+                mixed_slots_version: None,
                 draws_dirty: false,
                 uploader: Uploader::default(),
                 error: None,
@@ -388,6 +393,31 @@ pub fn prepare_gpu(
     }
     r.frame
         .write_lights(&r.ctx, &mut r.uploader, &gathered, view.0.as_ref());
+    // Where each of the bake's Mixed lights sits in the light block (the
+    // texels name them by their number in the bake): when the block or the
+    // bake changed.
+    if let Some(lm) = lightmaps.as_ref()
+        && (!same_bake || r.mixed_slots_version != Some(gathered.version))
+    {
+        let h = &gathered.header;
+        let start = h.dynamic_count as usize;
+        let end = (h.dynamic_count + h.mixed_count) as usize;
+        let slot_of: HashMap<Entity, u32> = gathered
+            .entities
+            .get(start..end)
+            .unwrap_or(&[])
+            .iter()
+            .enumerate()
+            .map(|(k, &e)| (e, (start + k) as u32))
+            .collect();
+        let slots: Vec<u32> = lm
+            .mixed_lights
+            .iter()
+            .map(|e| e.and_then(|e| slot_of.get(&e).copied()).unwrap_or(NO_SLOT))
+            .collect();
+        r.lightmaps.set_mixed_slots(&r.ctx, &mut r.uploader, &slots);
+        r.mixed_slots_version = Some(gathered.version);
+    }
     // The composites follow the layer weights (redrawn at the next
     // recording only when a weight or the bake changed).
     r.lightmaps

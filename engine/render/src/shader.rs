@@ -243,7 +243,8 @@ pub(crate) fn generated_header(max_lights: u32) -> String {
          const CONE_EXPONENT: u32 = {}u;\n\
          const CONE_SMOOTH: u32 = {}u;\n\
          const TONE_MAP_NONE: u32 = {}u;\n\
-         const TONE_MAP_REINHARD: u32 = {}u;\n",
+         const TONE_MAP_REINHARD: u32 = {}u;\n\
+         const MIXED_SLOT_ROWS: u32 = {}u;\n",
         kind::DIRECTIONAL,
         kind::POINT,
         kind::SPOT,
@@ -255,6 +256,7 @@ pub(crate) fn generated_header(max_lights: u32) -> String {
         cone_mode::SMOOTH,
         phong_core::gpu_data::TONE_MAP_NONE,
         phong_core::gpu_data::TONE_MAP_REINHARD,
+        crate::lightmaps::MAX_MIXED_LIGHTS / 4,
     )
 }
 
@@ -402,6 +404,17 @@ mod tests {
                             lights.positional,
                             "{key:?}"
                         );
+                        // The mask and the Mixed lights' slots only for a
+                        // lightmap with Mixed lights; clusters only with
+                        // culling (per-fragment Phong calls them).
+                        let mixed = lightmap && lights.mixed;
+                        assert_eq!(
+                            src.contains("textureSampleLevel(shadow_mask"),
+                            mixed,
+                            "{key:?}"
+                        );
+                        assert_eq!(src.contains("mixed_slots.slots["), mixed, "{key:?}");
+                        assert_eq!(src.contains("clusters.data["), lights.clustered, "{key:?}");
                     }
                 }
             }

@@ -1133,11 +1133,12 @@ fn a_static_object_with_a_new_mesh_is_lit_per_fragment_until_rebaked() {
 }
 
 /// Mixed lamps with ranges, some overlapping (different mask channels):
-/// a lightmapped fragment evaluates the Mixed lights of its screen cluster
-/// only, and the frame equals the one looping over every Mixed light and
+/// each texel names, per mask channel, the Mixed light it holds there, and
+/// a lightmapped fragment evaluates those (four at most), not every Mixed
+/// light. The names agree with the bake's channels, and the frame matches
 /// the per-fragment reference.
 #[test]
-fn mixed_lights_culled_per_cluster_match_the_full_loop() {
+fn mixed_lights_come_from_the_texels_light_indices() {
     let mut s = Scene::new(128, 96);
     build::perspective(
         &mut s.world,
@@ -1167,42 +1168,42 @@ fn mixed_lights_culled_per_cluster_match_the_full_loop() {
             ..Default::default()
         },
     );
-    // No ranged live light: below the Auto threshold, so culling is forced.
-    s.world
-        .resource_mut::<phong_engine::gpu::Renderer>()
-        .set_light_culling(phong_engine::gpu::LightCulling::Always);
-    let culled = s.gpu_srgb8();
-    let stats = s
-        .world
-        .resource::<phong_engine::gpu::Renderer>()
-        .light_cluster_stats()
-        .expect("the Mixed lights were not culled per cluster");
-    eprintln!("clusters: {stats:?}");
-    assert!(stats.mixed_max >= 1);
+    let lm = s.world.resource::<Lightmaps>();
+    let out = &lm.output;
+    let atlas = &out.atlases[0];
+    let (mask, ids) = (
+        atlas.mask.as_ref().unwrap(),
+        atlas.mask_lights.as_ref().unwrap(),
+    );
+    let mut named = std::collections::BTreeSet::new();
+    for (m, i) in mask.iter().zip(ids) {
+        for c in 0..4 {
+            if i[c] > 0 {
+                let light = &out.mixed[i[c] as usize - 1];
+                assert_eq!(
+                    light.channel,
+                    Some(c as u8),
+                    "texel names a light of another channel"
+                );
+                named.insert(i[c]);
+            }
+            // A visible channel always names its light.
+            assert!(
+                m[c] == 0 || i[c] > 0,
+                "channel {c} visible but names no light"
+            );
+        }
+    }
+    assert!(named.len() >= 3, "texels name {} Mixed lights", named.len());
+    let gpu = s.gpu_srgb8();
     let keys = s
         .world
         .resource::<phong_engine::gpu::Renderer>()
         .built_shader_keys();
     assert!(
-        keys.iter()
-            .any(|k| k.lightmap && k.lights.clustered && k.lights.mixed),
-        "the clustered Mixed permutation was not used: {keys:?}"
+        keys.iter().any(|k| k.lightmap && k.lights.mixed),
+        "the Mixed permutation was not used: {keys:?}"
     );
     let reference = s.reference();
-    assert_matches_per_fragment("lightmap_mixed_clustered", &culled, &reference);
-    s.world
-        .resource_mut::<phong_engine::gpu::Renderer>()
-        .set_light_culling(phong_engine::gpu::LightCulling::Off);
-    let full = s.gpu_srgb8();
-    let worst = culled
-        .iter()
-        .zip(&full)
-        .map(|(a, b)| a.abs_diff(*b))
-        .max()
-        .unwrap();
-    eprintln!("accuracy mixed culling: culled against the full loop, max {worst}/255");
-    assert!(
-        worst <= 1,
-        "culling the Mixed lights changed a pixel by {worst}/255"
-    );
+    assert_matches_per_fragment("lightmap_mixed_texel_lights", &gpu, &reference);
 }
