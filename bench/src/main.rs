@@ -532,27 +532,37 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         .world
         .resource_mut::<Renderer>()
         .set_light_culling(phong_engine::gpu::LightCulling::Off);
+    // 7. Baked, the Mixed lamps looked up per texel (the mask's light
+    // indices) instead of the default loop over them.
+    let (mut per_texel, _) = Frames::new(ctx, scene, args)?;
+    phong_engine::bake::world::bake_world(
+        &mut per_texel.world,
+        &settings,
+        None,
+        &|_, _| {},
+        &cancel,
+    )?;
+    per_texel
+        .world
+        .resource_mut::<Renderer>()
+        .set_mixed_lights(phong_engine::gpu::MixedLights::PerTexel);
     // Interleaved frame by frame along the same path, so drift in the
     // machine's speed hits the configurations alike.
-    let mut configs = [baked, all, dynamic, all_baked, unsorted, unculled];
+    let mut configs = [
+        baked, all, dynamic, all_baked, unsorted, unculled, per_texel,
+    ];
     for c in configs.iter_mut() {
         c.warm_up(ctx)?;
     }
-    let mut times = [
-        Vec::new(),
-        Vec::new(),
-        Vec::new(),
-        Vec::new(),
-        Vec::new(),
-        Vec::new(),
-    ];
+    let mut times: [Vec<f64>; 7] = Default::default();
     for k in 0..args.frames {
         let t = k as f64 / (args.frames.max(2) - 1) as f64;
         for (c, out) in configs.iter_mut().zip(times.iter_mut()) {
             out.push(c.frame(ctx, t)?);
         }
     }
-    let [mut tb, mut ta, mut td, mut tbb, mut tu, mut tc] = times;
+    let [mut tb, mut ta, mut td, mut tbb, mut tu, mut tc, mut tp] = times;
+    let per_texel_median = median(&mut tp);
     let unsorted_median = median(&mut tu);
     let unculled_median = median(&mut tc);
     // What a layer weight change costs (a flicker step, a bank switched):
@@ -679,6 +689,12 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         unculled_median / baked_median
     );
     eprintln!(
+        "Mixed lamps: baked frame with the per-texel lookup {:.2} ms against {:.2} ms with the loop: {:.2}x",
+        per_texel_median * 1e3,
+        baked_median * 1e3,
+        per_texel_median / baked_median
+    );
+    eprintln!(
         "draw order: baked frame with opaque draws in entity order {:.2} ms against {:.2} ms sorted by pipeline and front to back: {:.2}x",
         unsorted_median * 1e3,
         baked_median * 1e3,
@@ -698,6 +714,8 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         "baked_entity_order_ms": stats_ms(&mut tu),
         "entity_order_over_sorted": unsorted_median / baked_median,
         "baked_unculled_ms": stats_ms(&mut tc),
+        "baked_mixed_per_texel_ms": stats_ms(&mut tp),
+        "mixed_per_texel_over_loop": per_texel_median / baked_median,
         "clusters": cluster_stats.map(|c| json!({
             "clusters": c.clusters,
             "live_max": c.live_max,

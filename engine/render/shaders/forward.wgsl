@@ -96,7 +96,7 @@ fn mask_at(uv: vec2<f32>) -> vec4<f32> {
 // The Mixed light of each mask channel at the texel under a lightmap UV
 // (nearest: indices do not filter).
 fn mask_lights_at(uv: vec2<f32>) -> vec4<u32> {
-#ifdef LIGHTS_MIXED
+#ifdef LIGHTS_MIXED_BY_TEXEL
     let size = vec2<i32>(textureDimensions(mask_lights));
     let texel = clamp(vec2<i32>(floor(uv * vec2<f32>(size))), vec2<i32>(0), size - vec2<i32>(1));
     return textureLoad(mask_lights, texel, 0);
@@ -105,13 +105,15 @@ fn mask_lights_at(uv: vec2<f32>) -> vec4<u32> {
 #endif
 }
 
-// The Mixed lights' specular at a lightmapped point: the light each mask
-// channel names at its texel (four at most, not a loop over every Mixed
-// light), under that channel's visibility. Baked lights are in the
-// lightmap and never reach here.
+// The Mixed lights' specular at a lightmapped point, under each one's mask
+// channel. LIGHTS_MIXED_BY_TEXEL: the light each channel names at its texel
+// (four at most, whatever the number of Mixed lights); otherwise a loop
+// over the Mixed lights. Baked lights are in the lightmap and never reach
+// here.
 fn mixed_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: vec4<f32>, ids: vec4<u32>) -> LightTerms {
     var total = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
 #ifdef LIGHTS_MIXED
+#ifdef LIGHTS_MIXED_BY_TEXEL
     for (var c = 0u; c < 4u; c = c + 1u) {
         let id = ids[c];
         let visible = mask[c];
@@ -124,6 +126,20 @@ fn mixed_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: 
             }
         }
     }
+#else
+    // Every Mixed light in turn, skipped where its channel reads 0 (on a
+    // software rasteriser this beats the per-texel lookup: its light loads
+    // are uniform, the per-texel ones are gathers).
+    let mixed_end = loop_bound(lights.dynamic_count + lights.mixed_count);
+    for (var i = lights.dynamic_count; i < mixed_end; i = i + 1u) {
+        let channel = lights.lights[i].mask_channel;
+        let visible = select(select(mask.x, mask.y, channel == 1u), select(mask.z, mask.w, channel == 3u), channel >= 2u);
+        if visible > 0.0 {
+            let t = light_terms(lights.lights[i], p, n, v, shininess);
+            total.specular = total.specular + visible * t.specular;
+        }
+    }
+#endif
 #endif
     return total;
 }

@@ -37,7 +37,7 @@ mod upload;
 
 pub use clusters::ClusterStats;
 pub use context::{GpuContext, GpuError};
-pub use lights::LightCulling;
+pub use lights::{LightCulling, MixedLights};
 pub use pass::{DrawList, OpaqueOrder};
 pub use pipelines::DEPTH_FORMAT;
 pub use renderer::{ObjectQuery, Renderer, prepare_gpu};

@@ -38,6 +38,21 @@ pub enum LightCulling {
     Off,
 }
 
+/// How a lightmapped fragment finds the Mixed lights that reach it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MixedLights {
+    /// A loop over every Mixed light, each skipped where its mask channel
+    /// reads 0 (the default: faster on lavapipe, whose uniform loads in a
+    /// loop are scalar while the per-texel lookups gather; the corridor's
+    /// numbers are in the README).
+    #[default]
+    Loop,
+    /// The four at most a texel's mask channels name (the light indices the
+    /// bake stores beside the mask): the cost no longer grows with the
+    /// number of Mixed lights.
+    PerTexel,
+}
+
 /// Initial size of the cluster buffer, bytes (it grows by doubling).
 const INITIAL_CLUSTER_BYTES: u64 = 64 * 1024;
 
@@ -61,6 +76,8 @@ pub(crate) struct FrameUniforms {
     pub(crate) cluster_stats: Option<crate::clusters::ClusterStats>,
     /// When to cull ranged live lights per cluster.
     pub(crate) culling: LightCulling,
+    /// How lightmapped fragments find their Mixed lights.
+    pub(crate) mixed_lights: MixedLights,
     /// The light kinds the buffer holds: selects the light loop's code.
     pub(crate) features: LightFeatures,
 }
@@ -131,6 +148,7 @@ impl FrameUniforms {
             clusters_for: None,
             cluster_stats: None,
             culling: LightCulling::Auto,
+            mixed_lights: MixedLights::default(),
             features: LightFeatures::default(),
         }
     }
@@ -170,6 +188,7 @@ impl FrameUniforms {
             };
         self.features = LightFeatures {
             clustered: cull,
+            mixed_by_texel: self.mixed_lights == MixedLights::PerTexel,
             ..LightFeatures::of(&gathered.lights, h.mixed_count)
         };
         let Some(view) = view.filter(|_| cull) else {

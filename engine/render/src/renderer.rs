@@ -25,7 +25,7 @@ use phong_core::lightmap::{Lightmapped, Lightmaps};
 use crate::clusters::ClusterStats;
 use crate::context::{GpuContext, GpuError};
 use crate::lightmaps::{CompositePass, Lightmaps as GpuLightmaps, NO_SLOT};
-use crate::lights::{FrameUniforms, LightCulling};
+use crate::lights::{FrameUniforms, LightCulling, MixedLights};
 use crate::meshes::Meshes;
 use crate::objects::{Objects, Stores};
 use crate::pass::{DrawList, ForwardPass, OpaqueOrder, PassInputs};
@@ -150,6 +150,14 @@ impl Renderer {
     /// measurements; a host needs no call.
     pub fn set_light_culling(&mut self, culling: LightCulling) {
         self.frame.culling = culling;
+    }
+
+    /// How lightmapped fragments find their Mixed lights: a loop over them
+    /// ([`MixedLights::Loop`], the default) or the four at most each texel
+    /// names ([`MixedLights::PerTexel`]). Both evaluate the same lights; for
+    /// measuring them, or for a device where the lookup is faster.
+    pub fn set_mixed_lights(&mut self, mode: MixedLights) {
+        self.frame.mixed_lights = mode;
     }
 
     /// What this frame's light clusters hold (`None` when no light is

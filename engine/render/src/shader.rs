@@ -37,8 +37,12 @@ pub struct LightFeatures {
     /// Some point or spot light with a range (`LIGHTS_RANGED`).
     pub ranged: bool,
     /// Some Mixed light with a shadow-mask channel (`LIGHTS_MIXED`):
-    /// lightmapped surfaces sample the mask and loop over them.
+    /// lightmapped surfaces sample the mask and evaluate them.
     pub mixed: bool,
+    /// Mixed lights looked up per texel (`LIGHTS_MIXED_BY_TEXEL`: the mask's
+    /// light indices name the four at most a texel holds) instead of a loop
+    /// over them. Set by the renderer ([`crate::MixedLights`]).
+    pub mixed_by_texel: bool,
     /// The ranged live lights are culled per screen cluster
     /// (`LIGHTS_CLUSTERED`): per-fragment Phong loops over the unranged live
     /// lights and its cluster's list ([`crate::clusters`]). Set by the
@@ -54,6 +58,7 @@ impl LightFeatures {
         spot: true,
         ranged: true,
         mixed: true,
+        mixed_by_texel: true,
         clustered: true,
     };
 
@@ -73,15 +78,16 @@ impl LightFeatures {
         f
     }
 
-    /// Every combination (64).
+    /// Every combination (128).
     pub fn every() -> impl Iterator<Item = Self> {
-        (0u8..64).map(|b| Self {
+        (0u8..128).map(|b| Self {
             directional: b & 1 != 0,
             positional: b & 2 != 0,
             spot: b & 4 != 0,
             ranged: b & 8 != 0,
             mixed: b & 16 != 0,
             clustered: b & 32 != 0,
+            mixed_by_texel: b & 64 != 0,
         })
     }
 
@@ -92,6 +98,7 @@ impl LightFeatures {
             (self.spot, "LIGHTS_SPOT"),
             (self.ranged, "LIGHTS_RANGED"),
             (self.mixed, "LIGHTS_MIXED"),
+            (self.mixed && self.mixed_by_texel, "LIGHTS_MIXED_BY_TEXEL"),
             (self.clustered, "LIGHTS_CLUSTERED"),
         ]
         .into_iter()
@@ -413,7 +420,16 @@ mod tests {
                             mixed,
                             "{key:?}"
                         );
-                        assert_eq!(src.contains("mixed_slots.slots["), mixed, "{key:?}");
+                        assert_eq!(
+                            src.contains("mixed_slots.slots["),
+                            mixed && lights.mixed_by_texel,
+                            "{key:?}"
+                        );
+                        assert_eq!(
+                            src.contains("].mask_channel"),
+                            mixed && !lights.mixed_by_texel,
+                            "{key:?}"
+                        );
                         assert_eq!(src.contains("clusters.data["), lights.clustered, "{key:?}");
                     }
                 }
@@ -444,11 +460,13 @@ mod tests {
             ],
             1,
         );
-        // Clustering is the renderer's choice, never the block's.
+        // Clustering and the Mixed lookup are the renderer's choice, never
+        // the block's.
         assert_eq!(
             f,
             LightFeatures {
                 clustered: false,
+                mixed_by_texel: false,
                 ..LightFeatures::ALL
             }
         );

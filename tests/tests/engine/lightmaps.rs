@@ -1195,15 +1195,33 @@ fn mixed_lights_come_from_the_texels_light_indices() {
         }
     }
     assert!(named.len() >= 3, "texels name {} Mixed lights", named.len());
+    use phong_engine::gpu::{MixedLights, Renderer};
+    s.world
+        .resource_mut::<Renderer>()
+        .set_mixed_lights(MixedLights::PerTexel);
     let gpu = s.gpu_srgb8();
-    let keys = s
-        .world
-        .resource::<phong_engine::gpu::Renderer>()
-        .built_shader_keys();
+    let keys = s.world.resource::<Renderer>().built_shader_keys();
     assert!(
-        keys.iter().any(|k| k.lightmap && k.lights.mixed),
-        "the Mixed permutation was not used: {keys:?}"
+        keys.iter()
+            .any(|k| k.lightmap && k.lights.mixed && k.lights.mixed_by_texel),
+        "the per-texel Mixed permutation was not used: {keys:?}"
     );
     let reference = s.reference();
     assert_matches_per_fragment("lightmap_mixed_texel_lights", &gpu, &reference);
+    // The loop over every Mixed light gives the same frame.
+    s.world
+        .resource_mut::<Renderer>()
+        .set_mixed_lights(MixedLights::Loop);
+    let looped = s.gpu_srgb8();
+    let worst = gpu
+        .iter()
+        .zip(&looped)
+        .map(|(a, b)| a.abs_diff(*b))
+        .max()
+        .unwrap();
+    eprintln!("accuracy mixed per texel against the loop: max {worst}/255");
+    assert!(
+        worst <= 1,
+        "the per-texel lookup differs from the loop by {worst}/255"
+    );
 }
