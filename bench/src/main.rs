@@ -532,24 +532,24 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         .world
         .resource_mut::<Renderer>()
         .set_light_culling(phong_engine::gpu::LightCulling::Off);
-    // 7. Baked, the Mixed lamps looked up per texel (the mask's light
-    // indices) instead of the default loop over them.
-    let (mut per_texel, _) = Frames::new(ctx, scene, args)?;
+    // 7. Baked, a loop over every Mixed lamp instead of the default
+    // per-texel lookup (the mask's light indices).
+    let (mut mixed_loop, _) = Frames::new(ctx, scene, args)?;
     phong_engine::bake::world::bake_world(
-        &mut per_texel.world,
+        &mut mixed_loop.world,
         &settings,
         None,
         &|_, _| {},
         &cancel,
     )?;
-    per_texel
+    mixed_loop
         .world
         .resource_mut::<Renderer>()
-        .set_mixed_lights(phong_engine::gpu::MixedLights::PerTexel);
+        .set_mixed_lights(phong_engine::gpu::MixedLights::Loop);
     // Interleaved frame by frame along the same path, so drift in the
     // machine's speed hits the configurations alike.
     let mut configs = [
-        baked, all, dynamic, all_baked, unsorted, unculled, per_texel,
+        baked, all, dynamic, all_baked, unsorted, unculled, mixed_loop,
     ];
     for c in configs.iter_mut() {
         c.warm_up(ctx)?;
@@ -562,7 +562,7 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         }
     }
     let [mut tb, mut ta, mut td, mut tbb, mut tu, mut tc, mut tp] = times;
-    let per_texel_median = median(&mut tp);
+    let mixed_loop_median = median(&mut tp);
     let unsorted_median = median(&mut tu);
     let unculled_median = median(&mut tc);
     // What a layer weight change costs (a flicker step, a bank switched):
@@ -689,10 +689,10 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         unculled_median / baked_median
     );
     eprintln!(
-        "Mixed lamps: baked frame with the per-texel lookup {:.2} ms against {:.2} ms with the loop: {:.2}x",
-        per_texel_median * 1e3,
+        "Mixed lamps: baked frame with the loop over them {:.2} ms against {:.2} ms with the per-texel lookup: {:.2}x",
+        mixed_loop_median * 1e3,
         baked_median * 1e3,
-        per_texel_median / baked_median
+        mixed_loop_median / baked_median
     );
     eprintln!(
         "draw order: baked frame with opaque draws in entity order {:.2} ms against {:.2} ms sorted by pipeline and front to back: {:.2}x",
@@ -714,8 +714,8 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         "baked_entity_order_ms": stats_ms(&mut tu),
         "entity_order_over_sorted": unsorted_median / baked_median,
         "baked_unculled_ms": stats_ms(&mut tc),
-        "baked_mixed_per_texel_ms": stats_ms(&mut tp),
-        "mixed_per_texel_over_loop": per_texel_median / baked_median,
+        "baked_mixed_loop_ms": stats_ms(&mut tp),
+        "mixed_loop_over_mixed_loop": mixed_loop_median / baked_median,
         "clusters": cluster_stats.map(|c| json!({
             "clusters": c.clusters,
             "live_max": c.live_max,

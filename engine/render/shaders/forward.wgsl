@@ -127,9 +127,8 @@ fn mixed_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: 
         }
     }
 #else
-    // Every Mixed light in turn, skipped where its channel reads 0 (on a
-    // software rasteriser this beats the per-texel lookup: its light loads
-    // are uniform, the per-texel ones are gathers).
+    // Every Mixed light in turn, skipped where its channel reads 0 (its
+    // light loads are uniform; the per-texel ones gather).
     let mixed_end = loop_bound(lights.dynamic_count + lights.mixed_count);
     for (var i = lights.dynamic_count; i < mixed_end; i = i + 1u) {
         let channel = lights.lights[i].mask_channel;

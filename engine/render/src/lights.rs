@@ -41,16 +41,17 @@ pub enum LightCulling {
 /// How a lightmapped fragment finds the Mixed lights that reach it.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum MixedLights {
-    /// A loop over every Mixed light, each skipped where its mask channel
-    /// reads 0 (the default: faster on lavapipe, whose uniform loads in a
-    /// loop are scalar while the per-texel lookups gather; the corridor's
-    /// numbers are in the README).
-    #[default]
-    Loop,
     /// The four at most a texel's mask channels name (the light indices the
-    /// bake stores beside the mask): the cost no longer grows with the
-    /// number of Mixed lights.
+    /// bake stores beside the mask): the cost does not grow with the number
+    /// of Mixed lights. The default: on the corridor (9 Mixed lamps) it
+    /// costs what the loop does on lavapipe (28.07 against 28.14 ms), and
+    /// it bounds the work where lamps are many.
+    #[default]
     PerTexel,
+    /// A loop over every Mixed light, each skipped where its mask channel
+    /// reads 0 (kept to measure against: its light loads are uniform, the
+    /// per-texel ones gather, which a software rasteriser pays for).
+    Loop,
 }
 
 /// Initial size of the cluster buffer, bytes (it grows by doubling).

@@ -152,10 +152,10 @@ impl Renderer {
         self.frame.culling = culling;
     }
 
-    /// How lightmapped fragments find their Mixed lights: a loop over them
-    /// ([`MixedLights::Loop`], the default) or the four at most each texel
-    /// names ([`MixedLights::PerTexel`]). Both evaluate the same lights; for
-    /// measuring them, or for a device where the lookup is faster.
+    /// How lightmapped fragments find their Mixed lights: the four at most
+    /// each texel names ([`MixedLights::PerTexel`], the default) or a loop
+    /// over them ([`MixedLights::Loop`]). Both evaluate the same lights;
+    /// for measuring them. A host needs no call.
     pub fn set_mixed_lights(&mut self, mode: MixedLights) {
         self.frame.mixed_lights = mode;
     }
