@@ -19,7 +19,6 @@
 //! World the plugin was installed into.
 
 use std::sync::Arc;
-use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow, bail};
 use bevy_ecs::entity::Entity;
@@ -362,17 +361,7 @@ impl Fill {
 
     /// One host frame: schedule, record, submit, wait. Seconds.
     pub fn frame(&mut self, ctx: &GpuContext) -> Result<f64> {
-        let start = Instant::now();
-        self.schedule.run(&mut self.world);
-        self.world.resource_mut::<Renderer>().render(
-            &self.target.view,
-            self.target.format,
-            self.size,
-        )?;
-        ctx.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| anyhow!("device poll: {e}"))?;
-        Ok(start.elapsed().as_secs_f64())
+        crate::host_frame(ctx, &mut self.world, &mut self.schedule, &self.target)
     }
 
     /// The last frame as RGBA8.

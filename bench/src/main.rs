@@ -379,7 +379,6 @@ struct Frames {
     world: World,
     schedule: Schedule,
     target: OffscreenTarget,
-    size: (u32, u32),
     camera: Entity,
 }
 
@@ -403,7 +402,6 @@ impl Frames {
                 world,
                 schedule,
                 target,
-                size,
                 camera,
             },
             bake_settings(&loaded),
@@ -415,32 +413,12 @@ impl Frames {
             .world
             .get_mut::<Transform>(self.camera)
             .expect("camera") = camera_at(t);
-        let start = Instant::now();
-        self.schedule.run(&mut self.world);
-        self.world.resource_mut::<Renderer>().render(
-            &self.target.view,
-            self.target.format,
-            self.size,
-        )?;
-        ctx.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| anyhow::anyhow!("device poll: {e}"))?;
-        Ok(start.elapsed().as_secs_f64())
+        host_frame(ctx, &mut self.world, &mut self.schedule, &self.target)
     }
 
     /// A frame in which nothing moves (the camera is left alone).
     fn frame_idle(&mut self, ctx: &GpuContext) -> Result<f64> {
-        let start = Instant::now();
-        self.schedule.run(&mut self.world);
-        self.world.resource_mut::<Renderer>().render(
-            &self.target.view,
-            self.target.format,
-            self.size,
-        )?;
-        ctx.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| anyhow::anyhow!("device poll: {e}"))?;
-        Ok(start.elapsed().as_secs_f64())
+        host_frame(ctx, &mut self.world, &mut self.schedule, &self.target)
     }
 
     fn warm_up(&mut self, ctx: &GpuContext) -> Result<()> {
@@ -449,6 +427,25 @@ impl Frames {
         }
         Ok(())
     }
+}
+
+/// One host frame, timed: the schedule, the engine's pass recorded and
+/// submitted into `target`, the wait for the queue. Seconds.
+fn host_frame(
+    ctx: &GpuContext,
+    world: &mut World,
+    schedule: &mut Schedule,
+    target: &OffscreenTarget,
+) -> Result<f64> {
+    let start = Instant::now();
+    schedule.run(world);
+    world
+        .resource_mut::<Renderer>()
+        .render(&target.view, target.format, target.size)?;
+    ctx.device
+        .poll(wgpu::PollType::wait_indefinitely())
+        .map_err(|e| anyhow::anyhow!("device poll: {e}"))?;
+    Ok(start.elapsed().as_secs_f64())
 }
 
 /// Median and mean of a list of seconds, in milliseconds.
@@ -504,48 +501,22 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         &|_, _| {},
         &cancel,
     )?;
-    // 5. Baked, the opaque draws in entity order (what the renderer did
-    // before sorting them by pipeline and front to back).
-    let (mut unsorted, _) = Frames::new(ctx, scene, args)?;
-    phong_engine::bake::world::bake_world(
-        &mut unsorted.world,
-        &settings,
-        None,
-        &|_, _| {},
-        &cancel,
-    )?;
-    unsorted
-        .world
-        .resource_mut::<Renderer>()
-        .set_opaque_order(phong_engine::gpu::OpaqueOrder::Entity);
-    // 6. Baked, with per-cluster light culling off: every fragment loops
-    // over every ranged live light.
-    let (mut unculled, _) = Frames::new(ctx, scene, args)?;
-    phong_engine::bake::world::bake_world(
-        &mut unculled.world,
-        &settings,
-        None,
-        &|_, _| {},
-        &cancel,
-    )?;
-    unculled
-        .world
-        .resource_mut::<Renderer>()
-        .set_light_culling(phong_engine::gpu::LightCulling::Off);
-    // 7. Baked, a loop over every Mixed lamp instead of the default
-    // per-texel lookup (the mask's light indices).
-    let (mut mixed_loop, _) = Frames::new(ctx, scene, args)?;
-    phong_engine::bake::world::bake_world(
-        &mut mixed_loop.world,
-        &settings,
-        None,
-        &|_, _| {},
-        &cancel,
-    )?;
-    mixed_loop
-        .world
-        .resource_mut::<Renderer>()
-        .set_mixed_lights(phong_engine::gpu::MixedLights::Loop);
+    // A baked configuration with one renderer setting changed.
+    let baked_with = |configure: &dyn Fn(&mut Renderer)| -> Result<Frames> {
+        let (mut f, _) = Frames::new(ctx, scene, args)?;
+        phong_engine::bake::world::bake_world(&mut f.world, &settings, None, &|_, _| {}, &cancel)?;
+        configure(&mut f.world.resource_mut::<Renderer>());
+        Ok(f)
+    };
+    // 5. The opaque draws in entity order (what the renderer did before
+    // sorting them by pipeline and front to back).
+    let unsorted = baked_with(&|r| r.set_opaque_order(phong_engine::gpu::OpaqueOrder::Entity))?;
+    // 6. Per-cluster light culling off: every fragment loops over every
+    // ranged live light.
+    let unculled = baked_with(&|r| r.set_light_culling(phong_engine::gpu::LightCulling::Off))?;
+    // 7. A loop over every Mixed lamp instead of the default per-texel
+    // lookup (the mask's light indices).
+    let mixed_loop = baked_with(&|r| r.set_mixed_lights(phong_engine::gpu::MixedLights::Loop))?;
     // Interleaved frame by frame along the same path, so drift in the
     // machine's speed hits the configurations alike.
     let mut configs = [
