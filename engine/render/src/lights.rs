@@ -79,7 +79,10 @@ pub(crate) struct FrameUniforms {
     pub(crate) culling: LightCulling,
     /// How lightmapped fragments find their Mixed lights.
     pub(crate) mixed_lights: MixedLights,
-    /// The light kinds the buffer holds: selects the light loop's code.
+    /// The light kinds the buffer holds (noted when it is written).
+    block_features: LightFeatures,
+    /// This frame's permutation features: the block's, and the renderer's
+    /// choices (culling, the Mixed lookup). Selects the light loop's code.
     pub(crate) features: LightFeatures,
 }
 
@@ -150,6 +153,7 @@ impl FrameUniforms {
             cluster_stats: None,
             culling: LightCulling::Auto,
             mixed_lights: MixedLights::default(),
+            block_features: LightFeatures::default(),
             features: LightFeatures::default(),
         }
     }
@@ -173,9 +177,11 @@ impl FrameUniforms {
         gathered: &GatheredLights,
         view: Option<&View>,
     ) {
-        if gathered.version != self.light_version {
+        let block_changed = gathered.version != self.light_version;
+        if block_changed {
             up.write_buffer(&ctx.queue, &self.light_buffer, 0, &gathered.bytes());
             self.light_version = gathered.version;
+            self.block_features = LightFeatures::of(&gathered.lights, gathered.header.mixed_count);
         }
         let h = &gathered.header;
         let ranged_live = h.unranged_count..h.dynamic_count;
@@ -190,13 +196,17 @@ impl FrameUniforms {
         self.features = LightFeatures {
             clustered: cull,
             mixed_by_texel: self.mixed_lights == MixedLights::PerTexel,
-            ..LightFeatures::of(&gathered.lights, h.mixed_count)
+            ..self.block_features
         };
         let Some(view) = view.filter(|_| cull) else {
             self.cluster_stats = None;
             self.clusters_for = None;
             return;
         };
+        // Nothing to look at when neither the block nor the view moved.
+        if !block_changed && self.clusters_for.as_ref().is_some_and(|(_, at)| at == view) {
+            return;
+        }
         let mut inputs = vec![ranged_live.start, ranged_live.end];
         for l in gathered
             .lights
