@@ -110,10 +110,16 @@ fn mask_lights_at(uv: vec2<f32>) -> vec4<u32> {
 // (four at most, whatever the number of Mixed lights); otherwise a loop
 // over the Mixed lights. Baked lights are in the lightmap and never reach
 // here.
-fn mixed_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: vec4<f32>, ids: vec4<u32>) -> LightTerms {
+fn mixed_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, uv: vec2<f32>) -> LightTerms {
     var total = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
 #ifdef LIGHTS_MIXED
+    let mask = mask_at(uv);
+    // Most texels see no Mixed light: nothing more to fetch or evaluate.
+    if all(mask == vec4<f32>(0.0)) {
+        return total;
+    }
 #ifdef LIGHTS_MIXED_BY_TEXEL
+    let ids = mask_lights_at(uv);
     for (var c = 0u; c < 4u; c = c + 1u) {
         let id = ids[c];
         let visible = mask[c];
@@ -146,7 +152,7 @@ fn mixed_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, mask: 
 // A lightmapped surface: the live lights in full, then the Mixed lights'
 // specular.
 fn sum_lights_lightmapped(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, uv: vec2<f32>) -> LightTerms {
-    return add_terms(live_lights(p, n, v, shininess), mixed_lights(p, n, v, shininess, mask_at(uv), mask_lights_at(uv)));
+    return add_terms(live_lights(p, n, v, shininess), mixed_lights(p, n, v, shininess, uv));
 }
 #endif
 
@@ -335,7 +341,7 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
 #ifdef LIGHTS_CLUSTERED
     let live = live_lights_clustered(p, n, v, shininess, in.clip.xy, dot(p, view.forward));
 #ifdef LIGHTMAP
-    let mixed = mixed_lights(p, n, v, shininess, mask_at(in.lightmap_uv), mask_lights_at(in.lightmap_uv));
+    let mixed = mixed_lights(p, n, v, shininess, in.lightmap_uv);
     var terms = add_terms(live, mixed);
 #else
     var terms = add_terms(live, static_lights(p, n, v, shininess));
