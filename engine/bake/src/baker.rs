@@ -723,17 +723,17 @@ fn assemble_atlas(
     )
 }
 
-/// Fills empty texels next to filled ones with the mean of their filled
-/// 8-neighbours, `passes` times (gutter dilation, so bilinear filtering at
-/// chart borders never reads an empty texel). Deterministic: each pass reads
-/// only the previous pass.
-fn dilate(
-    values: &[[f32; 3]],
+/// Gutter dilation, `passes` times: each empty texel with filled
+/// 8-neighbours gets `fill(their values)` and counts as filled from the next
+/// pass on. Deterministic: each pass reads only the previous pass.
+fn dilate_by<T: Copy>(
+    values: &[T],
     covered: &[bool],
     w: usize,
     h: usize,
     passes: u32,
-) -> (Vec<[f32; 3]>, Vec<bool>) {
+    fill: impl Fn(&mut dyn Iterator<Item = T>) -> Option<T>,
+) -> (Vec<T>, Vec<bool>) {
     let mut v = values.to_vec();
     let mut f = covered.to_vec();
     for _ in 0..passes {
@@ -743,27 +743,40 @@ fn dilate(
                 if pf[y * w + x] {
                     continue;
                 }
-                let mut sum = Vec3::ZERO;
-                let mut n = 0;
-                for (dx, dy) in NEIGHBOURS {
+                let mut filled = NEIGHBOURS.iter().filter_map(|&(dx, dy)| {
                     let (nx, ny) = (x as i64 + dx, y as i64 + dy);
                     if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
-                        continue;
+                        return None;
                     }
                     let i = ny as usize * w + nx as usize;
-                    if pf[i] {
-                        sum += Vec3::from_array(pv[i]);
-                        n += 1;
-                    }
-                }
-                if n > 0 {
-                    v[y * w + x] = (sum / n as f32).to_array();
+                    pf[i].then(|| pv[i])
+                });
+                if let Some(value) = fill(&mut filled) {
+                    v[y * w + x] = value;
                     f[y * w + x] = true;
                 }
             }
         }
     }
     (v, f)
+}
+
+/// Fills empty texels next to filled ones with the mean of their filled
+/// 8-neighbours (so bilinear filtering at chart borders never reads an
+/// empty texel).
+fn dilate(
+    values: &[[f32; 3]],
+    covered: &[bool],
+    w: usize,
+    h: usize,
+    passes: u32,
+) -> (Vec<[f32; 3]>, Vec<bool>) {
+    dilate_by(values, covered, w, h, passes, |filled| {
+        let (sum, n) = filled.fold((Vec3::ZERO, 0), |(s, n), c| {
+            (s + Vec3::from_array(c), n + 1)
+        });
+        (n > 0).then(|| (sum / n as f32).to_array())
+    })
 }
 
 fn dilate_mask(
@@ -790,8 +803,8 @@ fn dilate_mask(
 }
 
 /// Fills empty texels next to filled ones with the light indices of the
-/// first filled 8-neighbour (indices do not average), `passes` times, as
-/// [`dilate`] fills the values beside them.
+/// first filled 8-neighbour (indices do not average), as [`dilate`] fills
+/// the values beside them.
 fn dilate_ids(
     values: &[[u16; 4]],
     covered: &[bool],
@@ -799,31 +812,7 @@ fn dilate_ids(
     h: usize,
     passes: u32,
 ) -> Vec<[u16; 4]> {
-    let mut v = values.to_vec();
-    let mut f = covered.to_vec();
-    for _ in 0..passes {
-        let (pv, pf) = (v.clone(), f.clone());
-        for y in 0..h {
-            for x in 0..w {
-                if pf[y * w + x] {
-                    continue;
-                }
-                let filled = NEIGHBOURS.iter().find_map(|&(dx, dy)| {
-                    let (nx, ny) = (x as i64 + dx, y as i64 + dy);
-                    if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
-                        return None;
-                    }
-                    let i = ny as usize * w + nx as usize;
-                    pf[i].then(|| pv[i])
-                });
-                if let Some(ids) = filled {
-                    v[y * w + x] = ids;
-                    f[y * w + x] = true;
-                }
-            }
-        }
-    }
-    v
+    dilate_by(values, covered, w, h, passes, |filled| filled.next()).0
 }
 
 const NEIGHBOURS: [(i64, i64); 8] = [
