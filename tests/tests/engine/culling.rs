@@ -10,6 +10,7 @@ use phong_engine::components::*;
 use phong_engine::gpu::{LightCulling, Renderer};
 use phong_engine::view::View;
 use phong_tests::{Scene, build};
+use phong_tools::compare::compare_rgba8;
 
 const W: u32 = 160;
 const H: u32 = 120;
@@ -135,13 +136,10 @@ fn culled_frames_equal_unculled_frames_and_the_reference() {
         .resource_mut::<Renderer>()
         .set_light_culling(LightCulling::Off);
     let unculled = s.gpu_srgb8();
-    let worst = culled
-        .iter()
-        .zip(&unculled)
-        .map(|(a, b)| a.abs_diff(*b))
-        .max()
-        .unwrap();
+    let worst = compare_rgba8((W, H), &unculled, &culled, None).max_abs;
     eprintln!("accuracy culling: culled against unculled frame, max {worst}/255");
+    // The culled loop adds the same lights in the same order, minus exact
+    // zeros: 0/255 is expected, 1/255 allows a different rounding only.
     assert!(worst <= 1, "culling changed a pixel by {worst}/255");
     // The ranged lights light the floor (the test sees them).
     s.world

@@ -62,6 +62,19 @@ fn floor(world: &mut World, size: f32, m: PhongMaterial) -> Entity {
 }
 
 /// Despawns every camera and looks from `eye` at `target` instead.
+/// A 4 m matte floor seen from 2.2 m up and 2.6 m back, no light yet.
+fn floor_scene() -> Scene {
+    let mut s = Scene::new(W, H);
+    build::perspective(
+        &mut s.world,
+        DVec3::new(0.0, 2.2, 2.6),
+        DVec3::new(0.0, 0.0, -0.2),
+        55.0,
+    );
+    floor(&mut s.world, 4.0, build::material(0.8, 0.0, 8.0));
+    s
+}
+
 fn replace_camera(world: &mut World, eye: DVec3, target: DVec3, fov_deg: f64) {
     let cameras: Vec<Entity> = world
         .query_filtered::<Entity, With<Camera>>()
@@ -462,14 +475,7 @@ fn a_uv_seam_leaves_no_visible_step() {
 
 #[test]
 fn switching_a_group_to_zero_removes_exactly_its_light() {
-    let mut s = Scene::new(W, H);
-    build::perspective(
-        &mut s.world,
-        DVec3::new(0.0, 2.2, 2.6),
-        DVec3::new(0.0, 0.0, -0.2),
-        55.0,
-    );
-    floor(&mut s.world, 4.0, build::material(0.8, 0.0, 8.0));
+    let mut s = floor_scene();
     build::point_light(
         &mut s.world,
         DVec3::new(-0.8, 0.6, -0.3),
@@ -895,14 +901,7 @@ fn a_weight_change_writes_the_light_block_and_the_composite_weights_only() {
 /// significant bits, so about 1/1000 at the brightest texels here).
 #[test]
 fn the_composite_equals_the_weighted_sum_of_the_layers() {
-    let mut s = Scene::new(W, H);
-    build::perspective(
-        &mut s.world,
-        DVec3::new(0.0, 2.2, 2.6),
-        DVec3::new(0.0, 0.0, -0.2),
-        55.0,
-    );
-    floor(&mut s.world, 4.0, build::material(0.8, 0.0, 8.0));
+    let mut s = floor_scene();
     for (k, x) in [-0.8, 0.0, 0.8].into_iter().enumerate() {
         let layer = if k == 0 {
             LightLayer::Base
@@ -975,14 +974,7 @@ fn the_composite_equals_the_weighted_sum_of_the_layers() {
 /// surface): the fragment still samples one composite. Same answer.
 #[test]
 fn more_than_four_layers_on_one_object_sample_one_composite_and_match() {
-    let mut s = Scene::new(W, H);
-    build::perspective(
-        &mut s.world,
-        DVec3::new(0.0, 2.2, 2.6),
-        DVec3::new(0.0, 0.0, -0.2),
-        55.0,
-    );
-    floor(&mut s.world, 4.0, build::material(0.8, 0.0, 8.0));
+    let mut s = floor_scene();
     for k in 0..5 {
         let x = -1.2 + 0.6 * k as f64;
         build::point_light(
@@ -1213,13 +1205,10 @@ fn mixed_lights_come_from_the_texels_light_indices() {
         .resource_mut::<Renderer>()
         .set_mixed_lights(MixedLights::Loop);
     let looped = s.gpu_srgb8();
-    let worst = gpu
-        .iter()
-        .zip(&looped)
-        .map(|(a, b)| a.abs_diff(*b))
-        .max()
-        .unwrap();
+    let worst = phong_tools::compare::compare_rgba8((128, 96), &looped, &gpu, None).max_abs;
     eprintln!("accuracy mixed per texel against the loop: max {worst}/255");
+    // Both evaluate the same lights (0/255 measured); 1/255 allows a
+    // different summation order only.
     assert!(
         worst <= 1,
         "the per-texel lookup differs from the loop by {worst}/255"
