@@ -1,4 +1,6 @@
-//! `phong`: the corridor demo (once it exists) and the engine's command line.
+//! `phong`: the corridor demo (no subcommand: a window, or `--headless`
+//! frames; `phong_game::window`, `phong_game::headless`) and the engine's
+//! command line.
 //!
 //! Subcommands are hosts of the engine like any other: they create a wgpu
 //! device, install the engine into their own World and Schedule, and render.
@@ -43,9 +45,41 @@ const EXIT_CANCELLED: u8 = 130;
     version,
     about = "Phong lighting engine: demo and command line"
 )]
+#[command(args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    #[command(flatten)]
+    demo: DemoArgs,
+}
+
+/// The demo (no subcommand): a window, or `--headless` frames.
+#[derive(clap::Args)]
+struct DemoArgs {
+    /// Render the scripted walk to PNG frames instead of opening a window.
+    #[arg(long)]
+    headless: bool,
+    /// Frames to write (headless).
+    #[arg(long, default_value_t = 60, requires = "headless")]
+    frames: u32,
+    /// Output directory of the frames (headless).
+    #[arg(long, default_value = "frames", requires = "headless")]
+    out: PathBuf,
+    /// Frame (headless) or initial window width, pixels.
+    #[arg(long, default_value_t = 1280, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    width: u32,
+    /// Frame (headless) or initial window height, pixels.
+    #[arg(long, default_value_t = 720, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    height: u32,
+    /// The demo's scene file.
+    #[arg(long, default_value = phong_game::demo::DEMO_SCENE)]
+    scene: PathBuf,
+    /// Lightmap cache directory.
+    #[arg(long, value_name = "DIR", default_value = DEFAULT_CACHE)]
+    cache: PathBuf,
+    /// Where the screenshot key writes (window).
+    #[arg(long, default_value = "screenshots")]
+    screenshots: PathBuf,
 }
 
 /// Shading methods on the command line.
@@ -216,6 +250,10 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<NoDisplay>().is_some() => {
+            eprintln!("{e}");
+            ExitCode::from(EXIT_NO_DISPLAY)
+        }
         Err(e) if e.downcast_ref::<Cancelled>().is_some() => {
             eprintln!("{e}");
             ExitCode::from(EXIT_CANCELLED)
@@ -246,16 +284,7 @@ fn error_report(e: &anyhow::Error) -> String {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        None => {
-            println!(
-                "The corridor demo is not built yet. Render a scene headless instead:\n  \
-                 cargo run --release -p phong_game -- render assets/scenes/showcase.ron --out frame.png\n\
-                 Bake the corridor's static lights into lightmaps (cached; `render` bakes on demand):\n  \
-                 cargo run --release -p phong_game -- bake assets/scenes/corridor.ron\n\
-                 Run `phong --help` for every command."
-            );
-            Ok(())
-        }
+        None => demo(&cli.demo),
         Some(Command::Render {
             scene,
             out,
@@ -297,6 +326,55 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::Compare { a, b }) => compare(&a, &b),
         Some(Command::Adapter) => adapter(),
     }
+}
+
+/// The one line a user without a display reads.
+const NO_DISPLAY: &str = "no display (DISPLAY is not set): run the demo headless, writing PNG frames: \
+cargo run --release -p phong_game -- --headless --frames 60 --out frames";
+
+/// Exit status when the window cannot open for want of a display.
+const EXIT_NO_DISPLAY: u8 = 2;
+
+/// No display to open a window on.
+#[derive(Debug)]
+struct NoDisplay;
+
+impl std::fmt::Display for NoDisplay {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(NO_DISPLAY)
+    }
+}
+
+impl std::error::Error for NoDisplay {}
+
+fn demo(args: &DemoArgs) -> Result<()> {
+    let size = (args.width, args.height);
+    if args.headless {
+        let written = phong_game::headless::run(&phong_game::headless::HeadlessOptions {
+            scene: args.scene.clone(),
+            cache: args.cache.clone(),
+            frames: args.frames,
+            out: args.out.clone(),
+            size,
+        })?;
+        println!(
+            "wrote {} frames to {} ({}x{})",
+            written.len(),
+            args.out.display(),
+            size.0,
+            size.1
+        );
+        return Ok(());
+    }
+    if !phong_game::window::display_available() {
+        return Err(NoDisplay.into());
+    }
+    phong_game::window::run(phong_game::window::WindowOptions {
+        scene: args.scene.clone(),
+        cache: args.cache.clone(),
+        size,
+        screenshots: args.screenshots.clone(),
+    })
 }
 
 fn adapter() -> Result<()> {
@@ -833,12 +911,7 @@ fn bake(
 
 /// Writes a PNG atomically (temporary file, then rename).
 fn save(path: &Path, size: (u32, u32), rgba8: Vec<u8>) -> Result<()> {
-    let img = image::RgbaImage::from_raw(size.0, size.1, rgba8).context("pixel buffer size")?;
-    let tmp = path.with_extension("png.tmp");
-    img.save_with_format(&tmp, image::ImageFormat::Png)
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
-    Ok(())
+    phong_game::headless::save_png(path, size, rgba8)
 }
 
 fn compare(a: &Path, b: &Path) -> Result<()> {

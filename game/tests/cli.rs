@@ -426,3 +426,62 @@ fn an_error_chain_prints_each_cause_once_and_outside_uris_need_the_flag() {
     let o = run(&["--allow-outside-folder"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+#[test]
+fn the_demo_without_a_display_says_how_to_run_headless() {
+    let o = phong()
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    assert!(err.contains("--headless --frames"), "{err}");
+}
+
+#[test]
+fn the_headless_demo_walks_the_corridor_into_numbered_frames() {
+    let dir = fresh_dir("headless");
+    let frames = dir.join("frames");
+    let o = phong()
+        .current_dir(&dir)
+        .arg("--headless")
+        .args(["--frames", "3", "--width", "96", "--height", "64", "--out"])
+        .arg(&frames)
+        .arg("--scene")
+        .arg(scene("corridor.ron"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let images: Vec<image::RgbaImage> = (0..3)
+        .map(|k| {
+            image::open(frames.join(format!("frame-{k:04}.png")))
+                .unwrap()
+                .to_rgba8()
+        })
+        .collect();
+    for (k, img) in images.iter().enumerate() {
+        assert_eq!(img.dimensions(), (96, 64));
+        let lit = img
+            .pixels()
+            .filter(|p| p.0[..3].iter().any(|&c| c > 40))
+            .count();
+        assert!(lit > 96 * 64 / 4, "frame {k}: only {lit} lit pixels");
+    }
+    // The camera walks: frames along the path differ.
+    assert_ne!(images[0], images[1]);
+    assert_ne!(images[1], images[2]);
+    // The bake is cached beside the run: a second run loads it.
+    let o = phong()
+        .current_dir(&dir)
+        .arg("--headless")
+        .args(["--frames", "1", "--width", "32", "--height", "32", "--out"])
+        .arg(&frames)
+        .arg("--scene")
+        .arg(scene("corridor.ron"))
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("lightmaps: from the cache"));
+}

@@ -1,0 +1,568 @@
+//! The corridor demo as a host of the engine: a scene file spawned into the
+//! host's World, the player ([`crate::walk`]) driving the active camera,
+//! the flashlight following the view, patrol lights moving, and the
+//! toggles a player uses (shading method, baked against every light live,
+//! flashlight, lamp bank).
+//!
+//! Data comes from the scene file (geometry, materials, lights, layers) and
+//! from the lightmap cache, or from a bake that runs on a worker thread
+//! while the corridor is lit live; each frame's input comes from the window
+//! ([`crate::window`]) or from the scripted walk of `--headless`
+//! ([`Autopilot`]). Data goes into the World's components and resources
+//! (camera and light transforms, `Light::enabled`, `LightLayers`,
+//! `RenderSettings::shading_override`, the bake's `Lightmaps`); the engine's
+//! systems and `Renderer::record` turn them into the frame in the host's
+//! encoder. The demo uses only the engine's public API.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::thread::JoinHandle;
+
+use anyhow::{Context, Result, anyhow};
+use bevy_ecs::name::Name;
+use bevy_ecs::prelude::{Entity, With, World};
+use bevy_ecs::schedule::Schedule;
+use bevy_ecs::system::RunSystemOnce;
+use glam::{DVec2, DVec3};
+use phong_engine::bake::BakeSettings;
+use phong_engine::bake::baker::BakeError;
+use phong_engine::bake::cache::BakeCache;
+use phong_engine::bake::world::{CollectedScene, apply, collect};
+use phong_engine::components::{
+    Camera, GlobalTransform, Light, Mesh, Mobility, RenderSettings, ShadingMethod, StaticGeometry,
+    Transform,
+};
+use phong_engine::gpu::{GpuContext, Renderer};
+use phong_engine::lightmap::{BakeOutput, LayerWeight, LightClock, LightLayers, Lightmapped};
+use phong_engine::plugin::PhongPlugin;
+
+use crate::walk::{Body, Player, WalkInput, WalkSettings, Walls};
+
+/// The demo's scene file, relative to the repository root: the generated
+/// corridor (the benchmark scene, read as it is) until the demo's own level
+/// lands beside it.
+pub const DEMO_SCENE: &str = "assets/scenes/corridor.ron";
+
+/// The lamp bank the bank key switches.
+pub const BANK: &str = "hall_a";
+
+/// A patrol light's back-and-forth path.
+#[derive(Clone, Copy, Debug)]
+struct Patrol {
+    entity: Entity,
+    from: DVec3,
+    to: DVec3,
+    /// Seconds for one way.
+    seconds: f64,
+}
+
+/// Where the lightmaps stand.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BakeStatus {
+    /// No static geometry: nothing to bake.
+    None,
+    /// Baking on a worker thread: texels done and total; every light is
+    /// live until the bake lands.
+    Baking {
+        /// Texels done.
+        done: u64,
+        /// Texels in all.
+        total: u64,
+    },
+    /// Applied (from the cache or a bake of this run).
+    Ready {
+        /// Loaded from the cache.
+        from_cache: bool,
+    },
+    /// The bake failed; every light stays live.
+    Failed,
+}
+
+/// A bake running on a worker thread.
+struct PendingBake {
+    progress: Arc<(AtomicU64, AtomicU64)>,
+    cancel: Arc<AtomicBool>,
+    thread: Option<JoinHandle<(CollectedScene, Result<BakeOutput, BakeError>)>>,
+}
+
+/// The demo: World, Schedule, player and toggles.
+pub struct Demo {
+    /// The host's World (the engine installed, the scene spawned).
+    pub world: World,
+    /// The host's Schedule (the engine's systems).
+    pub schedule: Schedule,
+    /// The player.
+    pub player: Player,
+    /// The player's body.
+    pub body: Body,
+    /// Walking speeds.
+    pub walk: WalkSettings,
+    /// The level's walls (from its static geometry).
+    pub walls: Walls,
+    camera: Entity,
+    flashlight: Option<Entity>,
+    patrols: Vec<Patrol>,
+    /// Seconds since the start (drives patrols and flicker).
+    seconds: f64,
+    /// The applied bake, kept to switch baked lighting back on.
+    baked: Option<(CollectedScene, Arc<BakeOutput>)>,
+    baked_on: bool,
+    pending: Option<PendingBake>,
+    status: BakeStatus,
+    cache: BakeCache,
+    /// The scene file.
+    pub scene: PathBuf,
+}
+
+/// The player's start: the active camera's position and heading.
+fn player_at_camera(world: &mut World, body: &Body) -> Option<(Entity, Player)> {
+    let mut q = world.query::<(Entity, &Camera, &GlobalTransform)>();
+    let (e, _, g) = q.iter(world).find(|(_, c, _)| c.active)?;
+    let eye = g.translation();
+    let forward = g.0.transform_vector3(DVec3::NEG_Z);
+    let yaw = (-forward.x).atan2(-forward.z);
+    let feet = eye - DVec3::Y * body.eye_height;
+    Some((e, Player::new(feet, yaw)))
+}
+
+/// The triangles of every mesh in the World, world space: the level the
+/// player collides with (static geometry and the props present when the
+/// demo starts).
+pub fn level_triangles(world: &mut World) -> Vec<[DVec3; 3]> {
+    let mut q = world.query::<(&Mesh, &GlobalTransform)>();
+    let mut out = Vec::new();
+    for (mesh, g) in q.iter(world) {
+        let m = &mesh.0;
+        let p = |i: u32| {
+            g.0.transform_point3(glam::Vec3::from_array(m.positions[i as usize]).as_dvec3())
+        };
+        for t in m.indices.chunks_exact(3) {
+            out.push([p(t[0]), p(t[1]), p(t[2])]);
+        }
+    }
+    out
+}
+
+fn named(world: &mut World, name: &str) -> Option<Entity> {
+    let mut q = world.query::<(Entity, &Name)>();
+    q.iter(world)
+        .find(|(_, n)| n.as_str() == name)
+        .map(|(e, _)| e)
+}
+
+impl Demo {
+    /// Loads `scene`, installs the engine on `ctx` for targets of
+    /// `format`, finds the camera, flashlight and patrol lights, builds the
+    /// walls, and loads the lightmaps from `cache` or starts baking them
+    /// on a worker thread (every light live until the bake lands).
+    pub fn new(
+        ctx: &GpuContext,
+        format: wgpu::TextureFormat,
+        scene: &Path,
+        cache: &Path,
+        size: (u32, u32),
+    ) -> Result<Self> {
+        let loaded = phong_engine::scene::load_scene(scene)?;
+        let mut world = World::new();
+        let mut schedule = Schedule::default();
+        PhongPlugin::new(ctx.clone(), format).build(&mut world, &mut schedule)?;
+        loaded.spawn(&mut world);
+        {
+            let mut s = world.resource_mut::<RenderSettings>();
+            (s.width, s.height) = size;
+        }
+        world
+            .run_system_once(phong_engine::transform::propagate_transforms)
+            .map_err(|e| anyhow!("propagating transforms: {e}"))?;
+        let body = Body::default();
+        let (camera, player) = player_at_camera(&mut world, &body)
+            .with_context(|| format!("{}: no active camera", scene.display()))?;
+        let walls = Walls::from_triangles(&level_triangles(&mut world), 0.0, &body);
+        let flashlight = named(&mut world, "flashlight");
+        let mut patrols = Vec::new();
+        for (name, to) in [
+            ("patrol_red", DVec3::new(0.0, 1.2, -4.0)),
+            ("patrol_blue", DVec3::new(10.0, 1.2, -8.0)),
+        ] {
+            if let Some(e) = named(&mut world, name) {
+                let from = world.get::<Transform>(e).map_or(to, |t| t.translation);
+                patrols.push(Patrol {
+                    entity: e,
+                    from,
+                    to,
+                    seconds: 6.0,
+                });
+            }
+        }
+        let mut demo = Self {
+            world,
+            schedule,
+            player,
+            body,
+            walk: WalkSettings::default(),
+            walls,
+            camera,
+            flashlight,
+            patrols,
+            seconds: 0.0,
+            baked: None,
+            baked_on: true,
+            pending: None,
+            status: BakeStatus::None,
+            cache: BakeCache::new(cache),
+            scene: scene.to_path_buf(),
+        };
+        demo.start_bake(&loaded.bake)?;
+        demo.place();
+        Ok(demo)
+    }
+
+    /// Loads the bake from the cache, or starts baking it on a worker
+    /// thread.
+    fn start_bake(&mut self, settings: &BakeSettings) -> Result<()> {
+        let any_static = self
+            .world
+            .query_filtered::<(), With<StaticGeometry>>()
+            .iter(&self.world)
+            .next()
+            .is_some();
+        if !any_static {
+            self.status = BakeStatus::None;
+            return Ok(());
+        }
+        let collected = collect(&mut self.world, settings);
+        if let Some(output) = self.cache.load(&collected.scene.key)? {
+            let output = Arc::new(output);
+            apply(&mut self.world, &collected, output.clone());
+            self.baked = Some((collected, output));
+            self.status = BakeStatus::Ready { from_cache: true };
+            return Ok(());
+        }
+        let progress = Arc::new((AtomicU64::new(0), AtomicU64::new(0)));
+        let cancel = Arc::new(AtomicBool::new(false));
+        let (p, c, s) = (progress.clone(), cancel.clone(), settings.clone());
+        let thread = std::thread::Builder::new()
+            .name("bake".into())
+            .spawn(move || {
+                let report = |done: u64, total: u64| {
+                    p.0.fetch_max(done, Ordering::Relaxed);
+                    p.1.store(total, Ordering::Relaxed);
+                };
+                let out = phong_engine::bake::baker::bake(&collected.scene, &s, &report, &c);
+                (collected, out)
+            })
+            .context("starting the bake thread")?;
+        self.pending = Some(PendingBake {
+            progress,
+            cancel,
+            thread: Some(thread),
+        });
+        self.status = BakeStatus::Baking { done: 0, total: 0 };
+        Ok(())
+    }
+
+    /// Applies a finished bake (stored in the cache first).
+    fn poll_bake(&mut self) {
+        let Some(pending) = &mut self.pending else {
+            return;
+        };
+        let done = pending.thread.as_ref().is_some_and(|t| t.is_finished());
+        if !done {
+            self.status = BakeStatus::Baking {
+                done: pending.progress.0.load(Ordering::Relaxed),
+                total: pending.progress.1.load(Ordering::Relaxed),
+            };
+            return;
+        }
+        let thread = pending.thread.take().expect("checked above");
+        self.pending = None;
+        match thread.join() {
+            Ok((collected, Ok(output))) => {
+                if let Err(e) = self.cache.store(&output) {
+                    log::warn!("the bake could not be cached: {e}");
+                }
+                let output = Arc::new(output);
+                if self.baked_on {
+                    apply(&mut self.world, &collected, output.clone());
+                }
+                self.baked = Some((collected, output));
+                self.status = BakeStatus::Ready { from_cache: false };
+            }
+            Ok((_, Err(e))) => {
+                log::error!("the bake failed: {e}");
+                self.status = BakeStatus::Failed;
+            }
+            Err(_) => {
+                log::error!("the bake thread panicked");
+                self.status = BakeStatus::Failed;
+            }
+        }
+    }
+
+    /// Waits for a running bake (headless runs and tests).
+    pub fn finish_bake(&mut self) {
+        if let Some(t) = self.pending.as_ref().and_then(|p| p.thread.as_ref()) {
+            while !t.is_finished() {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+        }
+        self.poll_bake();
+    }
+
+    /// The lightmaps' state.
+    pub fn bake_status(&self) -> BakeStatus {
+        self.status
+    }
+
+    /// The camera, flashlight and patrol lights placed for the current
+    /// player and time.
+    fn place(&mut self) {
+        let eye = self.player.eye(&self.body);
+        *self
+            .world
+            .get_mut::<Transform>(self.camera)
+            .expect("the camera entity") = eye;
+        if let Some(f) = self.flashlight
+            && let Some(mut t) = self.world.get_mut::<Transform>(f)
+        {
+            // Held at the right hip, pointing where the player looks.
+            let right = eye.rotation * DVec3::X;
+            t.translation = eye.translation + right * 0.2 - DVec3::Y * 0.25;
+            t.rotation = eye.rotation;
+        }
+        for p in &self.patrols {
+            let phase = (self.seconds / p.seconds).rem_euclid(2.0);
+            let s = if phase < 1.0 { phase } else { 2.0 - phase };
+            if let Some(mut t) = self.world.get_mut::<Transform>(p.entity) {
+                t.translation = p.from.lerp(p.to, s);
+            }
+        }
+        match self.world.get_resource_mut::<LightClock>() {
+            Some(mut c) => c.seconds = self.seconds,
+            None => {
+                self.world.insert_resource(LightClock {
+                    seconds: self.seconds,
+                });
+            }
+        }
+    }
+
+    /// One frame of simulation: the player steps, lights follow, the
+    /// engine's schedule runs (its uploads included). `seconds` is the
+    /// frame's duration.
+    pub fn update(&mut self, input: &WalkInput, seconds: f64) {
+        self.poll_bake();
+        self.player
+            .step(input, seconds, &self.walls, &self.body, &self.walk);
+        if seconds.is_finite() && seconds > 0.0 {
+            self.seconds += seconds.min(self.walk.max_frame_seconds);
+        }
+        self.place();
+        self.schedule.run(&mut self.world);
+    }
+
+    /// Puts the player at `player` and the clock at `seconds` (a scripted
+    /// path's pose); the next `update` places camera and lights there.
+    pub fn pose(&mut self, player: Player, seconds: f64) {
+        self.player = player;
+        if seconds.is_finite() {
+            self.seconds = seconds.max(0.0);
+        }
+    }
+
+    /// Records the frame into the host's encoder and target.
+    pub fn record(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        target: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+        size: (u32, u32),
+    ) -> Result<()> {
+        {
+            let mut s = self.world.resource_mut::<RenderSettings>();
+            if (s.width, s.height) != size {
+                (s.width, s.height) = size;
+            }
+        }
+        self.world
+            .resource_mut::<Renderer>()
+            .record(encoder, target, format, size)?;
+        Ok(())
+    }
+
+    /// The shading method every object uses now.
+    pub fn method(&self) -> ShadingMethod {
+        let s = self.world.resource::<RenderSettings>();
+        s.shading_override.unwrap_or(s.shading)
+    }
+
+    /// Flat -> Gouraud -> Phong -> Flat.
+    pub fn cycle_method(&mut self) -> ShadingMethod {
+        let next = match self.method() {
+            ShadingMethod::Flat => ShadingMethod::Gouraud,
+            ShadingMethod::Gouraud => ShadingMethod::Phong,
+            ShadingMethod::Phong => ShadingMethod::Flat,
+        };
+        self.world.resource_mut::<RenderSettings>().shading_override = Some(next);
+        next
+    }
+
+    /// Whether baked lighting is on (when a bake exists).
+    pub fn baked_lighting(&self) -> bool {
+        self.baked_on
+    }
+
+    /// Baked lighting on (static lights from the lightmaps) or off (every
+    /// light per fragment).
+    pub fn set_baked_lighting(&mut self, on: bool) {
+        self.baked_on = on;
+        match (&self.baked, on) {
+            (Some((collected, output)), true) => {
+                apply(&mut self.world, collected, output.clone());
+            }
+            (Some(_), false) => {
+                let objects: Vec<Entity> = self
+                    .world
+                    .query_filtered::<Entity, With<Lightmapped>>()
+                    .iter(&self.world)
+                    .collect();
+                for e in objects {
+                    self.world.entity_mut(e).remove::<Lightmapped>();
+                }
+                self.world
+                    .remove_resource::<phong_engine::lightmap::Lightmaps>();
+            }
+            (None, _) => {}
+        }
+    }
+
+    /// Whether the flashlight is on (false without one).
+    pub fn flashlight(&self) -> bool {
+        self.flashlight
+            .and_then(|f| self.world.get::<Light>(f))
+            .is_some_and(|l| l.enabled)
+    }
+
+    /// Switches the flashlight.
+    pub fn set_flashlight(&mut self, on: bool) {
+        if let Some(mut l) = self.flashlight.and_then(|f| self.world.get_mut::<Light>(f)) {
+            l.enabled = on;
+        }
+    }
+
+    /// Whether the lamp bank ([`BANK`]) is on.
+    pub fn bank(&self) -> bool {
+        self.world
+            .resource::<LightLayers>()
+            .groups
+            .get(BANK)
+            .is_none_or(|w| *w != LayerWeight::Off)
+    }
+
+    /// Switches the lamp bank (a layer weight: no rebake, no per-fragment
+    /// cost).
+    pub fn set_bank(&mut self, on: bool) {
+        let w = if on {
+            LayerWeight::On
+        } else {
+            LayerWeight::Off
+        };
+        self.world
+            .resource_mut::<LightLayers>()
+            .groups
+            .insert(BANK.to_string(), w);
+    }
+
+    /// Lights by kind: static, and of those Mixed, and dynamic (enabled).
+    pub fn light_counts(&mut self) -> (usize, usize, usize) {
+        let mut q = self.world.query::<&Light>();
+        let (mut s, mut m, mut d) = (0, 0, 0);
+        for l in q.iter(&self.world).filter(|l| l.enabled) {
+            match &l.mobility {
+                Mobility::Static { mode, .. } => {
+                    s += 1;
+                    if *mode == phong_engine::components::BakeMode::Mixed {
+                        m += 1;
+                    }
+                }
+                Mobility::Dynamic => d += 1,
+            }
+        }
+        (s, m, d)
+    }
+}
+
+impl Drop for Demo {
+    fn drop(&mut self) {
+        if let Some(p) = &mut self.pending {
+            p.cancel.store(true, Ordering::Relaxed);
+            if let Some(t) = p.thread.take() {
+                let _ = t.join();
+            }
+        }
+    }
+}
+
+/// Walks the player through waypoints (x, z): turns towards the next one
+/// and walks, through the same collision as a player; the headless mode's
+/// scripted camera path.
+#[derive(Clone, Debug)]
+pub struct Autopilot {
+    waypoints: Vec<DVec2>,
+    next: usize,
+}
+
+/// The demo corridor's walk: from the entrance up the first hall, round
+/// the corner, down the last hall (x, z, metres).
+pub const CORRIDOR_WALK: [[f64; 2]; 6] = [
+    [0.0, -1.0],
+    [0.0, -18.5],
+    [1.5, -20.0],
+    [8.5, -20.0],
+    [10.0, -18.5],
+    [10.0, -6.5],
+];
+
+impl Autopilot {
+    /// A walk through `waypoints` (x, z).
+    pub fn new(waypoints: &[[f64; 2]]) -> Self {
+        Self {
+            waypoints: waypoints.iter().map(|w| DVec2::from_array(*w)).collect(),
+            next: 0,
+        }
+    }
+
+    /// Whether the last waypoint is reached.
+    pub fn done(&self) -> bool {
+        self.next >= self.waypoints.len()
+    }
+
+    /// This frame's input for `player`: heading turned towards the next
+    /// waypoint (at most `turn` radians per second), walking forward.
+    pub fn input(&mut self, player: &mut Player, seconds: f64, turn: f64) -> WalkInput {
+        let here = DVec2::new(player.position.x, player.position.z);
+        while let Some(w) = self.waypoints.get(self.next) {
+            if here.distance(*w) < 0.3 {
+                self.next += 1;
+            } else {
+                break;
+            }
+        }
+        let Some(w) = self.waypoints.get(self.next) else {
+            return WalkInput::default();
+        };
+        let to = *w - here;
+        let want = (-to.x).atan2(-to.y);
+        let mut d = (want - player.yaw).rem_euclid(std::f64::consts::TAU);
+        if d > std::f64::consts::PI {
+            d -= std::f64::consts::TAU;
+        }
+        let max = turn * seconds;
+        player.yaw += d.clamp(-max, max);
+        WalkInput {
+            forward: if d.abs() < 0.6 { 1.0 } else { 0.2 },
+            ..Default::default()
+        }
+    }
+}
