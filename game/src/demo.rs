@@ -163,7 +163,22 @@ impl Demo {
         cache: &Path,
         size: (u32, u32),
     ) -> Result<Self> {
+        Self::new_with(ctx, format, scene, cache, size, |_, _| {})
+    }
+
+    /// [`Demo::new`] with `edit` run on the spawned World and the scene's
+    /// bake settings before anything is baked (tests: a lower lightmap
+    /// density, lamps removed, visibility forced to 1).
+    pub fn new_with(
+        ctx: &GpuContext,
+        format: wgpu::TextureFormat,
+        scene: &Path,
+        cache: &Path,
+        size: (u32, u32),
+        edit: impl FnOnce(&mut World, &mut BakeSettings),
+    ) -> Result<Self> {
         let loaded = phong_engine::scene::load_scene(scene)?;
+        let mut bake = loaded.bake.clone();
         let mut world = World::new();
         let mut schedule = Schedule::default();
         PhongPlugin::new(ctx.clone(), format).build(&mut world, &mut schedule)?;
@@ -172,6 +187,7 @@ impl Demo {
             let mut s = world.resource_mut::<RenderSettings>();
             (s.width, s.height) = size;
         }
+        edit(&mut world, &mut bake);
         world
             .run_system_once(phong_engine::transform::propagate_transforms)
             .map_err(|e| anyhow!("propagating transforms: {e}"))?;
@@ -213,7 +229,7 @@ impl Demo {
             cache: BakeCache::new(cache),
             scene: scene.to_path_buf(),
         };
-        demo.start_bake(&loaded.bake)?;
+        demo.start_bake(&bake)?;
         demo.place();
         Ok(demo)
     }
@@ -371,7 +387,8 @@ impl Demo {
         }
     }
 
-    /// Records the frame into the host's encoder and target.
+    /// Records the frame into the host's encoder and target (of `size`;
+    /// a new size is prepared first).
     pub fn record(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
@@ -379,11 +396,13 @@ impl Demo {
         format: wgpu::TextureFormat,
         size: (u32, u32),
     ) -> Result<()> {
-        {
+        // A target of a new size (a resized window): the view and the
+        // draw list are prepared again for it before recording.
+        let settings = *self.world.resource::<RenderSettings>();
+        if (settings.width, settings.height) != size {
             let mut s = self.world.resource_mut::<RenderSettings>();
-            if (s.width, s.height) != size {
-                (s.width, s.height) = size;
-            }
+            (s.width, s.height) = size;
+            self.schedule.run(&mut self.world);
         }
         self.world
             .resource_mut::<Renderer>()

@@ -1,6 +1,7 @@
 //! The demo without a window: the scripted walk rendered to numbered PNG
-//! frames (`phong --headless`), and the screenshot capture the window's key
-//! uses.
+//! frames (`phong --headless`), an input script replayed as the window
+//! would (`--headless --input-script`), and the offscreen capture a window
+//! without a copyable surface uses for its screenshots.
 //!
 //! Data comes from the [`Demo`] (its World after an `update`); frames go
 //! through an offscreen target of the host's device to PNG files, each
@@ -11,6 +12,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use phong_engine::gpu::{GpuContext, OffscreenTarget};
 
+use crate::controls::{Action, SCRIPT_FRAME_SECONDS, Script};
 use crate::demo::{Autopilot, BakeStatus, CORRIDOR_WALK, Demo};
 use crate::walk::{Player, WalkInput};
 
@@ -87,6 +89,64 @@ pub fn run(options: &HeadlessOptions) -> Result<Vec<PathBuf>> {
     if options.frames == 0 {
         bail!("--frames must be at least 1");
     }
+    let (ctx, mut demo) = start(options)?;
+    std::fs::create_dir_all(&options.out)
+        .with_context(|| format!("creating {}", options.out.display()))?;
+    let walk = scripted_walk(&demo);
+    let mut written = Vec::new();
+    for k in 0..options.frames {
+        let i = if options.frames == 1 {
+            0
+        } else {
+            (k as usize * (walk.len() - 1)) / (options.frames as usize - 1)
+        };
+        let (player, seconds) = walk[i];
+        demo.pose(player, seconds);
+        let path = options.out.join(format!("frame-{k:04}.png"));
+        capture(&ctx, &mut demo, options.size, &path)?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+/// `phong --headless --input-script`: the script replayed frame by frame as
+/// the window replays it (same fixed frame time, same order of toggles and
+/// updates); each screenshot press writes `DIR/screenshot-001.png`, ...
+pub fn run_script(options: &HeadlessOptions, mut script: Script) -> Result<Vec<PathBuf>> {
+    let (ctx, mut demo) = start(options)?;
+    std::fs::create_dir_all(&options.out)
+        .with_context(|| format!("creating {}", options.out.display()))?;
+    let mut written = Vec::new();
+    for frame in 0..=script.last_frame() {
+        let (input, presses) = script.frame(frame);
+        let mut shot = false;
+        let mut quit = false;
+        for a in presses {
+            match a {
+                Action::Screenshot => shot = true,
+                Action::Quit => quit = true,
+                a => {
+                    a.apply(&mut demo);
+                }
+            }
+        }
+        demo.update(&input, SCRIPT_FRAME_SECONDS);
+        if shot {
+            let path = options
+                .out
+                .join(format!("screenshot-{:03}.png", written.len() + 1));
+            capture(&ctx, &mut demo, options.size, &path)?;
+            written.push(path);
+        }
+        if quit {
+            break;
+        }
+    }
+    Ok(written)
+}
+
+/// A headless device and the demo on it, its bake finished.
+fn start(options: &HeadlessOptions) -> Result<(GpuContext, Demo)> {
     let ctx = GpuContext::headless()?;
     eprintln!("headless on {}", ctx.describe());
     let format = wgpu::TextureFormat::Rgba8UnormSrgb;
@@ -107,21 +167,5 @@ pub fn run(options: &HeadlessOptions) -> Result<Vec<PathBuf>> {
         BakeStatus::Failed => eprintln!("lightmaps: the bake failed; every light live"),
         _ => {}
     }
-    std::fs::create_dir_all(&options.out)
-        .with_context(|| format!("creating {}", options.out.display()))?;
-    let walk = scripted_walk(&demo);
-    let mut written = Vec::new();
-    for k in 0..options.frames {
-        let i = if options.frames == 1 {
-            0
-        } else {
-            (k as usize * (walk.len() - 1)) / (options.frames as usize - 1)
-        };
-        let (player, seconds) = walk[i];
-        demo.pose(player, seconds);
-        let path = options.out.join(format!("frame-{k:04}.png"));
-        capture(&ctx, &mut demo, options.size, &path)?;
-        written.push(path);
-    }
-    Ok(written)
+    Ok((ctx, demo))
 }

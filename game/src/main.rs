@@ -60,7 +60,12 @@ struct DemoArgs {
     #[arg(long)]
     headless: bool,
     /// Frames to write (headless).
-    #[arg(long, default_value_t = 60, requires = "headless")]
+    #[arg(
+        long,
+        default_value_t = 60,
+        requires = "headless",
+        conflicts_with = "input_script"
+    )]
     frames: u32,
     /// Output directory of the frames (headless).
     #[arg(long, default_value = "frames", requires = "headless")]
@@ -80,6 +85,12 @@ struct DemoArgs {
     /// Where the screenshot key writes (window).
     #[arg(long, default_value = "screenshots")]
     screenshots: PathBuf,
+    /// Replay an input script (`FRAME down|up KEY`, `FRAME look DX DY`,
+    /// `FRAME press KEY` lines) at a fixed 60 frames per simulated second:
+    /// in the window, or with `--headless` (its screenshots written to
+    /// `--out`).
+    #[arg(long, value_name = "FILE")]
+    input_script: Option<PathBuf>,
 }
 
 /// Shading methods on the command line.
@@ -349,6 +360,28 @@ impl std::error::Error for NoDisplay {}
 
 fn demo(args: &DemoArgs) -> Result<()> {
     let size = (args.width, args.height);
+    let script = match &args.input_script {
+        Some(path) => Some(phong_game::controls::Script::load(path)?),
+        None => None,
+    };
+    if args.headless
+        && let Some(script) = script
+    {
+        let written = phong_game::headless::run_script(
+            &phong_game::headless::HeadlessOptions {
+                scene: args.scene.clone(),
+                cache: args.cache.clone(),
+                frames: 1,
+                out: args.out.clone(),
+                size,
+            },
+            script,
+        )?;
+        for p in &written {
+            println!("screenshot: {}", p.display());
+        }
+        return Ok(());
+    }
     if args.headless {
         let written = phong_game::headless::run(&phong_game::headless::HeadlessOptions {
             scene: args.scene.clone(),
@@ -374,6 +407,7 @@ fn demo(args: &DemoArgs) -> Result<()> {
         cache: args.cache.clone(),
         size,
         screenshots: args.screenshots.clone(),
+        script,
     })
 }
 

@@ -8,7 +8,7 @@
 //! shows frame time, shading method, lights and the bake's progress.
 
 use std::collections::HashSet;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -22,8 +22,8 @@ use winit::event_loop::{ActiveEventLoop, EventLoop};
 use winit::keyboard::{KeyCode, PhysicalKey};
 use winit::window::{CursorGrabMode, Window, WindowId};
 
+use crate::controls::{Action, Held, Move, SCRIPT_FRAME_SECONDS, Script};
 use crate::demo::{BakeStatus, Demo};
-use crate::walk::WalkInput;
 
 /// How to start the window.
 #[derive(Clone, Debug)]
@@ -36,6 +36,9 @@ pub struct WindowOptions {
     pub size: (u32, u32),
     /// Where screenshots go.
     pub screenshots: PathBuf,
+    /// An input script replayed frame by frame (fixed frame time, the bake
+    /// awaited before the first frame), for tests and recordings.
+    pub script: Option<Script>,
 }
 
 /// The controls, as the README lists them.
@@ -53,6 +56,23 @@ struct Gpu {
     surface: wgpu::Surface<'static>,
     config: wgpu::SurfaceConfiguration,
     ctx: GpuContext,
+}
+
+impl Gpu {
+    /// Configures the surface for `config`; an error (a window already
+    /// destroyed, a surface the adapter can no longer present to) comes
+    /// back instead of reaching wgpu's fatal default handler.
+    fn configure(&self) -> Result<()> {
+        let scope = self
+            .ctx
+            .device
+            .push_error_scope(wgpu::ErrorFilter::Validation);
+        self.surface.configure(&self.ctx.device, &self.config);
+        match pollster::block_on(scope.pop()) {
+            None => Ok(()),
+            Some(e) => Err(anyhow!("the window's surface cannot be configured: {e}")),
+        }
+    }
 }
 
 fn gpu(el: &ActiveEventLoop, size: (u32, u32)) -> Result<Gpu> {
@@ -89,6 +109,14 @@ fn gpu(el: &ActiveEventLoop, size: (u32, u32)) -> Result<Gpu> {
         .context("the surface supports no configuration with this adapter")?;
     config.format = config.format.add_srgb_suffix(); // the engine writes linear light
     config.present_mode = wgpu::PresentMode::AutoVsync;
+    // Screenshots copy the presented frame itself when the surface allows.
+    if surface
+        .get_capabilities(&adapter)
+        .usages
+        .contains(wgpu::TextureUsages::COPY_SRC)
+    {
+        config.usage |= wgpu::TextureUsages::COPY_SRC;
+    }
     (config.width, config.height) = (inner.width, inner.height);
     let ctx = GpuContext::new(device, queue, adapter.get_info());
     Ok(Gpu {
@@ -104,7 +132,14 @@ struct App {
     gpu: Option<Gpu>,
     demo: Option<Demo>,
     keys: HashSet<KeyCode>,
+    held: Held,
     look: DVec2,
+    /// Frames drawn (the script's clock).
+    frame: u64,
+    /// A screenshot asked for, taken from the next drawn frame.
+    shot_pending: bool,
+    /// Since when the surface could not be configured.
+    lost_since: Option<Instant>,
     grabbed: bool,
     last: Option<Instant>,
     /// Frame times of the last half second, for the title.
@@ -134,92 +169,83 @@ impl App {
         self.grabbed = on && ok;
     }
 
-    fn fit(&mut self, size: PhysicalSize<u32>) {
-        let Some(g) = self.gpu.as_mut() else { return };
+    fn fit(&mut self, size: PhysicalSize<u32>) -> Result<()> {
+        let Some(g) = self.gpu.as_mut() else {
+            return Ok(());
+        };
         (g.config.width, g.config.height) = (size.width, size.height);
         if size.width > 0 && size.height > 0 {
-            g.surface.configure(&g.ctx.device, &g.config);
+            g.configure()?;
             g.window.request_redraw();
         }
+        Ok(())
     }
 
     fn key(&mut self, el: &ActiveEventLoop, code: KeyCode, pressed: bool) {
+        if let Some(m) = movement(code) {
+            if pressed {
+                self.held.0.insert(m);
+            } else {
+                self.held.0.remove(&m);
+            }
+        }
         if !pressed {
             self.keys.remove(&code);
             return;
         }
-        let repeat = !self.keys.insert(code);
-        if repeat {
-            return;
+        if !self.keys.insert(code) {
+            return; // auto-repeat
         }
+        if code == KeyCode::Escape {
+            self.grab(false);
+        } else if let Some(a) = action(code) {
+            self.act(el, a);
+        }
+    }
+
+    fn act(&mut self, el: &ActiveEventLoop, a: Action) {
         let Some(demo) = self.demo.as_mut() else {
             return;
         };
-        match code {
-            KeyCode::Escape => self.grab(false),
-            KeyCode::KeyQ => el.exit(),
-            KeyCode::KeyM => {
-                let m = demo.cycle_method();
-                eprintln!("shading: {m:?}");
-            }
-            KeyCode::KeyB => {
-                let on = !demo.baked_lighting();
-                demo.set_baked_lighting(on);
+        match a {
+            Action::Quit => el.exit(),
+            Action::Screenshot => self.shot_pending = true,
+            a => {
+                a.apply(demo);
                 eprintln!(
-                    "baked lighting: {}",
-                    if on { "on" } else { "off (every light live)" }
+                    "{:?}: method {:?}, baked lighting {}, flashlight {}, lamp bank {}",
+                    a,
+                    demo.method(),
+                    demo.baked_lighting(),
+                    demo.flashlight(),
+                    demo.bank()
                 );
             }
-            KeyCode::KeyF => {
-                let on = !demo.flashlight();
-                demo.set_flashlight(on);
-            }
-            KeyCode::KeyL => {
-                let on = !demo.bank();
-                demo.set_bank(on);
-            }
-            KeyCode::F12 => {
-                if let Err(e) = self.screenshot() {
-                    eprintln!("screenshot failed: {e:#}");
-                }
-            }
-            _ => {}
         }
     }
 
-    fn screenshot(&mut self) -> Result<()> {
-        let (Some(g), Some(demo)) = (&self.gpu, self.demo.as_mut()) else {
-            return Ok(());
-        };
-        let size = (g.config.width.max(1), g.config.height.max(1));
-        self.shots += 1;
-        std::fs::create_dir_all(&self.options.screenshots)?;
-        let path = self
-            .options
-            .screenshots
-            .join(format!("screenshot-{:03}.png", self.shots));
-        crate::headless::capture(&g.ctx, demo, size, &path)?;
-        println!("screenshot: {}", path.display());
-        Ok(())
-    }
-
-    fn input(&mut self) -> WalkInput {
-        let down = |k: KeyCode| self.keys.contains(&k);
-        let axis = |pos: KeyCode, neg: KeyCode| down(pos) as i32 as f64 - down(neg) as i32 as f64;
-        let look = std::mem::take(&mut self.look);
-        WalkInput {
-            forward: axis(KeyCode::KeyW, KeyCode::KeyS),
-            strafe: axis(KeyCode::KeyD, KeyCode::KeyA),
-            run: down(KeyCode::ShiftLeft) || down(KeyCode::ShiftRight),
-            look: if self.grabbed { look } else { DVec2::ZERO },
-        }
-    }
-
-    fn redraw(&mut self) -> Result<()> {
+    fn redraw(&mut self, el: &ActiveEventLoop) -> Result<()> {
         let now = Instant::now();
-        let dt = self.last.map_or(0.0, |t| (now - t).as_secs_f64());
+        let measured = self.last.map_or(0.0, |t| (now - t).as_secs_f64());
         self.last = Some(now);
-        let input = self.input();
+        let look = std::mem::take(&mut self.look);
+        let look = if self.grabbed { look } else { DVec2::ZERO };
+        let mut input = self.held.input(look);
+        let mut dt = measured;
+        if let Some(script) = self.options.script.as_mut() {
+            let (scripted, presses) = script.frame(self.frame);
+            let done = self.frame > script.last_frame();
+            input = scripted;
+            dt = SCRIPT_FRAME_SECONDS;
+            for a in presses {
+                self.act(el, a);
+            }
+            if done {
+                el.exit();
+                return Ok(());
+            }
+        }
+        self.frame += 1;
         let (Some(g), Some(demo)) = (self.gpu.as_mut(), self.demo.as_mut()) else {
             return Ok(());
         };
@@ -236,7 +262,17 @@ impl App {
             }
             _ => {
                 // Lost or outdated: configure again and try the next frame.
-                g.surface.configure(&g.ctx.device, &g.config);
+                // A surface that cannot be configured is given two seconds
+                // for the window's own end (a destroyed window reports
+                // Destroyed after its last redraw) before it is an error.
+                if let Err(e) = g.configure() {
+                    let since = *self.lost_since.get_or_insert(now);
+                    if now.duration_since(since).as_secs_f64() > 2.0 {
+                        return Err(e);
+                    }
+                } else {
+                    self.lost_since = None;
+                }
                 g.window.request_redraw();
                 return Ok(());
             }
@@ -245,10 +281,35 @@ impl App {
         let mut encoder = g.ctx.device.create_command_encoder(&Default::default());
         let size = (g.config.width, g.config.height);
         demo.record(&mut encoder, &view, g.config.format, size)?;
+        let shot = std::mem::take(&mut self.shot_pending);
+        let readback = (shot && g.config.usage.contains(wgpu::TextureUsages::COPY_SRC))
+            .then(|| Readback::record(&g.ctx, &mut encoder, &frame.texture));
         g.ctx.queue.submit([encoder.finish()]);
+        if shot {
+            self.shots += 1;
+            let path = self
+                .options
+                .screenshots
+                .join(format!("screenshot-{:03}.png", self.shots));
+            let source = if readback.is_some() {
+                "the presented frame"
+            } else {
+                "rendered offscreen: the surface cannot be copied"
+            };
+            let saved = std::fs::create_dir_all(&self.options.screenshots)
+                .map_err(anyhow::Error::from)
+                .and_then(|()| match readback {
+                    Some(r) => r.save(&g.ctx, g.config.format, &path),
+                    None => crate::headless::capture(&g.ctx, demo, size, &path),
+                });
+            match saved {
+                Ok(()) => println!("screenshot: {} ({source})", path.display()),
+                Err(e) => eprintln!("screenshot failed: {e:#}"),
+            }
+        }
         g.window.pre_present_notify();
         g.ctx.queue.present(frame);
-        self.frame_ms.push(dt * 1e3);
+        self.frame_ms.push(measured * 1e3);
         if now.duration_since(self.title_at).as_secs_f64() >= 0.5 {
             self.title_at = now;
             let mut ms = std::mem::take(&mut self.frame_ms);
@@ -296,13 +357,18 @@ impl ApplicationHandler for App {
             Ok((g, demo))
         });
         match result {
-            Ok((g, demo)) => {
+            Ok((g, mut demo)) => {
+                if self.options.script.is_some() {
+                    demo.finish_bake();
+                }
                 let size = g.window.inner_size();
                 eprintln!("window on {}", g.ctx.describe());
                 eprintln!("controls: {CONTROLS}");
                 self.gpu = Some(g);
                 self.demo = Some(demo);
-                self.fit(size);
+                if let Err(e) = self.fit(size) {
+                    return self.fail(el, e);
+                }
                 self.grab(true);
             }
             Err(e) => self.fail(el, e),
@@ -311,8 +377,12 @@ impl ApplicationHandler for App {
 
     fn window_event(&mut self, el: &ActiveEventLoop, _: WindowId, event: WindowEvent) {
         match event {
-            WindowEvent::CloseRequested => el.exit(),
-            WindowEvent::Resized(size) => self.fit(size),
+            WindowEvent::CloseRequested | WindowEvent::Destroyed => el.exit(),
+            WindowEvent::Resized(size) => {
+                if let Err(e) = self.fit(size) {
+                    self.fail(el, e);
+                }
+            }
             WindowEvent::Focused(false) => {
                 self.keys.clear();
                 self.grab(false);
@@ -332,7 +402,7 @@ impl ApplicationHandler for App {
                 ..
             } => self.key(el, code, state == ElementState::Pressed),
             WindowEvent::RedrawRequested => {
-                if let Err(e) = self.redraw() {
+                if let Err(e) = self.redraw(el) {
                     self.fail(el, e);
                 }
             }
@@ -349,6 +419,103 @@ impl ApplicationHandler for App {
     }
 }
 
+/// The movement a key holds.
+fn movement(code: KeyCode) -> Option<Move> {
+    Some(match code {
+        KeyCode::KeyW => Move::Forward,
+        KeyCode::KeyS => Move::Back,
+        KeyCode::KeyA => Move::Left,
+        KeyCode::KeyD => Move::Right,
+        KeyCode::ShiftLeft | KeyCode::ShiftRight => Move::Run,
+        _ => return None,
+    })
+}
+
+/// The action a key press triggers.
+fn action(code: KeyCode) -> Option<Action> {
+    Some(match code {
+        KeyCode::KeyM => Action::CycleMethod,
+        KeyCode::KeyB => Action::ToggleBaked,
+        KeyCode::KeyF => Action::ToggleFlashlight,
+        KeyCode::KeyL => Action::ToggleBank,
+        KeyCode::F12 => Action::Screenshot,
+        KeyCode::KeyQ => Action::Quit,
+        _ => return None,
+    })
+}
+
+/// A copy of the surface's frame on its way to a PNG.
+struct Readback {
+    buffer: wgpu::Buffer,
+    size: (u32, u32),
+    row: u32,
+}
+
+impl Readback {
+    /// Copies `texture` (4 bytes per texel) into a mappable buffer.
+    fn record(
+        ctx: &GpuContext,
+        encoder: &mut wgpu::CommandEncoder,
+        texture: &wgpu::Texture,
+    ) -> Self {
+        let size = (texture.width(), texture.height());
+        let row = (size.0 * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
+            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("screenshot"),
+            size: row as u64 * size.1 as u64,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        encoder.copy_texture_to_buffer(
+            texture.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &buffer,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row),
+                    rows_per_image: Some(size.1),
+                },
+            },
+            wgpu::Extent3d {
+                width: size.0,
+                height: size.1,
+                depth_or_array_layers: 1,
+            },
+        );
+        Self { buffer, size, row }
+    }
+
+    /// Waits for the copy and writes the PNG (BGRA surfaces swizzled).
+    fn save(self, ctx: &GpuContext, format: wgpu::TextureFormat, path: &Path) -> Result<()> {
+        let slice = self.buffer.slice(..);
+        slice.map_async(wgpu::MapMode::Read, |_| {});
+        ctx.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| anyhow!("waiting for the screenshot copy: {e}"))?;
+        let bgra = matches!(
+            format,
+            wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+        );
+        let data = slice
+            .get_mapped_range()
+            .map_err(|e| anyhow!("reading the screenshot copy: {e}"))?;
+        let mut rgba = Vec::with_capacity((self.size.0 * self.size.1 * 4) as usize);
+        for y in 0..self.size.1 {
+            let start = (y * self.row) as usize;
+            for px in data[start..start + (self.size.0 * 4) as usize].chunks_exact(4) {
+                if bgra {
+                    rgba.extend_from_slice(&[px[2], px[1], px[0], 255]);
+                } else {
+                    rgba.extend_from_slice(&[px[0], px[1], px[2], 255]);
+                }
+            }
+        }
+        drop(data);
+        crate::headless::save_png(path, self.size, rgba)
+    }
+}
+
 /// Runs the demo in a window until it is closed.
 pub fn run(options: WindowOptions) -> Result<()> {
     let event_loop = EventLoop::new().context("opening the display")?;
@@ -357,7 +524,11 @@ pub fn run(options: WindowOptions) -> Result<()> {
         gpu: None,
         demo: None,
         keys: HashSet::new(),
+        held: Held::default(),
         look: DVec2::ZERO,
+        frame: 0,
+        shot_pending: false,
+        lost_since: None,
         grabbed: false,
         last: None,
         frame_ms: Vec::new(),

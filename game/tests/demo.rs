@@ -1,0 +1,207 @@
+//! The demo's toggles on the GPU (headless, lavapipe in CI): switching the
+//! shading method changes the frame and switching back restores it exactly;
+//! switching the lamp bank off equals removing its lamps; with visibility
+//! forced to 1, baked lighting and every light live agree by the lightmap
+//! rule (lit pixels: mean <= 1/255, 99th percentile <= 4/255).
+
+use std::path::PathBuf;
+
+use bevy_ecs::prelude::{Entity, World};
+use glam::Vec3;
+use phong_engine::components::{BakeMode, Light, LightLayer, Mobility, ShadingMethod};
+use phong_engine::gpu::GpuContext;
+use phong_game::demo::{BANK, BakeStatus, Demo};
+use phong_game::headless::render_rgba8;
+
+const SIZE: (u32, u32) = (160, 96);
+
+fn corridor() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/corridor.ron")
+}
+
+fn cache() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/test-output/demo/cache")
+}
+
+fn out(name: &str, rgba: &[u8]) {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/test-output/demo");
+    std::fs::create_dir_all(&dir).unwrap();
+    phong_game::headless::save_png(&dir.join(name), SIZE, rgba.to_vec()).unwrap();
+}
+
+fn ctx() -> GpuContext {
+    GpuContext::headless().expect(
+        "no GPU adapter: install Mesa's lavapipe (sudo bash scripts/install-lavapipe.sh, \
+         package mesa-vulkan-drivers)",
+    )
+}
+
+fn demo(
+    ctx: &GpuContext,
+    edit: impl FnOnce(&mut World, &mut phong_engine::bake::BakeSettings),
+) -> Demo {
+    let mut d = Demo::new_with(
+        ctx,
+        wgpu::TextureFormat::Rgba8UnormSrgb,
+        &corridor(),
+        &cache(),
+        SIZE,
+        edit,
+    )
+    .unwrap();
+    d.finish_bake();
+    assert!(
+        matches!(d.bake_status(), BakeStatus::Ready { .. }),
+        "{:?}",
+        d.bake_status()
+    );
+    // Mid-corridor, looking down the first hall past a door frame.
+    d.player.position = glam::DVec3::new(0.3, 0.0, -3.0);
+    d
+}
+
+/// Channel differences over the RGB of two frames.
+fn diffs(a: &[u8], b: &[u8]) -> Vec<u8> {
+    a.chunks_exact(4)
+        .zip(b.chunks_exact(4))
+        .flat_map(|(p, q)| (0..3).map(move |c| p[c].abs_diff(q[c])))
+        .collect()
+}
+
+fn mean(d: &[u8]) -> f64 {
+    d.iter().map(|&v| v as f64).sum::<f64>() / d.len() as f64
+}
+
+#[test]
+fn switching_the_method_changes_the_frame_and_switching_back_restores_it() {
+    let ctx = ctx();
+    let mut d = demo(&ctx, |_, _| {});
+    assert_eq!(d.method(), ShadingMethod::Phong);
+    let phong = render_rgba8(&ctx, &mut d, SIZE).unwrap();
+    let mut frames = vec![(ShadingMethod::Phong, phong.clone())];
+    for expected in [ShadingMethod::Flat, ShadingMethod::Gouraud] {
+        assert_eq!(d.cycle_method(), expected);
+        frames.push((expected, render_rgba8(&ctx, &mut d, SIZE).unwrap()));
+    }
+    for (m, f) in &frames {
+        out(&format!("method-{m:?}.png"), f);
+    }
+    // Each method shades differently (flat facets, interpolated vertex
+    // light, per-fragment highlights) ...
+    for i in 0..3 {
+        for j in i + 1..3 {
+            let m = mean(&diffs(&frames[i].1, &frames[j].1));
+            assert!(
+                m > 0.2,
+                "{:?} and {:?} differ by only {m:.3}/255",
+                frames[i].0,
+                frames[j].0
+            );
+        }
+    }
+    // ... a method switched to live renders what a demo started with it
+    // renders ...
+    let mut fresh = demo(&ctx, |w, _| {
+        w.resource_mut::<phong_engine::components::RenderSettings>()
+            .shading_override = Some(ShadingMethod::Gouraud);
+    });
+    assert_eq!(render_rgba8(&ctx, &mut fresh, SIZE).unwrap(), frames[2].1);
+    // ... and back at Phong, the first frame comes back exactly.
+    assert_eq!(d.cycle_method(), ShadingMethod::Phong);
+    assert_eq!(render_rgba8(&ctx, &mut d, SIZE).unwrap(), phong);
+}
+
+fn bank_lights(world: &mut World) -> Vec<Entity> {
+    world
+        .query::<(Entity, &Light)>()
+        .iter(world)
+        .filter(|(_, l)| {
+            matches!(&l.mobility, Mobility::Static { layer: LightLayer::Group(g), .. } if g == BANK)
+        })
+        .map(|(e, _)| e)
+        .collect()
+}
+
+#[test]
+fn switching_the_lamp_bank_off_equals_removing_its_lamps() {
+    let ctx = ctx();
+    let mut switched = demo(&ctx, |_, _| {});
+    assert!(switched.bank());
+    let on = render_rgba8(&ctx, &mut switched, SIZE).unwrap();
+    switched.set_bank(false);
+    assert!(!switched.bank());
+    let off = render_rgba8(&ctx, &mut switched, SIZE).unwrap();
+    let mut removed = demo(&ctx, |w, _| {
+        let lamps = bank_lights(w);
+        assert_eq!(lamps.len(), 8, "the corridor's {BANK} bank");
+        for e in lamps {
+            w.despawn(e);
+        }
+    });
+    let without = render_rgba8(&ctx, &mut removed, SIZE).unwrap();
+    out("bank-on.png", &on);
+    out("bank-off.png", &off);
+    out("bank-removed.png", &without);
+    assert!(
+        mean(&diffs(&on, &off)) > 0.5,
+        "the bank lights part of the view"
+    );
+    // Equal up to the composite's half-float rounding (1/255).
+    let d = diffs(&off, &without);
+    let max = d.iter().copied().max().unwrap();
+    assert!(
+        max <= 1,
+        "bank off vs lamps removed: max {max}/255, mean {:.3}",
+        mean(&d)
+    );
+}
+
+#[test]
+fn with_visibility_forced_to_one_baked_and_every_light_live_agree() {
+    let ctx = ctx();
+    let mut d = demo(&ctx, |w, bake| {
+        bake.force_visible = true;
+        // What the lightmap keeps of a Baked lamp: its diffuse; drop its
+        // specular so the live frame computes the same function.
+        for mut l in w.query::<&mut Light>().iter_mut(w) {
+            if matches!(
+                l.mobility,
+                Mobility::Static {
+                    mode: BakeMode::Baked,
+                    ..
+                }
+            ) {
+                l.specular = Vec3::ZERO;
+            }
+        }
+    });
+    let baked = render_rgba8(&ctx, &mut d, SIZE).unwrap();
+    d.set_baked_lighting(false);
+    assert!(!d.baked_lighting());
+    let live = render_rgba8(&ctx, &mut d, SIZE).unwrap();
+    d.set_baked_lighting(true);
+    let again = render_rgba8(&ctx, &mut d, SIZE).unwrap();
+    out("baked.png", &baked);
+    out("live.png", &live);
+    assert_eq!(
+        again, baked,
+        "baked lighting switched back on renders as before"
+    );
+    // Lit pixels (the corridor has no background in view, but skip black).
+    let lit: Vec<u8> = baked
+        .chunks_exact(4)
+        .zip(live.chunks_exact(4))
+        .filter(|(p, _)| p[..3].iter().any(|&c| c > 8))
+        .flat_map(|(p, q)| (0..3).map(move |c| p[c].abs_diff(q[c])))
+        .collect();
+    assert!(lit.len() > (SIZE.0 * SIZE.1) as usize, "lit pixels");
+    let mut sorted = lit.clone();
+    sorted.sort_unstable();
+    let p99 = sorted[sorted.len() * 99 / 100];
+    let m = mean(&lit);
+    eprintln!(
+        "baked vs live: mean {m:.3}/255, p99 {p99}/255, max {}/255",
+        sorted[sorted.len() - 1]
+    );
+    assert!(m <= 1.0 && p99 <= 4, "mean {m:.3}/255, p99 {p99}/255");
+}

@@ -1,0 +1,277 @@
+//! The real demo in a window, under an Xvfb of the test's own: an input
+//! script walks, turns, switches the method and takes a screenshot through
+//! the demo's key (a copy of the presented frame), which must equal the
+//! headless replay of the same script; a sequence of resizes (down to one
+//! pixel and back) survives and renders. Without Xvfb these tests fail with
+//! the package to install; they never skip.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn phong() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_phong"))
+}
+
+fn scene() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/corridor.ron")
+}
+
+fn fresh_dir(name: &str) -> PathBuf {
+    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../target/test-output/window")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// An X server of this test's own, stopped when dropped.
+struct Xvfb {
+    child: Child,
+    display: String,
+}
+
+impl Xvfb {
+    fn start() -> Self {
+        let found = Command::new("sh").args(["-c", "command -v Xvfb"]).output();
+        assert!(
+            found.is_ok_and(|o| o.status.success()),
+            "Xvfb is missing: install the `xvfb` package (apt-get install xvfb xdotool x11-apps)"
+        );
+        // A display number no other server holds: tests of this process
+        // take turns from a counter, other processes start elsewhere, and
+        // a server that exits at once (the number was taken) means the next.
+        static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+        let base = 100 + (std::process::id() % 97) * 13;
+        loop {
+            let k = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            assert!(k < 200, "no display number free for Xvfb");
+            let n = base + k;
+            if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists()
+                || Path::new(&format!("/tmp/.X{n}-lock")).exists()
+            {
+                continue;
+            }
+            let child = Command::new("Xvfb")
+                .arg(format!(":{n}"))
+                .args(["-screen", "0", "1024x768x24", "-nolisten", "tcp"])
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .expect("starting Xvfb");
+            let socket = format!("/tmp/.X11-unix/X{n}");
+            let start = Instant::now();
+            let mut child = child;
+            while start.elapsed() < Duration::from_secs(10) {
+                if child.try_wait().ok().flatten().is_some() {
+                    break; // lost the number to another server
+                }
+                if Path::new(&socket).exists() {
+                    return Self {
+                        child,
+                        display: format!(":{n}"),
+                    };
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn xdotool(display: &str, args: &[&str]) -> Option<String> {
+    let o = Command::new("xdotool")
+        .env("DISPLAY", display)
+        .args(args)
+        .output();
+    let o = o.expect("xdotool is missing: install the `xdotool` package (apt-get install xdotool)");
+    o.status
+        .success()
+        .then(|| String::from_utf8_lossy(&o.stdout).trim().to_string())
+}
+
+/// Waits for the demo's window (its title starts with "phong") and
+/// returns its id.
+fn window_id(display: &str, demo: &mut Child) -> String {
+    let start = Instant::now();
+    loop {
+        if let Some(id) = xdotool(display, &["search", "--name", "^phong"])
+            && let Some(first) = id.lines().next()
+        {
+            return first.to_string();
+        }
+        if let Ok(Some(status)) = demo.try_wait() {
+            panic!("the demo exited before its window appeared: {status}");
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no demo window after 120 s"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+const SCRIPT: &str = "\
+# walk 1 s, turn right, switch to Gouraud, screenshot, quit
+0 down W
+60 up W
+61 look 120 -20
+62 press M
+62 press M
+64 press F12
+65 press Q
+";
+
+#[test]
+fn a_scripted_window_screenshot_equals_the_headless_replay() {
+    let x = Xvfb::start();
+    let dir = fresh_dir("scripted");
+    let script = dir.join("walk.txt");
+    std::fs::write(&script, SCRIPT).unwrap();
+    let cache = dir.join("cache");
+    // Headless first (it bakes into the shared cache).
+    let o = phong()
+        .env_remove("DISPLAY")
+        .args([
+            "--headless",
+            "--width",
+            "200",
+            "--height",
+            "120",
+            "--input-script",
+        ])
+        .arg(&script)
+        .arg("--out")
+        .arg(dir.join("headless"))
+        .arg("--scene")
+        .arg(scene())
+        .arg("--cache")
+        .arg(&cache)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = phong()
+        .env("DISPLAY", &x.display)
+        .args(["--width", "200", "--height", "120", "--input-script"])
+        .arg(&script)
+        .arg("--screenshots")
+        .arg(dir.join("window"))
+        .arg("--scene")
+        .arg(scene())
+        .arg("--cache")
+        .arg(&cache)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        stdout.contains("(the presented frame)"),
+        "the screenshot copies the surface: {stdout}"
+    );
+    let load = |p: PathBuf| {
+        image::open(&p)
+            .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+            .to_rgba8()
+    };
+    let window = load(dir.join("window/screenshot-001.png"));
+    let headless = load(dir.join("headless/screenshot-001.png"));
+    assert_eq!(window.dimensions(), (200, 120));
+    let d = phong_tools::compare::compare_images(&headless, &window).unwrap();
+    // Same device kind, same World, same pose: the engine's core tolerance.
+    assert!(
+        d.max_abs <= 1,
+        "window vs headless: max {}/255, mean {:.3}",
+        d.max_abs,
+        d.mean_abs
+    );
+}
+
+#[test]
+fn resizes_down_to_one_pixel_and_back_survive_and_render() {
+    let x = Xvfb::start();
+    let dir = fresh_dir("resize");
+    let script = dir.join("idle.txt");
+    // Idle long enough for the resizes, then a screenshot and quit.
+    std::fs::write(
+        &script,
+        "0 down W\n1 up W\n100000 press F12\n100001 press Q\n",
+    )
+    .unwrap();
+    let mut demo = phong()
+        .env("DISPLAY", &x.display)
+        .args(["--width", "160", "--height", "100", "--input-script"])
+        .arg(&script)
+        .arg("--screenshots")
+        .arg(&dir)
+        .arg("--scene")
+        .arg(scene())
+        .arg("--cache")
+        .arg(dir.join("cache"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let id = window_id(&x.display, &mut demo);
+    for (w, h) in [(320, 200), (1, 1), (64, 1), (1, 64), (240, 150)] {
+        xdotool(
+            &x.display,
+            &["windowsize", &id, &w.to_string(), &h.to_string()],
+        );
+        std::thread::sleep(Duration::from_millis(400));
+        if let Some(status) = demo.try_wait().unwrap() {
+            let o = demo.wait_with_output().unwrap();
+            panic!(
+                "the demo exited ({status}) after a resize to {w}x{h}: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+        }
+    }
+    // Still rendering: the title (updated twice a second from drawn frames)
+    // reports the last size.
+    let start = Instant::now();
+    loop {
+        let title = xdotool(&x.display, &["getwindowname", &id]).unwrap_or_default();
+        if title.contains("240x150") {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "title after resizes: {title}"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    // Unmapped (minimised without a window manager) and mapped again.
+    xdotool(&x.display, &["windowunmap", &id]);
+    std::thread::sleep(Duration::from_millis(400));
+    xdotool(&x.display, &["windowmap", &id]);
+    std::thread::sleep(Duration::from_millis(400));
+    assert!(
+        demo.try_wait().unwrap().is_none(),
+        "the demo died after an unmap"
+    );
+    // The window destroyed under it ends the demo cleanly.
+    xdotool(&x.display, &["windowclose", &id]);
+    let start = Instant::now();
+    while demo.try_wait().unwrap().is_none() {
+        if start.elapsed() > Duration::from_secs(20) {
+            let _ = demo.kill();
+            panic!("the demo did not exit after its window closed");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let o = demo.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
