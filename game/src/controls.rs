@@ -6,7 +6,7 @@
 //! from 0, in order; `#` starts a comment):
 //! - `down KEY` / `up KEY`: hold or release `W`, `A`, `S`, `D` or `Shift`;
 //! - `look DX DY`: mouse motion in pixels;
-//! - `press KEY`: a toggle key (`M`, `B`, `F`, `L`, `F12`, `Q`).
+//! - `press KEY`: a toggle key (`M`, `B`, `F`, `L`, `H`, `R`, `F12`, `Q`).
 //!
 //! A scripted run advances exactly [`SCRIPT_FRAME_SECONDS`] per frame, so
 //! the window and `--headless` replay the same walk to the same pose.
@@ -48,6 +48,10 @@ pub enum Action {
     ToggleFlashlight,
     /// L: the lamp bank.
     ToggleBank,
+    /// H: the HUD (the host's).
+    ToggleHud,
+    /// R: rebake a stale bake in the background.
+    Rebake,
     /// F12: a screenshot.
     Screenshot,
     /// Q: quit.
@@ -76,14 +80,16 @@ impl Action {
             "B" => Self::ToggleBaked,
             "F" => Self::ToggleFlashlight,
             "L" => Self::ToggleBank,
+            "H" => Self::ToggleHud,
+            "R" => Self::Rebake,
             "F12" => Self::Screenshot,
             "Q" => Self::Quit,
             _ => return None,
         })
     }
 
-    /// Applies a toggle to the demo (screenshot and quit are the host's:
-    /// they return false here and do nothing).
+    /// Applies a toggle to the demo (screenshot, quit and the HUD are the
+    /// host's: they return false here and do nothing).
     pub fn apply(self, demo: &mut Demo) -> bool {
         match self {
             Self::CycleMethod => {
@@ -101,7 +107,12 @@ impl Action {
                 let on = !demo.bank();
                 demo.set_bank(on);
             }
-            Self::Screenshot | Self::Quit => return false,
+            Self::Rebake => {
+                if let Err(e) = demo.rebake() {
+                    log::error!("rebake: {e:#}");
+                }
+            }
+            Self::Screenshot | Self::Quit | Self::ToggleHud => return false,
         }
         true
     }
@@ -201,10 +212,9 @@ impl Script {
                     };
                     Command::Look(DVec2::new(v(2)?, v(3)?))
                 }
-                ("press", 3) => Command::Press(
-                    Action::parse(key(2))
-                        .ok_or_else(|| err(format!("`{}` is not M, B, F, L, F12 or Q", key(2))))?,
-                ),
+                ("press", 3) => Command::Press(Action::parse(key(2)).ok_or_else(|| {
+                    err(format!("`{}` is not M, B, F, L, H, R, F12 or Q", key(2)))
+                })?),
                 _ => {
                     return Err(err(format!(
                         "`{line}`: expected `FRAME down|up KEY`, `FRAME look DX DY` or `FRAME press KEY`"

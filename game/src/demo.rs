@@ -79,10 +79,24 @@ pub enum BakeStatus {
     Failed,
 }
 
+/// Lights by how they reach the frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LightStats {
+    /// Static lights in the applied bake (their diffuse in a lightmap).
+    pub baked: usize,
+    /// Of those, Mixed lights (specular per fragment under their mask).
+    pub mixed: usize,
+    /// Lights in the per-fragment loop this frame.
+    pub live: usize,
+    /// Enabled lights the gather culled for this view (out of range of it).
+    pub culled: usize,
+}
+
 /// A bake running on a worker thread.
 struct PendingBake {
     progress: Arc<(AtomicU64, AtomicU64)>,
     cancel: Arc<AtomicBool>,
+    settings: BakeSettings,
     thread: Option<JoinHandle<(CollectedScene, Result<BakeOutput, BakeError>)>>,
 }
 
@@ -106,11 +120,13 @@ pub struct Demo {
     /// Seconds since the start (drives patrols and flicker).
     seconds: f64,
     /// The applied bake, kept to switch baked lighting back on.
-    baked: Option<(CollectedScene, Arc<BakeOutput>)>,
+    baked: Option<(CollectedScene, Arc<BakeOutput>, BakeSettings)>,
     baked_on: bool,
     pending: Option<PendingBake>,
     status: BakeStatus,
     cache: BakeCache,
+    /// The scene's bake settings (after the constructor's edit).
+    bake_settings: BakeSettings,
     /// The scene file.
     pub scene: PathBuf,
 }
@@ -227,6 +243,7 @@ impl Demo {
             pending: None,
             status: BakeStatus::None,
             cache: BakeCache::new(cache),
+            bake_settings: bake.clone(),
             scene: scene.to_path_buf(),
         };
         demo.start_bake(&bake)?;
@@ -250,8 +267,8 @@ impl Demo {
         let collected = collect(&mut self.world, settings);
         if let Some(output) = self.cache.load(&collected.scene.key)? {
             let output = Arc::new(output);
-            apply(&mut self.world, &collected, output.clone());
-            self.baked = Some((collected, output));
+            self.baked = Some((collected, output, settings.clone()));
+            self.apply_baked();
             self.status = BakeStatus::Ready { from_cache: true };
             return Ok(());
         }
@@ -272,6 +289,7 @@ impl Demo {
         self.pending = Some(PendingBake {
             progress,
             cancel,
+            settings: settings.clone(),
             thread: Some(thread),
         });
         self.status = BakeStatus::Baking { done: 0, total: 0 };
@@ -292,17 +310,17 @@ impl Demo {
             return;
         }
         let thread = pending.thread.take().expect("checked above");
+        let settings = pending.settings.clone();
         self.pending = None;
         match thread.join() {
             Ok((collected, Ok(output))) => {
                 if let Err(e) = self.cache.store(&output) {
                     log::warn!("the bake could not be cached: {e}");
                 }
-                let output = Arc::new(output);
+                self.baked = Some((collected, Arc::new(output), settings));
                 if self.baked_on {
-                    apply(&mut self.world, &collected, output.clone());
+                    self.apply_baked();
                 }
-                self.baked = Some((collected, output));
                 self.status = BakeStatus::Ready { from_cache: false };
             }
             Ok((_, Err(e))) => {
@@ -437,9 +455,7 @@ impl Demo {
     pub fn set_baked_lighting(&mut self, on: bool) {
         self.baked_on = on;
         match (&self.baked, on) {
-            (Some((collected, output)), true) => {
-                apply(&mut self.world, collected, output.clone());
-            }
+            (Some(_), true) => self.apply_baked(),
             (Some(_), false) => {
                 let objects: Vec<Entity> = self
                     .world
@@ -453,6 +469,19 @@ impl Demo {
                     .remove_resource::<phong_engine::lightmap::Lightmaps>();
             }
             (None, _) => {}
+        }
+    }
+
+    /// Applies the kept bake to the World (objects lightmapped, the
+    /// `Lightmaps` resource and the settings the staleness check compares
+    /// against).
+    fn apply_baked(&mut self) {
+        if let Some((collected, output, settings)) = &self.baked {
+            apply(&mut self.world, collected, output.clone());
+            self.world
+                .insert_resource(phong_engine::lightmap::AppliedBakeSettings(
+                    settings.clone(),
+                ));
         }
     }
 
@@ -491,6 +520,61 @@ impl Demo {
             .resource_mut::<LightLayers>()
             .groups
             .insert(BANK.to_string(), w);
+    }
+
+    /// Lights by how they reach this frame (after the last `update`).
+    pub fn light_stats(&self) -> LightStats {
+        let lightmaps = self
+            .world
+            .get_resource::<phong_engine::lightmap::Lightmaps>();
+        let gathered = self
+            .world
+            .get_resource::<phong_engine::gather::GatheredLights>();
+        LightStats {
+            baked: lightmaps.map_or(0, |l| l.baked.len()),
+            mixed: lightmaps.map_or(0, |l| l.mixed.len()),
+            live: gathered.map_or(0, |g| g.header.dynamic_count as usize),
+            culled: gathered.map_or(0, |g| g.culled),
+        }
+    }
+
+    /// Whether the applied bake no longer matches the World (a baked light
+    /// or static object was edited).
+    pub fn bake_stale(&self) -> bool {
+        self.world
+            .get_resource::<phong_engine::lightmap::Lightmaps>()
+            .is_some_and(|l| l.stale)
+    }
+
+    /// Bakes the World as it is now on a worker thread (the frame stays
+    /// interactive, the old lightmaps stay until the new ones land). No-op
+    /// while a bake runs.
+    pub fn rebake(&mut self) -> Result<()> {
+        if self.pending.is_some() {
+            return Ok(());
+        }
+        let settings = self
+            .world
+            .get_resource::<phong_engine::lightmap::AppliedBakeSettings>()
+            .map(|s| s.0.clone())
+            .unwrap_or_else(|| self.bake_settings.clone());
+        self.start_bake(&settings)
+    }
+
+    /// The entities under the crosshair (the centre of the view): the
+    /// nearest surface's object, and the light within 4 degrees of the ray
+    /// (in front of that surface).
+    pub fn pick_under_crosshair(&mut self) -> (Option<Entity>, Option<Entity>) {
+        let s = *self.world.resource::<RenderSettings>();
+        let Some(view) = phong_engine::view::View::from_world(&mut self.world, s.width, s.height)
+        else {
+            return (None, None);
+        };
+        let ray = view.ray_through((s.width as f64 / 2.0, s.height as f64 / 2.0));
+        let surface = phong_engine::pick::pick_surface(&mut self.world, &ray, 1e4);
+        let limit = surface.map_or(f64::INFINITY, |h| h.distance + 1e-3);
+        let light = phong_engine::pick::pick_light(&mut self.world, &ray, 4f64.to_radians(), limit);
+        (light.map(|l| l.entity), surface.map(|h| h.entity))
     }
 
     /// Lights by kind: static, and of those Mixed, and dynamic (enabled).

@@ -23,7 +23,8 @@ use winit::keyboard::{KeyCode, PhysicalKey};
 use winit::window::{CursorGrabMode, Window, WindowId};
 
 use crate::controls::{Action, Held, Move, SCRIPT_FRAME_SECONDS, Script};
-use crate::demo::{BakeStatus, Demo};
+use crate::demo::Demo;
+use crate::hud::{HostStats, Hud};
 
 /// How to start the window.
 #[derive(Clone, Debug)]
@@ -42,9 +43,10 @@ pub struct WindowOptions {
 }
 
 /// The controls, as the README lists them.
-pub const CONTROLS: &str = "WASD walk, Shift run, mouse look (click to grab the cursor, Escape \
-releases it), M cycle shading method, B baked lighting / every light live, F flashlight, \
-L lamp bank, F12 screenshot, Q quit";
+pub const CONTROLS: &str = "WASD walk, Shift run, mouse look (click to grab the cursor), Escape \
+releases the cursor and opens the panel for the light and material under the crosshair, \
+M cycle shading method, B baked lighting / every light live, F flashlight, L lamp bank, \
+H HUD, R rebake, F12 screenshot, Q quit";
 
 /// Whether a display is reachable (X11 is the backend built in).
 pub fn display_available() -> bool {
@@ -140,10 +142,10 @@ struct App {
     shot_pending: bool,
     /// Since when the surface could not be configured.
     lost_since: Option<Instant>,
+    hud: Option<Hud>,
+    egui_input: Option<egui_winit::State>,
     grabbed: bool,
     last: Option<Instant>,
-    /// Frame times of the last half second, for the title.
-    frame_ms: Vec<f64>,
     title_at: Instant,
     shots: u32,
     error: Option<anyhow::Error>,
@@ -198,6 +200,9 @@ impl App {
         }
         if code == KeyCode::Escape {
             self.grab(false);
+            if let (Some(demo), Some(hud)) = (self.demo.as_mut(), self.hud.as_mut()) {
+                hud.editing = Some(demo.pick_under_crosshair());
+            }
         } else if let Some(a) = action(code) {
             self.act(el, a);
         }
@@ -210,6 +215,11 @@ impl App {
         match a {
             Action::Quit => el.exit(),
             Action::Screenshot => self.shot_pending = true,
+            Action::ToggleHud => {
+                if let Some(h) = self.hud.as_mut() {
+                    h.visible = !h.visible;
+                }
+            }
             a => {
                 a.apply(demo);
                 eprintln!(
@@ -281,9 +291,23 @@ impl App {
         let mut encoder = g.ctx.device.create_command_encoder(&Default::default());
         let size = (g.config.width, g.config.height);
         demo.record(&mut encoder, &view, g.config.format, size)?;
+        // The screenshot is the scene: copied before the HUD is drawn.
         let shot = std::mem::take(&mut self.shot_pending);
         let readback = (shot && g.config.usage.contains(wgpu::TextureUsages::COPY_SRC))
             .then(|| Readback::record(&g.ctx, &mut encoder, &frame.texture));
+        if let (Some(hud), Some(input)) = (self.hud.as_mut(), self.egui_input.as_mut()) {
+            hud.push_frame_ms((measured * 1e3) as f32);
+            let host = HostStats {
+                adapter: g.ctx.describe(),
+                window: size,
+                render_scale: 1.0,
+                shader_error: None,
+            };
+            let raw = input.take_egui_input(&g.window);
+            let mut out = hud.run(raw, demo, &host);
+            input.handle_platform_output(&g.window, std::mem::take(&mut out.platform_output));
+            hud.paint(&g.ctx, &mut encoder, &view, size, out);
+        }
         g.ctx.queue.submit([encoder.finish()]);
         if shot {
             self.shots += 1;
@@ -309,30 +333,17 @@ impl App {
         }
         g.window.pre_present_notify();
         g.ctx.queue.present(frame);
-        self.frame_ms.push(measured * 1e3);
         if now.duration_since(self.title_at).as_secs_f64() >= 0.5 {
             self.title_at = now;
-            let mut ms = std::mem::take(&mut self.frame_ms);
-            ms.sort_by(f64::total_cmp);
-            let median = ms.get(ms.len() / 2).copied().unwrap_or(0.0);
-            let (s, m, d) = demo.light_counts();
-            let bake = match demo.bake_status() {
-                BakeStatus::None => "no static geometry".to_string(),
-                BakeStatus::Baking { done, total } => format!(
-                    "baking {:.0}% (lit live until it lands)",
-                    100.0 * done as f64 / total.max(1) as f64
-                ),
-                BakeStatus::Ready { .. } if demo.baked_lighting() => "baked".into(),
-                BakeStatus::Ready { .. } => "every light live".into(),
-                BakeStatus::Failed => "bake failed: every light live".into(),
-            };
+            let ms = self
+                .hud
+                .as_ref()
+                .map_or(measured as f32 * 1e3, |h| h.median_ms());
             g.window.set_title(&format!(
-                "phong: {median:.1} ms ({:.0} fps) | {:?} | {s} static ({m} Mixed), {d} dynamic | {bake} | {}x{} | {}",
-                1e3 / median.max(1e-3),
+                "phong: {ms:.1} ms | {:?} | {}x{}",
                 demo.method(),
                 size.0,
-                size.1,
-                g.ctx.describe(),
+                size.1
             ));
         }
         g.window.request_redraw();
@@ -364,6 +375,17 @@ impl ApplicationHandler for App {
                 let size = g.window.inner_size();
                 eprintln!("window on {}", g.ctx.describe());
                 eprintln!("controls: {CONTROLS}");
+                let hud = Hud::new(&g.ctx, g.config.format);
+                let input = egui_winit::State::new(
+                    hud.context().clone(),
+                    egui::ViewportId::ROOT,
+                    &g.window,
+                    Some(g.window.scale_factor() as f32),
+                    None,
+                    Some(g.ctx.device.limits().max_texture_dimension_2d as usize),
+                );
+                self.hud = Some(hud);
+                self.egui_input = Some(input);
                 self.gpu = Some(g);
                 self.demo = Some(demo);
                 if let Err(e) = self.fit(size) {
@@ -376,6 +398,20 @@ impl ApplicationHandler for App {
     }
 
     fn window_event(&mut self, el: &ActiveEventLoop, _: WindowId, event: WindowEvent) {
+        // With the cursor free, egui sees input first (the panel's sliders);
+        // what it consumes does not reach the demo.
+        if let (Some(g), Some(input)) = (self.gpu.as_ref(), self.egui_input.as_mut()) {
+            let response = input.on_window_event(&g.window, &event);
+            let pointer_or_key = matches!(
+                event,
+                WindowEvent::MouseInput { .. }
+                    | WindowEvent::KeyboardInput { .. }
+                    | WindowEvent::MouseWheel { .. }
+            );
+            if response.consumed && !self.grabbed && pointer_or_key {
+                return;
+            }
+        }
         match event {
             WindowEvent::CloseRequested | WindowEvent::Destroyed => el.exit(),
             WindowEvent::Resized(size) => {
@@ -529,9 +565,10 @@ pub fn run(options: WindowOptions) -> Result<()> {
         frame: 0,
         shot_pending: false,
         lost_since: None,
+        hud: None,
+        egui_input: None,
         grabbed: false,
         last: None,
-        frame_ms: Vec::new(),
         title_at: Instant::now(),
         shots: 0,
         error: None,

@@ -205,3 +205,110 @@ fn with_visibility_forced_to_one_baked_and_every_light_live_agree() {
     );
     assert!(m <= 1.0 && p99 <= 4, "mean {m:.3}/255, p99 {p99}/255");
 }
+
+/// The demo's frame with the HUD painted over it (no window: empty egui
+/// input), RGBA8.
+fn frame_with_hud(ctx: &GpuContext, d: &mut Demo, hud: &mut phong_game::hud::Hud) -> Vec<u8> {
+    let format = wgpu::TextureFormat::Rgba8UnormSrgb;
+    let target = phong_engine::gpu::OffscreenTarget::new(ctx, SIZE, format);
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    d.update(&Default::default(), 0.0);
+    d.record(&mut encoder, &target.view, format, SIZE).unwrap();
+    let input = egui::RawInput {
+        screen_rect: Some(egui::Rect::from_min_size(
+            egui::Pos2::ZERO,
+            egui::vec2(SIZE.0 as f32, SIZE.1 as f32),
+        )),
+        ..Default::default()
+    };
+    let host = phong_game::hud::HostStats {
+        adapter: ctx.describe(),
+        window: SIZE,
+        render_scale: 1.0,
+        shader_error: None,
+    };
+    let out = hud.run(input, d, &host);
+    hud.paint(ctx, &mut encoder, &target.view, SIZE, out);
+    ctx.queue.submit([encoder.finish()]);
+    target.read_bytes(ctx).unwrap()
+}
+
+#[test]
+fn the_hud_draws_over_the_frame_and_an_open_panel_writes_nothing() {
+    let ctx = ctx();
+    let mut d = demo(&ctx, |_, _| {});
+    let plain = render_rgba8(&ctx, &mut d, SIZE).unwrap();
+    let mut hud = phong_game::hud::Hud::new(&ctx, wgpu::TextureFormat::Rgba8UnormSrgb);
+    // What the crosshair sees from here: the corridor's geometry and, far
+    // down the hall within 4 degrees, a ceiling lamp.
+    let (light, object) = d.pick_under_crosshair();
+    assert!(object.is_some(), "a surface under the crosshair");
+    hud.editing = Some((light, object));
+    // egui lays out over two passes; the third frame is settled.
+    let mut with_hud = Vec::new();
+    for _ in 0..3 {
+        with_hud = frame_with_hud(&ctx, &mut d, &mut hud);
+    }
+    out("hud.png", &with_hud);
+    let changed = plain
+        .chunks_exact(4)
+        .zip(with_hud.chunks_exact(4))
+        .filter(|(a, b)| a != b)
+        .count();
+    let total = (SIZE.0 * SIZE.1) as usize;
+    assert!(
+        changed > total / 20,
+        "the HUD covers part of the frame ({changed} px)"
+    );
+    assert!(changed < total, "and leaves some of the scene visible");
+    // An open panel nobody touches writes no component: the idle frame
+    // uploads nothing.
+    let before = d
+        .world
+        .resource::<phong_engine::gpu::Renderer>()
+        .upload_stats();
+    frame_with_hud(&ctx, &mut d, &mut hud);
+    let after = d
+        .world
+        .resource::<phong_engine::gpu::Renderer>()
+        .upload_stats();
+    assert_eq!(
+        before, after,
+        "an idle frame with the panel open uploads nothing"
+    );
+}
+
+#[test]
+fn editing_a_baked_lamp_marks_the_bake_stale_and_a_rebake_clears_it() {
+    let ctx = ctx();
+    let mut d = demo(&ctx, |_, bake| bake.texels_per_metre = 6.0);
+    d.update(&Default::default(), 0.0);
+    assert!(!d.bake_stale());
+    let lamp = d
+        .world
+        .query::<(Entity, &Light)>()
+        .iter(&d.world)
+        .find(|(_, l)| {
+            matches!(
+                l.mobility,
+                Mobility::Static {
+                    mode: BakeMode::Baked,
+                    ..
+                }
+            )
+        })
+        .map(|(e, _)| e)
+        .unwrap();
+    d.world.get_mut::<Light>(lamp).unwrap().diffuse *= 0.5;
+    d.update(&Default::default(), 0.0);
+    assert!(d.bake_stale(), "an edited baked lamp makes the bake stale");
+    d.rebake().unwrap();
+    assert!(matches!(
+        d.bake_status(),
+        BakeStatus::Baking { .. } | BakeStatus::Ready { .. }
+    ));
+    d.finish_bake();
+    d.update(&Default::default(), 0.0);
+    assert!(matches!(d.bake_status(), BakeStatus::Ready { .. }));
+    assert!(!d.bake_stale(), "the new bake matches the World");
+}

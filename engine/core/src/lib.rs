@@ -19,6 +19,7 @@ pub mod gpu_data;
 pub mod light_model;
 pub mod lightmap;
 pub mod mesh;
+pub mod pick;
 pub mod texture;
 pub mod transform;
 pub mod validate;

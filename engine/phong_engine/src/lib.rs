@@ -40,8 +40,8 @@
 
 pub use phong_bake as bake;
 pub use phong_core::{
-    components, files, gather, gpu_data, light_model, lightmap, mesh, texture, transform, validate,
-    view,
+    components, files, gather, gpu_data, light_model, lightmap, mesh, pick, texture, transform,
+    validate, view,
 };
 pub use phong_io::{gltf, scene};
 pub use phong_reference as reference;
