@@ -6,7 +6,7 @@
 //! from 0, in order; `#` starts a comment):
 //! - `down KEY` / `up KEY`: hold or release `W`, `A`, `S`, `D` or `Shift`;
 //! - `look DX DY`: mouse motion in pixels;
-//! - `press KEY`: a toggle key (`M`, `B`, `F`, `L`, `H`, `R`, `F12`, `Q`).
+//! - `press KEY`: a toggle key (`M`, `B`, `F`, `L`, `V`, `H`, `R`, `F12`, `Q`).
 //!
 //! A scripted run advances exactly [`SCRIPT_FRAME_SECONDS`] per frame, so
 //! the window and `--headless` replay the same walk to the same pose.
@@ -50,6 +50,9 @@ pub enum Action {
     ToggleBank,
     /// H: the HUD (the host's).
     ToggleHud,
+    /// V: the next debug view (off, lightmap only, normals, UV charts,
+    /// light ranges).
+    CycleDebugView,
     /// R: rebake a stale bake in the background.
     Rebake,
     /// F12: a screenshot.
@@ -81,6 +84,7 @@ impl Action {
             "F" => Self::ToggleFlashlight,
             "L" => Self::ToggleBank,
             "H" => Self::ToggleHud,
+            "V" => Self::CycleDebugView,
             "R" => Self::Rebake,
             "F12" => Self::Screenshot,
             "Q" => Self::Quit,
@@ -106,6 +110,9 @@ impl Action {
             Self::ToggleBank => {
                 let on = !demo.bank();
                 demo.set_bank(on);
+            }
+            Self::CycleDebugView => {
+                demo.cycle_debug_view();
             }
             Self::Rebake => {
                 if let Err(e) = demo.rebake() {
@@ -213,7 +220,7 @@ impl Script {
                     Command::Look(DVec2::new(v(2)?, v(3)?))
                 }
                 ("press", 3) => Command::Press(Action::parse(key(2)).ok_or_else(|| {
-                    err(format!("`{}` is not M, B, F, L, H, R, F12 or Q", key(2)))
+                    err(format!("`{}` is not M, B, F, L, V, H, R, F12 or Q", key(2)))
                 })?),
                 _ => {
                     return Err(err(format!(

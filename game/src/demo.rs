@@ -445,6 +445,35 @@ impl Demo {
         next
     }
 
+    /// The debug view in use.
+    pub fn debug_view(&self) -> phong_engine::gpu::DebugView {
+        self.world.resource::<Renderer>().debug_view()
+    }
+
+    /// Off -> lightmap only -> normals -> UV charts -> light ranges -> off.
+    pub fn cycle_debug_view(&mut self) -> phong_engine::gpu::DebugView {
+        use phong_engine::gpu::DebugView;
+        let all = DebugView::ALL;
+        let i = all
+            .iter()
+            .position(|v| *v == self.debug_view())
+            .unwrap_or(0);
+        let next = all[(i + 1) % all.len()];
+        self.world.resource_mut::<Renderer>().set_debug_view(next);
+        next
+    }
+
+    /// Rebuilds the engine's shaders from `phong.wgsl` and `forward.wgsl`
+    /// in `dir` (hot reload); on an error the last good pipelines stay and
+    /// the error comes back.
+    pub fn reload_shaders(&mut self, dir: &Path) -> Result<usize> {
+        let sources = phong_engine::gpu::ShaderSources::from_dir(dir)?;
+        Ok(self
+            .world
+            .resource_mut::<Renderer>()
+            .reload_shaders(sources)?)
+    }
+
     /// Whether baked lighting is on (when a bake exists).
     pub fn baked_lighting(&self) -> bool {
         self.baked_on

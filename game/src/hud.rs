@@ -247,6 +247,7 @@ fn stats_window(
                 ((host.window.0 as f32 * host.render_scale).round() as u32).max(1),
                 ((host.window.1 as f32 * host.render_scale).round() as u32).max(1),
             ));
+            ui.label(format!("debug view: {:?} (V)", demo.debug_view()));
             ui.label(&host.adapter);
             if let Some(e) = &host.shader_error {
                 ui.colored_label(

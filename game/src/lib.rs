@@ -9,5 +9,6 @@ pub mod controls;
 pub mod demo;
 pub mod headless;
 pub mod hud;
+pub mod upscale;
 pub mod walk;
 pub mod window;

@@ -91,6 +91,23 @@ struct DemoArgs {
     /// `--out`).
     #[arg(long, value_name = "FILE")]
     input_script: Option<PathBuf>,
+    /// The engine's WGSL folder, watched for edits: a saved change rebuilds
+    /// the pipelines (hot reload). Default: `engine/render/shaders` when it
+    /// exists (running from the repository).
+    #[arg(long, value_name = "DIR")]
+    shaders: Option<PathBuf>,
+    /// Render scale of the window, 0.25 to 1 (`[` and `]` change it).
+    #[arg(long, default_value_t = 1.0, value_parser = parse_scale)]
+    render_scale: f32,
+}
+
+fn parse_scale(s: &str) -> Result<f32, String> {
+    let v: f32 = s.parse().map_err(|e| format!("{e}"))?;
+    if (0.25..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} must be within 0.25..=1"))
+    }
 }
 
 /// Shading methods on the command line.
@@ -408,6 +425,11 @@ fn demo(args: &DemoArgs) -> Result<()> {
         size,
         screenshots: args.screenshots.clone(),
         script,
+        shaders: args.shaders.clone().or_else(|| {
+            let d = PathBuf::from("engine/render/shaders");
+            d.join("forward.wgsl").exists().then_some(d)
+        }),
+        render_scale: args.render_scale,
     })
 }
 

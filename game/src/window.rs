@@ -40,13 +40,17 @@ pub struct WindowOptions {
     /// An input script replayed frame by frame (fixed frame time, the bake
     /// awaited before the first frame), for tests and recordings.
     pub script: Option<Script>,
+    /// The engine's `shaders/` folder, watched for edits (hot reload).
+    pub shaders: Option<PathBuf>,
+    /// Initial render scale (0.25 to 1).
+    pub render_scale: f32,
 }
 
 /// The controls, as the README lists them.
 pub const CONTROLS: &str = "WASD walk, Shift run, mouse look (click to grab the cursor), Escape \
 releases the cursor and opens the panel for the light and material under the crosshair, \
 M cycle shading method, B baked lighting / every light live, F flashlight, L lamp bank, \
-H HUD, R rebake, F12 screenshot, Q quit";
+V debug view, [ and ] render scale, H HUD, R rebake, F12 screenshot, Q quit";
 
 /// Whether a display is reachable (X11 is the backend built in).
 pub fn display_available() -> bool {
@@ -144,6 +148,12 @@ struct App {
     lost_since: Option<Instant>,
     hud: Option<Hud>,
     egui_input: Option<egui_winit::State>,
+    upscaler: Option<crate::upscale::Upscaler>,
+    render_scale: f32,
+    /// Watched shader files' modification times, and when last looked at.
+    shader_stamp: Option<Vec<Option<std::time::SystemTime>>>,
+    shader_checked: Instant,
+    shader_error: Option<String>,
     grabbed: bool,
     last: Option<Instant>,
     title_at: Instant,
@@ -198,6 +208,16 @@ impl App {
         if !self.keys.insert(code) {
             return; // auto-repeat
         }
+        if matches!(code, KeyCode::BracketLeft | KeyCode::BracketRight) {
+            let step = if code == KeyCode::BracketLeft {
+                -0.25
+            } else {
+                0.25
+            };
+            self.render_scale = (self.render_scale + step).clamp(0.25, 1.0);
+            eprintln!("render scale {:.2}", self.render_scale);
+            return;
+        }
         if code == KeyCode::Escape {
             self.grab(false);
             if let (Some(demo), Some(hud)) = (self.demo.as_mut(), self.hud.as_mut()) {
@@ -234,8 +254,45 @@ impl App {
         }
     }
 
+    /// Hot reload: twice a second, looks at the shader files' modification
+    /// times; after a change, rebuilds the engine's pipelines from them (a
+    /// broken edit keeps the last good ones, its error shown in the HUD).
+    fn watch_shaders(&mut self, now: Instant) {
+        let (Some(dir), Some(demo)) = (self.options.shaders.clone(), self.demo.as_mut()) else {
+            return;
+        };
+        if now.duration_since(self.shader_checked).as_secs_f64() < 0.5 {
+            return;
+        }
+        self.shader_checked = now;
+        let stamp: Vec<_> = ["phong.wgsl", "forward.wgsl"]
+            .iter()
+            .map(|f| {
+                std::fs::metadata(dir.join(f))
+                    .and_then(|m| m.modified())
+                    .ok()
+            })
+            .collect();
+        let changed = self.shader_stamp.as_ref().is_some_and(|s| *s != stamp);
+        self.shader_stamp = Some(stamp);
+        if !changed {
+            return;
+        }
+        match demo.reload_shaders(&dir) {
+            Ok(n) => {
+                eprintln!("shaders reloaded from {} ({n} permutations)", dir.display());
+                self.shader_error = None;
+            }
+            Err(e) => {
+                eprintln!("shader reload failed (the last good pipelines stay): {e:#}");
+                self.shader_error = Some(format!("{e:#}"));
+            }
+        }
+    }
+
     fn redraw(&mut self, el: &ActiveEventLoop) -> Result<()> {
         let now = Instant::now();
+        self.watch_shaders(now);
         let measured = self.last.map_or(0.0, |t| (now - t).as_secs_f64());
         self.last = Some(now);
         let look = std::mem::take(&mut self.look);
@@ -290,7 +347,17 @@ impl App {
         let view = frame.texture.create_view(&Default::default());
         let mut encoder = g.ctx.device.create_command_encoder(&Default::default());
         let size = (g.config.width, g.config.height);
-        demo.record(&mut encoder, &view, g.config.format, size)?;
+        // At a render scale below 1 the engine draws a smaller frame that
+        // the upscaler stretches over the surface.
+        let render_size = crate::upscale::scaled(size, self.render_scale);
+        match self.upscaler.as_mut() {
+            Some(up) if render_size != size => {
+                let small = up.view(&g.ctx.device, render_size);
+                demo.record(&mut encoder, small, g.config.format, render_size)?;
+                up.record(&mut encoder, &view);
+            }
+            _ => demo.record(&mut encoder, &view, g.config.format, size)?,
+        }
         // The screenshot is the scene: copied before the HUD is drawn.
         let shot = std::mem::take(&mut self.shot_pending);
         let readback = (shot && g.config.usage.contains(wgpu::TextureUsages::COPY_SRC))
@@ -300,10 +367,19 @@ impl App {
             let host = HostStats {
                 adapter: g.ctx.describe(),
                 window: size,
-                render_scale: 1.0,
-                shader_error: None,
+                render_scale: self.render_scale,
+                shader_error: self.shader_error.clone(),
             };
-            let raw = input.take_egui_input(&g.window);
+            // winit panics reading the size of a window destroyed under it
+            // (an X client killing it): that ends the demo, cleanly.
+            let window = &g.window;
+            let Ok(raw) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                input.take_egui_input(window)
+            })) else {
+                eprintln!("the window is gone: exiting");
+                el.exit();
+                return Ok(());
+            };
             let mut out = hud.run(raw, demo, &host);
             input.handle_platform_output(&g.window, std::mem::take(&mut out.platform_output));
             hud.paint(&g.ctx, &mut encoder, &view, size, out);
@@ -386,6 +462,11 @@ impl ApplicationHandler for App {
                 );
                 self.hud = Some(hud);
                 self.egui_input = Some(input);
+                self.upscaler = Some(crate::upscale::Upscaler::new(
+                    &g.ctx.device,
+                    g.config.format,
+                ));
+                self.render_scale = self.options.render_scale.clamp(0.25, 1.0);
                 self.gpu = Some(g);
                 self.demo = Some(demo);
                 if let Err(e) = self.fit(size) {
@@ -474,6 +555,9 @@ fn action(code: KeyCode) -> Option<Action> {
         KeyCode::KeyB => Action::ToggleBaked,
         KeyCode::KeyF => Action::ToggleFlashlight,
         KeyCode::KeyL => Action::ToggleBank,
+        KeyCode::KeyV => Action::CycleDebugView,
+        KeyCode::KeyH => Action::ToggleHud,
+        KeyCode::KeyR => Action::Rebake,
         KeyCode::F12 => Action::Screenshot,
         KeyCode::KeyQ => Action::Quit,
         _ => return None,
@@ -567,6 +651,11 @@ pub fn run(options: WindowOptions) -> Result<()> {
         lost_since: None,
         hud: None,
         egui_input: None,
+        upscaler: None,
+        render_scale: 1.0,
+        shader_stamp: None,
+        shader_checked: Instant::now(),
+        shader_error: None,
         grabbed: false,
         last: None,
         title_at: Instant::now(),

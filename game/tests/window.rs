@@ -275,3 +275,142 @@ fn resizes_down_to_one_pixel_and_back_survive_and_render() {
     let o = demo.wait_with_output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+/// Reads a child's stderr on a thread, line by line, into a shared log.
+fn log_of(child: &mut Child) -> std::sync::Arc<std::sync::Mutex<String>> {
+    use std::io::BufRead;
+    let log = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+    let stderr = child.stderr.take().expect("piped stderr");
+    let sink = log.clone();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+        {
+            let mut l = sink.lock().unwrap();
+            l.push_str(&line);
+            l.push('\n');
+        }
+    });
+    log
+}
+
+fn wait_for(log: &std::sync::Mutex<String>, text: &str, demo: &mut Child) {
+    let start = Instant::now();
+    while !log.lock().unwrap().contains(text) {
+        if let Ok(Some(status)) = demo.try_wait() {
+            panic!(
+                "the demo exited ({status}) before `{text}`: {}",
+                log.lock().unwrap()
+            );
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no `{text}` after 60 s: {}",
+            log.lock().unwrap()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+#[test]
+fn an_edited_shader_reloads_live_and_a_broken_edit_keeps_the_last_good_pipelines() {
+    let x = Xvfb::start();
+    let dir = fresh_dir("hot-reload");
+    let shaders = dir.join("shaders");
+    std::fs::create_dir_all(&shaders).unwrap();
+    let shipped = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../engine/render/shaders");
+    for f in ["phong.wgsl", "forward.wgsl"] {
+        std::fs::copy(shipped.join(f), shaders.join(f)).unwrap();
+    }
+    let script = dir.join("idle.txt");
+    std::fs::write(&script, "0 down W\n1 up W\n100000 press Q\n").unwrap();
+    let mut demo = phong()
+        .env("DISPLAY", &x.display)
+        .args(["--width", "160", "--height", "100", "--input-script"])
+        .arg(&script)
+        .arg("--shaders")
+        .arg(&shaders)
+        .arg("--scene")
+        .arg(scene())
+        .arg("--cache")
+        .arg(dir.join("cache"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let log = log_of(&mut demo);
+    let id = window_id(&x.display, &mut demo);
+    wait_for(&log, "controls:", &mut demo);
+    std::thread::sleep(Duration::from_millis(800));
+    let forward = shaders.join("forward.wgsl");
+    let good = std::fs::read_to_string(&forward).unwrap();
+    // A valid edit (mtime moves on): rebuilt.
+    std::thread::sleep(Duration::from_millis(1100));
+    std::fs::write(&forward, format!("{good}\n// edited\n")).unwrap();
+    wait_for(&log, "shaders reloaded", &mut demo);
+    // A broken edit: refused, the demo keeps running.
+    std::thread::sleep(Duration::from_millis(1100));
+    std::fs::write(&forward, format!("{good}\nfn broken( {{\n")).unwrap();
+    wait_for(&log, "shader reload failed", &mut demo);
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(
+        demo.try_wait().unwrap().is_none(),
+        "the demo runs on after a broken edit"
+    );
+    xdotool(&x.display, &["windowclose", &id]);
+    let start = Instant::now();
+    while demo.try_wait().unwrap().is_none() {
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "no exit after closing"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+#[test]
+fn a_half_render_scale_fills_the_window_with_a_softer_frame() {
+    let x = Xvfb::start();
+    let dir = fresh_dir("render-scale");
+    let script = dir.join("walk.txt");
+    std::fs::write(&script, SCRIPT).unwrap();
+    let shot = |scale: &str, out: &str| {
+        let o = phong()
+            .env("DISPLAY", &x.display)
+            .args([
+                "--width",
+                "200",
+                "--height",
+                "120",
+                "--render-scale",
+                scale,
+                "--input-script",
+            ])
+            .arg(&script)
+            .arg("--screenshots")
+            .arg(dir.join(out))
+            .arg("--scene")
+            .arg(scene())
+            .arg("--cache")
+            .arg(dir.join("cache"))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        image::open(dir.join(out).join("screenshot-001.png"))
+            .unwrap()
+            .to_rgba8()
+    };
+    let full = shot("1", "full");
+    let half = shot("0.5", "half");
+    assert_eq!(half.dimensions(), (200, 120), "upscaled to the window");
+    assert_ne!(full, half);
+    let d = phong_tools::compare::compare_images(&full, &half).unwrap();
+    // Same view at half the resolution: close on average, never black.
+    assert!(d.mean_abs < 12.0, "mean {:.2}/255", d.mean_abs);
+    let lit = half
+        .pixels()
+        .filter(|p| p.0[..3].iter().any(|&c| c > 30))
+        .count();
+    assert!(lit > 200 * 120 / 2, "{lit} lit pixels");
+}

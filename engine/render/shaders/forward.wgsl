@@ -268,6 +268,59 @@ fn map_uv(row_u: vec4<f32>, row_v: vec4<f32>, uv0: vec2<f32>, uv1: vec2<f32>) ->
     return vec2<f32>(dot(row_u.xyz, uv), dot(row_v.xyz, uv));
 }
 
+#ifdef DEBUG_VIEW
+// A debug view's colour (Rust: shader::DebugView), written instead of the
+// lit colour.
+fn debug_color(in: VertexOut, p: vec3<f32>, n_face: vec3<f32>, terms: LightTerms) -> vec3<f32> {
+#ifdef DEBUG_LIGHTMAP
+#ifdef LIGHTMAP
+    var baked = lightmap_light(in.lightmap_uv);
+#ifdef PHONG_SHADING
+    baked = baked + mixed_lights(p, normalize(select(n_face, in.normal, length(in.normal) > 1e-12)), view_vector(p), object.shininess, in.lightmap_uv).specular;
+#endif
+    return finish_color(baked, view.exposure, view.tone_mapping);
+#else
+    return vec3<f32>(0.03);
+#endif
+#endif
+#ifdef DEBUG_NORMALS
+    let n = select(n_face, normalize(in.normal), length(in.normal) > 1e-12);
+    return 0.5 + 0.5 * n;
+#endif
+#ifdef DEBUG_UV_CHARTS
+#ifdef LIGHTMAP
+    let size = vec2<f32>(textureDimensions(lightmap));
+    let block = floor(in.lightmap_uv * size / 4.0);
+    let checker = f32((i32(block.x) + i32(block.y)) % 2 == 0);
+    return mix(vec3<f32>(0.15), vec3<f32>(fract(in.lightmap_uv * 4.0), 0.6), 0.35 + 0.65 * checker);
+#else
+    let block = floor(in.uv0 * 8.0);
+    let checker = f32((i32(block.x) + i32(block.y)) % 2 == 0);
+    return vec3<f32>(0.25 + 0.25 * checker);
+#endif
+#endif
+#ifdef DEBUG_LIGHT_RANGES
+    var count = 0u;
+    let live_end = loop_bound(lights.dynamic_count);
+    for (var i = 0u; i < live_end; i = i + 1u) {
+        let l = lights.lights[i];
+        let d = length(l.position - p);
+        let reaches = l.kind == LIGHT_DIRECTIONAL || l.range_mode == RANGE_NONE || d <= l.range;
+        count = count + u32(reaches);
+    }
+    let ramp = array<vec3<f32>, 5>(
+        vec3<f32>(0.05, 0.05, 0.3),
+        vec3<f32>(0.1, 0.7, 0.1),
+        vec3<f32>(0.85, 0.85, 0.1),
+        vec3<f32>(0.95, 0.5, 0.05),
+        vec3<f32>(0.9, 0.1, 0.1),
+    );
+    let shade = 0.4 + 0.6 * clamp(dot(n_face, normalize(-p)), 0.0, 1.0);
+    return ramp[min(count, 4u)] * shade;
+#endif
+}
+#endif
+
 @fragment
 fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @location(0) vec4<f32> {
 #ifdef UNIFORM_INLINING_GUARD
@@ -379,6 +432,9 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
     let c_a = object.ambient * tex_a;
     let c_d = object.diffuse * tex_d.rgb;
     let c_s = object.specular * tex_s.rgb;
+#ifdef DEBUG_VIEW
+    return vec4<f32>(debug_color(in, p, n_face, terms), 1.0);
+#endif
     let total = object.emission * tex_e + c_a * lights.ambient + c_d * terms.diffuse + c_s * terms.specular;
     let color = finish_color(total, view.exposure, view.tone_mapping);
 #ifdef ALPHA_BLEND

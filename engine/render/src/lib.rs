@@ -41,5 +41,6 @@ pub use lights::{LightCulling, MixedLights};
 pub use pass::{DrawList, OpaqueOrder};
 pub use pipelines::DEPTH_FORMAT;
 pub use renderer::{ObjectQuery, Renderer, prepare_gpu};
+pub use shader::{DebugView, ShaderSources};
 pub use target::OffscreenTarget;
 pub use upload::UploadStats;

@@ -84,6 +84,8 @@ pub(crate) struct FrameUniforms {
     /// This frame's permutation features: the block's, and the renderer's
     /// choices (culling, the Mixed lookup). Selects the light loop's code.
     pub(crate) features: LightFeatures,
+    /// The debug view every draw uses.
+    pub(crate) debug: crate::shader::DebugView,
 }
 
 fn frame_bind_group(
@@ -155,6 +157,7 @@ impl FrameUniforms {
             mixed_lights: MixedLights::default(),
             block_features: LightFeatures::default(),
             features: LightFeatures::default(),
+            debug: Default::default(),
         }
     }
 

@@ -218,6 +218,7 @@ impl ForwardPass {
             let key = PipelineKey {
                 shader: ShaderKey {
                     lights: inputs.frame.features,
+                    debug: inputs.frame.debug,
                     ..o.key
                 },
                 mirrored: o.mirrored,

@@ -12,7 +12,7 @@ use std::collections::HashMap;
 use phong_core::components::{AlphaMode, MeshData, PhongMaterial, ShadingMethod};
 
 use crate::context::{GpuContext, GpuError};
-use crate::shader::{ShaderKey, compose_forward_for_driver};
+use crate::shader::{ShaderKey, ShaderSources, compose_forward_from};
 
 /// Depth format: 32-bit float with reversed Z (near = 1, far = 0).
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -50,6 +50,7 @@ pub(crate) fn shader_key(
         two_sided: material.two_sided,
         lightmap: false,
         lights: Default::default(),
+        debug: Default::default(),
     }
 }
 
@@ -191,6 +192,8 @@ pub(crate) struct Pipelines {
     inlining_guard: bool,
     modules: HashMap<ShaderKey, wgpu::ShaderModule>,
     pipelines: HashMap<PipelineKey, wgpu::RenderPipeline>,
+    /// The WGSL the modules are composed from.
+    sources: ShaderSources,
 }
 
 impl Pipelines {
@@ -202,7 +205,53 @@ impl Pipelines {
             inlining_guard,
             modules: HashMap::new(),
             pipelines: HashMap::new(),
+            sources: ShaderSources::builtin(),
         }
+    }
+
+    /// Rebuilds every shader module built so far from `sources`; on any
+    /// error (a permutation that does not compose, parse or validate) the
+    /// current modules, pipelines and sources are kept and the error comes
+    /// back. On success every pipeline is rebuilt from the new modules.
+    /// Returns the number of modules rebuilt.
+    pub(crate) fn reload(
+        &mut self,
+        ctx: &GpuContext,
+        sources: ShaderSources,
+    ) -> Result<usize, GpuError> {
+        let mut modules = HashMap::with_capacity(self.modules.len());
+        for key in self.modules.keys() {
+            modules.insert(*key, self.module(ctx, &sources, key)?);
+        }
+        // Every pipeline built so far, again from the new modules: an edit
+        // that breaks the pipeline interface (an entry point, a binding)
+        // fails here too, before anything is replaced.
+        let mut pipelines = HashMap::with_capacity(self.pipelines.len());
+        for key in self.pipelines.keys() {
+            pipelines.insert(*key, self.pipeline(ctx, *key, &modules[&key.shader])?);
+        }
+        let n = modules.len();
+        self.modules = modules;
+        self.pipelines = pipelines;
+        self.sources = sources;
+        Ok(n)
+    }
+
+    /// One permutation's module from `sources`, its creation errors caught.
+    fn module(
+        &self,
+        ctx: &GpuContext,
+        sources: &ShaderSources,
+        key: &ShaderKey,
+    ) -> Result<wgpu::ShaderModule, GpuError> {
+        let source = compose_forward_from(sources, key, self.capacity, self.inlining_guard)?;
+        let device = &ctx.device;
+        ctx.scoped("shader creation", || {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("forward"),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            })
+        })
     }
 
     pub(crate) fn inlining_guard(&self) -> bool {
@@ -243,18 +292,21 @@ impl Pipelines {
             return Ok(());
         }
         if !self.modules.contains_key(&key.shader) {
-            let source =
-                compose_forward_for_driver(&key.shader, self.capacity, self.inlining_guard)?;
-            let device = &ctx.device;
-            let module = ctx.scoped("shader creation", || {
-                device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                    label: Some("forward"),
-                    source: wgpu::ShaderSource::Wgsl(source.into()),
-                })
-            })?;
+            let module = self.module(ctx, &self.sources, &key.shader)?;
             self.modules.insert(key.shader, module);
         }
-        let module = &self.modules[&key.shader];
+        let pipeline = self.pipeline(ctx, key, &self.modules[&key.shader])?;
+        self.pipelines.insert(key, pipeline);
+        Ok(())
+    }
+
+    /// The render pipeline of `key` from its shader `module`.
+    fn pipeline(
+        &self,
+        ctx: &GpuContext,
+        key: PipelineKey,
+        module: &wgpu::ShaderModule,
+    ) -> Result<wgpu::RenderPipeline, GpuError> {
         let attr = |location, format| wgpu::VertexAttribute {
             format,
             offset: 0,
@@ -346,7 +398,6 @@ impl Pipelines {
                 cache: None,
             })
         })?;
-        self.pipelines.insert(key, pipeline);
-        Ok(())
+        Ok(pipeline)
     }
 }

@@ -30,7 +30,7 @@ use crate::meshes::Meshes;
 use crate::objects::{Objects, Stores};
 use crate::pass::{DrawList, ForwardPass, OpaqueOrder, PassInputs};
 use crate::pipelines::{Layouts, PipelineKey, Pipelines};
-use crate::shader::ShaderKey;
+use crate::shader::{DebugView, ShaderKey, ShaderSources};
 use crate::textures::Textures;
 use crate::upload::{UploadStats, Uploader};
 
@@ -150,6 +150,31 @@ impl Renderer {
     /// measurements; a host needs no call.
     pub fn set_light_culling(&mut self, culling: LightCulling) {
         self.frame.culling = culling;
+    }
+
+    /// Hot reload: rebuilds every shader permutation in use from `sources`
+    /// (e.g. [`ShaderSources::from_dir`] on the engine's `shaders/` folder
+    /// after an edit). If any permutation fails to compose or compile, the
+    /// error comes back naming it with the compiler's message, and the
+    /// current shaders and pipelines stay in use; otherwise every pipeline
+    /// is rebuilt from the new shaders before this returns. Returns the
+    /// number of permutations rebuilt. Permutations first used later are
+    /// built from the new sources too.
+    pub fn reload_shaders(&mut self, sources: ShaderSources) -> Result<usize, GpuError> {
+        self.pipelines.reload(&self.ctx, sources)
+    }
+
+    /// What the forward pass writes: the lit frame ([`DebugView::Off`], the
+    /// default) or a debug view (baked light only, normals, lightmap UV
+    /// charts, light ranges). Takes effect at the next frame; a view's
+    /// pipelines are built the first time it is used.
+    pub fn set_debug_view(&mut self, view: DebugView) {
+        self.frame.debug = view;
+    }
+
+    /// The debug view in use.
+    pub fn debug_view(&self) -> DebugView {
+        self.frame.debug
     }
 
     /// How lightmapped fragments find their Mixed lights: the four at most
@@ -300,6 +325,7 @@ impl Renderer {
             let key = PipelineKey {
                 shader: ShaderKey {
                     lights: self.frame.features,
+                    debug: self.frame.debug,
                     ..o.key
                 },
                 mirrored: o.mirrored,
@@ -323,6 +349,7 @@ impl Renderer {
                     shader: ShaderKey {
                         method,
                         lights: self.frame.features,
+                        debug: self.frame.debug,
                         ..key
                     },
                     mirrored,

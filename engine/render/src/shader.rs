@@ -106,6 +106,51 @@ impl LightFeatures {
     }
 }
 
+/// A debug view: what the forward pass writes instead of the lit colour
+/// (a renderer setting, [`crate::Renderer::set_debug_view`]; each view is
+/// its own permutation, built only while in use).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum DebugView {
+    /// The lit frame.
+    #[default]
+    Off,
+    /// Only the baked light: the lightmap's composite plus the Mixed
+    /// lamps' masked specular on lightmapped surfaces (exposure and tone
+    /// mapping applied); other surfaces dark grey.
+    Lightmap,
+    /// The shading normal, `0.5 + 0.5 n` (world axes).
+    Normals,
+    /// The lightmap UV layout: a checker of 4 x 4 texel blocks tinted by
+    /// the UV (charts and their density show); surfaces without a lightmap
+    /// show their UV0 in grey.
+    UvCharts,
+    /// How many live lights' ranges reach each point: dark blue none, then
+    /// green, yellow, orange, red for 4 or more (unranged lights count
+    /// everywhere), over a grey of the surface's shading.
+    LightRanges,
+}
+
+impl DebugView {
+    /// Every view, `Off` first.
+    pub const ALL: [DebugView; 5] = [
+        Self::Off,
+        Self::Lightmap,
+        Self::Normals,
+        Self::UvCharts,
+        Self::LightRanges,
+    ];
+
+    fn def(self) -> Option<&'static str> {
+        match self {
+            Self::Off => None,
+            Self::Lightmap => Some("DEBUG_LIGHTMAP"),
+            Self::Normals => Some("DEBUG_NORMALS"),
+            Self::UvCharts => Some("DEBUG_UV_CHARTS"),
+            Self::LightRanges => Some("DEBUG_LIGHT_RANGES"),
+        }
+    }
+}
+
 /// The material features a pipeline is specialised for. Each flag becomes a
 /// `#ifdef` def; a scene only builds the keys its materials reach.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -137,6 +182,8 @@ pub struct ShaderKey {
     /// The light kinds of the frame's light block (set by the renderer at
     /// draw time; an object's own key leaves it default).
     pub lights: LightFeatures,
+    /// The renderer's debug view (set at draw time like `lights`).
+    pub debug: DebugView,
 }
 
 impl ShaderKey {
@@ -165,6 +212,10 @@ impl ShaderKey {
             }
         }
         d.extend(self.lights.defs());
+        if let Some(def) = self.debug.def() {
+            d.push("DEBUG_VIEW");
+            d.push(def);
+        }
         d
     }
 
@@ -202,6 +253,7 @@ impl ShaderKey {
                 lightmap: false,
                 method: ShadingMethod::Phong,
                 lights: LightFeatures::ALL,
+                debug: DebugView::Off,
             };
             let exclusive_alpha = !(key.alpha_mask && key.alpha_blend);
             let gloss_has_map = key.specular_map || !key.gloss_from_specular_alpha;
@@ -231,6 +283,14 @@ pub enum ShaderError {
         /// The permutation.
         key: String,
         /// naga's message.
+        message: String,
+    },
+    /// A shader source file could not be read.
+    #[error("reading shader {path}: {message}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The I/O error.
         message: String,
     },
 }
@@ -306,6 +366,53 @@ pub(crate) fn preprocess(source: &str, defs: &[&str]) -> Result<String, ShaderEr
     Ok(out)
 }
 
+/// The WGSL sources the forward pass is composed from: the shared lighting
+/// module (`phong.wgsl`) and the forward pass (`forward.wgsl`). The engine
+/// ships them built in; a host may load edited copies
+/// ([`ShaderSources::from_dir`]) and hand them to
+/// [`crate::Renderer::reload_shaders`] (hot reload).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ShaderSources {
+    /// `phong.wgsl`.
+    pub phong: std::sync::Arc<str>,
+    /// `forward.wgsl`.
+    pub forward: std::sync::Arc<str>,
+}
+
+impl Default for ShaderSources {
+    fn default() -> Self {
+        Self::builtin()
+    }
+}
+
+impl ShaderSources {
+    /// The sources compiled into the engine.
+    pub fn builtin() -> Self {
+        Self {
+            phong: PHONG_WGSL.into(),
+            forward: FORWARD_WGSL.into(),
+        }
+    }
+
+    /// `phong.wgsl` and `forward.wgsl` read from `dir` (the engine's
+    /// `shaders/` folder, edited while a host runs).
+    pub fn from_dir(dir: &std::path::Path) -> Result<Self, ShaderError> {
+        let read = |name: &str| {
+            let path = dir.join(name);
+            std::fs::read_to_string(&path)
+                .map(std::sync::Arc::<str>::from)
+                .map_err(|e| ShaderError::Read {
+                    path: path.display().to_string(),
+                    message: e.to_string(),
+                })
+        };
+        Ok(Self {
+            phong: read("phong.wgsl")?,
+            forward: read("forward.wgsl")?,
+        })
+    }
+}
+
 /// The complete WGSL of the forward pass for one key and light capacity.
 pub fn compose_forward(key: &ShaderKey, max_lights: u32) -> Result<String, ShaderError> {
     compose_forward_for_driver(key, max_lights, false)
@@ -320,13 +427,23 @@ pub(crate) fn compose_forward_for_driver(
     max_lights: u32,
     inlining_guard: bool,
 ) -> Result<String, ShaderError> {
+    compose_forward_from(&ShaderSources::builtin(), key, max_lights, inlining_guard)
+}
+
+/// [`compose_forward_for_driver`] from the given sources.
+pub(crate) fn compose_forward_from(
+    sources: &ShaderSources,
+    key: &ShaderKey,
+    max_lights: u32,
+    inlining_guard: bool,
+) -> Result<String, ShaderError> {
     let mut defs = key.defs();
     if inlining_guard {
         defs.push("UNIFORM_INLINING_GUARD");
     }
     let mut s = generated_header(max_lights);
-    s.push_str(&preprocess(PHONG_WGSL, &defs)?);
-    s.push_str(&preprocess(FORWARD_WGSL, &defs)?);
+    s.push_str(&preprocess(&sources.phong, &defs)?);
+    s.push_str(&preprocess(&sources.forward, &defs)?);
     Ok(s)
 }
 
@@ -368,6 +485,43 @@ mod tests {
         }
         assert_eq!(n, 3 * ShaderKey::all().count());
         assert!(ShaderKey::all().count() >= 3 * 64);
+    }
+
+    #[test]
+    fn every_debug_view_validates_for_every_method_lightmap_and_light_set() {
+        let lights = [
+            LightFeatures::default(),
+            LightFeatures {
+                positional: true,
+                spot: true,
+                ranged: true,
+                mixed: true,
+                mixed_by_texel: true,
+                clustered: true,
+                ..Default::default()
+            },
+        ];
+        for debug in DebugView::ALL {
+            for method in ShadingMethod::ALL {
+                for lightmap in [false, true] {
+                    for l in lights {
+                        let key = ShaderKey {
+                            method,
+                            lightmap,
+                            lights: l,
+                            debug,
+                            diffuse_map: true,
+                            ..Default::default()
+                        };
+                        let src = compose_forward(&key, 64).unwrap();
+                        validate(&src, &format!("{key:?}")).unwrap_or_else(|e| panic!("{e}"));
+                        // A debug view replaces the lit colour; the lit frame
+                        // carries no debug code.
+                        assert_eq!(src.contains("fn debug_color"), debug != DebugView::Off);
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -15,6 +15,7 @@ mod lightmaps;
 mod materials;
 mod plugin;
 mod scenes;
+mod shaders;
 mod shading_methods;
 mod stability;
 mod terms;
