@@ -44,6 +44,7 @@ use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
 use phong_engine::lightmap::Lightmaps;
 use serde_json::{Value, json};
 
+mod demo;
 mod fill;
 
 #[derive(Parser)]
@@ -78,6 +79,10 @@ enum Cmd {
     /// Fragment cost: a full-screen quad with N point lights (the
     /// workload of `../shared/anchor-raster --cases 1,2`).
     Fill(fill::FillArgs),
+    /// The corridor demo's frame along its scripted walk: each shading
+    /// method, baked against every light live, flashlight on (against
+    /// `../shared/anchor-raster --cases 3` with `--anchor`).
+    Demo(demo::DemoArgs),
     /// Everything, written to `--out` and the chart.
     All {
         /// Bakes to time.
@@ -156,6 +161,21 @@ fn main() -> Result<()> {
         Cmd::Density(args) => {
             let r = bench_density(&ctx, &cli.scene, &args)?;
             println!("{}", serde_json::to_string_pretty(&r)?);
+        }
+        Cmd::Demo(args) => {
+            let r = json!({"machine": machine, "demo": demo::run(&ctx, &cli.scene, &args)?});
+            let text = serde_json::to_string_pretty(&r)?;
+            match &args.out {
+                Some(out) => {
+                    if let Some(dir) = out.parent() {
+                        std::fs::create_dir_all(dir)?;
+                    }
+                    phong_engine::files::write_atomic(out, text.as_bytes())
+                        .with_context(|| format!("writing {}", out.display()))?;
+                    eprintln!("wrote {}", out.display());
+                }
+                None => eprintln!("{text}"),
+            }
         }
         Cmd::Fill(args) => {
             let r = json!({"machine": machine, "fill": fill::run(&ctx, &args)?});

@@ -649,11 +649,11 @@ pub struct Autopilot {
 /// the corner, down the last hall (x, z, metres).
 pub const CORRIDOR_WALK: [[f64; 2]; 6] = [
     [0.0, -1.0],
-    [0.0, -18.5],
-    [1.5, -20.0],
-    [8.5, -20.0],
-    [10.0, -18.5],
-    [10.0, -6.5],
+    [0.0, -18.0],
+    [2.0, -19.6],
+    [8.0, -19.6],
+    [10.0, -17.5],
+    [10.0, -9.0],
 ];
 
 impl Autopilot {
