@@ -11,7 +11,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Result, anyhow, bail};
 use phong_engine::components::ShadingMethod;
 use phong_engine::gpu::{GpuContext, OffscreenTarget};
 use phong_game::demo::{BakeStatus, Demo};
@@ -44,18 +44,10 @@ pub struct DemoArgs {
 
 /// The anchor's case-3 medians: (lightmap only, lightmap + 4 dynamic).
 fn anchor_case3(path: &std::path::Path, frames: usize) -> Result<(f64, f64)> {
-    let out = std::process::Command::new(path)
-        .args(["--cases", "3", "--frames", &frames.max(10).to_string()])
-        .output()
-        .with_context(|| format!("running {}", path.display()))?;
-    if !out.status.success() {
-        bail!(
-            "{} failed: {}",
-            path.display(),
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    let text = String::from_utf8_lossy(&out.stdout);
+    let text = crate::fill::run_anchor(
+        path,
+        &["--cases", "3", "--frames", &frames.max(10).to_string()],
+    )?;
     let median = |label: &str| -> Result<f64> {
         let row = text
             .lines()

@@ -98,20 +98,19 @@ fn anchor_frame(args: &FillArgs, path: &std::path::Path, n: u32) -> Result<(f64,
     } else {
         ("1", "--n")
     };
-    let out = std::process::Command::new(path)
-        .args(["--cases", case, list, &n.to_string()])
-        .args(["--frames", &args.frames.max(1).to_string()])
-        .args(["--warmup", &args.warmup.max(1).to_string()])
-        .output()
-        .with_context(|| format!("running {}", path.display()))?;
-    if !out.status.success() {
-        bail!(
-            "{} failed: {}",
-            path.display(),
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    let text = String::from_utf8_lossy(&out.stdout);
+    let text = run_anchor(
+        path,
+        &[
+            "--cases",
+            case,
+            list,
+            &n.to_string(),
+            "--frames",
+            &args.frames.max(1).to_string(),
+            "--warmup",
+            &args.warmup.max(1).to_string(),
+        ],
+    )?;
     // The markdown row: | case | config | frame ms med | frame ms min | ...
     let row = text
         .lines()
@@ -125,6 +124,23 @@ fn anchor_frame(args: &FillArgs, path: &std::path::Path, n: u32) -> Result<(f64,
             .ok_or_else(|| anyhow!("{}: unreadable row `{row}`", path.display()))
     };
     Ok((num(3)?, num(4)?))
+}
+
+/// Runs the anchor-raster binary with `args`; its standard output (the
+/// markdown table).
+pub(crate) fn run_anchor(path: &std::path::Path, args: &[&str]) -> Result<String> {
+    let out = std::process::Command::new(path)
+        .args(args)
+        .output()
+        .with_context(|| format!("running {}", path.display()))?;
+    if !out.status.success() {
+        bail!(
+            "{} failed: {}",
+            path.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
 }
 
 fn fract(x: f32) -> f32 {

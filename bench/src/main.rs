@@ -164,33 +164,11 @@ fn main() -> Result<()> {
         }
         Cmd::Demo(args) => {
             let r = json!({"machine": machine, "demo": demo::run(&ctx, &cli.scene, &args)?});
-            let text = serde_json::to_string_pretty(&r)?;
-            match &args.out {
-                Some(out) => {
-                    if let Some(dir) = out.parent() {
-                        std::fs::create_dir_all(dir)?;
-                    }
-                    phong_engine::files::write_atomic(out, text.as_bytes())
-                        .with_context(|| format!("writing {}", out.display()))?;
-                    eprintln!("wrote {}", out.display());
-                }
-                None => eprintln!("{text}"),
-            }
+            write_report(&r, args.out.as_deref())?;
         }
         Cmd::Fill(args) => {
             let r = json!({"machine": machine, "fill": fill::run(&ctx, &args)?});
-            let text = serde_json::to_string_pretty(&r)?;
-            match &args.out {
-                Some(out) => {
-                    if let Some(dir) = out.parent() {
-                        std::fs::create_dir_all(dir)?;
-                    }
-                    phong_engine::files::write_atomic(out, text.as_bytes())
-                        .with_context(|| format!("writing {}", out.display()))?;
-                    eprintln!("wrote {}", out.display());
-                }
-                None => eprintln!("{text}"),
-            }
+            write_report(&r, args.out.as_deref())?;
         }
         Cmd::Soak(args) => {
             let r = json!({
@@ -234,6 +212,23 @@ fn main() -> Result<()> {
 }
 
 /// The adapter and the CPU, for every report.
+/// Writes a JSON report atomically to `out`, or to stderr without one.
+fn write_report(report: &Value, out: Option<&Path>) -> Result<()> {
+    let text = serde_json::to_string_pretty(report)?;
+    match out {
+        Some(out) => {
+            if let Some(dir) = out.parent() {
+                std::fs::create_dir_all(dir)?;
+            }
+            phong_engine::files::write_atomic(out, text.as_bytes())
+                .with_context(|| format!("writing {}", out.display()))?;
+            eprintln!("wrote {}", out.display());
+        }
+        None => eprintln!("{text}"),
+    }
+    Ok(())
+}
+
 fn machine(ctx: &GpuContext) -> Value {
     let info = &ctx.adapter_info;
     let cpu = std::fs::read_to_string("/proc/cpuinfo")

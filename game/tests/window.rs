@@ -120,6 +120,41 @@ fn window_id(display: &str, demo: &mut Child) -> String {
     }
 }
 
+/// The demo on `display` (none: headless) at `size`, replaying `script`,
+/// with the corridor scene and a cache in `dir`.
+fn demo_cmd(display: Option<&str>, dir: &Path, size: (u32, u32), script: &Path) -> Command {
+    let mut c = phong();
+    match display {
+        Some(d) => c.env("DISPLAY", d),
+        None => c.env_remove("DISPLAY").arg("--headless"),
+    };
+    c.args([
+        "--width",
+        &size.0.to_string(),
+        "--height",
+        &size.1.to_string(),
+    ])
+    .arg("--input-script")
+    .arg(script)
+    .arg("--scene")
+    .arg(scene())
+    .arg("--cache")
+    .arg(dir.join("cache"));
+    c
+}
+
+/// Waits (20 s at most) for the demo to exit after its window closed.
+fn wait_exit(demo: &mut Child) {
+    let start = Instant::now();
+    while demo.try_wait().unwrap().is_none() {
+        if start.elapsed() > Duration::from_secs(20) {
+            let _ = demo.kill();
+            panic!("the demo did not exit after its window closed");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
 const SCRIPT: &str = "\
 # walk 1 s, turn right, switch to Gouraud, screenshot, quit
 0 down W
@@ -137,38 +172,16 @@ fn a_scripted_window_screenshot_equals_the_headless_replay() {
     let dir = fresh_dir("scripted");
     let script = dir.join("walk.txt");
     std::fs::write(&script, SCRIPT).unwrap();
-    let cache = dir.join("cache");
     // Headless first (it bakes into the shared cache).
-    let o = phong()
-        .env_remove("DISPLAY")
-        .args([
-            "--headless",
-            "--width",
-            "200",
-            "--height",
-            "120",
-            "--input-script",
-        ])
-        .arg(&script)
+    let o = demo_cmd(None, &dir, (200, 120), &script)
         .arg("--out")
         .arg(dir.join("headless"))
-        .arg("--scene")
-        .arg(scene())
-        .arg("--cache")
-        .arg(&cache)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = phong()
-        .env("DISPLAY", &x.display)
-        .args(["--width", "200", "--height", "120", "--input-script"])
-        .arg(&script)
+    let o = demo_cmd(Some(&x.display), &dir, (200, 120), &script)
         .arg("--screenshots")
         .arg(dir.join("window"))
-        .arg("--scene")
-        .arg(scene())
-        .arg("--cache")
-        .arg(&cache)
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
@@ -210,16 +223,9 @@ fn resizes_down_to_one_pixel_and_back_survive_and_render() {
         "0 down W\n1 up W\n100000 press F12\n100001 press Q\n",
     )
     .unwrap();
-    let mut demo = phong()
-        .env("DISPLAY", &x.display)
-        .args(["--width", "160", "--height", "100", "--input-script"])
-        .arg(&script)
+    let mut demo = demo_cmd(Some(&x.display), &dir, (160, 100), &script)
         .arg("--screenshots")
         .arg(&dir)
-        .arg("--scene")
-        .arg(scene())
-        .arg("--cache")
-        .arg(dir.join("cache"))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -264,14 +270,7 @@ fn resizes_down_to_one_pixel_and_back_survive_and_render() {
     );
     // The window destroyed under it ends the demo cleanly.
     xdotool(&x.display, &["windowclose", &id]);
-    let start = Instant::now();
-    while demo.try_wait().unwrap().is_none() {
-        if start.elapsed() > Duration::from_secs(20) {
-            let _ = demo.kill();
-            panic!("the demo did not exit after its window closed");
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    wait_exit(&mut demo);
     let o = demo.wait_with_output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
@@ -325,16 +324,9 @@ fn an_edited_shader_reloads_live_and_a_broken_edit_keeps_the_last_good_pipelines
     }
     let script = dir.join("idle.txt");
     std::fs::write(&script, "0 down W\n1 up W\n100000 press Q\n").unwrap();
-    let mut demo = phong()
-        .env("DISPLAY", &x.display)
-        .args(["--width", "160", "--height", "100", "--input-script"])
-        .arg(&script)
+    let mut demo = demo_cmd(Some(&x.display), &dir, (160, 100), &script)
         .arg("--shaders")
         .arg(&shaders)
-        .arg("--scene")
-        .arg(scene())
-        .arg("--cache")
-        .arg(dir.join("cache"))
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -359,14 +351,7 @@ fn an_edited_shader_reloads_live_and_a_broken_edit_keeps_the_last_good_pipelines
         "the demo runs on after a broken edit"
     );
     xdotool(&x.display, &["windowclose", &id]);
-    let start = Instant::now();
-    while demo.try_wait().unwrap().is_none() {
-        assert!(
-            start.elapsed() < Duration::from_secs(20),
-            "no exit after closing"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    wait_exit(&mut demo);
 }
 
 #[test]
@@ -376,24 +361,9 @@ fn a_half_render_scale_fills_the_window_with_a_softer_frame() {
     let script = dir.join("walk.txt");
     std::fs::write(&script, SCRIPT).unwrap();
     let shot = |scale: &str, out: &str| {
-        let o = phong()
-            .env("DISPLAY", &x.display)
-            .args([
-                "--width",
-                "200",
-                "--height",
-                "120",
-                "--render-scale",
-                scale,
-                "--input-script",
-            ])
-            .arg(&script)
-            .arg("--screenshots")
+        let o = demo_cmd(Some(&x.display), &dir, (200, 120), &script)
+            .args(["--render-scale", scale, "--screenshots"])
             .arg(dir.join(out))
-            .arg("--scene")
-            .arg(scene())
-            .arg("--cache")
-            .arg(dir.join("cache"))
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
