@@ -23,6 +23,7 @@ use anyhow::{Context, Result, anyhow};
 use bevy_ecs::name::Name;
 use bevy_ecs::prelude::{Entity, With, World};
 use bevy_ecs::schedule::Schedule;
+use bevy_ecs::change_detection::DetectChangesMut;
 use bevy_ecs::system::RunSystemOnce;
 use glam::{DVec2, DVec3};
 use phong_engine::bake::BakeSettings;
@@ -352,28 +353,41 @@ impl Demo {
     /// The camera, flashlight and patrol lights placed for the current
     /// player and time.
     fn place(&mut self) {
+        // Written only where a value changed: a still player and a paused
+        // clock leave the engine's change detection nothing to do.
         let eye = self.player.eye(&self.body);
-        *self
-            .world
-            .get_mut::<Transform>(self.camera)
-            .expect("the camera entity") = eye;
+        if let Some(mut t) = self.world.get_mut::<Transform>(self.camera) {
+            t.set_if_neq(eye);
+        }
         if let Some(f) = self.flashlight
             && let Some(mut t) = self.world.get_mut::<Transform>(f)
         {
             // Held at the right hip, pointing where the player looks.
             let right = eye.rotation * DVec3::X;
-            t.translation = eye.translation + right * 0.2 - DVec3::Y * 0.25;
-            t.rotation = eye.rotation;
+            let held = Transform {
+                translation: eye.translation + right * 0.2 - DVec3::Y * 0.25,
+                rotation: eye.rotation,
+                scale: t.scale,
+            };
+            t.set_if_neq(held);
         }
         for p in &self.patrols {
             let phase = (self.seconds / p.seconds).rem_euclid(2.0);
             let s = if phase < 1.0 { phase } else { 2.0 - phase };
             if let Some(mut t) = self.world.get_mut::<Transform>(p.entity) {
-                t.translation = p.from.lerp(p.to, s);
+                let at = Transform {
+                    translation: p.from.lerp(p.to, s),
+                    ..*t
+                };
+                t.set_if_neq(at);
             }
         }
         match self.world.get_resource_mut::<LightClock>() {
-            Some(mut c) => c.seconds = self.seconds,
+            Some(mut c) => {
+                c.set_if_neq(LightClock {
+                    seconds: self.seconds,
+                });
+            }
             None => {
                 self.world.insert_resource(LightClock {
                     seconds: self.seconds,
