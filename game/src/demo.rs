@@ -20,10 +20,10 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
 
 use anyhow::{Context, Result, anyhow};
+use bevy_ecs::change_detection::DetectChangesMut;
 use bevy_ecs::name::Name;
 use bevy_ecs::prelude::{Entity, With, World};
 use bevy_ecs::schedule::Schedule;
-use bevy_ecs::change_detection::DetectChangesMut;
 use bevy_ecs::system::RunSystemOnce;
 use glam::{DVec2, DVec3};
 use phong_engine::bake::BakeSettings;
