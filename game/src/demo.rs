@@ -87,7 +87,8 @@ pub struct LightStats {
     pub baked: usize,
     /// Of those, Mixed lights (specular per fragment under their mask).
     pub mixed: usize,
-    /// Lights in the per-fragment loop this frame.
+    /// Lights evaluated in full per fragment this frame (with a bake, the
+    /// dynamic lights and static ones the bake lacks; without, all).
     pub live: usize,
     /// Enabled lights the gather culled for this view (out of range of it).
     pub culled: usize,
@@ -576,7 +577,15 @@ impl Demo {
         LightStats {
             baked: lightmaps.map_or(0, |l| l.baked.len()),
             mixed: lightmaps.map_or(0, |l| l.mixed.len()),
-            live: gathered.map_or(0, |g| g.header.dynamic_count as usize),
+            // With a bake, the live range; without, every light in the
+            // block is evaluated per fragment.
+            live: gathered.map_or(0, |g| {
+                if lightmaps.is_some() {
+                    g.header.dynamic_count as usize
+                } else {
+                    g.header.count as usize
+                }
+            }),
             culled: gathered.map_or(0, |g| g.culled),
         }
     }

@@ -176,9 +176,15 @@ fn with_visibility_forced_to_one_baked_and_every_light_live_agree() {
         }
     });
     let baked = render_rgba8(&ctx, &mut d, SIZE).unwrap();
+    let in_bake = d.light_stats();
+    assert_eq!((in_bake.baked, in_bake.live), (36, 4), "{in_bake:?}");
     d.set_baked_lighting(false);
     assert!(!d.baked_lighting());
     let live = render_rgba8(&ctx, &mut d, SIZE).unwrap();
+    // Every light is live now: the comparison below is baked against
+    // per fragment, not a frame against itself.
+    let all_live = d.light_stats();
+    assert_eq!((all_live.baked, all_live.live), (0, 40), "{all_live:?}");
     d.set_baked_lighting(true);
     let again = render_rgba8(&ctx, &mut d, SIZE).unwrap();
     out("baked.png", &baked);
