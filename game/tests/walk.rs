@@ -76,9 +76,14 @@ fn walk_checked(walls: &Walls, mut player: Player, input: WalkInput, frames: &[f
             !walls.crosses(before, after),
             "frame {k}: walked through a wall {before} -> {after}"
         );
+        // The centre on the corridor's floor (within half its width of the
+        // centreline); with the radius kept from every wall above, the whole
+        // body is inside. (Not `width / 2 - radius`: at the inner corner of
+        // a turn a body touching the corner's edge stands farther than that
+        // from both halls' centrelines.)
         let off = off_centreline(after);
         assert!(
-            off <= phong_corridor::WIDTH / 2.0 - body.radius + 1e-6,
+            off <= phong_corridor::WIDTH / 2.0,
             "frame {k}: {after} is {off} m off the centreline (outside the corridor)"
         );
     }
