@@ -84,6 +84,17 @@ pub fn run(ctx: &GpuContext, scene: &std::path::Path, args: &DemoArgs) -> Result
         .flat_map(|m| [(m, true), (m, false)])
         .collect();
     let mut times: Vec<Vec<f64>> = vec![Vec::new(); configs.len()];
+    // One frame as a host runs it: schedule, record, submit, wait.
+    let frame = |demo: &mut Demo| -> Result<()> {
+        demo.update(&Default::default(), 0.0);
+        let mut e = ctx.device.create_command_encoder(&Default::default());
+        demo.record(&mut e, &target.view, format, size)?;
+        ctx.queue.submit([e.finish()]);
+        ctx.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
+        Ok(())
+    };
     let poses = args.frames.max(1) + 3;
     for k in 0..poses {
         let (player, seconds) = walk[k * (walk.len() - 1) / (poses - 1).max(1)];
@@ -96,21 +107,11 @@ pub fn run(ctx: &GpuContext, scene: &std::path::Path, args: &DemoArgs) -> Result
             if demo.baked_lighting() != *baked {
                 demo.set_baked_lighting(*baked);
                 // The switch's one-off uploads are not part of a frame.
-                demo.update(&Default::default(), 0.0);
-                let mut e = ctx.device.create_command_encoder(&Default::default());
-                demo.record(&mut e, &target.view, format, size)?;
-                ctx.queue.submit([e.finish()]);
-                let _ = ctx.device.poll(wgpu::PollType::wait_indefinitely());
+                frame(&mut demo)?;
             }
             demo.pose(player, seconds);
             let start = Instant::now();
-            demo.update(&Default::default(), 0.0);
-            let mut e = ctx.device.create_command_encoder(&Default::default());
-            demo.record(&mut e, &target.view, format, size)?;
-            ctx.queue.submit([e.finish()]);
-            ctx.device
-                .poll(wgpu::PollType::wait_indefinitely())
-                .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
+            frame(&mut demo)?;
             if k >= 3 {
                 times[c].push(start.elapsed().as_secs_f64() * 1e3);
             }

@@ -31,8 +31,7 @@ use phong_engine::bake::baker::BakeError;
 use phong_engine::bake::cache::BakeCache;
 use phong_engine::bake::world::{CollectedScene, apply, collect};
 use phong_engine::components::{
-    Camera, GlobalTransform, Light, Mesh, Mobility, RenderSettings, ShadingMethod, StaticGeometry,
-    Transform,
+    Camera, GlobalTransform, Light, Mesh, RenderSettings, ShadingMethod, StaticGeometry, Transform,
 };
 use phong_engine::gpu::{GpuContext, Renderer};
 use phong_engine::lightmap::{BakeOutput, LayerWeight, LightClock, LightLayers, Lightmapped};
@@ -627,24 +626,6 @@ impl Demo {
         let limit = surface.map_or(f64::INFINITY, |h| h.distance + 1e-3);
         let light = phong_engine::pick::pick_light(&mut self.world, &ray, 4f64.to_radians(), limit);
         (light.map(|l| l.entity), surface.map(|h| h.entity))
-    }
-
-    /// Lights by kind: static, and of those Mixed, and dynamic (enabled).
-    pub fn light_counts(&mut self) -> (usize, usize, usize) {
-        let mut q = self.world.query::<&Light>();
-        let (mut s, mut m, mut d) = (0, 0, 0);
-        for l in q.iter(&self.world).filter(|l| l.enabled) {
-            match &l.mobility {
-                Mobility::Static { mode, .. } => {
-                    s += 1;
-                    if *mode == phong_engine::components::BakeMode::Mixed {
-                        m += 1;
-                    }
-                }
-                Mobility::Dynamic => d += 1,
-            }
-        }
-        (s, m, d)
     }
 }
 

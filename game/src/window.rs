@@ -148,6 +148,8 @@ struct App {
     lost_since: Option<Instant>,
     hud: Option<Hud>,
     egui_input: Option<egui_winit::State>,
+    /// The adapter and backend in words (for the HUD, made once).
+    adapter: String,
     upscaler: Option<crate::upscale::Upscaler>,
     render_scale: f32,
     /// Watched shader files' modification times, and when last looked at.
@@ -365,7 +367,7 @@ impl App {
         if let (Some(hud), Some(input)) = (self.hud.as_mut(), self.egui_input.as_mut()) {
             hud.push_frame_ms((measured * 1e3) as f32);
             let host = HostStats {
-                adapter: g.ctx.describe(),
+                adapter: self.adapter.clone(),
                 window: size,
                 render_scale: self.render_scale,
                 shader_error: self.shader_error.clone(),
@@ -449,7 +451,8 @@ impl ApplicationHandler for App {
                     demo.finish_bake();
                 }
                 let size = g.window.inner_size();
-                eprintln!("window on {}", g.ctx.describe());
+                self.adapter = g.ctx.describe();
+                eprintln!("window on {}", self.adapter);
                 eprintln!("controls: {CONTROLS}");
                 let hud = Hud::new(&g.ctx, g.config.format);
                 let input = egui_winit::State::new(
@@ -651,6 +654,7 @@ pub fn run(options: WindowOptions) -> Result<()> {
         lost_since: None,
         hud: None,
         egui_input: None,
+        adapter: String::new(),
         upscaler: None,
         render_scale: 1.0,
         shader_stamp: None,

@@ -492,13 +492,8 @@ mod tests {
         let lights = [
             LightFeatures::default(),
             LightFeatures {
-                positional: true,
-                spot: true,
-                ranged: true,
-                mixed: true,
-                mixed_by_texel: true,
-                clustered: true,
-                ..Default::default()
+                directional: false,
+                ..LightFeatures::ALL
             },
         ];
         for debug in DebugView::ALL {
