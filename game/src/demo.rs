@@ -4,7 +4,8 @@
 //! toggles a player uses (shading method, baked against every light live,
 //! flashlight, lamp bank).
 //!
-//! Data comes from the scene file (geometry, materials, lights, layers) and
+//! Data comes from the scene file (geometry, materials, lights, layers), from
+//! the level file beside it ([`DemoLevel`]: walk, lamp bank, patrols), and
 //! from the lightmap cache, or from a bake that runs on a worker thread
 //! while the corridor is lit live; each frame's input comes from the window
 //! ([`crate::window`]) or from the scripted walk of `--headless`
@@ -40,12 +41,75 @@ use phong_engine::plugin::PhongPlugin;
 use crate::walk::{Body, Player, WalkInput, WalkSettings, Walls};
 
 /// The demo's scene file, relative to the repository root: the generated
-/// corridor (the benchmark scene, read as it is) until the demo's own level
-/// lands beside it.
-pub const DEMO_SCENE: &str = "assets/scenes/corridor.ron";
+/// demo level (`assets/level/`, from `phong_corridor::level`). The
+/// benchmark corridor (`assets/scenes/corridor.ron`) plays too.
+pub const DEMO_SCENE: &str = "assets/scenes/level.ron";
 
-/// The lamp bank the bank key switches.
-pub const BANK: &str = "hall_a";
+/// What the demo reads beside a scene, from `<scene>.demo.ron` (the scene
+/// file's extension replaced; every field optional, the file too): the
+/// headless walk, the lamp bank the bank key switches, and the lights that
+/// patrol.
+#[derive(Clone, Debug, Default, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DemoLevel {
+    /// Waypoints (x, z, metres) of the scripted walk, from the player's
+    /// start (the active camera).
+    pub walk: Vec<[f64; 2]>,
+    /// The light layer (a group of the scene's `light_layers`) the bank key
+    /// switches.
+    pub bank: Option<String>,
+    /// Lights that move back and forth.
+    pub patrols: Vec<PatrolPath>,
+}
+
+/// A patrol: the named light moves from where the scene puts it to `to`
+/// and back.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PatrolPath {
+    /// The light's name.
+    pub light: String,
+    /// The far end, world space, metres.
+    pub to: [f64; 3],
+    /// Seconds for one way.
+    pub seconds: f64,
+}
+
+impl DemoLevel {
+    /// The level file of `scene`: `<scene>.demo.ron` beside it.
+    pub fn path(scene: &Path) -> PathBuf {
+        scene.with_extension("demo.ron")
+    }
+
+    /// Reads the level file of `scene` (none: nothing to walk, no bank, no
+    /// patrol). Errors name the file and the field.
+    pub fn load(scene: &Path) -> Result<Self> {
+        let path = Self::path(scene);
+        let text = match std::fs::read_to_string(&path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Self::default()),
+            Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+        };
+        let level: Self = ron::from_str(&text).map_err(|e| anyhow!("{}:{e}", path.display()))?;
+        for p in &level.patrols {
+            let finite = p.to.iter().all(|v| v.is_finite());
+            if !finite || !(p.seconds.is_finite() && p.seconds > 0.0) {
+                return Err(anyhow!(
+                    "{}: patrol of {:?}: `to` must be finite and `seconds` positive",
+                    path.display(),
+                    p.light
+                ));
+            }
+        }
+        if let Some(w) = level.walk.iter().find(|w| !w.iter().all(|v| v.is_finite())) {
+            return Err(anyhow!(
+                "{}: walk: waypoint {w:?} is not finite",
+                path.display()
+            ));
+        }
+        Ok(level)
+    }
+}
 
 /// A patrol light's back-and-forth path.
 #[derive(Clone, Copy, Debug)]
@@ -130,6 +194,8 @@ pub struct Demo {
     bake_settings: BakeSettings,
     /// The scene file.
     pub scene: PathBuf,
+    /// The level file's walk, bank and patrols.
+    level: DemoLevel,
 }
 
 /// The player's start: the active camera's position and heading.
@@ -195,6 +261,7 @@ impl Demo {
         edit: impl FnOnce(&mut World, &mut BakeSettings),
     ) -> Result<Self> {
         let loaded = phong_engine::scene::load_scene(scene)?;
+        let level = DemoLevel::load(scene)?;
         let mut bake = loaded.bake.clone();
         let mut world = World::new();
         let mut schedule = Schedule::default();
@@ -214,19 +281,23 @@ impl Demo {
         let walls = Walls::from_triangles(&level_triangles(&mut world), 0.0, &body);
         let flashlight = named(&mut world, "flashlight");
         let mut patrols = Vec::new();
-        for (name, to) in [
-            ("patrol_red", DVec3::new(0.0, 1.2, -4.0)),
-            ("patrol_blue", DVec3::new(10.0, 1.2, -8.0)),
-        ] {
-            if let Some(e) = named(&mut world, name) {
-                let from = world.get::<Transform>(e).map_or(to, |t| t.translation);
-                patrols.push(Patrol {
-                    entity: e,
-                    from,
-                    to,
-                    seconds: 6.0,
-                });
-            }
+        for path in &level.patrols {
+            let e = named(&mut world, &path.light).with_context(|| {
+                format!(
+                    "{}: patrols: no light named {:?} in {}",
+                    DemoLevel::path(scene).display(),
+                    path.light,
+                    scene.display()
+                )
+            })?;
+            let to = DVec3::from_array(path.to);
+            let from = world.get::<Transform>(e).map_or(to, |t| t.translation);
+            patrols.push(Patrol {
+                entity: e,
+                from,
+                to,
+                seconds: path.seconds,
+            });
         }
         let mut demo = Self {
             world,
@@ -246,6 +317,7 @@ impl Demo {
             cache: BakeCache::new(cache),
             bake_settings: bake.clone(),
             scene: scene.to_path_buf(),
+            level,
         };
         demo.start_bake(&bake)?;
         demo.place();
@@ -542,18 +614,29 @@ impl Demo {
         }
     }
 
-    /// Whether the lamp bank ([`BANK`]) is on.
+    /// The level file's walk, bank and patrols.
+    pub fn level(&self) -> &DemoLevel {
+        &self.level
+    }
+
+    /// Whether the lamp bank ([`DemoLevel::bank`]) is on (false without
+    /// one).
     pub fn bank(&self) -> bool {
-        self.world
-            .resource::<LightLayers>()
-            .groups
-            .get(BANK)
-            .is_none_or(|w| *w != LayerWeight::Off)
+        self.level.bank.as_ref().is_some_and(|b| {
+            self.world
+                .resource::<LightLayers>()
+                .groups
+                .get(b)
+                .is_none_or(|w| *w != LayerWeight::Off)
+        })
     }
 
     /// Switches the lamp bank (a layer weight: no rebake, no per-fragment
-    /// cost).
+    /// cost); nothing without one.
     pub fn set_bank(&mut self, on: bool) {
+        let Some(bank) = self.level.bank.clone() else {
+            return;
+        };
         let w = if on {
             LayerWeight::On
         } else {
@@ -562,7 +645,7 @@ impl Demo {
         self.world
             .resource_mut::<LightLayers>()
             .groups
-            .insert(BANK.to_string(), w);
+            .insert(bank, w);
     }
 
     /// Lights by how they reach this frame (after the last `update`).
@@ -648,17 +731,6 @@ pub struct Autopilot {
     waypoints: Vec<DVec2>,
     next: usize,
 }
-
-/// The demo corridor's walk: from the entrance up the first hall, round
-/// the corner, down the last hall (x, z, metres).
-pub const CORRIDOR_WALK: [[f64; 2]; 6] = [
-    [0.0, -1.0],
-    [0.0, -18.0],
-    [2.0, -19.6],
-    [8.0, -19.6],
-    [10.0, -17.5],
-    [10.0, -9.0],
-];
 
 impl Autopilot {
     /// A walk through `waypoints` (x, z).

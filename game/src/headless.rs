@@ -13,7 +13,7 @@ use anyhow::{Context, Result, bail};
 use phong_engine::gpu::{GpuContext, OffscreenTarget};
 
 use crate::controls::{Action, SCRIPT_FRAME_SECONDS, Script};
-use crate::demo::{Autopilot, BakeStatus, CORRIDOR_WALK, Demo};
+use crate::demo::{Autopilot, BakeStatus, Demo};
 use crate::walk::{Player, WalkInput};
 
 /// Simulation step of the scripted walk, seconds.
@@ -42,7 +42,7 @@ pub struct HeadlessOptions {
 /// every simulation step, until the last waypoint.
 pub fn scripted_walk(demo: &Demo) -> Vec<(Player, f64)> {
     let mut player = demo.player;
-    let mut pilot = Autopilot::new(&CORRIDOR_WALK);
+    let mut pilot = Autopilot::new(&demo.level().walk);
     let mut out = vec![(player, 0.0)];
     let mut t = 0.0;
     while !pilot.done() && t < MAX_WALK_SECONDS {

@@ -10,7 +10,7 @@ use bevy_ecs::prelude::{Entity, World};
 use glam::Vec3;
 use phong_engine::components::{BakeMode, Light, LightLayer, Mobility, ShadingMethod};
 use phong_engine::gpu::GpuContext;
-use phong_game::demo::{BANK, BakeStatus, Demo};
+use phong_game::demo::{BakeStatus, Demo};
 use phong_game::headless::render_rgba8;
 
 const SIZE: (u32, u32) = (160, 96);
@@ -36,14 +36,30 @@ fn ctx() -> GpuContext {
     )
 }
 
+fn level() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/level.ron")
+}
+
 fn demo(
     ctx: &GpuContext,
+    edit: impl FnOnce(&mut World, &mut phong_engine::bake::BakeSettings),
+) -> Demo {
+    let mut d = demo_of(ctx, &corridor(), edit);
+    // Mid-corridor, looking down the first hall past a door frame.
+    d.player.position = glam::DVec3::new(0.3, 0.0, -3.0);
+    d
+}
+
+/// The demo of `scene` with its bake landed.
+fn demo_of(
+    ctx: &GpuContext,
+    scene: &std::path::Path,
     edit: impl FnOnce(&mut World, &mut phong_engine::bake::BakeSettings),
 ) -> Demo {
     let mut d = Demo::new_with(
         ctx,
         wgpu::TextureFormat::Rgba8UnormSrgb,
-        &corridor(),
+        scene,
         &cache(),
         SIZE,
         edit,
@@ -55,8 +71,19 @@ fn demo(
         "{:?}",
         d.bake_status()
     );
-    // Mid-corridor, looking down the first hall past a door frame.
-    d.player.position = glam::DVec3::new(0.3, 0.0, -3.0);
+    d
+}
+
+/// The demo level at a low lightmap density (6 texels per metre: a small
+/// bake for the suite), standing at the south end of the court looking north
+/// over its bank of lamps.
+fn level_demo(ctx: &GpuContext, edit: impl FnOnce(&mut World)) -> Demo {
+    let mut d = demo_of(ctx, &level(), |w, bake| {
+        bake.texels_per_metre = 6.0;
+        edit(w);
+    });
+    d.player.position = glam::DVec3::new(7.5, 0.0, -14.5);
+    d.player.yaw = 0.0;
     d
 }
 
@@ -111,12 +138,12 @@ fn switching_the_method_changes_the_frame_and_switching_back_restores_it() {
     assert_eq!(render_rgba8(&ctx, &mut d, SIZE).unwrap(), phong);
 }
 
-fn bank_lights(world: &mut World) -> Vec<Entity> {
+fn bank_lights(world: &mut World, bank: &str) -> Vec<Entity> {
     world
         .query::<(Entity, &Light)>()
         .iter(world)
         .filter(|(_, l)| {
-            matches!(&l.mobility, Mobility::Static { layer: LightLayer::Group(g), .. } if g == BANK)
+            matches!(&l.mobility, Mobility::Static { layer: LightLayer::Group(g), .. } if g == bank)
         })
         .map(|(e, _)| e)
         .collect()
@@ -125,15 +152,16 @@ fn bank_lights(world: &mut World) -> Vec<Entity> {
 #[test]
 fn switching_the_lamp_bank_off_equals_removing_its_lamps() {
     let ctx = ctx();
-    let mut switched = demo(&ctx, |_, _| {});
+    let mut switched = level_demo(&ctx, |_| {});
+    assert_eq!(switched.level().bank.as_deref(), Some("court"));
     assert!(switched.bank());
     let on = render_rgba8(&ctx, &mut switched, SIZE).unwrap();
     switched.set_bank(false);
     assert!(!switched.bank());
     let off = render_rgba8(&ctx, &mut switched, SIZE).unwrap();
-    let mut removed = demo(&ctx, |w, _| {
-        let lamps = bank_lights(w);
-        assert_eq!(lamps.len(), 8, "the corridor's {BANK} bank");
+    let mut removed = level_demo(&ctx, |w| {
+        let lamps = bank_lights(w, "court");
+        assert_eq!(lamps.len(), 8, "the level's court bank");
         for e in lamps {
             w.despawn(e);
         }

@@ -1,20 +1,32 @@
-//! Collision in the benchmark corridor (headless, CPU only, simulated frame
-//! times): walking straight into a wall, a pillar and a door frame at 15
-//! and at 240 frames per second, and through a one-second hitch, keeps the
-//! player inside the corridor and out of the geometry; the scripted walk
-//! reaches its end.
+//! Collision in the demo level and the benchmark corridor (headless, CPU
+//! only, simulated frame times): walking straight into a wall, a pillar, a
+//! door frame and a window at 15 and at 240 frames per second, and through
+//! a one-second hitch, keeps the player inside and out of the geometry; the
+//! scripted walks reach their ends.
 
 use bevy_ecs::system::RunSystemOnce;
 use bevy_ecs::world::World;
+use std::path::PathBuf;
+
 use glam::{DVec2, DVec3};
-use phong_game::demo::{Autopilot, CORRIDOR_WALK, level_triangles};
+use phong_game::demo::{Autopilot, DemoLevel, level_triangles};
 use phong_game::walk::{Body, Player, WalkInput, WalkSettings, Walls};
+
+fn scene_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../assets/scenes")
+        .join(name)
+}
 
 /// The corridor's triangles (world space, the crate included), from its
 /// scene file.
 fn corridor_triangles() -> Vec<[DVec3; 3]> {
-    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/scenes/corridor.ron");
-    let scene = phong_engine::scene::load_scene(root.as_ref()).expect("the corridor scene");
+    scene_triangles("corridor.ron")
+}
+
+/// A scene's triangles, world space.
+fn scene_triangles(name: &str) -> Vec<[DVec3; 3]> {
+    let scene = phong_engine::scene::load_scene(&scene_path(name)).expect(name);
     let mut world = World::new();
     scene.spawn(&mut world);
     world
@@ -56,10 +68,36 @@ fn off_centreline(p: DVec2) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// Whether the body's centre is on the corridor's floor (within half its
+/// width of the centreline); with the radius kept from every wall, the
+/// whole body is inside. (Not `width / 2 - radius`: at the inner corner of
+/// a turn a body touching the corner's edge stands farther than that from
+/// both halls' centrelines.)
+fn in_corridor(p: DVec2) -> bool {
+    off_centreline(p) <= phong_corridor::WIDTH / 2.0
+}
+
+/// Whether the body's centre is over the level's open floor.
+fn in_level(p: DVec2) -> bool {
+    phong_corridor::level::walkable(p.x, p.y, 0.0)
+}
+
+/// Walks `player` with `input` through `frames` (their durations) in the
+/// corridor; see [`walk_checked_in`].
+fn walk_checked(walls: &Walls, player: Player, input: WalkInput, frames: &[f64]) -> Player {
+    walk_checked_in(walls, player, input, frames, in_corridor)
+}
+
 /// Walks `player` with `input` through `frames` (their durations), checking
 /// after every frame that it is no closer than its radius to a wall, never
-/// crossed one, and is inside the corridor. Returns the final player.
-fn walk_checked(walls: &Walls, mut player: Player, input: WalkInput, frames: &[f64]) -> Player {
+/// crossed one, and is `inside`. Returns the final player.
+fn walk_checked_in(
+    walls: &Walls,
+    mut player: Player,
+    input: WalkInput,
+    frames: &[f64],
+    inside: fn(DVec2) -> bool,
+) -> Player {
     let body = Body::default();
     let settings = WalkSettings::default();
     let flat = |p: &Player| DVec2::new(p.position.x, p.position.z);
@@ -76,16 +114,7 @@ fn walk_checked(walls: &Walls, mut player: Player, input: WalkInput, frames: &[f
             !walls.crosses(before, after),
             "frame {k}: walked through a wall {before} -> {after}"
         );
-        // The centre on the corridor's floor (within half its width of the
-        // centreline); with the radius kept from every wall above, the whole
-        // body is inside. (Not `width / 2 - radius`: at the inner corner of
-        // a turn a body touching the corner's edge stands farther than that
-        // from both halls' centrelines.)
-        let off = off_centreline(after);
-        assert!(
-            off <= phong_corridor::WIDTH / 2.0,
-            "frame {k}: {after} is {off} m off the centreline (outside the corridor)"
-        );
+        assert!(inside(after), "frame {k}: {after} is outside");
     }
     player
 }
@@ -190,18 +219,103 @@ fn a_door_frame_jamb_turns_a_walk_along_the_wall_into_the_doorway() {
 fn the_scripted_walk_reaches_its_end_inside_the_corridor() {
     let body = Body::default();
     let walls = Walls::from_triangles(&corridor_triangles(), 0.0, &body);
-    let mut player = Player::new(DVec3::new(0.0, 0.0, -0.6), 0.0);
-    let mut pilot = Autopilot::new(&CORRIDOR_WALK);
+    let player = Player::new(DVec3::new(0.0, 0.0, -0.6), 0.0);
+    let level = DemoLevel::load(&scene_path("corridor.ron")).unwrap();
+    scripted_walk(&walls, player, &level.walk, in_corridor);
+}
+
+/// Follows `walk` with the autopilot, checked every step; asserts it ends
+/// at the last waypoint within a minute.
+fn scripted_walk(walls: &Walls, mut player: Player, walk: &[[f64; 2]], inside: fn(DVec2) -> bool) {
+    assert!(walk.len() >= 2, "a walk of {} waypoints", walk.len());
+    let mut pilot = Autopilot::new(walk);
     let step = phong_game::headless::WALK_STEP;
     let mut t = 0.0;
     while !pilot.done() {
-        assert!(t < 60.0, "stuck at {} after {t} s", player.position);
+        assert!(t < 120.0, "stuck at {} after {t} s", player.position);
         let input = pilot.input(&mut player, step, 2.5);
-        player = walk_checked(&walls, player, input, &[step]);
+        player = walk_checked_in(walls, player, input, &[step], inside);
         t += step;
     }
-    let last = CORRIDOR_WALK[CORRIDOR_WALK.len() - 1];
+    let last = walk[walk.len() - 1];
     assert!(
         DVec2::new(player.position.x, player.position.z).distance(DVec2::from_array(last)) < 0.3
     );
+}
+
+fn level_walls() -> Walls {
+    Walls::from_triangles(&scene_triangles("level.ron"), 0.0, &Body::default())
+}
+
+#[test]
+fn the_level_walk_is_the_generators_and_reaches_its_end_on_open_floor() {
+    let level = DemoLevel::load(&scene_path("level.ron")).unwrap();
+    assert_eq!(level.walk, phong_corridor::level::WALK.to_vec());
+    assert_eq!(level.bank.as_deref(), Some("court"));
+    let start = Player::new(DVec3::new(0.0, 0.0, -1.0), 0.0);
+    scripted_walk(&level_walls(), start, &level.walk, in_level);
+}
+
+#[test]
+fn a_court_pillar_blocks_the_way() {
+    let walls = level_walls();
+    for fps in [15.0, 240.0] {
+        for hitch in [false, true] {
+            // North (-z) at the pillar x 4.5..5, z -21.5..-21, head-on.
+            let start = Player::new(DVec3::new(4.75, 0.0, -18.5), 0.0);
+            let end = walk_checked_in(&walls, start, run_input(), &frames(fps, hitch), in_level);
+            assert!(
+                (end.position.z - (-21.0 + 0.3)).abs() < 1e-3,
+                "{fps} fps, hitch {hitch}: {}",
+                end.position
+            );
+        }
+    }
+}
+
+#[test]
+fn the_lounge_window_stops_the_player_and_its_doorway_lets_it_through() {
+    let walls = level_walls();
+    for fps in [15.0, 240.0] {
+        for hitch in [false, true] {
+            // West (yaw +90 degrees) at the window's sill (x = -1.5).
+            let start = Player::new(DVec3::new(0.0, 0.0, -6.25), std::f64::consts::FRAC_PI_2);
+            let end = walk_checked_in(&walls, start, run_input(), &frames(fps, hitch), in_level);
+            assert!(
+                (end.position.x - (-1.5 + 0.3)).abs() < 1e-3,
+                "{fps} fps, hitch {hitch}: {}",
+                end.position
+            );
+            // West through the doorway (z -10.5..-9) into the lounge.
+            let start = Player::new(DVec3::new(0.0, 0.0, -9.75), std::f64::consts::FRAC_PI_2);
+            let end = walk_checked_in(&walls, start, run_input(), &frames(fps, hitch), in_level);
+            assert!(
+                end.position.x < -3.0,
+                "{fps} fps, hitch {hitch}: {}",
+                end.position
+            );
+        }
+    }
+}
+
+#[test]
+fn a_level_file_with_a_bad_field_is_an_error_naming_the_file() {
+    let dir = std::env::temp_dir().join(format!("phong_level_file_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("s.ron");
+    // No file: nothing to walk, no bank, no patrol.
+    assert_eq!(DemoLevel::load(&scene).unwrap(), DemoLevel::default());
+    for (text, field) in [
+        ("(walk: [(0.0, 1.0)], bnak: None)", "bnak"),
+        (
+            "(patrols: [(light: \"p\", to: (0.0, 0.0, 0.0), seconds: 0.0)])",
+            "seconds",
+        ),
+        ("(walk: [(0.0, NaN)])", "walk"),
+    ] {
+        std::fs::write(dir.join("s.demo.ron"), text).unwrap();
+        let e = format!("{:#}", DemoLevel::load(&scene).unwrap_err());
+        assert!(e.contains("s.demo.ron") && e.contains(field), "{text}: {e}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -30,6 +30,8 @@
 use std::io;
 use std::path::Path;
 
+pub mod level;
+
 use glam::{DQuat, DVec3};
 use image::ImageEncoder;
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
@@ -91,19 +93,19 @@ pub const TEXTURE_FILES: [&str; 6] = [
 /// `eu x ev`; texture coordinates `((p.tex_u - off_u) / tile, (p.tex_v -
 /// off_v) / tile)`.
 #[derive(Clone, Copy, Debug)]
-struct Rect {
-    o: DVec3,
-    eu: DVec3,
-    ev: DVec3,
-    tex_u: DVec3,
-    tex_v: DVec3,
-    off: [f64; 2],
-    tile: f64,
+pub(crate) struct Rect {
+    pub(crate) o: DVec3,
+    pub(crate) eu: DVec3,
+    pub(crate) ev: DVec3,
+    pub(crate) tex_u: DVec3,
+    pub(crate) tex_v: DVec3,
+    pub(crate) off: [f64; 2],
+    pub(crate) tile: f64,
 }
 
 impl Rect {
     /// A rectangle facing `normal` (eu and ev are swapped if needed).
-    fn facing(o: DVec3, eu: DVec3, ev: DVec3, normal: DVec3) -> Self {
+    pub(crate) fn facing(o: DVec3, eu: DVec3, ev: DVec3, normal: DVec3) -> Self {
         let (eu, ev) = if eu.cross(ev).dot(normal) > 0.0 {
             (eu, ev)
         } else {
@@ -121,7 +123,7 @@ impl Rect {
     }
 
     /// World-aligned texture axes and repeat.
-    fn textured(mut self, tex_u: DVec3, tex_v: DVec3, off: [f64; 2], tile: f64) -> Self {
+    pub(crate) fn textured(mut self, tex_u: DVec3, tex_v: DVec3, off: [f64; 2], tile: f64) -> Self {
         self.tex_u = tex_u;
         self.tex_v = tex_v;
         self.off = off;
@@ -129,7 +131,7 @@ impl Rect {
         self
     }
 
-    fn normal(&self) -> DVec3 {
+    pub(crate) fn normal(&self) -> DVec3 {
         self.eu.cross(self.ev).normalize()
     }
 }
@@ -379,7 +381,7 @@ fn lamp_panels() -> Vec<Rect> {
 /// at `density` texels per metre. Returns `[x, y, w, h]` texel rectangles
 /// and whether each chart is rotated (its eu along the atlas's v), or None
 /// if they do not fit.
-fn pack_at(sizes: &[[f64; 2]], density: f64) -> Option<Vec<([u32; 4], bool)>> {
+fn pack_at(sizes: &[[f64; 2]], density: f64, atlas: u32) -> Option<Vec<([u32; 4], bool)>> {
     let texels = |m: f64| ((m * density).ceil() as u32).max(1);
     let boxes: Vec<(u32, u32, bool)> = sizes
         .iter()
@@ -400,12 +402,12 @@ fn pack_at(sizes: &[[f64; 2]], density: f64) -> Option<Vec<([u32; 4], bool)>> {
     let (mut x, mut y, mut shelf) = (CHART_MARGIN, CHART_MARGIN, 0);
     for i in order {
         let (w, h, rotated) = boxes[i];
-        if x + w + CHART_MARGIN > LIGHTMAP_SIZE {
+        if x + w + CHART_MARGIN > atlas {
             x = CHART_MARGIN;
             y += shelf + CHART_GAP;
             shelf = 0;
         }
-        if x + w + CHART_MARGIN > LIGHTMAP_SIZE || y + h + CHART_MARGIN > LIGHTMAP_SIZE {
+        if x + w + CHART_MARGIN > atlas || y + h + CHART_MARGIN > atlas {
             return None;
         }
         out[i] = ([x, y, w, h], rotated);
@@ -415,24 +417,33 @@ fn pack_at(sizes: &[[f64; 2]], density: f64) -> Option<Vec<([u32; 4], bool)>> {
     Some(out)
 }
 
-/// The densest layout that fits, trying densities 1% apart.
-fn pack(sizes: &[[f64; 2]]) -> (f64, Vec<([u32; 4], bool)>) {
+/// The densest layout that fits an `atlas`² atlas, trying densities 1%
+/// apart.
+pub(crate) fn pack(sizes: &[[f64; 2]], atlas: u32) -> (f64, Vec<([u32; 4], bool)>) {
     let area: f64 = sizes.iter().map(|s| s[0] * s[1]).sum();
-    let mut density = (LIGHTMAP_SIZE as f64) / area.sqrt();
+    let mut density = (atlas as f64) / area.sqrt();
     loop {
-        if let Some(layout) = pack_at(sizes, density) {
+        if let Some(layout) = pack_at(sizes, density, atlas) {
             return (density, layout);
         }
         density *= 0.99;
     }
 }
 
-fn tessellate(mesh: &mut CorridorMesh, r: &Rect, chart: usize, place: ([u32; 4], bool)) {
+/// Appends `r` to `mesh` as a grid of cells of at most [`CELL`] metres,
+/// its lightmap chart at `place` in an `atlas`² atlas.
+pub(crate) fn tessellate(
+    mesh: &mut CorridorMesh,
+    r: &Rect,
+    chart: usize,
+    place: ([u32; 4], bool),
+    atlas: u32,
+) {
     let cells = |e: DVec3| ((e.length() / CELL - 1e-9).ceil() as u32).max(1);
     let (nu, nv) = (cells(r.eu), cells(r.ev));
     let n = r.normal();
     let ([x, y, w, h], rotated) = place;
-    let atlas = LIGHTMAP_SIZE as f64;
+    let atlas = atlas as f64;
     let base = mesh.positions.len() as u32;
     for j in 0..=nv {
         for i in 0..=nu {
@@ -575,7 +586,7 @@ pub fn build() -> Corridor {
         .iter()
         .flat_map(|(_, _, rects)| rects.iter().map(|r| [r.eu.length(), r.ev.length()]))
         .collect();
-    let (density, layout) = pack(&sizes);
+    let (density, layout) = pack(&sizes, LIGHTMAP_SIZE);
     let mut meshes = Vec::new();
     let mut chart = 0;
     for (name, material, rects) in parts {
@@ -585,7 +596,7 @@ pub fn build() -> Corridor {
             ..Default::default()
         };
         for r in &rects {
-            tessellate(&mut mesh, r, chart, layout[chart]);
+            tessellate(&mut mesh, r, chart, layout[chart], LIGHTMAP_SIZE);
             chart += 1;
         }
         meshes.push(mesh);
@@ -601,19 +612,19 @@ pub fn build() -> Corridor {
 // ---------------------------------------------------------------- textures
 
 /// A texel generator: (x, y) -> RGB in 0..=255.
-type Generator = fn(u32, u32) -> [f64; 3];
+pub(crate) type Generator = fn(u32, u32) -> [f64; 3];
 
-fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
+pub(crate) fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
     let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
 }
 
-fn mix(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
+pub(crate) fn mix(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
     [0, 1, 2].map(|k| a[k] + (b[k] - a[k]) * t)
 }
 
 /// Deterministic lattice hash in [0, 1).
-fn hash(x: i64, y: i64) -> f64 {
+pub(crate) fn hash(x: i64, y: i64) -> f64 {
     let mut h = (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
         ^ (y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
     h ^= h >> 31;
@@ -626,7 +637,12 @@ fn hash(x: i64, y: i64) -> f64 {
 /// over the texture (TEX must be a multiple of `cell`); `seed` picks one of
 /// many independent fields.
 fn noise(x: u32, y: u32, cell: u32, seed: i64) -> f64 {
-    let period = (TEX / cell) as i64;
+    noise_in(TEX, x, y, cell, seed)
+}
+
+/// [`noise`] periodic over a `tex`-texel texture.
+pub(crate) fn noise_in(tex: u32, x: u32, y: u32, cell: u32, seed: i64) -> f64 {
+    let period = (tex / cell) as i64;
     let (gx, gy) = (
         (x as f64 + 0.5) / cell as f64,
         (y as f64 + 0.5) / cell as f64,
@@ -643,6 +659,11 @@ fn noise(x: u32, y: u32, cell: u32, seed: i64) -> f64 {
 /// Distance (texels) from texel centre (x, y) to the nearest joint of a
 /// grid of `w` x `h` blocks, odd rows offset by `shift`; and the block id.
 fn joints(x: u32, y: u32, w: f64, h: f64, shift: f64) -> (f64, (i64, i64)) {
+    joints_in(TEX, x, y, w, h, shift)
+}
+
+/// [`joints`] in a `tex`-texel texture.
+pub(crate) fn joints_in(tex: u32, x: u32, y: u32, w: f64, h: f64, shift: f64) -> (f64, (i64, i64)) {
     let (fx, fy) = (x as f64 + 0.5, y as f64 + 0.5);
     let row = (fy / h).floor();
     let yr = fy - row * h;
@@ -650,7 +671,7 @@ fn joints(x: u32, y: u32, w: f64, h: f64, shift: f64) -> (f64, (i64, i64)) {
     let col = (sx / w).floor();
     let xr = sx - col * w;
     let d = yr.min(h - yr).min(xr.min(w - xr));
-    (d, (col.rem_euclid(TEX as f64 / w) as i64, row as i64))
+    (d, (col.rem_euclid(tex as f64 / w) as i64, row as i64))
 }
 
 /// Square floor tiles of 0.5 m (32 texels) with grout and a tone per tile.
@@ -710,10 +731,10 @@ const GENERATORS: [Generator; 6] = [
     ceiling_specular,
 ];
 
-fn render(f: Generator) -> Vec<u8> {
-    let mut out = Vec::with_capacity((TEX * TEX * 3) as usize);
-    for y in 0..TEX {
-        for x in 0..TEX {
+fn render(f: Generator, tex: u32) -> Vec<u8> {
+    let mut out = Vec::with_capacity((tex * tex * 3) as usize);
+    for y in 0..tex {
+        for x in 0..tex {
             for c in f(x, y) {
                 out.push(c.round().clamp(0.0, 255.0) as u8);
             }
@@ -724,11 +745,11 @@ fn render(f: Generator) -> Vec<u8> {
 
 /// Largest difference between neighbouring texels (wrapping around) in any
 /// channel.
-fn largest_step(px: &[u8]) -> i32 {
-    let at = |x: u32, y: u32, c: u32| px[(((y % TEX) * TEX + (x % TEX)) * 3 + c) as usize] as i32;
+fn largest_step(px: &[u8], tex: u32) -> i32 {
+    let at = |x: u32, y: u32, c: u32| px[(((y % tex) * tex + (x % tex)) * 3 + c) as usize] as i32;
     let mut worst = 0;
-    for y in 0..TEX {
-        for x in 0..TEX {
+    for y in 0..tex {
+        for x in 0..tex {
             for c in 0..3 {
                 let v = at(x, y, c);
                 worst = worst
@@ -741,17 +762,23 @@ fn largest_step(px: &[u8]) -> i32 {
 }
 
 fn png(name: &str, f: Generator) -> io::Result<Vec<u8>> {
-    let px = render(f);
-    let step = largest_step(&px);
-    if step > MAX_STEP {
+    png_in(name, f, TEX, MAX_STEP)
+}
+
+/// A `tex`² PNG of `f`, refused if neighbouring texels differ by more than
+/// `max_step` (a generator that aliases).
+pub(crate) fn png_in(name: &str, f: Generator, tex: u32, max_step: i32) -> io::Result<Vec<u8>> {
+    let px = render(f, tex);
+    let step = largest_step(&px, tex);
+    if step > max_step {
         return Err(io::Error::new(
             io::ErrorKind::InvalidData,
-            format!("{name}: neighbouring texels differ by {step} > {MAX_STEP}"),
+            format!("{name}: neighbouring texels differ by {step} > {max_step}"),
         ));
     }
     let mut out = Vec::new();
     PngEncoder::new_with_quality(&mut out, CompressionType::Best, FilterType::Adaptive)
-        .write_image(&px, TEX, TEX, image::ExtendedColorType::Rgb8)
+        .write_image(&px, tex, tex, image::ExtendedColorType::Rgb8)
         .map_err(io::Error::other)?;
     Ok(out)
 }
@@ -760,14 +787,14 @@ fn png(name: &str, f: Generator) -> io::Result<Vec<u8>> {
 
 /// The binary buffer with its buffer views and accessors.
 #[derive(Default)]
-struct Bin {
+pub(crate) struct Bin {
     bytes: Vec<u8>,
     views: Vec<Value>,
     accessors: Vec<Value>,
 }
 
 impl Bin {
-    fn view(&mut self, data: &[u8], target: u32) -> usize {
+    pub(crate) fn view(&mut self, data: &[u8], target: u32) -> usize {
         while !self.bytes.len().is_multiple_of(4) {
             self.bytes.push(0);
         }
@@ -782,7 +809,7 @@ impl Bin {
     }
 
     /// A float VECn accessor (with min and max when `bounds`).
-    fn floats<const N: usize>(&mut self, data: &[[f32; N]], bounds: bool) -> usize {
+    pub(crate) fn floats<const N: usize>(&mut self, data: &[[f32; N]], bounds: bool) -> usize {
         let bytes: Vec<u8> = data
             .iter()
             .flatten()
@@ -810,7 +837,7 @@ impl Bin {
     }
 
     /// An index accessor: u16 when every index fits (65535 is reserved).
-    fn indices(&mut self, data: &[u32]) -> usize {
+    pub(crate) fn indices(&mut self, data: &[u32]) -> usize {
         let small = data.iter().all(|&i| i < 65535);
         let bytes: Vec<u8> = if small {
             data.iter()
@@ -831,7 +858,7 @@ impl Bin {
 }
 
 /// glTF's approximate roughness for a Phong shininess.
-fn roughness(shininess: f64) -> f64 {
+pub(crate) fn roughness(shininess: f64) -> f64 {
     (2.0 / (shininess + 2.0)).sqrt()
 }
 
@@ -900,7 +927,7 @@ fn materials() -> Vec<Value> {
     ]
 }
 
-fn light_json(l: &CorridorLight) -> Value {
+pub(crate) fn light_json(l: &CorridorLight) -> Value {
     let peak = l.diffuse.iter().copied().fold(0.0, f64::max);
     let mut phong = json!({
         "ambient": l.ambient,
@@ -935,9 +962,10 @@ fn light_json(l: &CorridorLight) -> Value {
     light
 }
 
-/// The glTF document and its binary buffer.
-fn document(c: &Corridor) -> (Value, Vec<u8>) {
-    let mut bin = Bin::default();
+/// glTF meshes (one primitive each, every vertex attribute) and nodes: one
+/// node per mesh, then one per light (spots rotated from -z to their
+/// direction).
+pub(crate) fn meshes_and_nodes(c: &Corridor, bin: &mut Bin) -> (Vec<Value>, Vec<Value>) {
     let mut meshes = Vec::new();
     let mut nodes = Vec::new();
     for m in &c.meshes {
@@ -976,6 +1004,13 @@ fn document(c: &Corridor) -> (Value, Vec<u8>) {
         }
         nodes.push(node);
     }
+    (meshes, nodes)
+}
+
+/// The glTF document and its binary buffer.
+fn document(c: &Corridor) -> (Value, Vec<u8>) {
+    let mut bin = Bin::default();
+    let (meshes, mut nodes) = meshes_and_nodes(c, &mut bin);
     nodes.push(json!({
         "name": "entrance_camera",
         "camera": 0,
@@ -1026,7 +1061,7 @@ fn document(c: &Corridor) -> (Value, Vec<u8>) {
 
 /// Writes `v` as JSON with sorted keys, two-space indentation, and arrays
 /// of scalars on one line: the same bytes whatever map type serde_json uses.
-fn write_json(v: &Value, indent: usize, out: &mut String) {
+pub(crate) fn write_json(v: &Value, indent: usize, out: &mut String) {
     let pad = |n: usize| " ".repeat(n);
     match v {
         Value::Object(map) if !map.is_empty() => {
@@ -1093,13 +1128,8 @@ pub fn generate(out_dir: &Path) -> io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::path::PathBuf;
 
-    fn committed_dir() -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/corridor")
-    }
-
-    fn read_dir_sorted(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    pub(crate) fn read_dir_sorted(dir: &Path) -> Vec<(String, Vec<u8>)> {
         let mut out: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
             .unwrap_or_else(|e| panic!("read {}: {e}", dir.display()))
             .map(|e| {
@@ -1112,36 +1142,56 @@ mod tests {
         out
     }
 
-    #[test]
-    fn corridor_generation_is_byte_identical_and_matches_committed_assets() {
-        let base = std::env::temp_dir().join(format!("phong_corridor_{}", std::process::id()));
+    /// Two generations into temporary folders are byte-identical, equal
+    /// the committed files in `assets/{asset}/`, and total under `limit`
+    /// bytes.
+    pub(crate) fn check_generation(
+        asset: &str,
+        generate: fn(&Path) -> io::Result<()>,
+        files: usize,
+        limit: usize,
+    ) {
+        let base = std::env::temp_dir().join(format!("phong_{asset}_{}", std::process::id()));
         let (a, b) = (base.join("a"), base.join("b"));
         generate(&a).unwrap();
         generate(&b).unwrap();
         let (fa, fb) = (read_dir_sorted(&a), read_dir_sorted(&b));
         std::fs::remove_dir_all(&base).ok();
-        assert_eq!(fa.len(), 2 + TEXTURE_FILES.len());
+        assert_eq!(fa.len(), files);
         for ((na, ba), (nb, bb)) in fa.iter().zip(&fb) {
             assert_eq!(na, nb);
             assert!(ba == bb, "{na} differs between two generations");
         }
-        let committed = read_dir_sorted(&committed_dir());
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../assets")
+            .join(asset);
+        let committed = read_dir_sorted(&dir);
         let names = |f: &[(String, Vec<u8>)]| f.iter().map(|x| x.0.clone()).collect::<Vec<_>>();
-        assert_eq!(names(&committed), names(&fa), "files in assets/corridor/");
+        assert_eq!(names(&committed), names(&fa), "files in assets/{asset}/");
         for ((name, fresh), (_, old)) in fa.iter().zip(&committed) {
             assert!(
                 fresh == old,
-                "assets/corridor/{name} is stale: run `cargo run -p phong_corridor --example gen_corridor`"
+                "assets/{asset}/{name} is stale: run `cargo run -p phong_corridor --example gen_{asset}`"
             );
         }
         let total: usize = fa.iter().map(|f| f.1.len()).sum();
-        assert!(total < 1 << 20, "corridor asset is {total} bytes");
+        assert!(total < limit, "{asset} asset is {total} bytes");
+    }
+
+    #[test]
+    fn corridor_generation_is_byte_identical_and_matches_committed_assets() {
+        check_generation("corridor", generate, 2 + TEXTURE_FILES.len(), 1 << 20);
     }
 
     #[test]
     fn corridor_lightmap_charts_are_inside_and_apart() {
-        let c = build();
-        let size = LIGHTMAP_SIZE as f32;
+        check_charts(&build(), LIGHTMAP_SIZE);
+    }
+
+    /// Every triangle inside one chart, every chart inside an `atlas`²
+    /// atlas with its margin and 2 texels from every other chart.
+    pub(crate) fn check_charts(c: &Corridor, atlas: u32) {
+        let size = atlas as f32;
         // Texel bounding box of every chart, from the emitted UV1s.
         let mut boxes = vec![
             [
@@ -1193,6 +1243,18 @@ mod tests {
     #[test]
     fn corridor_geometry_is_consistent() {
         let c = build();
+        check_geometry(&c, HEIGHT);
+        // Floor area: 45 m of centreline, 2.5 m wide, less the two corners' overlap.
+        let floor: f64 = floor_rects()
+            .iter()
+            .map(|r| (r[1] - r[0]) * (r[3] - r[2]))
+            .sum();
+        assert_eq!(floor, 112.5);
+    }
+
+    /// No degenerate triangle, every winding counter-clockwise about its
+    /// normal, every vertex between the floor and `height`.
+    pub(crate) fn check_geometry(c: &Corridor, height: f64) {
         for m in &c.meshes {
             for tri in m.indices.chunks(3) {
                 let p = [tri[0], tri[1], tri[2]]
@@ -1207,15 +1269,9 @@ mod tests {
                 );
             }
             for p in &m.positions {
-                assert!(p[1] >= 0.0 && p[1] <= HEIGHT as f32);
+                assert!(p[1] >= 0.0 && p[1] <= height as f32);
             }
         }
-        // Floor area: 45 m of centreline, 2.5 m wide, less the two corners' overlap.
-        let floor: f64 = floor_rects()
-            .iter()
-            .map(|r| (r[1] - r[0]) * (r[3] - r[2]))
-            .sum();
-        assert_eq!(floor, 112.5);
     }
 
     #[test]
@@ -1231,7 +1287,15 @@ mod tests {
         for group in ["hall_a", "hall_b"] {
             assert!(c.lights.iter().any(|l| l.layer == group));
         }
-        // No point of the corridor is inside more than 4 Mixed lights' ranges.
+        check_mixed_overlap(&c);
+        // The document parses, with every light and the camera.
+        let files = files().unwrap();
+        check_document(&files[0].1, &c);
+    }
+
+    /// No vertex is inside more than 4 Mixed lights' ranges (the engine's
+    /// per-texel Mixed channels).
+    pub(crate) fn check_mixed_overlap(c: &Corridor) {
         let mixed: Vec<_> = c
             .lights
             .iter()
@@ -1247,12 +1311,15 @@ mod tests {
                 assert!(n <= 4, "{n} mixed lights overlap at {p}");
             }
         }
-        // The document parses, with every light and the camera.
-        let files = files().unwrap();
-        let doc = ::gltf::Gltf::from_slice(&files[0].1).unwrap();
+    }
+
+    /// The glTF parses with every light, the camera, and one mesh per
+    /// generated mesh, each with all four attributes.
+    pub(crate) fn check_document(gltf: &[u8], c: &Corridor) {
+        let doc = ::gltf::Gltf::from_slice(gltf).unwrap();
         assert_eq!(doc.lights().unwrap().count(), c.lights.len());
         assert_eq!(doc.cameras().count(), 1);
-        assert_eq!(doc.meshes().count(), 5);
+        assert_eq!(doc.meshes().count(), c.meshes.len());
         for mesh in doc.meshes() {
             for prim in mesh.primitives() {
                 for sem in [
