@@ -5,7 +5,7 @@
 //! flashlight, lamp bank).
 //!
 //! Data comes from the scene file (geometry, materials, lights, layers), from
-//! the level file beside it ([`DemoLevel`]: walk, lamp bank, patrols), and
+//! the demo's level file ([`DemoLevel`]: walk, lamp bank, patrols), and
 //! from the lightmap cache, or from a bake that runs on a worker thread
 //! while the corridor is lit live; each frame's input comes from the window
 //! ([`crate::window`]) or from the scripted walk of `--headless`
@@ -45,8 +45,9 @@ use crate::walk::{Body, Player, WalkInput, WalkSettings, Walls};
 /// benchmark corridor (`assets/scenes/corridor.ron`) plays too.
 pub const DEMO_SCENE: &str = "assets/scenes/level.ron";
 
-/// What the demo reads beside a scene, from `<scene>.demo.ron` (the scene
-/// file's extension replaced; every field optional, the file too): the
+/// What the demo reads with a scene, from the file of the same name in the
+/// `demo` folder beside the scene's folder (`assets/scenes/level.ron` ->
+/// `assets/demo/level.ron`; every field optional, the file too): the
 /// headless walk, the lamp bank the bank key switches, and the lights that
 /// patrol.
 #[derive(Clone, Debug, Default, PartialEq, serde::Deserialize)]
@@ -76,9 +77,18 @@ pub struct PatrolPath {
 }
 
 impl DemoLevel {
-    /// The level file of `scene`: `<scene>.demo.ron` beside it.
+    /// The level file of `scene`: `../demo/<file name>` from its folder.
     pub fn path(scene: &Path) -> PathBuf {
-        scene.with_extension("demo.ron")
+        let name = scene.file_name().unwrap_or_default();
+        // The folder above the scene's, lexically (`..` only where the
+        // scene's folder is the current one).
+        let up = match scene.parent() {
+            Some(d) if !d.as_os_str().is_empty() => {
+                d.parent().map_or(d.join(".."), Path::to_path_buf)
+            }
+            _ => PathBuf::from(".."),
+        };
+        up.join("demo").join(name)
     }
 
     /// Reads the level file of `scene` (none: nothing to walk, no bank, no

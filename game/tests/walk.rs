@@ -300,9 +300,10 @@ fn the_lounge_window_stops_the_player_and_its_doorway_lets_it_through() {
 
 #[test]
 fn a_level_file_with_a_bad_field_is_an_error_naming_the_file() {
-    let dir = std::env::temp_dir().join(format!("phong_level_file_{}", std::process::id()));
+    let base = std::env::temp_dir().join(format!("phong_level_file_{}", std::process::id()));
+    let dir = base.join("demo");
     std::fs::create_dir_all(&dir).unwrap();
-    let scene = dir.join("s.ron");
+    let scene = base.join("scenes/s.ron");
     // No file: nothing to walk, no bank, no patrol.
     assert_eq!(DemoLevel::load(&scene).unwrap(), DemoLevel::default());
     for (text, field) in [
@@ -313,9 +314,9 @@ fn a_level_file_with_a_bad_field_is_an_error_naming_the_file() {
         ),
         ("(walk: [(0.0, NaN)])", "walk"),
     ] {
-        std::fs::write(dir.join("s.demo.ron"), text).unwrap();
+        std::fs::write(dir.join("s.ron"), text).unwrap();
         let e = format!("{:#}", DemoLevel::load(&scene).unwrap_err());
-        assert!(e.contains("s.demo.ron") && e.contains(field), "{text}: {e}");
+        assert!(e.contains("demo/s.ron") && e.contains(field), "{text}: {e}");
     }
-    std::fs::remove_dir_all(&dir).ok();
+    std::fs::remove_dir_all(&base).ok();
 }

@@ -2485,7 +2485,13 @@ mod tests {
             .iter()
             .map(|p| p.file_name().unwrap().to_owned())
             .collect();
-        for want in ["showcase.ron", "lights.ron", "textures.ron", "corridor.ron"] {
+        for want in [
+            "showcase.ron",
+            "lights.ron",
+            "textures.ron",
+            "corridor.ron",
+            "level.ron",
+        ] {
             assert!(names.iter().any(|n| n == want), "missing {want}");
         }
         for path in &paths {
