@@ -26,13 +26,14 @@ use bevy_ecs::name::Name;
 use bevy_ecs::prelude::{Entity, With, World};
 use bevy_ecs::schedule::Schedule;
 use bevy_ecs::system::RunSystemOnce;
-use glam::{DVec2, DVec3};
+use glam::{DVec2, DVec3, Vec3};
 use phong_engine::bake::BakeSettings;
 use phong_engine::bake::baker::BakeError;
 use phong_engine::bake::cache::BakeCache;
 use phong_engine::bake::world::{CollectedScene, apply, collect};
 use phong_engine::components::{
-    Camera, GlobalTransform, Light, Mesh, RenderSettings, ShadingMethod, StaticGeometry, Transform,
+    Camera, GlobalTransform, Light, Mesh, PhongMaterial, RenderSettings, ShadingMethod,
+    StaticGeometry, Transform,
 };
 use phong_engine::gpu::{GpuContext, Renderer};
 use phong_engine::lightmap::{BakeOutput, LayerWeight, LightClock, LightLayers, Lightmapped};
@@ -61,6 +62,29 @@ pub struct DemoLevel {
     pub bank: Option<String>,
     /// Lights that move back and forth.
     pub patrols: Vec<PatrolPath>,
+    /// Lamp fittings whose emission follows a light layer's weight (a
+    /// bank switched off goes dark, a flickering lamp's fitting flickers).
+    pub fittings: Vec<Fitting>,
+}
+
+/// Emissive geometry that follows a light layer: every primitive of the
+/// named glTF mesh has its material's emission scaled by the layer's
+/// weight each frame.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Fitting {
+    /// The glTF mesh's name.
+    pub mesh: String,
+    /// A group of the scene's `light_layers`.
+    pub layer: String,
+}
+
+/// A fitting's primitive with its emission as loaded.
+#[derive(Clone, Copy, Debug)]
+struct FittingPart {
+    entity: Entity,
+    emission: Vec3,
+    layer: usize,
 }
 
 /// A patrol: the named light moves from where the scene puts it to `to`
@@ -103,7 +127,7 @@ impl DemoLevel {
         let level: Self = ron::from_str(&text).map_err(|e| anyhow!("{}:{e}", path.display()))?;
         for p in &level.patrols {
             let finite = p.to.iter().all(|v| v.is_finite());
-            if !finite || !(p.seconds.is_finite() && p.seconds > 0.0) {
+            if !(finite && p.seconds.is_finite() && p.seconds > 0.0) {
                 return Err(anyhow!(
                     "{}: patrol of {:?}: `to` must be finite and `seconds` positive",
                     path.display(),
@@ -192,6 +216,7 @@ pub struct Demo {
     camera: Entity,
     flashlight: Option<Entity>,
     patrols: Vec<Patrol>,
+    fittings: Vec<FittingPart>,
     /// Seconds since the start (drives patrols and flicker).
     seconds: f64,
     /// The applied bake, kept to switch baked lighting back on.
@@ -235,6 +260,35 @@ pub fn level_triangles(world: &mut World) -> Vec<[DVec3; 3]> {
         }
     }
     out
+}
+
+/// The primitives of every fitting's mesh (glTF primitives are named
+/// `<mesh>/primitive <k>`), each with its loaded emission.
+fn fitting_parts(world: &mut World, level: &DemoLevel, scene: &Path) -> Result<Vec<FittingPart>> {
+    let mut out = Vec::new();
+    let mut q = world.query::<(Entity, &Name, &PhongMaterial)>();
+    for (layer, f) in level.fittings.iter().enumerate() {
+        let prefix = format!("{}/primitive ", f.mesh);
+        let before = out.len();
+        for (e, n, m) in q.iter(world) {
+            if n.as_str().starts_with(&prefix) {
+                out.push(FittingPart {
+                    entity: e,
+                    emission: m.emission,
+                    layer,
+                });
+            }
+        }
+        if out.len() == before {
+            return Err(anyhow!(
+                "{}: fittings: no mesh named {:?} in {}",
+                DemoLevel::path(scene).display(),
+                f.mesh,
+                scene.display()
+            ));
+        }
+    }
+    Ok(out)
 }
 
 fn named(world: &mut World, name: &str) -> Option<Entity> {
@@ -309,6 +363,7 @@ impl Demo {
                 seconds: path.seconds,
             });
         }
+        let fittings = fitting_parts(&mut world, &level, scene)?;
         let mut demo = Self {
             world,
             schedule,
@@ -319,6 +374,7 @@ impl Demo {
             camera,
             flashlight,
             patrols,
+            fittings,
             seconds: 0.0,
             baked: None,
             baked_on: true,
@@ -462,6 +518,27 @@ impl Demo {
                     ..*t
                 };
                 t.set_if_neq(at);
+            }
+        }
+        let weights: Vec<f32> = {
+            let layers = self.world.resource::<LightLayers>();
+            self.level
+                .fittings
+                .iter()
+                .map(|f| {
+                    layers
+                        .groups
+                        .get(&f.layer)
+                        .map_or(1.0, |w| w.at(self.seconds))
+                })
+                .collect()
+        };
+        for part in &self.fittings {
+            if let Some(mut m) = self.world.get_mut::<PhongMaterial>(part.entity) {
+                let emission = part.emission * weights[part.layer];
+                if m.emission != emission {
+                    m.emission = emission;
+                }
             }
         }
         match self.world.get_resource_mut::<LightClock>() {

@@ -6,9 +6,12 @@
 
 use std::path::PathBuf;
 
+use bevy_ecs::name::Name;
 use bevy_ecs::prelude::{Entity, World};
 use glam::Vec3;
-use phong_engine::components::{BakeMode, Light, LightLayer, Mobility, ShadingMethod};
+use phong_engine::components::{
+    BakeMode, Light, LightLayer, Mobility, PhongMaterial, ShadingMethod,
+};
 use phong_engine::gpu::GpuContext;
 use phong_game::demo::{BakeStatus, Demo};
 use phong_game::headless::render_rgba8;
@@ -164,6 +167,13 @@ fn switching_the_lamp_bank_off_equals_removing_its_lamps() {
         assert_eq!(lamps.len(), 8, "the level's court bank");
         for e in lamps {
             w.despawn(e);
+        }
+        // ... and their fittings dark (switched off, they follow the bank).
+        let mut q = w.query::<(&Name, &mut PhongMaterial)>();
+        for (n, mut m) in q.iter_mut(w) {
+            if n.as_str().starts_with("court_lamp_panels/") {
+                m.emission = Vec3::ZERO;
+            }
         }
     });
     let without = render_rgba8(&ctx, &mut removed, SIZE).unwrap();
@@ -345,4 +355,45 @@ fn editing_a_baked_lamp_marks_the_bake_stale_and_a_rebake_clears_it() {
     d.update(&Default::default(), 0.0);
     assert!(matches!(d.bake_status(), BakeStatus::Ready { .. }));
     assert!(!d.bake_stale(), "the new bake matches the World");
+}
+
+/// The emissions of the primitives of the glTF mesh `mesh`.
+fn emissions(world: &mut World, mesh: &str) -> Vec<Vec3> {
+    let prefix = format!("{mesh}/primitive ");
+    world
+        .query::<(&Name, &PhongMaterial)>()
+        .iter(world)
+        .filter(|(n, _)| n.as_str().starts_with(&prefix))
+        .map(|(_, m)| m.emission)
+        .collect()
+}
+
+#[test]
+fn lamp_fittings_follow_their_layers() {
+    let ctx = ctx();
+    let mut d = level_demo(&ctx, |_| {});
+    let lit = emissions(&mut d.world, "flicker_lamp_panel");
+    assert!(!lit.is_empty() && lit.iter().all(|e| e.max_element() > 0.5));
+    // The level's flicker pattern "mma..." at 10 steps per second: off
+    // from 0.2 s to 0.3 s, as baked (m) before.
+    d.update(&Default::default(), 0.25);
+    assert!(
+        emissions(&mut d.world, "flicker_lamp_panel")
+            .iter()
+            .all(|e| *e == Vec3::ZERO)
+    );
+    d.update(&Default::default(), 0.1);
+    assert_eq!(emissions(&mut d.world, "flicker_lamp_panel"), lit);
+    // The court's fittings go dark with the bank and come back with it.
+    let court = emissions(&mut d.world, "court_lamp_panels");
+    d.set_bank(false);
+    d.update(&Default::default(), 0.0);
+    assert!(
+        emissions(&mut d.world, "court_lamp_panels")
+            .iter()
+            .all(|e| *e == Vec3::ZERO)
+    );
+    d.set_bank(true);
+    d.update(&Default::default(), 0.0);
+    assert_eq!(emissions(&mut d.world, "court_lamp_panels"), court);
 }

@@ -252,6 +252,12 @@ fn the_level_walk_is_the_generators_and_reaches_its_end_on_open_floor() {
     let level = DemoLevel::load(&scene_path("level.ron")).unwrap();
     assert_eq!(level.walk, phong_corridor::level::WALK.to_vec());
     assert_eq!(level.bank.as_deref(), Some("court"));
+    let fittings: Vec<(&str, &str)> = level
+        .fittings
+        .iter()
+        .map(|f| (f.mesh.as_str(), f.layer.as_str()))
+        .collect();
+    assert_eq!(fittings, phong_corridor::level::FITTINGS.to_vec());
     let start = Player::new(DVec3::new(0.0, 0.0, -1.0), 0.0);
     scripted_walk(&level_walls(), start, &level.walk, in_level);
 }

@@ -112,6 +112,13 @@ const MAT_LAMP: usize = 4;
 const MAT_SIGN: usize = 5;
 const MAT_GLASS: usize = 6;
 
+/// The meshes of lamp fittings that belong to a switchable or flickering
+/// layer: (mesh, layer). Every other fitting is in the mesh `lamp_panels`.
+pub const FITTINGS: [(&str, &str); 2] = [
+    ("court_lamp_panels", "court"),
+    ("flicker_lamp_panel", "flicker"),
+];
+
 /// The texture files, in glTF image order.
 pub const TEXTURE_FILES: [&str; 7] = [
     "floor_diffuse.png",
@@ -586,9 +593,11 @@ fn lights(lamps: &[Lamp]) -> Vec<CorridorLight> {
     lights
 }
 
-fn lamp_panels(lamps: &[Lamp]) -> Vec<Rect> {
+/// The fittings of the lamps of `layer`.
+fn lamp_panels(lamps: &[Lamp], layer: &str) -> Vec<Rect> {
     lamps
         .iter()
+        .filter(|l| l.layer == layer)
         .map(|l| {
             let half = PANEL_SIZE / 2.0;
             let y = l.y + (PANEL_Y - LAMP_Y);
@@ -658,7 +667,7 @@ fn glass() -> Vec<Rect> {
 pub fn build() -> Corridor {
     let p = plan();
     let lamps = lamps();
-    let mut by_material: [Vec<Rect>; 7] = Default::default();
+    let mut by_material: [Vec<Rect>; 4] = Default::default();
     for (m, r) in horizontal(&p, true)
         .into_iter()
         .chain(walls(&p))
@@ -666,33 +675,38 @@ pub fn build() -> Corridor {
     {
         by_material[m].push(r);
     }
-    by_material[MAT_LAMP] = lamp_panels(&lamps);
-    by_material[MAT_SIGN] = signs();
-    by_material[MAT_GLASS] = glass();
-    let names = [
-        "floor",
-        "walls",
-        "ceiling",
-        "trim",
-        "lamp_panels",
-        "signs",
-        "glass",
+    let [floor, walls, ceiling, trim] = by_material;
+    // The fittings of each layer are a mesh of their own, so that a host can
+    // dim them with their layer (`FITTINGS`).
+    let parts: [(&'static str, usize, Vec<Rect>); 9] = [
+        ("floor", MAT_FLOOR, floor),
+        ("walls", MAT_WALL, walls),
+        ("ceiling", MAT_CEILING, ceiling),
+        ("trim", MAT_TRIM, trim),
+        ("lamp_panels", MAT_LAMP, lamp_panels(&lamps, "base")),
+        ("court_lamp_panels", MAT_LAMP, lamp_panels(&lamps, "court")),
+        (
+            "flicker_lamp_panel",
+            MAT_LAMP,
+            lamp_panels(&lamps, "flicker"),
+        ),
+        ("signs", MAT_SIGN, signs()),
+        ("glass", MAT_GLASS, glass()),
     ];
-    let sizes: Vec<[f64; 2]> = by_material
+    let sizes: Vec<[f64; 2]> = parts
         .iter()
-        .flatten()
-        .map(|r| [r.eu.length(), r.ev.length()])
+        .flat_map(|(_, _, rects)| rects.iter().map(|r| [r.eu.length(), r.ev.length()]))
         .collect();
     let (density, layout) = pack(&sizes, LIGHTMAP_SIZE);
     let mut meshes = Vec::new();
     let mut chart = 0;
-    for (material, rects) in by_material.iter().enumerate() {
+    for (name, material, rects) in parts {
         let mut mesh = CorridorMesh {
-            name: names[material],
+            name,
             material,
             ..Default::default()
         };
-        for r in rects {
+        for r in &rects {
             tessellate(&mut mesh, r, chart, layout[chart], LIGHTMAP_SIZE);
             chart += 1;
         }
@@ -1077,8 +1091,13 @@ mod tests {
                 .any(|l| l.name == "flashlight" && l.spot.is_some())
         );
         assert!(dynamic.iter().any(|l| l.name == "patrol"));
-        for layer in ["court", "flicker"] {
-            assert!(c.lights.iter().any(|l| l.layer == layer), "{layer}");
+        // Every lamp of a switchable or flickering layer has its fitting in
+        // that layer's mesh (a quad: 4 vertices).
+        for (mesh, layer) in FITTINGS {
+            let lamps = c.lights.iter().filter(|l| l.layer == layer).count();
+            let m = c.meshes.iter().find(|m| m.name == mesh).unwrap();
+            assert!(lamps > 0, "{layer}");
+            assert_eq!(m.positions.len(), 4 * lamps, "{mesh}");
         }
         check_mixed_overlap(&c);
         // Pools of light: on the floor of the first hall, midway between two
