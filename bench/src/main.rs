@@ -53,9 +53,11 @@ mod fill;
     about = "Scripted benchmarks: lightmaps, frames, soak on the corridor; fill (fragment cost)"
 )]
 struct Cli {
-    /// The scene (a corridor with static and dynamic lights).
-    #[arg(long, default_value = "assets/scenes/corridor.ron", global = true)]
-    scene: PathBuf,
+    /// The scene: default the benchmark corridor
+    /// (`assets/scenes/corridor.ron`), for `demo` the demo's level
+    /// (`assets/scenes/level.ron`).
+    #[arg(long, global = true)]
+    scene: Option<PathBuf>,
     #[command(subcommand)]
     command: Cmd,
 }
@@ -146,24 +148,30 @@ struct SoakArgs {
 fn main() -> Result<()> {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = Cli::parse();
+    let scene = cli.scene.clone().unwrap_or_else(|| {
+        PathBuf::from(match cli.command {
+            Cmd::Demo(_) => phong_game::demo::DEMO_SCENE,
+            _ => "assets/scenes/corridor.ron",
+        })
+    });
     let ctx = GpuContext::headless()?;
     let machine = machine(&ctx);
     eprintln!("{}", machine["summary"].as_str().unwrap_or_default());
     match cli.command {
         Cmd::Bake { runs } => {
-            let r = bench_bake(&cli.scene, runs)?;
+            let r = bench_bake(&scene, runs)?;
             println!("{}", serde_json::to_string_pretty(&r)?);
         }
         Cmd::Frames(args) => {
-            let r = bench_frames(&ctx, &cli.scene, &args)?;
+            let r = bench_frames(&ctx, &scene, &args)?;
             println!("{}", serde_json::to_string_pretty(&r)?);
         }
         Cmd::Density(args) => {
-            let r = bench_density(&ctx, &cli.scene, &args)?;
+            let r = bench_density(&ctx, &scene, &args)?;
             println!("{}", serde_json::to_string_pretty(&r)?);
         }
         Cmd::Demo(args) => {
-            let r = json!({"machine": machine, "demo": demo::run(&ctx, &cli.scene, &args)?});
+            let r = json!({"machine": machine, "demo": demo::run(&ctx, &scene, &args)?});
             write_report(&r, args.out.as_deref())?;
         }
         Cmd::Fill(args) => {
@@ -173,8 +181,8 @@ fn main() -> Result<()> {
         Cmd::Soak(args) => {
             let r = json!({
                 "machine": machine,
-                "scene": cli.scene.display().to_string(),
-                "soak": bench_soak(&ctx, &cli.scene, &args)?,
+                "scene": scene.display().to_string(),
+                "soak": bench_soak(&ctx, &scene, &args)?,
             });
             soak_chart(&r, &args.chart)?;
             let text = serde_json::to_string_pretty(&r)?;
@@ -193,10 +201,10 @@ fn main() -> Result<()> {
         } => {
             let report = json!({
                 "machine": machine,
-                "scene": cli.scene.display().to_string(),
-                "bake": bench_bake(&cli.scene, runs)?,
-                "frames": bench_frames(&ctx, &cli.scene, &frames)?,
-                "density": bench_density(&ctx, &cli.scene, &density)?,
+                "scene": scene.display().to_string(),
+                "bake": bench_bake(&scene, runs)?,
+                "frames": bench_frames(&ctx, &scene, &frames)?,
+                "density": bench_density(&ctx, &scene, &density)?,
             });
             let text = serde_json::to_string_pretty(&report)?;
             if let Some(dir) = out.parent() {

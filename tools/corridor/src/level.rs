@@ -62,24 +62,27 @@ pub const TEX: u32 = 512;
 /// Edge of the sign's emission map, texels.
 const SIGN_TEX: u32 = 256;
 /// The walk through the level (x, z, metres), entrance first: up the first
-/// hall, through the lounge, across the court between its pillars, round
-/// the store room, down the last hall. Every leg is a straight line through
-/// open floor at least 0.5 m from any wall or pillar.
-pub const WALK: [[f64; 2]; 14] = [
+/// hall, into the lounge and round its plinth, up to the court and across
+/// it between the pillars, up the last hall, back west along the cross hall
+/// past the store room's door, and down the first hall to the court's
+/// door (a loop: no about-turn faces a wall). Every leg is a straight line
+/// through open floor at least 0.45 m from any wall or pillar.
+pub const WALK: [[f64; 2]; 15] = [
     [0.0, -1.5],
     [0.0, -9.75],
-    [-4.0, -9.75],
+    [-3.5, -9.75],
+    [-5.5, -12.5],
+    [-7.5, -9.5],
+    [-5.5, -6.5],
+    [-3.5, -9.25],
     [0.0, -9.75],
     [0.0, -21.25],
     [3.0, -21.25],
     [3.0, -19.25],
     [15.0, -19.25],
     [15.0, -31.5],
-    [7.75, -31.5],
-    [7.75, -36.0],
-    [7.75, -31.5],
-    [15.0, -31.5],
-    [15.0, -8.0],
+    [0.0, -31.5],
+    [0.0, -23.5],
 ];
 
 /// Plan origin (west, north corner) and size in cells.
