@@ -956,8 +956,15 @@ fn document(c: &Corridor) -> (Value, Vec<u8>) {
         .iter()
         .map(|f| json!({ "uri": f, "mimeType": "image/png" }))
         .collect();
-    let textures: Vec<Value> = (0..TEXTURE_FILES.len())
-        .map(|i| json!({ "sampler": 0, "source": i }))
+    // Specular maps are sampled from the nearer mip level only (sampler 1):
+    // their contrast is low, so the step between levels does not show,
+    // and on lavapipe the one bilinear fetch instead of two takes the
+    // baked frame from 1.56x to 1.43x of the hand-written renderer's
+    // (README, "The corridor demo"). Colour and emission maps blend levels.
+    let textures: Vec<Value> = TEXTURE_FILES
+        .iter()
+        .enumerate()
+        .map(|(i, f)| json!({ "sampler": usize::from(f.ends_with("_specular.png")), "source": i }))
         .collect();
     let doc = json!({
         "asset": {
@@ -982,7 +989,10 @@ fn document(c: &Corridor) -> (Value, Vec<u8>) {
         "materials": materials(),
         "textures": textures,
         "images": images,
-        "samplers": [{ "magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497 }],
+        "samplers": [
+            { "magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497 },
+            { "magFilter": 9729, "minFilter": 9985, "wrapS": 10497, "wrapT": 10497 },
+        ],
         "cameras": [{
             "name": "entrance",
             "type": "perspective",
