@@ -144,6 +144,7 @@ pub fn run(ctx: &GpuContext, scene: &std::path::Path, args: &DemoArgs) -> Result
         None => Value::Null,
     };
     Ok(json!({
+        "scene": scene.display().to_string(),
         "width": size.0,
         "height": size.1,
         "frames": args.frames,

@@ -27,7 +27,7 @@
 //! and emissive arrow signs. Every map is [`TEX`]² (the sign's 256²): the
 //! engine builds the mip chains.
 //!
-//! Lights (`KHR_lights_punctual`): 37 static lamps, down-pointing
+//! Lights (`KHR_lights_punctual`): 38 static lamps, down-pointing
 //! spots 4 m apart in the halls and in grids in the rooms, so that pools of
 //! light and the dark between them show; the court's lamps are the `court`
 //! layer (a bank the player switches), one hall lamp the `flicker` layer;
@@ -62,19 +62,20 @@ pub const TEX: u32 = 512;
 /// Edge of the sign's emission map, texels.
 const SIGN_TEX: u32 = 256;
 /// The walk through the level (x, z, metres), entrance first: up the first
-/// hall, into the lounge and round its plinth, up to the court and across
+/// hall, into the lounge towards its plinth and round it, up to the court and across
 /// it between the pillars, up the last hall, back west along the cross hall
 /// past the store room's door, and down the first hall to the court's
 /// door (a loop: no about-turn faces a wall). Every leg is a straight line
 /// through open floor at least 0.45 m from any wall or pillar.
-pub const WALK: [[f64; 2]; 15] = [
+pub const WALK: [[f64; 2]; 16] = [
     [0.0, -1.5],
     [0.0, -9.75],
-    [-3.5, -9.75],
-    [-5.5, -12.5],
-    [-7.5, -9.5],
-    [-5.5, -6.5],
-    [-3.5, -9.25],
+    [-3.0, -9.75],
+    [-4.0, -12.0],
+    [-7.0, -12.0],
+    [-7.5, -7.0],
+    [-4.0, -7.0],
+    [-3.0, -9.75],
     [0.0, -9.75],
     [0.0, -21.25],
     [3.0, -21.25],
@@ -84,6 +85,10 @@ pub const WALK: [[f64; 2]; 15] = [
     [0.0, -31.5],
     [0.0, -23.5],
 ];
+
+/// Where the level's scene (`assets/scenes/level.ron`) stands its plinth
+/// (x, z): a lamp hangs over it, the walk passes it.
+pub const PLINTH: [f64; 2] = [-5.5, -9.5];
 
 /// Plan origin (west, north corner) and size in cells.
 const X0: f64 = -10.0;
@@ -437,7 +442,7 @@ fn walls(p: &Plan) -> Vec<(usize, Rect)> {
 
 /// A static lamp: position, layer, Mixed, and colour (i_d; i_s is 0.7 of
 /// it, i_a 0.0004 of it: ambient is summed over every light unattenuated,
-/// so 37 lamps give the level an ambient of about 0.02).
+/// so 38 lamps give the level an ambient of about 0.02).
 struct Lamp {
     at: [f64; 2],
     y: f64,
@@ -484,10 +489,17 @@ fn lamps() -> Vec<Lamp> {
         s += 4.0;
         k += 1;
     }
-    // Lounge: 2 x 2.
-    for (n, (x, z)) in [(-7.0, -7.0), (-4.0, -7.0), (-7.0, -11.5), (-4.0, -11.5)]
-        .into_iter()
-        .enumerate()
+    // Lounge: 2 x 2, and one over the plinth the scene stands at
+    // (-5.5, -9.5) (`PLINTH`).
+    for (n, (x, z)) in [
+        (-7.0, -7.0),
+        (-4.0, -7.0),
+        (-7.0, -11.5),
+        (-4.0, -11.5),
+        (PLINTH[0], PLINTH[1]),
+    ]
+    .into_iter()
+    .enumerate()
     {
         out.push(Lamp {
             at: [x, z],
@@ -1162,6 +1174,9 @@ mod tests {
                     walkable(x, z, 0.45),
                     "walk leg {a:?} -> {b:?} at ({x}, {z})"
                 );
+                // Clear of the scene's 0.8 m plinth too.
+                let (dx, dz) = ((x - PLINTH[0]).abs() - 0.4, (z - PLINTH[1]).abs() - 0.4);
+                assert!(dx.max(dz) > 0.45, "walk leg {a:?} -> {b:?} at the plinth");
             }
         }
     }
