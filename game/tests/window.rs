@@ -13,8 +13,9 @@ fn phong() -> Command {
     Command::new(env!("CARGO_BIN_EXE_phong"))
 }
 
+/// The demo's own level (its main scene).
 fn scene() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/corridor.ron")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/level.ron")
 }
 
 fn fresh_dir(name: &str) -> PathBuf {
@@ -121,7 +122,7 @@ fn window_id(display: &str, demo: &mut Child) -> String {
 }
 
 /// The demo on `display` (none: headless) at `size`, replaying `script`,
-/// with the corridor scene and a cache in `dir`.
+/// with the demo level and a cache in `dir`.
 fn demo_cmd(display: Option<&str>, dir: &Path, size: (u32, u32), script: &Path) -> Command {
     let mut c = phong();
     match display {
