@@ -440,7 +440,7 @@ fn walls(p: &Plan) -> Vec<(usize, Rect)> {
     out
 }
 
-/// A static lamp: position, layer, Mixed, and colour (i_d; i_s is 0.7 of
+/// A static lamp: position, layer, Mixed, and colour (i_d; i_s is 1.5 of
 /// it, i_a 0.0004 of it: ambient is summed over every light unattenuated,
 /// so 38 lamps give the level an ambient of about 0.02).
 struct Lamp {
@@ -555,10 +555,13 @@ fn lights(lamps: &[Lamp]) -> Vec<CorridorLight> {
             name: format!("lamp_{k:02}"),
             position: DVec3::new(l.at[0], l.y, l.at[1]),
             // Down-lights: a soft-edged cone, so pools with dark between.
+            // (Wide-beam Mixed lamps would show their reflections in the
+            // tiles, which a down-light's cone does not reach, but their
+            // masks cover the halls: README, "The corridor demo".)
             spot: Some((DVec3::NEG_Y, 60.0, 8.0)),
             ambient: l.colour.map(|c| 0.0004 * c),
             diffuse: l.colour,
-            specular: l.colour.map(|c| 0.7 * c),
+            specular: l.colour.map(|c| 1.5 * c),
             attenuation: [1.0, 0.09, 0.12],
             range: 6.0,
             range_window: "smooth",
