@@ -47,8 +47,8 @@ use glam::DVec3;
 use serde_json::{Value, json};
 
 use crate::{
-    Bin, Corridor, CorridorLight, CorridorMesh, Generator, Rect, hash, joints_in, light_json,
-    meshes_and_nodes, mix, noise_in, pack, png_in, roughness, smoothstep, tessellate, write_json,
+    Corridor, CorridorLight, DocumentParts, Generator, Rect, assemble, document_of, dynamic_light,
+    hash, joints_in, mix, noise_in, png_in, roughness, smoothstep, trilinear, write_json,
 };
 
 /// Edge of a plan cell, metres.
@@ -489,51 +489,55 @@ fn lamps() -> Vec<Lamp> {
         s += 4.0;
         k += 1;
     }
-    // Lounge: 2 x 2, and one over the plinth the scene stands at
-    // (-5.5, -9.5) (`PLINTH`).
-    for (n, (x, z)) in [
-        (-7.0, -7.0),
-        (-4.0, -7.0),
-        (-7.0, -11.5),
-        (-4.0, -11.5),
-        (PLINTH[0], PLINTH[1]),
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        out.push(Lamp {
-            at: [x, z],
-            y: LAMP_Y,
-            layer: "base",
-            mixed: n == 1,
-            colour: AMBER,
-        });
-    }
-    // Court: 2 rows of 4 between the pillars, the switchable bank.
-    for (n, z) in [-23.5, -18.75].into_iter().enumerate() {
-        for (m, x) in [3.25, 6.25, 8.75, 11.75].into_iter().enumerate() {
+    // One lamp of each room is Mixed; the court's are the switchable bank.
+    let mut room = |at: &[[f64; 2]], layer: &'static str, mixed: usize, colour| {
+        for (n, &at) in at.iter().enumerate() {
             out.push(Lamp {
-                at: [x, z],
+                at,
                 y: LAMP_Y,
-                layer: "court",
-                mixed: n == 0 && m == 2,
-                colour: COOL,
+                layer,
+                mixed: n == mixed,
+                colour,
             });
         }
-    }
+    };
+    // Lounge: 2 x 2, and one over the plinth the scene stands at
+    // (-5.5, -9.5) (`PLINTH`).
+    room(
+        &[
+            [-7.0, -7.0],
+            [-4.0, -7.0],
+            [-7.0, -11.5],
+            [-4.0, -11.5],
+            PLINTH,
+        ],
+        "base",
+        1,
+        AMBER,
+    );
+    // Court: 2 rows of 4 between the pillars.
+    room(
+        &[
+            [3.25, -23.5],
+            [6.25, -23.5],
+            [8.75, -23.5],
+            [11.75, -23.5],
+            [3.25, -18.75],
+            [6.25, -18.75],
+            [8.75, -18.75],
+            [11.75, -18.75],
+        ],
+        "court",
+        2,
+        COOL,
+    );
     // Store room: 2 x 2.
-    for (n, (x, z)) in [(5.0, -35.5), (10.5, -35.5), (5.0, -37.5), (10.5, -37.5)]
-        .into_iter()
-        .enumerate()
-    {
-        out.push(Lamp {
-            at: [x, z],
-            y: LAMP_Y,
-            layer: "base",
-            mixed: n == 3,
-            colour: WARM,
-        });
-    }
+    room(
+        &[[5.0, -35.5], [10.5, -35.5], [5.0, -37.5], [10.5, -37.5]],
+        "base",
+        3,
+        WARM,
+    );
     // Alcoves: one small lamp each under the lowered ceiling.
     for z in [-11.0, -17.0, -25.0] {
         out.push(Lamp {
@@ -573,20 +577,7 @@ fn lights(lamps: &[Lamp]) -> Vec<CorridorLight> {
             layer: l.layer,
         })
         .collect();
-    let dynamic =
-        |name: &str, position: DVec3, spot, colour: [f64; 3], att, range, window| CorridorLight {
-            name: name.to_string(),
-            position,
-            spot,
-            ambient: [0.0; 3],
-            diffuse: colour,
-            specular: colour,
-            attenuation: att,
-            range,
-            range_window: window,
-            mobility: "dynamic",
-            layer: "base",
-        };
+    let dynamic = dynamic_light;
     lights.push(dynamic(
         "flashlight",
         DVec3::new(0.0, 1.5, -1.0),
@@ -711,31 +702,7 @@ pub fn build() -> Corridor {
         ("signs", MAT_SIGN, signs()),
         ("glass", MAT_GLASS, glass()),
     ];
-    let sizes: Vec<[f64; 2]> = parts
-        .iter()
-        .flat_map(|(_, _, rects)| rects.iter().map(|r| [r.eu.length(), r.ev.length()]))
-        .collect();
-    let (density, layout) = pack(&sizes, LIGHTMAP_SIZE);
-    let mut meshes = Vec::new();
-    let mut chart = 0;
-    for (name, material, rects) in parts {
-        let mut mesh = CorridorMesh {
-            name,
-            material,
-            ..Default::default()
-        };
-        for r in &rects {
-            tessellate(&mut mesh, r, chart, layout[chart], LIGHTMAP_SIZE);
-            chart += 1;
-        }
-        meshes.push(mesh);
-    }
-    Corridor {
-        meshes,
-        lights: lights(&lamps),
-        charts: layout.iter().map(|(r, _)| *r).collect(),
-        texels_per_metre: density,
-    }
+    assemble(parts, lights(&lamps), LIGHTMAP_SIZE)
 }
 
 /// Whether the point (x, z) is over open floor at least `clearance` metres
@@ -960,64 +927,29 @@ fn materials() -> Vec<Value> {
 }
 
 fn document(c: &Corridor) -> (Value, Vec<u8>) {
-    let mut bin = Bin::default();
-    let (meshes, mut nodes) = meshes_and_nodes(c, &mut bin);
-    nodes.push(json!({
-        "name": "entrance_camera",
-        "camera": 0,
-        "translation": [0.0, 1.7, -1.0],
-    }));
-    let images: Vec<Value> = TEXTURE_FILES
-        .iter()
-        .map(|f| json!({ "uri": f, "mimeType": "image/png" }))
-        .collect();
     // Specular maps are sampled from the nearer mip level only (sampler 1):
     // their contrast is low, so the step between levels does not show,
     // and on lavapipe the one bilinear fetch instead of two takes the
     // baked frame from 1.56x to 1.43x of the hand-written renderer's
     // (README, "The corridor demo"). Colour and emission maps blend levels.
-    let textures: Vec<Value> = TEXTURE_FILES
-        .iter()
-        .enumerate()
-        .map(|(i, f)| json!({ "sampler": usize::from(f.ends_with("_specular.png")), "source": i }))
-        .collect();
-    let doc = json!({
-        "asset": {
-            "version": "2.0",
-            "generator": "phong_corridor gen_level (tools/corridor/src/level.rs)",
+    let nearer_mip =
+        json!({ "magFilter": 9729, "minFilter": 9985, "wrapS": 10497, "wrapT": 10497 });
+    document_of(
+        c,
+        DocumentParts {
+            generator: "phong_corridor gen_level (tools/corridor/src/level.rs)",
+            scene: "level",
+            lightmap_size: LIGHTMAP_SIZE,
+            textures: TEXTURE_FILES
+                .iter()
+                .map(|f| (*f, usize::from(f.ends_with("_specular.png"))))
+                .collect(),
+            samplers: vec![trilinear(), nearer_mip],
+            materials: materials(),
+            camera: [0.0, 1.7, -1.0],
+            buffer: "level.bin",
         },
-        "extensionsUsed": ["KHR_lights_punctual", "KHR_materials_specular"],
-        "extensions": { "KHR_lights_punctual": {
-            "lights": c.lights.iter().map(light_json).collect::<Vec<_>>(),
-        } },
-        "scene": 0,
-        "scenes": [{
-            "name": "level",
-            "nodes": (0..nodes.len()).collect::<Vec<_>>(),
-            "extras": { "phong": {
-                "lightmap_size": LIGHTMAP_SIZE,
-                "lightmap_texcoord": 1,
-            } },
-        }],
-        "nodes": nodes,
-        "meshes": meshes,
-        "materials": materials(),
-        "textures": textures,
-        "images": images,
-        "samplers": [
-            { "magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497 },
-            { "magFilter": 9729, "minFilter": 9985, "wrapS": 10497, "wrapT": 10497 },
-        ],
-        "cameras": [{
-            "name": "entrance",
-            "type": "perspective",
-            "perspective": { "yfov": std::f64::consts::FRAC_PI_3, "znear": 0.05, "zfar": 200.0 },
-        }],
-        "accessors": bin.accessors,
-        "bufferViews": bin.views,
-        "buffers": [{ "uri": "level.bin", "byteLength": bin.bytes.len() }],
-    });
-    (doc, bin.bytes)
+    )
 }
 
 /// Every output file's name and bytes.

@@ -419,7 +419,7 @@ fn pack_at(sizes: &[[f64; 2]], density: f64, atlas: u32) -> Option<Vec<([u32; 4]
 
 /// The densest layout that fits an `atlas`² atlas, trying densities 1%
 /// apart.
-pub(crate) fn pack(sizes: &[[f64; 2]], atlas: u32) -> (f64, Vec<([u32; 4], bool)>) {
+fn pack(sizes: &[[f64; 2]], atlas: u32) -> (f64, Vec<([u32; 4], bool)>) {
     let area: f64 = sizes.iter().map(|s| s[0] * s[1]).sum();
     let mut density = (atlas as f64) / area.sqrt();
     loop {
@@ -432,7 +432,7 @@ pub(crate) fn pack(sizes: &[[f64; 2]], atlas: u32) -> (f64, Vec<([u32; 4], bool)
 
 /// Appends `r` to `mesh` as a grid of cells of at most [`CELL`] metres,
 /// its lightmap chart at `place` in an `atlas`² atlas.
-pub(crate) fn tessellate(
+fn tessellate(
     mesh: &mut CorridorMesh,
     r: &Rect,
     chart: usize,
@@ -518,20 +518,7 @@ fn lights() -> Vec<CorridorLight> {
             layer,
         });
     }
-    let dynamic =
-        |name: &str, position: DVec3, spot, colour: [f64; 3], att, range, window| CorridorLight {
-            name: name.to_string(),
-            position,
-            spot,
-            ambient: [0.0; 3],
-            diffuse: colour,
-            specular: colour,
-            attenuation: att,
-            range,
-            range_window: window,
-            mobility: "dynamic",
-            layer: "base",
-        };
+    let dynamic = dynamic_light;
     lights.push(dynamic(
         "flashlight",
         DVec3::new(0.0, 1.5, -0.8),
@@ -571,6 +558,32 @@ fn lights() -> Vec<CorridorLight> {
     lights
 }
 
+/// A dynamic light: no ambient, `colour` for i_d and i_s, attenuation
+/// `att` (kc, kl, kq), `range` metres with its `window`.
+pub(crate) fn dynamic_light(
+    name: &str,
+    position: DVec3,
+    spot: Option<(DVec3, f64, f64)>,
+    colour: [f64; 3],
+    att: [f64; 3],
+    range: f64,
+    window: &'static str,
+) -> CorridorLight {
+    CorridorLight {
+        name: name.to_string(),
+        position,
+        spot,
+        ambient: [0.0; 3],
+        diffuse: colour,
+        specular: colour,
+        attenuation: att,
+        range,
+        range_window: window,
+        mobility: "dynamic",
+        layer: "base",
+    }
+}
+
 /// Builds the corridor in memory.
 pub fn build() -> Corridor {
     let (floor, ceiling) = floor_and_ceiling();
@@ -582,11 +595,22 @@ pub fn build() -> Corridor {
         ("door_frames", MAT_FRAME, frames),
         ("lamp_panels", MAT_LAMP, lamp_panels()),
     ];
+    assemble(parts, lights(), LIGHTMAP_SIZE)
+}
+
+/// Meshes of `parts` (name, material, rectangles: one lightmap chart each,
+/// packed densest into an `atlas`² atlas) with `lights`.
+pub(crate) fn assemble(
+    parts: impl IntoIterator<Item = (&'static str, usize, Vec<Rect>)>,
+    lights: Vec<CorridorLight>,
+    atlas: u32,
+) -> Corridor {
+    let parts: Vec<_> = parts.into_iter().collect();
     let sizes: Vec<[f64; 2]> = parts
         .iter()
         .flat_map(|(_, _, rects)| rects.iter().map(|r| [r.eu.length(), r.ev.length()]))
         .collect();
-    let (density, layout) = pack(&sizes, LIGHTMAP_SIZE);
+    let (density, layout) = pack(&sizes, atlas);
     let mut meshes = Vec::new();
     let mut chart = 0;
     for (name, material, rects) in parts {
@@ -596,14 +620,14 @@ pub fn build() -> Corridor {
             ..Default::default()
         };
         for r in &rects {
-            tessellate(&mut mesh, r, chart, layout[chart], LIGHTMAP_SIZE);
+            tessellate(&mut mesh, r, chart, layout[chart], atlas);
             chart += 1;
         }
         meshes.push(mesh);
     }
     Corridor {
         meshes,
-        lights: lights(),
+        lights,
         charts: layout.iter().map(|(r, _)| *r).collect(),
         texels_per_metre: density,
     }
@@ -1007,46 +1031,67 @@ pub(crate) fn meshes_and_nodes(c: &Corridor, bin: &mut Bin) -> (Vec<Value>, Vec<
     (meshes, nodes)
 }
 
-/// The glTF document and its binary buffer.
-fn document(c: &Corridor) -> (Value, Vec<u8>) {
+/// What differs between the generated documents: the generator's name,
+/// the scene's, the lightmap atlas, the texture files and their samplers,
+/// the materials, the entrance camera's position and the buffer's file.
+pub(crate) struct DocumentParts<'a> {
+    pub(crate) generator: &'a str,
+    pub(crate) scene: &'a str,
+    pub(crate) lightmap_size: u32,
+    /// PNG files in image order, each with its sampler index.
+    pub(crate) textures: Vec<(&'a str, usize)>,
+    pub(crate) samplers: Vec<Value>,
+    pub(crate) materials: Vec<Value>,
+    pub(crate) camera: [f64; 3],
+    pub(crate) buffer: &'a str,
+}
+
+/// The trilinear, repeating sampler.
+pub(crate) fn trilinear() -> Value {
+    json!({ "magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497 })
+}
+
+/// The glTF document of `c` and its binary buffer.
+pub(crate) fn document_of(c: &Corridor, parts: DocumentParts) -> (Value, Vec<u8>) {
     let mut bin = Bin::default();
     let (meshes, mut nodes) = meshes_and_nodes(c, &mut bin);
     nodes.push(json!({
         "name": "entrance_camera",
         "camera": 0,
-        "translation": [0.0, 1.7, -0.6],
+        "translation": parts.camera,
     }));
-    let images: Vec<Value> = TEXTURE_FILES
+    let images: Vec<Value> = parts
+        .textures
         .iter()
-        .map(|f| json!({ "uri": f, "mimeType": "image/png" }))
+        .map(|(f, _)| json!({ "uri": f, "mimeType": "image/png" }))
         .collect();
-    let textures: Vec<Value> = (0..TEXTURE_FILES.len())
-        .map(|i| json!({ "sampler": 0, "source": i }))
+    let textures: Vec<Value> = parts
+        .textures
+        .iter()
+        .enumerate()
+        .map(|(i, (_, sampler))| json!({ "sampler": sampler, "source": i }))
         .collect();
     let doc = json!({
-        "asset": {
-            "version": "2.0",
-            "generator": "phong_corridor gen_corridor (tools/corridor/src/lib.rs)",
-        },
+        "asset": { "version": "2.0", "generator": parts.generator },
         "extensionsUsed": ["KHR_lights_punctual", "KHR_materials_specular"],
         "extensions": { "KHR_lights_punctual": {
             "lights": c.lights.iter().map(light_json).collect::<Vec<_>>(),
         } },
         "scene": 0,
         "scenes": [{
-            "name": "corridor",
+            "name": parts.scene,
             "nodes": (0..nodes.len()).collect::<Vec<_>>(),
             "extras": { "phong": {
-                "lightmap_size": LIGHTMAP_SIZE,
+                "lightmap_size": parts.lightmap_size,
                 "lightmap_texcoord": 1,
             } },
         }],
         "nodes": nodes,
         "meshes": meshes,
-        "materials": materials(),
+        "materials": parts.materials,
         "textures": textures,
         "images": images,
-        "samplers": [{ "magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497 }],
+        "samplers": parts.samplers,
         "cameras": [{
             "name": "entrance",
             "type": "perspective",
@@ -1054,9 +1099,26 @@ fn document(c: &Corridor) -> (Value, Vec<u8>) {
         }],
         "accessors": bin.accessors,
         "bufferViews": bin.views,
-        "buffers": [{ "uri": "corridor.bin", "byteLength": bin.bytes.len() }],
+        "buffers": [{ "uri": parts.buffer, "byteLength": bin.bytes.len() }],
     });
     (doc, bin.bytes)
+}
+
+/// The corridor's glTF document and its binary buffer.
+fn document(c: &Corridor) -> (Value, Vec<u8>) {
+    document_of(
+        c,
+        DocumentParts {
+            generator: "phong_corridor gen_corridor (tools/corridor/src/lib.rs)",
+            scene: "corridor",
+            lightmap_size: LIGHTMAP_SIZE,
+            textures: TEXTURE_FILES.iter().map(|f| (*f, 0)).collect(),
+            samplers: vec![trilinear()],
+            materials: materials(),
+            camera: [0.0, 1.7, -0.6],
+            buffer: "corridor.bin",
+        },
+    )
 }
 
 /// Writes `v` as JSON with sorted keys, two-space indentation, and arrays
