@@ -324,8 +324,24 @@ impl Demo {
         size: (u32, u32),
         edit: impl FnOnce(&mut World, &mut BakeSettings),
     ) -> Result<Self> {
-        let loaded = phong_engine::scene::load_scene(scene)?;
         let level = DemoLevel::load(scene)?;
+        Self::new_with_level(ctx, format, scene, level, cache, size, edit)
+    }
+
+    /// [`Demo::new_with`] with `level` in place of the scene's level file
+    /// (a host that builds its walk, bank, patrols and fittings itself).
+    /// A patrol's light or a fitting's mesh the scene lacks is an error
+    /// naming the level file, the field and the name.
+    pub fn new_with_level(
+        ctx: &GpuContext,
+        format: wgpu::TextureFormat,
+        scene: &Path,
+        level: DemoLevel,
+        cache: &Path,
+        size: (u32, u32),
+        edit: impl FnOnce(&mut World, &mut BakeSettings),
+    ) -> Result<Self> {
+        let loaded = phong_engine::scene::load_scene(scene)?;
         let mut bake = loaded.bake.clone();
         let mut world = World::new();
         let mut schedule = Schedule::default();

@@ -397,3 +397,35 @@ fn lamp_fittings_follow_their_layers() {
     d.update(&Default::default(), 0.0);
     assert_eq!(emissions(&mut d.world, "court_lamp_panels"), court);
 }
+
+#[test]
+fn a_level_naming_a_light_or_mesh_the_scene_lacks_is_an_error_naming_it() {
+    let ctx = ctx();
+    let scene = level();
+    let good = phong_game::demo::DemoLevel::load(&scene).unwrap();
+    let mut bad_patrol = good.clone();
+    bad_patrol.patrols[0].light = "no_such_light".into();
+    let mut bad_fitting = good.clone();
+    bad_fitting.fittings[0].mesh = "no_such_mesh".into();
+    for (level, field, name) in [
+        (bad_patrol, "patrols", "no_such_light"),
+        (bad_fitting, "fittings", "no_such_mesh"),
+    ] {
+        let e = Demo::new_with_level(
+            &ctx,
+            wgpu::TextureFormat::Rgba8UnormSrgb,
+            &scene,
+            level,
+            &cache(),
+            SIZE,
+            |_, bake| bake.texels_per_metre = 6.0,
+        )
+        .err()
+        .expect("an error");
+        let e = format!("{e:#}");
+        assert!(
+            e.contains("demo/level.ron") && e.contains(field) && e.contains(name),
+            "{e}"
+        );
+    }
+}
