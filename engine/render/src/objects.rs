@@ -1,14 +1,17 @@
-//! The object manager: per drawable entity, its uniform buffer (transform,
-//! normal matrix, material), its bind group (uniform, samplers, maps), the
-//! mesh and permutation it draws with, and its bounds for culling and
-//! sorting.
+//! The object manager: per drawable entity, its slot in one shared object
+//! buffer (transform, normal matrix, material; bound with a dynamic offset),
+//! the bind group of its texture set (one per distinct set of maps and
+//! samplers, shared by every object that uses it), the mesh and
+//! permutation it draws with, and its bounds for culling and sorting.
+//! Changed slots are written once per frame, adjacent ones in one write.
 //!
 //! Data comes from each entity's [`Mesh`], [`PhongMaterial`],
 //! [`GlobalTransform`] and [`Lightmapped`] (change-detected by
 //! `prepare_gpu`); it goes to the forward pass as the draw list's objects.
 //! Meshes, textures and lightmap groups are shared through their managers.
 
-use std::collections::{HashMap, HashSet};
+use std::collections::{BTreeSet, HashMap, HashSet};
+use std::num::NonZeroU64;
 
 use bevy_ecs::prelude::*;
 use glam::DVec3;
@@ -27,9 +30,9 @@ use crate::upload::Uploader;
 
 /// One prepared object.
 pub(crate) struct GpuObject {
-    uniform: wgpu::Buffer,
+    /// Its place in the shared object buffer.
+    slot: u32,
     written: ObjectUniform,
-    pub(crate) bind_group: wgpu::BindGroup,
     pub(crate) mesh: usize,
     pub(crate) key: ShaderKey,
     /// Atlas index when lightmapped.
@@ -51,20 +54,154 @@ pub(crate) struct Stores<'a> {
     pub(crate) textures: &'a mut Textures,
 }
 
+/// The maps and samplers of an object's four texture slots: the key of
+/// the bind group it shares with every object that has the same.
+type TextureSet = [Option<SlotBinding>; 4];
+
+/// A texture set's bind group and how many objects use it.
+struct SharedGroup {
+    group: wgpu::BindGroup,
+    users: u32,
+}
+
+/// The size of one object's data in the shared buffer.
+const OBJECT_SIZE: u64 = std::mem::size_of::<ObjectUniform>() as u64;
+/// Slots of a new object buffer.
+const FIRST_CAPACITY: u32 = 64;
+
 /// Every prepared object.
 pub(crate) struct Objects {
     layout: wgpu::BindGroupLayout,
     pub(crate) map: HashMap<Entity, GpuObject>,
     /// Entities warned about for an invalid material.
     warned: HashSet<Entity>,
+    /// Every object's data, `stride` bytes apart (the device's dynamic
+    /// offset alignment), and its CPU copy.
+    buffer: wgpu::Buffer,
+    mirror: Vec<u8>,
+    stride: u64,
+    capacity: u32,
+    /// Slots never used yet start at `next`; freed ones are reused first.
+    next: u32,
+    free: Vec<u32>,
+    /// Slots whose bytes changed since the last flush.
+    dirty: BTreeSet<u32>,
+    /// The buffer was replaced (grown): everything is written again.
+    rewrite: bool,
+    groups: HashMap<TextureSet, SharedGroup>,
 }
 
 impl Objects {
-    pub(crate) fn new(layout: wgpu::BindGroupLayout) -> Self {
+    pub(crate) fn new(device: &wgpu::Device, layout: wgpu::BindGroupLayout) -> Self {
+        let align = device.limits().min_uniform_buffer_offset_alignment as u64;
+        let stride = OBJECT_SIZE.div_ceil(align) * align;
         Self {
             layout,
             map: HashMap::new(),
             warned: HashSet::new(),
+            buffer: object_buffer(device, FIRST_CAPACITY, stride),
+            mirror: vec![0; (FIRST_CAPACITY as u64 * stride) as usize],
+            stride,
+            capacity: FIRST_CAPACITY,
+            next: 0,
+            free: Vec::new(),
+            dirty: BTreeSet::new(),
+            rewrite: false,
+            groups: HashMap::new(),
+        }
+    }
+
+    /// The bind group `o` draws with and its dynamic offset.
+    pub(crate) fn binding(&self, o: &GpuObject) -> (&wgpu::BindGroup, u32) {
+        (
+            &self.groups[&o.textures].group,
+            (o.slot as u64 * self.stride) as u32,
+        )
+    }
+
+    /// Texture sets with a bind group (each shared by its users).
+    pub(crate) fn bind_groups(&self) -> usize {
+        self.groups.len()
+    }
+
+    /// Forgets `entity`'s object: its slot is free for the next object,
+    /// its texture set's group dropped with its last user. Writes nothing.
+    pub(crate) fn remove(&mut self, entity: Entity) -> bool {
+        let Some(o) = self.map.remove(&entity) else {
+            return false;
+        };
+        self.free.push(o.slot);
+        self.dirty.remove(&o.slot);
+        self.release(&o.textures);
+        true
+    }
+
+    fn release(&mut self, set: &TextureSet) {
+        if let Some(g) = self.groups.get_mut(set) {
+            g.users -= 1;
+            if g.users == 0 {
+                self.groups.remove(set);
+            }
+        }
+    }
+
+    fn acquire(&mut self, device: &wgpu::Device, store: &Textures, set: &TextureSet) {
+        if let Some(g) = self.groups.get_mut(set) {
+            g.users += 1;
+        } else {
+            let group = self.bind(device, store, set);
+            self.groups.insert(*set, SharedGroup { group, users: 1 });
+        }
+    }
+
+    /// A slot for a new object, the buffer grown (and every group rebuilt
+    /// on the new one) when full.
+    fn allocate(&mut self, device: &wgpu::Device, store: &Textures) -> u32 {
+        if let Some(slot) = self.free.pop() {
+            return slot;
+        }
+        if self.next == self.capacity {
+            self.capacity *= 2;
+            self.buffer = object_buffer(device, self.capacity, self.stride);
+            self.mirror
+                .resize((self.capacity as u64 * self.stride) as usize, 0);
+            self.rewrite = true;
+            let sets: Vec<TextureSet> = self.groups.keys().copied().collect();
+            for set in sets {
+                let group = self.bind(device, store, &set);
+                self.groups.get_mut(&set).expect("listed").group = group;
+            }
+        }
+        self.next += 1;
+        self.next - 1
+    }
+
+    /// Writes the slots changed since the last call: runs of adjacent slots
+    /// in one write each (the whole buffer once after it grew).
+    pub(crate) fn flush(&mut self, ctx: &GpuContext, uploader: &mut Uploader) {
+        if std::mem::take(&mut self.rewrite) {
+            self.dirty.clear();
+            if self.next > 0 {
+                let end = (self.next - 1) as u64 * self.stride + OBJECT_SIZE;
+                uploader.write_buffer(&ctx.queue, &self.buffer, 0, &self.mirror[..end as usize]);
+            }
+            return;
+        }
+        let dirty = std::mem::take(&mut self.dirty);
+        let mut slots = dirty.into_iter().peekable();
+        while let Some(first) = slots.next() {
+            let mut last = first;
+            while slots.peek() == Some(&(last + 1)) {
+                last = slots.next().expect("peeked");
+            }
+            let start = first as u64 * self.stride;
+            let end = last as u64 * self.stride + OBJECT_SIZE;
+            uploader.write_buffer(
+                &ctx.queue,
+                &self.buffer,
+                start,
+                &self.mirror[start as usize..end as usize],
+            );
         }
     }
 
@@ -72,8 +209,7 @@ impl Objects {
         &self,
         device: &wgpu::Device,
         store: &Textures,
-        uniform: &wgpu::Buffer,
-        textures: &[Option<SlotBinding>; 4],
+        textures: &TextureSet,
     ) -> wgpu::BindGroup {
         let view = |slot: usize| store.view(textures[slot]);
         let sampler = |slot: usize| wgpu::BindingResource::Sampler(store.sampler(textures[slot]));
@@ -83,7 +219,11 @@ impl Objects {
             entries: &[
                 wgpu::BindGroupEntry {
                     binding: 0,
-                    resource: uniform.as_entire_binding(),
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: &self.buffer,
+                        offset: 0,
+                        size: NonZeroU64::new(OBJECT_SIZE),
+                    }),
                 },
                 wgpu::BindGroupEntry {
                     binding: 1,
@@ -121,10 +261,11 @@ impl Objects {
         })
     }
 
-    /// Uploads what changed of one object (its mesh and maps on first use,
-    /// its uniform when the bytes differ, a new bind group when its maps
-    /// changed) and returns the pipeline it needs, `None` when it is not
-    /// drawn (invalid mesh data).
+    /// Prepares what changed of one object (its mesh and maps uploaded on
+    /// first use, its slot's bytes marked for [`Objects::flush`] when they
+    /// differ, its texture set's group when its maps changed) and returns
+    /// the pipeline it needs, `None` when it is not drawn (invalid mesh
+    /// data).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn prepare(
         &mut self,
@@ -150,7 +291,7 @@ impl Objects {
             if self.warned.insert(entity) {
                 log::warn!("object {entity} is not drawn: its material's {e}; warned once");
             }
-            self.map.remove(&entity);
+            self.remove(entity);
             return None;
         }
         // A lightmapped object draws its lightmap mesh (same vertices, or
@@ -158,7 +299,7 @@ impl Objects {
         let drawn = lightmap.map_or(&mesh.0, |l| &l.mesh);
         let Some(mesh_id) = meshes.upload(ctx, uploader, drawn) else {
             // Invalid mesh data: logged once per mesh, not drawn.
-            self.map.remove(&entity);
+            self.remove(entity);
             return None;
         };
         let mut slot = |t: &Option<TextureRef>| {
@@ -184,31 +325,28 @@ impl Objects {
         // The atlas's composite holds every layer's weighted sum (a layer
         // that does not reach the object is zero on its charts).
         key.lightmap = lightmap.is_some();
-        let needs_bind = match self.map.get(&entity) {
-            Some(o) => o.textures != textures,
-            None => true,
-        };
-        let previous = self.map.get(&entity).map(|o| o.written);
-        let (buffer, bind_group) = match self.map.remove(&entity) {
-            Some(o) if !needs_bind => (o.uniform, o.bind_group),
-            old => {
-                let buffer = old.map(|o| o.uniform).unwrap_or_else(|| {
-                    ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                        label: Some("object"),
-                        size: std::mem::size_of::<ObjectUniform>() as u64,
-                        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                        mapped_at_creation: false,
-                    })
-                });
-                let bg = self.bind(&ctx.device, store, &buffer, &textures);
-                (buffer, bg)
+        let (slot, previous) = match self.map.remove(&entity) {
+            Some(o) => {
+                if o.textures != textures {
+                    self.release(&o.textures);
+                    self.acquire(&ctx.device, store, &textures);
+                }
+                (o.slot, Some(o.written))
+            }
+            None => {
+                let slot = self.allocate(&ctx.device, store);
+                self.acquire(&ctx.device, store, &textures);
+                (slot, None)
             }
         };
         // A change that leaves the packed bytes equal (e.g. a camera
         // rotation: transforms are relative to the camera's position only)
         // writes nothing.
         if previous != Some(uniform) {
-            uploader.write_buffer(&ctx.queue, &buffer, 0, bytemuck::bytes_of(&uniform));
+            let at = (slot as u64 * self.stride) as usize;
+            self.mirror[at..at + OBJECT_SIZE as usize]
+                .copy_from_slice(bytemuck::bytes_of(&uniform));
+            self.dirty.insert(slot);
         }
         let (c, r) = meshes.get(mesh_id).sphere;
         let center =
@@ -223,9 +361,8 @@ impl Objects {
         self.map.insert(
             entity,
             GpuObject {
-                uniform: buffer,
+                slot,
                 written: uniform,
-                bind_group,
                 mesh: mesh_id,
                 key,
                 atlas: lightmap.map(|l| l.atlas),
@@ -237,4 +374,14 @@ impl Objects {
         );
         Some((key, mirrored))
     }
+}
+
+/// An object buffer of `capacity` slots `stride` bytes apart.
+fn object_buffer(device: &wgpu::Device, capacity: u32, stride: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("objects"),
+        size: capacity as u64 * stride,
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
 }

@@ -226,7 +226,8 @@ impl ForwardPass {
                 format,
             };
             pass.set_pipeline(inputs.pipelines.get(&key));
-            pass.set_bind_group(1, &o.bind_group, &[]);
+            let (group, offset) = inputs.objects.binding(o);
+            pass.set_bind_group(1, group, &[offset]);
             pass.set_bind_group(2, inputs.lightmaps.group(o.atlas), &[]);
             pass.set_vertex_buffer(0, m.positions.slice(..));
             pass.set_vertex_buffer(1, m.normals.slice(..));

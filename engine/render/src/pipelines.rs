@@ -114,7 +114,21 @@ impl Layouts {
         let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("object"),
             entries: &[
-                uniform_entry(0, vf),
+                // Every object's data in one buffer: a dynamic offset per
+                // draw (phong_render::objects).
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: vf,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: true,
+                        min_binding_size: std::num::NonZeroU64::new(std::mem::size_of::<
+                            phong_core::gpu_data::ObjectUniform,
+                        >()
+                            as u64),
+                    },
+                    count: None,
+                },
                 // 1, 2, 3: diffuse, specular and emission samplers;
                 // 4, 5, 6: the three maps; 7, 8: the ambient map's
                 // sampler and map.

@@ -90,7 +90,7 @@ impl Renderer {
                 frame: FrameUniforms::new(c, &layouts.frame, capacity),
                 meshes: Meshes::default(),
                 textures: Textures::new(&c.device),
-                objects: Objects::new(layouts.object),
+                objects: Objects::new(&ctx.device, layouts.object),
                 lightmaps: GpuLightmaps::new(c, layouts.lightmap),
                 pipelines: Pipelines::new(
                     layouts.pipeline,
@@ -113,6 +113,13 @@ impl Renderer {
     /// The light capacity of this device's UBO.
     pub fn light_capacity(&self) -> u32 {
         self.capacity
+    }
+
+    /// Bind groups of the prepared objects: one per distinct texture set
+    /// (maps and samplers), shared by every object that uses it; object
+    /// data lives in one shared buffer.
+    pub fn object_bind_groups(&self) -> usize {
+        self.objects.bind_groups()
     }
 
     /// The colour format pipelines are prepared for.
@@ -461,7 +468,7 @@ pub fn prepare_gpu(
     // then are the draw list and the GPU caches revisited.
     let mut changed = view.is_changed() || std::mem::take(&mut r.draws_dirty);
     for e in removed_mesh.read().chain(removed_material.read()) {
-        changed |= r.objects.map.remove(&e).is_some();
+        changed |= r.objects.remove(e);
     }
     let Some(v) = view.0.as_ref() else {
         if changed {
@@ -518,6 +525,7 @@ pub fn prepare_gpu(
             r.error = Some(e);
         }
     }
+    r.objects.flush(&r.ctx, &mut r.uploader);
     if !changed {
         return;
     }

@@ -1,7 +1,9 @@
 //! Every GPU write goes through the counting uploader: an unchanged frame
 //! writes nothing, a light change writes header + count * stride bytes (not
-//! the whole capacity), a despawn writes only what it must, objects outside
-//! the frustum are not drawn, and wgpu errors come back typed.
+//! the whole capacity), moving one of many objects writes that object's
+//! bytes only, a despawn writes only what it must, objects outside the
+//! frustum are not drawn, objects share one bind group per texture set, and
+//! wgpu errors come back typed.
 
 use glam::{DVec3, Vec3};
 use phong_engine::components::*;
@@ -106,10 +108,11 @@ fn moving_the_camera_rewrites_what_is_camera_relative_once() {
     let before = stats(&s);
     s.world.get_mut::<Transform>(cam).unwrap().translation.x += 0.5;
     s.update();
-    // 2 objects and the light block (all camera-relative); the view
-    // uniform holds only the camera's rotation and projection, so a pure
+    // The 2 objects (adjacent slots of the shared object buffer: one
+    // write) and the light block, all camera-relative; the view uniform
+    // holds only the camera's rotation and projection, so a pure
     // translation leaves it unchanged.
-    assert_eq!(delta(before, stats(&s)).0, 3);
+    assert_eq!(delta(before, stats(&s)).0, 2);
     s.world.get_mut::<Transform>(cam).unwrap().rotation *= glam::DQuat::from_rotation_y(0.1);
     let mid = stats(&s);
     s.update();
@@ -181,4 +184,102 @@ fn an_invalid_mesh_is_not_drawn_and_breaks_nothing() {
     let img = s.gpu_srgb8();
     assert_eq!(s.world.resource::<Renderer>().draws.opaque.len(), 2);
     assert!(img.chunks(4).any(|p| p[0] > 0));
+}
+
+/// A grid of `n` spheres (0.2 m, 0.5 m apart) before the camera, material
+/// `k % materials` of `materials` distinct colours.
+fn grid(n: usize, materials: usize) -> (Scene, Vec<bevy_ecs::entity::Entity>) {
+    let mut s = Scene::new(96, 96);
+    build::perspective(&mut s.world, DVec3::new(0.0, 3.0, 8.0), DVec3::ZERO, 60.0);
+    build::point_light(&mut s.world, DVec3::new(0.0, 3.0, 2.0), Light::point());
+    let objects = (0..n)
+        .map(|k| {
+            let at = DVec3::new((k % 10) as f64 * 0.5 - 2.25, 0.0, -((k / 10) as f64) * 0.5);
+            let m = build::material(
+                0.1 + 0.8 * (k % materials) as f32 / materials as f32,
+                0.3,
+                16.0,
+            );
+            build::sphere(&mut s.world, at, 0.2, m)
+        })
+        .collect();
+    (s, objects)
+}
+
+#[test]
+fn moving_one_of_many_objects_writes_its_bytes_only() {
+    let (mut s, objects) = grid(200, 10);
+    s.gpu_srgb8();
+    let before = stats(&s);
+    s.world
+        .get_mut::<Transform>(objects[137])
+        .unwrap()
+        .translation
+        .y += 0.1;
+    s.update();
+    let object = std::mem::size_of::<phong_engine::gpu_data::ObjectUniform>() as u64;
+    assert_eq!(delta(before, stats(&s)), (1, object));
+    // Despawning one and spawning another (with a mesh already on the GPU)
+    // reuses its slot: one write of one object's bytes, nothing more.
+    let mesh = s.world.get::<Mesh>(objects[0]).unwrap().clone();
+    s.world.despawn(objects[3]);
+    s.world.spawn((
+        mesh,
+        build::material(0.5, 0.3, 16.0),
+        Transform::from_translation(DVec3::new(3.0, 0.0, 0.0)),
+    ));
+    let mid = stats(&s);
+    s.update();
+    assert_eq!(delta(mid, stats(&s)), (1, object));
+    let mid = stats(&s);
+    s.update();
+    assert_eq!(delta(mid, stats(&s)), (0, 0));
+}
+
+#[test]
+fn objects_share_one_bind_group_per_texture_set() {
+    // 200 objects, 10 materials without maps: one texture set.
+    let (mut s, _) = grid(200, 10);
+    s.gpu_srgb8();
+    assert_eq!(s.world.resource::<Renderer>().object_bind_groups(), 1);
+    assert_eq!(s.world.resource::<Renderer>().draws.opaque.len(), 200);
+    // Two more sets: a diffuse map, and the same map with another sampler.
+    let texture = build::smooth_texture(16, 1);
+    let mut ids = Vec::new();
+    for (k, nearest) in [(0, false), (1, false), (2, true)] {
+        let mut m = build::material(0.5, 0.3, 16.0);
+        let mut map = TextureRef::srgb(texture.clone());
+        if nearest {
+            map.sampler.mag_filter = FilterMode::Nearest;
+        }
+        m.diffuse_map = Some(map);
+        ids.push(build::sphere(
+            &mut s.world,
+            DVec3::new(k as f64, 1.0, 0.0),
+            0.2,
+            m,
+        ));
+    }
+    s.gpu_srgb8();
+    assert_eq!(s.world.resource::<Renderer>().object_bind_groups(), 3);
+    // A set's group goes with its last user.
+    s.world.despawn(ids[2]);
+    s.update();
+    assert_eq!(s.world.resource::<Renderer>().object_bind_groups(), 2);
+}
+
+#[test]
+fn the_object_buffer_grows_and_every_object_still_renders_right() {
+    // 40 objects fit the first buffer; 160 more make it grow twice while
+    // the first ones are already on the GPU (their groups rebuilt on the new
+    // buffer, every slot written again).
+    let (mut s, _) = grid(40, 4);
+    s.gpu_srgb8();
+    for k in 40..200 {
+        let at = DVec3::new((k % 10) as f64 * 0.5 - 2.25, 0.0, -((k / 10) as f64) * 0.5);
+        let m = build::material(0.2 + 0.6 * (k % 3) as f32 / 3.0, 0.3, 16.0);
+        build::sphere(&mut s.world, at, 0.2, m);
+    }
+    s.compare("object_buffer_growth").assert_core_tolerances();
+    assert_eq!(s.world.resource::<Renderer>().draws.opaque.len(), 200);
 }
