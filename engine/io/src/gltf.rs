@@ -1929,6 +1929,9 @@ impl<'a> Loader<'a> {
         let roots: Vec<usize> = match doc.default_scene().or_else(|| doc.scenes().next()) {
             Some(scene) => {
                 let mut r = Vec::new();
+                // Listed already (a bitmap, not a search: scenes list
+                // 100,000 roots).
+                let mut listed = vec![false; count];
                 for n in scene.nodes() {
                     if let Some(p) = parent[n.index()] {
                         return Err(self.invalid(
@@ -1939,7 +1942,7 @@ impl<'a> Loader<'a> {
                             ),
                         ));
                     }
-                    if r.contains(&n.index()) {
+                    if std::mem::replace(&mut listed[n.index()], true) {
                         return Err(self.invalid(
                             format!("scene {}{}", scene.index(), quoted(scene.name())),
                             format!("lists node {} twice", n.index()),
@@ -1978,7 +1981,8 @@ impl<'a> Loader<'a> {
             }
             let parent_world = parent_slot.map_or(DAffine3::IDENTITY, |p| out[p].world_from_local);
             let world_from_local = parent_world * transform.to_affine();
-            let mut primitives = Vec::new();
+            let mut primitives =
+                Vec::with_capacity(node.mesh().map_or(0, |m| m.primitives().len()));
             if let Some(m) = node.mesh() {
                 for p in m.primitives() {
                     let Some(data) = self.primitive_mesh(&m, &p)? else {

@@ -270,6 +270,23 @@ fn cyclic_node_hierarchy() {
 }
 
 #[test]
+fn a_scene_listing_a_node_twice_or_a_child_as_a_root() {
+    expect_error(
+        &gltf_case("root_twice", |j, _, _| {
+            j["scenes"][0]["nodes"] = serde_json::json!([0, 0]);
+        }),
+        &["scene 0", "node 0", "twice"],
+    );
+    expect_error(
+        &gltf_case("child_root", |j, _, _| {
+            j["nodes"] = serde_json::json!([{"children": [1]}, {"mesh": 0}]);
+            j["scenes"][0]["nodes"] = serde_json::json!([0, 1]);
+        }),
+        &["scene 0", "node 1", "child of node 0"],
+    );
+}
+
+#[test]
 fn texture_index_out_of_range() {
     expect_error(
         &gltf_case("texture_index", |j, _, _| {
