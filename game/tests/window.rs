@@ -111,7 +111,13 @@ fn window_id(display: &str, demo: &mut Child) -> String {
             return first.to_string();
         }
         if let Ok(Some(status)) = demo.try_wait() {
-            panic!("the demo exited before its window appeared: {status}");
+            // What it said, when its stderr is piped and not yet taken.
+            let mut said = String::new();
+            if let Some(mut e) = demo.stderr.take() {
+                use std::io::Read;
+                let _ = e.read_to_string(&mut said);
+            }
+            panic!("the demo exited before its window appeared: {status}\n{said}");
         }
         assert!(
             start.elapsed() < Duration::from_secs(120),

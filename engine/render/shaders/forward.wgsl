@@ -39,8 +39,20 @@ struct ObjectUniform {
     ambient_uv_v: vec4<f32>,
 }
 
+// Every object's data, one 512-byte slot each (the uniform `object` is
+// this buffer at the draw's dynamic offset: the first object of the draw,
+// whose material every instance of the draw shares).
+struct ObjectSlot {
+    object: ObjectUniform,
+    _pad: array<vec4<f32>, 13>,
+}
+
 @group(0) @binding(0) var<uniform> view: ViewUniform;
 @group(1) @binding(0) var<uniform> object: ObjectUniform;
+// The instances' transforms: the slot of each draw-list entry, indexed by
+// the instance index (a draw of n instances covers n consecutive entries).
+@group(1) @binding(9) var<storage, read> object_slots: array<ObjectSlot>;
+@group(1) @binding(10) var<storage, read> draw_slots: array<u32>;
 // One sampler per map (bindings 1-3: its wrap modes and filters), then the
 // maps (bindings 4-6).
 #ifdef DIFFUSE_MAP
@@ -170,6 +182,7 @@ struct VertexIn {
 #ifdef UNIFORM_INLINING_GUARD
     @builtin(vertex_index) vertex_index: u32,
 #endif
+    @builtin(instance_index) instance: u32,
 }
 
 struct VertexOut {
@@ -217,13 +230,14 @@ fn vs_main(in: VertexIn) -> VertexOut {
     // Zero (no draw reaches vertex index 2^32 - 1), unknown to the compiler.
     inlining_guard = u32(in.vertex_index == 0xffffffffu);
 #endif
-    let relative = object.world_from_local * vec4<f32>(in.position, 1.0);
+    let instance = object_slots[draw_slots[in.instance]].object;
+    let relative = instance.world_from_local * vec4<f32>(in.position, 1.0);
     out.clip = view.clip_from_relative * relative;
     out.relative = relative.xyz;
     // Normals leave the vertex stage unit length (then are interpolated and
     // renormalised per fragment); a zero normal stays zero so the fragment
     // stage falls back to the face normal.
-    let n = object.normal_from_local * in.normal;
+    let n = instance.normal_from_local * in.normal;
     let n2 = dot(n, n);
     out.normal = select(vec3<f32>(0.0), n * inverseSqrt(n2), n2 > 0.0);
 #ifdef GOURAUD_SHADING

@@ -4,6 +4,9 @@
 //! samplers, shared by every object that uses it), the mesh and
 //! permutation it draws with, and its bounds for culling and sorting.
 //! Changed slots are written once per frame, adjacent ones in one write.
+//! The vertex stage reads each instance's transform from the same buffer
+//! through the draw list's slot array, so objects that share mesh, maps and
+//! material bytes draw as one instanced draw ([`Objects::batchable`]).
 //!
 //! Data comes from each entity's [`Mesh`], [`PhongMaterial`],
 //! [`GlobalTransform`] and [`Lightmapped`] (change-detected by
@@ -40,6 +43,9 @@ pub(crate) struct GpuObject {
     pub(crate) mirrored: bool,
     /// Per slot: the texture key and the sampler settings.
     textures: [Option<SlotBinding>; 4],
+    /// Hash of what an instanced draw shares (mesh, maps, material bytes):
+    /// groups batch candidates in the draw list's order.
+    pub(crate) batch: u64,
     /// Camera-relative bounding sphere centre and radius.
     pub(crate) sphere: (DVec3, f64),
     /// View-space depth of the centre (for back-to-front sorting).
@@ -66,6 +72,12 @@ struct SharedGroup {
 
 /// The size of one object's data in the shared buffer.
 const OBJECT_SIZE: u64 = std::mem::size_of::<ObjectUniform>() as u64;
+/// Bytes from one slot to the next: WGSL's `ObjectSlot` (a multiple of
+/// every device's dynamic-offset alignment, at most 256 in Vulkan).
+const SLOT: u64 = 512;
+/// The bytes of an object's data that are its material (after the
+/// transform and normal matrix): equal for every instance of a draw.
+const MATERIAL_BYTES: std::ops::Range<usize> = 112..OBJECT_SIZE as usize;
 /// Slots of a new object buffer.
 const FIRST_CAPACITY: u32 = 64;
 
@@ -89,12 +101,21 @@ pub(crate) struct Objects {
     /// The buffer was replaced (grown): everything is written again.
     rewrite: bool,
     groups: HashMap<TextureSet, SharedGroup>,
+    /// The draw list's slots in drawing order (instance index -> slot),
+    /// its capacity and its CPU copy.
+    draws: wgpu::Buffer,
+    draw_capacity: u32,
+    draw_slots: Vec<u32>,
 }
 
 impl Objects {
     pub(crate) fn new(device: &wgpu::Device, layout: wgpu::BindGroupLayout) -> Self {
         let align = device.limits().min_uniform_buffer_offset_alignment as u64;
-        let stride = OBJECT_SIZE.div_ceil(align) * align;
+        assert!(
+            SLOT.is_multiple_of(align) && SLOT >= OBJECT_SIZE,
+            "dynamic offset alignment {align}"
+        );
+        let stride = SLOT;
         Self {
             layout,
             map: HashMap::new(),
@@ -108,6 +129,82 @@ impl Objects {
             dirty: BTreeSet::new(),
             rewrite: false,
             groups: HashMap::new(),
+            draws: draw_buffer(device, FIRST_CAPACITY),
+            draw_capacity: FIRST_CAPACITY,
+            draw_slots: Vec::new(),
+        }
+    }
+
+    /// Whether `b` can join the instanced draw `a` heads: same mesh, maps
+    /// and material bytes (the caller checks pipeline and lightmap atlas).
+    pub(crate) fn batchable(a: &GpuObject, b: &GpuObject) -> bool {
+        a.batch == b.batch
+            && a.mesh == b.mesh
+            && a.textures == b.textures
+            && bytemuck::bytes_of(&a.written)[MATERIAL_BYTES]
+                == bytemuck::bytes_of(&b.written)[MATERIAL_BYTES]
+    }
+
+    /// Writes the slots of `order` (the draw list, in drawing order) where
+    /// they differ from the last list: the instance index of draw-list entry
+    /// k reads slot `order[k]`'s transform.
+    pub(crate) fn write_draws(
+        &mut self,
+        ctx: &GpuContext,
+        uploader: &mut Uploader,
+        store: &Textures,
+        order: impl Iterator<Item = Entity>,
+    ) {
+        let slots: Vec<u32> = order.map(|e| self.map[&e].slot).collect();
+        if slots == self.draw_slots {
+            return;
+        }
+        let mut regrouped = false;
+        if slots.len() as u32 > self.draw_capacity {
+            while (self.draw_capacity as usize) < slots.len() {
+                self.draw_capacity *= 2;
+            }
+            self.draws = draw_buffer(&ctx.device, self.draw_capacity);
+            self.rebind_all(&ctx.device, store);
+            regrouped = true;
+        }
+        // The changed span only (a new buffer: all of it).
+        let same = if regrouped {
+            0
+        } else {
+            slots
+                .iter()
+                .zip(&self.draw_slots)
+                .take_while(|(a, b)| a == b)
+                .count()
+        };
+        let end = if regrouped || slots.len() != self.draw_slots.len() {
+            slots.len()
+        } else {
+            slots.len()
+                - slots
+                    .iter()
+                    .rev()
+                    .zip(self.draw_slots.iter().rev())
+                    .take_while(|(a, b)| a == b)
+                    .count()
+        };
+        if end > same {
+            uploader.write_buffer(
+                &ctx.queue,
+                &self.draws,
+                same as u64 * 4,
+                bytemuck::cast_slice(&slots[same..end]),
+            );
+        }
+        self.draw_slots = slots;
+    }
+
+    fn rebind_all(&mut self, device: &wgpu::Device, store: &Textures) {
+        let sets: Vec<TextureSet> = self.groups.keys().copied().collect();
+        for set in sets {
+            let group = self.bind(device, store, &set);
+            self.groups.get_mut(&set).expect("listed").group = group;
         }
     }
 
@@ -166,11 +263,7 @@ impl Objects {
             self.mirror
                 .resize((self.capacity as u64 * self.stride) as usize, 0);
             self.rewrite = true;
-            let sets: Vec<TextureSet> = self.groups.keys().copied().collect();
-            for set in sets {
-                let group = self.bind(device, store, &set);
-                self.groups.get_mut(&set).expect("listed").group = group;
-            }
+            self.rebind_all(device, store);
         }
         self.next += 1;
         self.next - 1
@@ -256,6 +349,14 @@ impl Objects {
                 wgpu::BindGroupEntry {
                     binding: 8,
                     resource: wgpu::BindingResource::TextureView(view(3)),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 9,
+                    resource: self.buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 10,
+                    resource: self.draws.as_entire_binding(),
                 },
             ],
         })
@@ -362,6 +463,7 @@ impl Objects {
             entity,
             GpuObject {
                 slot,
+                batch: batch_hash(mesh_id, &textures, &uniform),
                 written: uniform,
                 mesh: mesh_id,
                 key,
@@ -376,12 +478,36 @@ impl Objects {
     }
 }
 
-/// An object buffer of `capacity` slots `stride` bytes apart.
+/// An object buffer of `capacity` slots `stride` bytes apart (a uniform
+/// at dynamic offsets for the fragment stage, storage for the vertex
+/// stage's instances).
 fn object_buffer(device: &wgpu::Device, capacity: u32, stride: u64) -> wgpu::Buffer {
     device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("objects"),
         size: capacity as u64 * stride,
-        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        usage: wgpu::BufferUsages::UNIFORM
+            | wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     })
+}
+
+/// A draw-slot buffer of `capacity` u32s.
+fn draw_buffer(device: &wgpu::Device, capacity: u32) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("draw slots"),
+        size: capacity as u64 * 4,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+/// Hash of what an instanced draw shares.
+fn batch_hash(mesh: usize, textures: &TextureSet, uniform: &ObjectUniform) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    mesh.hash(&mut h);
+    textures.hash(&mut h);
+    bytemuck::bytes_of(uniform)[MATERIAL_BYTES].hash(&mut h);
+    h.finish()
 }

@@ -7,6 +7,8 @@
 //! the mesh, pipeline and lightmap managers and the frame's uniforms; it
 //! goes to the host's command encoder and target view. The host submits.
 
+use std::collections::HashMap;
+
 use bevy_ecs::prelude::*;
 
 use phong_core::view::View;
@@ -73,7 +75,29 @@ impl DrawList {
         }
         match order {
             OpaqueOrder::PipelineFrontToBack => {
-                opaque.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)))
+                // Within a pipeline, objects that can share an instanced
+                // draw (same mesh, maps and material) sit together, the
+                // groups in the order of their nearest member and each front
+                // to back: objects that share nothing stay front to back.
+                // A group is known by its nearest depth and its first
+                // entity (not by the hash, which holds addresses: the order
+                // is the same in every run).
+                let batch = |e: &Entity| objects.map[e].batch;
+                let mut groups: HashMap<((ShaderKey, bool), u64), (f64, Entity)> = HashMap::new();
+                for (k, d, e) in &opaque {
+                    let g = groups.entry((*k, batch(e))).or_insert((*d, *e));
+                    g.0 = g.0.min(*d);
+                    g.1 = g.1.min(*e);
+                }
+                let group = |k: &(ShaderKey, bool), e: &Entity| groups[&(*k, batch(e))];
+                opaque.sort_by(|a, b| {
+                    let (ga, gb) = (group(&a.0, &a.2), group(&b.0, &b.2));
+                    a.0.cmp(&b.0)
+                        .then(ga.0.total_cmp(&gb.0))
+                        .then(ga.1.cmp(&gb.1))
+                        .then(a.1.total_cmp(&b.1))
+                        .then(a.2.cmp(&b.2))
+                })
             }
             OpaqueOrder::Entity => opaque.sort_by_key(|o| o.2),
             OpaqueOrder::BackToFront => {
@@ -86,6 +110,36 @@ impl DrawList {
         draws.blend = blend.into_iter().map(|(_, e)| e).collect();
         draws
     }
+}
+
+/// The draw calls of `draws`: runs of draw-list entries that share
+/// pipeline, lightmap atlas, mesh, maps and material are one instanced draw
+/// (with `batching`; one entry each without). Instance index k is draw-list
+/// entry k: the vertex stage reads its slot.
+pub(crate) fn draw_runs(
+    draws: &DrawList,
+    objects: &Objects,
+    batching: bool,
+) -> Vec<std::ops::Range<usize>> {
+    let order: Vec<&crate::objects::GpuObject> = draws.iter().map(|e| &objects.map[&e]).collect();
+    let mut runs = Vec::new();
+    let mut k = 0;
+    while k < order.len() {
+        let o = order[k];
+        let mut end = k + 1;
+        while batching && end < order.len() {
+            let b = order[end];
+            if (b.key, b.mirrored, b.atlas) != (o.key, o.mirrored, o.atlas)
+                || !Objects::batchable(o, b)
+            {
+                break;
+            }
+            end += 1;
+        }
+        runs.push(k..end);
+        k = end;
+    }
+    runs
 }
 
 /// The attachments the pass owns: depth, and the multisampled colour
@@ -106,6 +160,8 @@ pub(crate) struct PassInputs<'a> {
     pub(crate) meshes: &'a Meshes,
     pub(crate) pipelines: &'a Pipelines,
     pub(crate) lightmaps: &'a Lightmaps,
+    /// Whether runs of alike objects are instanced draws.
+    pub(crate) batching: bool,
 }
 
 /// The pass's own state: attachments, clear colour, sample count.
@@ -212,8 +268,10 @@ impl ForwardPass {
             multiview_mask: None,
         });
         pass.set_bind_group(0, &inputs.frame.bind_group, &[]);
-        for e in inputs.draws.iter() {
-            let o = &inputs.objects.map[&e];
+        let order: Vec<Entity> = inputs.draws.iter().collect();
+        for run in draw_runs(inputs.draws, inputs.objects, inputs.batching) {
+            let o = &inputs.objects.map[&order[run.start]];
+            let instances = run.start as u32..run.end as u32;
             let m = inputs.meshes.get(o.mesh);
             let key = PipelineKey {
                 shader: ShaderKey {
@@ -245,7 +303,7 @@ impl ForwardPass {
                 pass.set_vertex_buffer(5, uv.slice(..));
             }
             pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
-            pass.draw_indexed(0..m.index_count, 0, 0..1);
+            pass.draw_indexed(0..m.index_count, 0, instances);
         }
     }
 }

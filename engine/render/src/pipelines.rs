@@ -111,6 +111,16 @@ impl Layouts {
             ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
             count: None,
         };
+        let storage_entry = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::VERTEX,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: true },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
         let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("object"),
             entries: &[
@@ -140,6 +150,10 @@ impl Layouts {
                 tex_entry(6),
                 sampler_entry(7),
                 tex_entry(8),
+                // 9: every object's slot; 10: the draw list's slots (the
+                // vertex stage's instance transforms).
+                storage_entry(9),
+                storage_entry(10),
             ],
         });
         let lightmap_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {

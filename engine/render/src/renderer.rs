@@ -52,6 +52,8 @@ pub struct Renderer {
     /// This frame's draw list.
     pub draws: DrawList,
     opaque_order: OpaqueOrder,
+    /// Instanced draws for runs of alike objects.
+    batching: bool,
     /// The [`GatheredLights::version`] the Mixed lights' slot table was
     /// made for.
     mixed_slots_version: Option<u64>,
@@ -101,6 +103,7 @@ impl Renderer {
                 target_size_hint: (0, 0),
                 draws: DrawList::default(),
                 opaque_order: OpaqueOrder::default(),
+                batching: true,
                 mixed_slots_version: None,
                 draws_dirty: false,
                 uploader: Uploader::default(),
@@ -139,6 +142,19 @@ impl Renderer {
     /// needs no call.
     pub fn set_inlining_guard(&mut self, on: bool) {
         self.pipelines.set_inlining_guard(on);
+    }
+
+    /// The draw calls the current draw list records: one per run of alike
+    /// objects with batching on, one per object without.
+    pub fn draw_calls(&self) -> usize {
+        crate::pass::draw_runs(&self.draws, &self.objects, self.batching).len()
+    }
+
+    /// Whether objects that share pipeline, mesh, maps and material (runs
+    /// of the draw list) are drawn as one instanced draw (the default) or
+    /// one draw each (to measure batching, or to compare against it).
+    pub fn set_batching(&mut self, on: bool) {
+        self.batching = on;
     }
 
     /// Sets the order of the opaque draws (by default grouped by pipeline
@@ -281,6 +297,7 @@ impl Renderer {
                 meshes: &self.meshes,
                 pipelines: &self.pipelines,
                 lightmaps: &self.lightmaps,
+                batching: self.batching,
             },
         );
     }
@@ -473,6 +490,9 @@ pub fn prepare_gpu(
     let Some(v) = view.0.as_ref() else {
         if changed {
             r.draws = DrawList::build(&r.objects, None, r.opaque_order);
+            let order: Vec<Entity> = r.draws.iter().collect();
+            r.objects
+                .write_draws(&r.ctx, &mut r.uploader, &r.textures, order.into_iter());
         }
         return;
     };
@@ -533,4 +553,7 @@ pub fn prepare_gpu(
     r.meshes.sweep();
     r.textures.sweep();
     r.draws = DrawList::build(&r.objects, Some(v), r.opaque_order);
+    let order: Vec<Entity> = r.draws.iter().collect();
+    r.objects
+        .write_draws(&r.ctx, &mut r.uploader, &r.textures, order.into_iter());
 }

@@ -211,16 +211,14 @@ fn moving_one_of_many_objects_writes_its_bytes_only() {
     let (mut s, objects) = grid(200, 10);
     s.gpu_srgb8();
     let before = stats(&s);
-    s.world
-        .get_mut::<Transform>(objects[137])
-        .unwrap()
-        .translation
-        .y += 0.1;
+    // Turned in place: its data changes, its depth (the draw order) not.
+    s.world.get_mut::<Transform>(objects[137]).unwrap().rotation =
+        glam::DQuat::from_rotation_y(0.5);
     s.update();
     let object = std::mem::size_of::<phong_engine::gpu_data::ObjectUniform>() as u64;
     assert_eq!(delta(before, stats(&s)), (1, object));
     // Despawning one and spawning another (with a mesh already on the GPU)
-    // reuses its slot: one write of one object's bytes, nothing more.
+    // reuses its slot: one write of one object's bytes...
     let mesh = s.world.get::<Mesh>(objects[0]).unwrap().clone();
     s.world.despawn(objects[3]);
     s.world.spawn((
@@ -230,7 +228,14 @@ fn moving_one_of_many_objects_writes_its_bytes_only() {
     ));
     let mid = stats(&s);
     s.update();
-    assert_eq!(delta(mid, stats(&s)), (1, object));
+    // ... and the draw list's slot array from where the list changed (the
+    // new object sits elsewhere in it): u32s, fewer than the 200 entries.
+    let (writes, bytes) = delta(mid, stats(&s));
+    let slots = bytes - object;
+    assert!(
+        writes == 2 && slots.is_multiple_of(4) && slots < 4 * 200,
+        "{writes} writes, {bytes} bytes"
+    );
     let mid = stats(&s);
     s.update();
     assert_eq!(delta(mid, stats(&s)), (0, 0));
