@@ -1955,7 +1955,7 @@ impl<'a> Loader<'a> {
             None => (0..count).filter(|&i| parent[i].is_none()).collect(),
         };
         let all: Vec<gltf::Node<'_>> = doc.nodes().collect();
-        let mut out: Vec<GltfNode> = Vec::new();
+        let mut out: Vec<GltfNode> = Vec::with_capacity(count);
         // Depth-first pre-order: (node, parent slot, depth).
         let mut stack: Vec<(usize, Option<usize>, usize)> =
             roots.iter().rev().map(|&r| (r, None, 0)).collect();

@@ -87,10 +87,10 @@ pub(crate) struct Objects {
     pub(crate) map: HashMap<Entity, GpuObject>,
     /// Entities warned about for an invalid material.
     warned: HashSet<Entity>,
-    /// Every object's data, `stride` bytes apart (the device's dynamic
-    /// offset alignment), and its CPU copy.
+    /// Every object's data, `stride` bytes apart, and each slot's object
+    /// (its bytes are the object's `written`: no second copy).
     buffer: wgpu::Buffer,
-    mirror: Vec<u8>,
+    owners: Vec<Option<Entity>>,
     stride: u64,
     capacity: u32,
     /// Slots never used yet start at `next`; freed ones are reused first.
@@ -121,7 +121,7 @@ impl Objects {
             map: HashMap::new(),
             warned: HashSet::new(),
             buffer: object_buffer(device, FIRST_CAPACITY, stride),
-            mirror: vec![0; (FIRST_CAPACITY as u64 * stride) as usize],
+            owners: Vec::new(),
             stride,
             capacity: FIRST_CAPACITY,
             next: 0,
@@ -228,6 +228,7 @@ impl Objects {
             return false;
         };
         self.free.push(o.slot);
+        self.owners[o.slot as usize] = None;
         self.dirty.remove(&o.slot);
         self.release(&o.textures);
         true
@@ -260,13 +261,25 @@ impl Objects {
         if self.next == self.capacity {
             self.capacity *= 2;
             self.buffer = object_buffer(device, self.capacity, self.stride);
-            self.mirror
-                .resize((self.capacity as u64 * self.stride) as usize, 0);
             self.rewrite = true;
             self.rebind_all(device, store);
         }
         self.next += 1;
+        self.owners.push(None);
         self.next - 1
+    }
+
+    /// The bytes of slots `first..=last` as the buffer holds them (free
+    /// slots and padding zero).
+    fn slot_bytes(&self, first: u32, last: u32) -> Vec<u8> {
+        let mut out = vec![0u8; ((last - first) as u64 * self.stride + OBJECT_SIZE) as usize];
+        for slot in first..=last {
+            if let Some(o) = self.owners[slot as usize].and_then(|e| self.map.get(&e)) {
+                let at = ((slot - first) as u64 * self.stride) as usize;
+                out[at..at + OBJECT_SIZE as usize].copy_from_slice(bytemuck::bytes_of(&o.written));
+            }
+        }
+        out
     }
 
     /// Writes the slots changed since the last call: runs of adjacent slots
@@ -275,8 +288,8 @@ impl Objects {
         if std::mem::take(&mut self.rewrite) {
             self.dirty.clear();
             if self.next > 0 {
-                let end = (self.next - 1) as u64 * self.stride + OBJECT_SIZE;
-                uploader.write_buffer(&ctx.queue, &self.buffer, 0, &self.mirror[..end as usize]);
+                let bytes = self.slot_bytes(0, self.next - 1);
+                uploader.write_buffer(&ctx.queue, &self.buffer, 0, &bytes);
             }
             return;
         }
@@ -287,14 +300,8 @@ impl Objects {
             while slots.peek() == Some(&(last + 1)) {
                 last = slots.next().expect("peeked");
             }
-            let start = first as u64 * self.stride;
-            let end = last as u64 * self.stride + OBJECT_SIZE;
-            uploader.write_buffer(
-                &ctx.queue,
-                &self.buffer,
-                start,
-                &self.mirror[start as usize..end as usize],
-            );
+            let bytes = self.slot_bytes(first, last);
+            uploader.write_buffer(&ctx.queue, &self.buffer, first as u64 * self.stride, &bytes);
         }
     }
 
@@ -444,11 +451,9 @@ impl Objects {
         // rotation: transforms are relative to the camera's position only)
         // writes nothing.
         if previous != Some(uniform) {
-            let at = (slot as u64 * self.stride) as usize;
-            self.mirror[at..at + OBJECT_SIZE as usize]
-                .copy_from_slice(bytemuck::bytes_of(&uniform));
             self.dirty.insert(slot);
         }
+        self.owners[slot as usize] = Some(entity);
         let (c, r) = meshes.get(mesh_id).sphere;
         let center =
             global.0.transform_point3(DVec3::from(c.map(f64::from))) - view.camera_position;
