@@ -387,3 +387,58 @@ fn the_inlining_guard_changes_no_pixel() {
         );
     }
 }
+
+/// The memory an object costs is its data: 3,000 objects (one mesh, ten
+/// materials, rendered) add less than 12 KiB each over 300 (the engine
+/// measured 6.1 KiB per object at 10,000 on lavapipe, README "Many
+/// objects"; 18.2 KiB before objects shared one buffer, bind groups per
+/// texture set and instanced draws: the bound catches that design coming
+/// back, with room for allocator noise).
+#[test]
+fn an_object_costs_its_data_not_an_allocation_per_object() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let mut s = Scene::new(160, 120);
+    build::perspective(
+        &mut s.world,
+        DVec3::new(0.0, 30.0, 30.0),
+        DVec3::new(0.0, 0.0, -10.0),
+        60.0,
+    );
+    build::point_light(&mut s.world, DVec3::new(0.0, 10.0, 0.0), Light::point());
+    let target = OffscreenTarget::new(&s.ctx, (160, 120), SRGB);
+    let cube = Mesh::new(mesh::cube(0.2));
+    let mut spawned = 0;
+    let mut spawn_to = |world: &mut World, n: usize| {
+        while spawned < n {
+            let k = spawned;
+            let at = DVec3::new(
+                (k % 100) as f64 * 0.4 - 20.0,
+                0.0,
+                -((k / 100) as f64) * 0.4 + 10.0,
+            );
+            let m = build::material(0.1 + 0.08 * (k % 10) as f32, 0.3, 16.0);
+            world.spawn((cube.clone(), m, Transform::from_translation(at)));
+            spawned += 1;
+        }
+    };
+    spawn_to(&mut s.world, 300);
+    for _ in 0..3 {
+        render_frame(&mut s, &target);
+    }
+    let at_300 = resident_now();
+    spawn_to(&mut s.world, 3_300);
+    for _ in 0..3 {
+        render_frame(&mut s, &target);
+    }
+    let per_object = resident_now().saturating_sub(at_300) as f64 / 3_000.0;
+    eprintln!(
+        "objects: {:.2} KiB resident per object (300 -> 3,300)",
+        per_object / 1024.0
+    );
+    assert!(
+        per_object < 12.0 * 1024.0,
+        "{:.1} KiB of resident memory per object",
+        per_object / 1024.0
+    );
+    assert_eq!(s.world.resource::<Renderer>().draw_calls(), 10);
+}
