@@ -34,14 +34,21 @@ pub struct ViewUniform {
     pub tone_mapping: u32,
     /// Padding.
     pub _pad: [f32; 2],
+    /// The camera's position relative to the renderer's origin (objects'
+    /// transforms are origin-relative; the vertex stage subtracts this to
+    /// make them camera-relative).
+    pub origin_to_camera: [f32; 3],
+    /// Padding.
+    pub _pad2: f32,
 }
 
-/// Per-object uniform (WGSL `ObjectUniform`): camera-relative transform,
-/// normal matrix and material parameters.
+/// Per-object uniform (WGSL `ObjectUniform`): origin-relative transform
+/// (the renderer's origin, near the camera and moved rarely), normal matrix
+/// and material parameters.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct ObjectUniform {
-    /// Camera-relative `world_from_local`.
+    /// Origin-relative `world_from_local`.
     pub world_from_local: [[f32; 4]; 4],
     /// Normal matrix, three columns padded to vec4.
     pub normal_from_local: [[f32; 4]; 3],
@@ -102,17 +109,17 @@ impl ObjectUniform {
         [col(n.x_axis), col(n.y_axis), col(n.z_axis)]
     }
 
-    /// Packs an object: `world_from_local` made camera-relative in f64, then
-    /// narrowed; `normal_from_local` from [`Self::pack_normal_matrix`]
+    /// Packs an object: `world_from_local` made relative to `origin` in
+    /// f64, then narrowed; `normal_from_local` from [`Self::pack_normal_matrix`]
     /// (computed only when the transform changes).
     pub fn new(
         global: &GlobalTransform,
-        camera_position: DVec3,
+        origin: DVec3,
         m: &PhongMaterial,
         normal_from_local: [[f32; 4]; 3],
     ) -> Self {
         let mut rel = global.0;
-        rel.translation -= camera_position;
+        rel.translation -= origin;
         let world_from_local = Mat4::from(rel.as_affine3a()).to_cols_array_2d();
         let (du, dv) = uv_rows(&m.diffuse_map);
         let (su, sv) = uv_rows(&m.specular_map);

@@ -14,12 +14,14 @@ struct ViewUniform {
     exposure: f32,
     tone_mapping: u32,
     _pad: vec2<f32>,
+    origin_to_camera: vec3<f32>,     // camera - origin (objects are origin-relative)
+    _pad2: f32,
 }
 
 // Rust: gpu::ObjectUniform. UV transforms are two rows of a 2x3 matrix; each
 // row's w holds the UV set (0 or 1) of that map.
 struct ObjectUniform {
-    world_from_local: mat4x4<f32>,   // camera-relative world_from_local
+    world_from_local: mat4x4<f32>,   // origin-relative world_from_local
     normal_from_local: mat3x3<f32>,
     ambient: vec3<f32>,
     shininess: f32,
@@ -231,7 +233,8 @@ fn vs_main(in: VertexIn) -> VertexOut {
     inlining_guard = u32(in.vertex_index == 0xffffffffu);
 #endif
     let instance = object_slots[draw_slots[in.instance]].object;
-    let relative = instance.world_from_local * vec4<f32>(in.position, 1.0);
+    let relative = instance.world_from_local * vec4<f32>(in.position, 1.0)
+        - vec4<f32>(view.origin_to_camera, 0.0);
     out.clip = view.clip_from_relative * relative;
     out.relative = relative.xyz;
     // Normals leave the vertex stage unit length (then are interpolated and

@@ -40,7 +40,7 @@ pub use context::{GpuContext, GpuError};
 pub use lights::{LightCulling, MixedLights};
 pub use pass::{DrawList, OpaqueOrder};
 pub use pipelines::DEPTH_FORMAT;
-pub use renderer::{ObjectQuery, Renderer, prepare_gpu};
+pub use renderer::{ObjectQuery, REBASE_DISTANCE, Renderer, prepare_gpu};
 pub use shader::{DebugView, ShaderSources};
 pub use target::OffscreenTarget;
 pub use upload::UploadStats;

@@ -22,7 +22,6 @@ use glam::DVec3;
 use phong_core::components::{GlobalTransform, Mesh, PhongMaterial, ShadingMethod, TextureRef};
 use phong_core::gpu_data::ObjectUniform;
 use phong_core::lightmap::Lightmapped;
-use phong_core::view::View;
 
 use crate::context::GpuContext;
 use crate::meshes::Meshes;
@@ -46,10 +45,9 @@ pub(crate) struct GpuObject {
     /// Hash of what an instanced draw shares (mesh, maps, material bytes):
     /// groups batch candidates in the draw list's order.
     pub(crate) batch: u64,
-    /// Camera-relative bounding sphere centre and radius.
+    /// Origin-relative bounding sphere centre and radius (the draw list
+    /// culls and sorts with it; a camera move changes nothing here).
     pub(crate) sphere: (DVec3, f64),
-    /// View-space depth of the centre (for back-to-front sorting).
-    pub(crate) view_depth: f64,
 }
 
 /// The managers an object's preparation shares data with.
@@ -382,7 +380,7 @@ impl Objects {
         mesh: &Mesh,
         material: &PhongMaterial,
         global: &GlobalTransform,
-        view: &View,
+        origin: DVec3,
         method: ShadingMethod,
         transform_changed: bool,
         lightmap: Option<&Lightmapped>,
@@ -429,7 +427,7 @@ impl Objects {
             Some(o) if !transform_changed => o.written.normal_from_local,
             _ => ObjectUniform::pack_normal_matrix(global),
         };
-        let uniform = ObjectUniform::new(global, view.camera_position, material, normal_from_local);
+        let uniform = ObjectUniform::new(global, origin, material, normal_from_local);
         // The atlas's composite holds every layer's weighted sum (a layer
         // that does not reach the object is zero on its charts).
         key.lightmap = lightmap.is_some();
@@ -447,23 +445,19 @@ impl Objects {
                 (slot, None)
             }
         };
-        // A change that leaves the packed bytes equal (e.g. a camera
-        // rotation: transforms are relative to the camera's position only)
-        // writes nothing.
+        // A change that leaves the packed bytes equal writes nothing.
         if previous != Some(uniform) {
             self.dirty.insert(slot);
         }
         self.owners[slot as usize] = Some(entity);
         let (c, r) = meshes.get(mesh_id).sphere;
-        let center =
-            global.0.transform_point3(DVec3::from(c.map(f64::from))) - view.camera_position;
+        let center = global.0.transform_point3(DVec3::from(c.map(f64::from))) - origin;
         let m = global.0.matrix3;
         let scale = m
             .x_axis
             .length()
             .max(m.y_axis.length())
             .max(m.z_axis.length());
-        let view_depth = -(view.view_from_relative.transform_point3(center)).z;
         self.map.insert(
             entity,
             GpuObject {
@@ -476,7 +470,6 @@ impl Objects {
                 mirrored,
                 textures,
                 sphere: (center, r as f64 * scale),
-                view_depth,
             },
         );
         Some((key, mirrored))

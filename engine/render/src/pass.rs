@@ -54,23 +54,33 @@ impl DrawList {
         self.opaque.iter().chain(&self.blend).copied()
     }
 
-    /// The draw list of the prepared objects seen from `view` (every
-    /// object without a view).
-    pub(crate) fn build(objects: &Objects, view: Option<&View>, order: OpaqueOrder) -> Self {
+    /// The draw list of the prepared objects (their bounds relative to
+    /// `origin`) seen from `view` (every object, unsorted by depth, without
+    /// a view).
+    pub(crate) fn build(
+        objects: &Objects,
+        view: Option<&View>,
+        origin: glam::DVec3,
+        order: OpaqueOrder,
+    ) -> Self {
         let mut draws = DrawList::default();
         let mut blend = Vec::new();
         let mut opaque = Vec::new();
+        let to_relative = view.map_or(glam::DVec3::ZERO, |v| v.camera_position - origin);
         for (&e, o) in &objects.map {
-            if let Some(v) = view
-                && !v.sphere_visible(o.sphere.0, o.sphere.1)
-            {
-                draws.culled += 1;
-                continue;
+            let center = o.sphere.0 - to_relative;
+            let mut depth = 0.0;
+            if let Some(v) = view {
+                if !v.sphere_visible(center, o.sphere.1) {
+                    draws.culled += 1;
+                    continue;
+                }
+                depth = -(v.view_from_relative.transform_point3(center)).z;
             }
             if o.key.alpha_blend {
-                blend.push((o.view_depth, e));
+                blend.push((depth, e));
             } else {
-                opaque.push(((o.key, o.mirrored), o.view_depth, e));
+                opaque.push(((o.key, o.mirrored), depth, e));
             }
         }
         match order {

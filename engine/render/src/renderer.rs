@@ -13,6 +13,7 @@ use std::collections::HashMap;
 use std::sync::{Arc, Weak};
 
 use bevy_ecs::prelude::*;
+use glam::DVec3;
 
 use phong_core::components::{
     GlobalTransform, Mesh, PhongMaterial, RenderSettings, SceneSettings, Shading, ShadingMethod,
@@ -34,6 +35,11 @@ use crate::shader::{DebugView, ShaderKey, ShaderSources};
 use crate::textures::Textures;
 use crate::upload::{UploadStats, Uploader};
 
+/// How far the camera may go from the origin object data is relative to
+/// before the origin moves to it (every object then written once): at 256 m
+/// an f32 position is still good to 31 µm.
+pub const REBASE_DISTANCE: f64 = 256.0;
+
 /// The forward renderer (a resource): GPU copies of everything the scene
 /// uses, the pipelines its materials reach, and the draw list.
 #[derive(Resource)]
@@ -52,6 +58,9 @@ pub struct Renderer {
     /// This frame's draw list.
     pub draws: DrawList,
     opaque_order: OpaqueOrder,
+    /// What object data is relative to (the camera's position when it was
+    /// last rebased); none before the first view.
+    origin: Option<DVec3>,
     /// Instanced draws for runs of alike objects.
     batching: bool,
     /// The [`GatheredLights::version`] the Mixed lights' slot table was
@@ -103,6 +112,7 @@ impl Renderer {
                 target_size_hint: (0, 0),
                 draws: DrawList::default(),
                 opaque_order: OpaqueOrder::default(),
+                origin: None,
                 batching: true,
                 mixed_slots_version: None,
                 draws_dirty: false,
@@ -436,6 +446,20 @@ pub fn prepare_gpu(
         b: scene.background.z.clamp(0.0, 1.0) as f64,
         a: 1.0,
     };
+    // Objects are drawn relative to an origin near the camera, moved only
+    // when the camera has gone [`REBASE_DISTANCE`] from it: a camera move
+    // rewrites the view uniform, not every object.
+    let mut rebased = false;
+    if let Some(v) = view.0.as_ref() {
+        let far = r
+            .origin
+            .is_none_or(|o| o.distance(v.camera_position) > REBASE_DISTANCE);
+        if far {
+            r.origin = Some(v.camera_position);
+            rebased = true;
+        }
+    }
+    let origin = r.origin.unwrap_or(DVec3::ZERO);
     if let Some(v) = view.0.as_ref() {
         let uniform = ViewUniform {
             clip_from_relative: v.clip_from_relative.as_mat4().to_cols_array_2d(),
@@ -447,6 +471,8 @@ pub fn prepare_gpu(
                 ToneMapping::Reinhard => TONE_MAP_REINHARD,
             },
             _pad: [0.0; 2],
+            origin_to_camera: (v.camera_position - origin).as_vec3().to_array(),
+            _pad2: 0.0,
         };
         r.frame.write_view(&r.ctx, &mut r.uploader, uniform);
     }
@@ -489,21 +515,22 @@ pub fn prepare_gpu(
     }
     let Some(v) = view.0.as_ref() else {
         if changed {
-            r.draws = DrawList::build(&r.objects, None, r.opaque_order);
+            r.draws = DrawList::build(&r.objects, None, origin, r.opaque_order);
             let order: Vec<Entity> = r.draws.iter().collect();
             r.objects
                 .write_draws(&r.ctx, &mut r.uploader, &r.textures, order.into_iter());
         }
         return;
     };
-    let view_changed = view.is_changed();
     for (entity, mesh, material, global, shading, lightmapped, is_static) in &objects {
         let method = effective_shading(&settings, shading);
         // A method switch changes only which (prebuilt) pipeline draws it.
         if let Some(o) = r.objects.map.get_mut(&entity) {
             o.key.method = method;
         }
-        let stale = view_changed
+        // A view change alone re-prepares nothing (objects are
+        // origin-relative); a rebase re-prepares every object once.
+        let stale = rebased
             || !same_bake
             || mesh.is_changed()
             || material.is_changed()
@@ -533,7 +560,7 @@ pub fn prepare_gpu(
             &mesh,
             &material,
             &global,
-            v,
+            origin,
             method,
             global.is_changed(),
             lightmap,
@@ -552,7 +579,7 @@ pub fn prepare_gpu(
     // Forget GPU copies whose source data is gone.
     r.meshes.sweep();
     r.textures.sweep();
-    r.draws = DrawList::build(&r.objects, Some(v), r.opaque_order);
+    r.draws = DrawList::build(&r.objects, Some(v), origin, r.opaque_order);
     let order: Vec<Entity> = r.draws.iter().collect();
     r.objects
         .write_draws(&r.ctx, &mut r.uploader, &r.textures, order.into_iter());

@@ -757,7 +757,9 @@ mod tests {
                 orthographic,
                 exposure,
                 tone_mapping,
-                _pad
+                _pad,
+                origin_to_camera,
+                _pad2
             )
         );
         assert_eq!(span as usize, std::mem::size_of::<ViewUniform>());

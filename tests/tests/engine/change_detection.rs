@@ -102,17 +102,18 @@ fn despawning_an_object_writes_nothing_and_stops_drawing_it() {
 }
 
 #[test]
-fn moving_the_camera_rewrites_what_is_camera_relative_once() {
+fn moving_the_camera_rewrites_the_view_and_the_lights_not_the_objects() {
     let (mut s, _, cam) = scene();
     s.gpu_srgb8();
     let before = stats(&s);
     s.world.get_mut::<Transform>(cam).unwrap().translation.x += 0.5;
     s.update();
-    // The 2 objects (adjacent slots of the shared object buffer: one
-    // write) and the light block, all camera-relative; the view uniform
-    // holds only the camera's rotation and projection, so a pure
-    // translation leaves it unchanged.
-    assert_eq!(delta(before, stats(&s)).0, 2);
+    // The view uniform (the camera's offset from the objects' origin) and
+    // the light block (camera-relative); the objects are relative to an
+    // origin that stays put.
+    let view = std::mem::size_of::<phong_engine::gpu_data::ViewUniform>() as u64;
+    let lights = (LIGHT_HEADER_SIZE + 3 * LIGHT_STRIDE) as u64;
+    assert_eq!(delta(before, stats(&s)), (2, view + lights));
     s.world.get_mut::<Transform>(cam).unwrap().rotation *= glam::DQuat::from_rotation_y(0.1);
     let mid = stats(&s);
     s.update();
@@ -124,6 +125,25 @@ fn moving_the_camera_rewrites_what_is_camera_relative_once() {
     let mid = stats(&s);
     s.update();
     assert_eq!(delta(mid, stats(&s)), (0, 0));
+}
+
+#[test]
+fn a_camera_gone_far_moves_the_origin_and_rewrites_every_object_once() {
+    let (mut s, _, cam) = scene();
+    s.gpu_srgb8();
+    let far = phong_engine::gpu::REBASE_DISTANCE + 50.0;
+    s.world.get_mut::<Transform>(cam).unwrap().translation.x += far;
+    let before = stats(&s);
+    s.update();
+    // The two objects (adjacent slots: one write) and the lights; the
+    // view uniform is as it was (the origin is the camera again, the
+    // camera only moved).
+    let object = std::mem::size_of::<phong_engine::gpu_data::ObjectUniform>() as u64;
+    let lights = (LIGHT_HEADER_SIZE + 3 * LIGHT_STRIDE) as u64;
+    assert_eq!(delta(before, stats(&s)), (2, 512 + object + lights));
+    // Back where it was (another rebase), the frame is the reference's.
+    s.world.get_mut::<Transform>(cam).unwrap().translation.x -= far;
+    s.compare("rebased_origin").assert_core_tolerances();
 }
 
 #[test]
