@@ -46,6 +46,7 @@ use serde_json::{Value, json};
 
 mod demo;
 mod fill;
+mod objects;
 
 #[derive(Parser)]
 #[command(
@@ -85,6 +86,11 @@ enum Cmd {
     /// method, baked against every light live, flashlight on (against
     /// `../shared/anchor-raster --cases 3` with `--anchor`).
     Demo(demo::DemoArgs),
+    /// Many objects sharing one mesh and ten materials: peak memory per
+    /// object, and frame CPU time split into schedule and record/submit,
+    /// idle, camera moving, every object moving (against
+    /// `../shared/anchor-raster --cases 4` with `--anchor`).
+    Objects(objects::ObjectsArgs),
     /// Everything, written to `--out` and the chart.
     All {
         /// Bakes to time.
@@ -173,6 +179,15 @@ fn main() -> Result<()> {
         Cmd::Demo(args) => {
             let r = json!({"machine": machine, "demo": demo::run(&ctx, &scene, &args)?});
             write_report(&r, args.out.as_deref())?;
+        }
+        Cmd::Objects(args) => {
+            if args.one.is_some() {
+                // One count, for the parent run: its JSON on stdout.
+                println!("{}", objects::run(&ctx, &args)?);
+            } else {
+                let r = json!({"machine": machine, "objects": objects::run(&ctx, &args)?});
+                write_report(&r, args.out.as_deref())?;
+            }
         }
         Cmd::Fill(args) => {
             let r = json!({"machine": machine, "fill": fill::run(&ctx, &args)?});

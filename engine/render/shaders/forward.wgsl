@@ -51,10 +51,9 @@ struct ObjectSlot {
 
 @group(0) @binding(0) var<uniform> view: ViewUniform;
 @group(1) @binding(0) var<uniform> object: ObjectUniform;
-// The instances' transforms: the slot of each draw-list entry, indexed by
-// the instance index (a draw of n instances covers n consecutive entries).
+// The instances' transforms, by object slot (each instance's slot is a
+// per-instance vertex attribute: the draw list's slot array).
 @group(1) @binding(9) var<storage, read> object_slots: array<ObjectSlot>;
-@group(1) @binding(10) var<storage, read> draw_slots: array<u32>;
 // One sampler per map (bindings 1-3: its wrap modes and filters), then the
 // maps (bindings 4-6).
 #ifdef DIFFUSE_MAP
@@ -184,7 +183,7 @@ struct VertexIn {
 #ifdef UNIFORM_INLINING_GUARD
     @builtin(vertex_index) vertex_index: u32,
 #endif
-    @builtin(instance_index) instance: u32,
+    @location(6) slot: u32,
 }
 
 struct VertexOut {
@@ -232,7 +231,7 @@ fn vs_main(in: VertexIn) -> VertexOut {
     // Zero (no draw reaches vertex index 2^32 - 1), unknown to the compiler.
     inlining_guard = u32(in.vertex_index == 0xffffffffu);
 #endif
-    let instance = object_slots[draw_slots[in.instance]].object;
+    let instance = object_slots[in.slot].object;
     let relative = instance.world_from_local * vec4<f32>(in.position, 1.0)
         - vec4<f32>(view.origin_to_camera, 0.0);
     out.clip = view.clip_from_relative * relative;

@@ -85,6 +85,10 @@ pub(crate) struct Objects {
     pub(crate) map: HashMap<Entity, GpuObject>,
     /// Entities warned about for an invalid material.
     warned: HashSet<Entity>,
+    /// Most slots: what the device can bind as one storage buffer.
+    max_slots: u32,
+    /// Warned that objects past `max_slots` are not drawn.
+    warned_full: bool,
     /// Every object's data, `stride` bytes apart, and each slot's object
     /// (its bytes are the object's `written`: no second copy).
     buffer: wgpu::Buffer,
@@ -118,6 +122,12 @@ impl Objects {
             layout,
             map: HashMap::new(),
             warned: HashSet::new(),
+            warned_full: false,
+            max_slots: {
+                let l = device.limits();
+                let bytes = l.max_storage_buffer_binding_size.min(l.max_buffer_size);
+                (bytes / SLOT).min(u32::MAX as u64) as u32
+            },
             buffer: object_buffer(device, FIRST_CAPACITY, stride),
             owners: Vec::new(),
             stride,
@@ -150,7 +160,6 @@ impl Objects {
         &mut self,
         ctx: &GpuContext,
         uploader: &mut Uploader,
-        store: &Textures,
         order: impl Iterator<Item = Entity>,
     ) {
         let slots: Vec<u32> = order.map(|e| self.map[&e].slot).collect();
@@ -163,7 +172,6 @@ impl Objects {
                 self.draw_capacity *= 2;
             }
             self.draws = draw_buffer(&ctx.device, self.draw_capacity);
-            self.rebind_all(&ctx.device, store);
             regrouped = true;
         }
         // The changed span only (a new buffer: all of it).
@@ -196,6 +204,12 @@ impl Objects {
             );
         }
         self.draw_slots = slots;
+    }
+
+    /// The draw list's object slots (an instance-rate vertex buffer: a
+    /// draw binds the span of its run).
+    pub(crate) fn draw_slots(&self) -> &wgpu::Buffer {
+        &self.draws
     }
 
     fn rebind_all(&mut self, device: &wgpu::Device, store: &Textures) {
@@ -251,20 +265,23 @@ impl Objects {
     }
 
     /// A slot for a new object, the buffer grown (and every group rebuilt
-    /// on the new one) when full.
-    fn allocate(&mut self, device: &wgpu::Device, store: &Textures) -> u32 {
+    /// on the new one) when full; none past what the device can bind.
+    fn allocate(&mut self, device: &wgpu::Device, store: &Textures) -> Option<u32> {
         if let Some(slot) = self.free.pop() {
-            return slot;
+            return Some(slot);
+        }
+        if self.next == self.max_slots {
+            return None;
         }
         if self.next == self.capacity {
-            self.capacity *= 2;
+            self.capacity = (self.capacity * 2).min(self.max_slots);
             self.buffer = object_buffer(device, self.capacity, self.stride);
             self.rewrite = true;
             self.rebind_all(device, store);
         }
         self.next += 1;
         self.owners.push(None);
-        self.next - 1
+        Some(self.next - 1)
     }
 
     /// The bytes of slots `first..=last` as the buffer holds them (free
@@ -359,10 +376,6 @@ impl Objects {
                     binding: 9,
                     resource: self.buffer.as_entire_binding(),
                 },
-                wgpu::BindGroupEntry {
-                    binding: 10,
-                    resource: self.draws.as_entire_binding(),
-                },
             ],
         })
     }
@@ -440,7 +453,15 @@ impl Objects {
                 (o.slot, Some(o.written))
             }
             None => {
-                let slot = self.allocate(&ctx.device, store);
+                let Some(slot) = self.allocate(&ctx.device, store) else {
+                    if !std::mem::replace(&mut self.warned_full, true) {
+                        log::warn!(
+                            "more than {} objects (the device's largest storage binding): the rest are not drawn (warned once)",
+                            self.max_slots
+                        );
+                    }
+                    return None;
+                };
                 self.acquire(&ctx.device, store, &textures);
                 (slot, None)
             }
@@ -490,12 +511,12 @@ fn object_buffer(device: &wgpu::Device, capacity: u32, stride: u64) -> wgpu::Buf
     })
 }
 
-/// A draw-slot buffer of `capacity` u32s.
+/// A draw-slot buffer of `capacity` u32s (an instance-rate vertex buffer).
 fn draw_buffer(device: &wgpu::Device, capacity: u32) -> wgpu::Buffer {
     device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("draw slots"),
         size: capacity as u64 * 4,
-        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     })
 }

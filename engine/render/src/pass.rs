@@ -91,23 +91,41 @@ impl DrawList {
                 // to back: objects that share nothing stay front to back.
                 // A group is known by its nearest depth and its first
                 // entity (not by the hash, which holds addresses: the order
-                // is the same in every run).
-                let batch = |e: &Entity| objects.map[e].batch;
+                // is the same in every run). Keys computed once, then one
+                // sort of plain tuples.
                 let mut groups: HashMap<((ShaderKey, bool), u64), (f64, Entity)> = HashMap::new();
-                for (k, d, e) in &opaque {
-                    let g = groups.entry((*k, batch(e))).or_insert((*d, *e));
+                let batches: Vec<u64> = opaque
+                    .iter()
+                    .map(|(_, _, e)| objects.map[e].batch)
+                    .collect();
+                for ((k, d, e), b) in opaque.iter().zip(&batches) {
+                    let g = groups.entry((*k, *b)).or_insert((*d, *e));
                     g.0 = g.0.min(*d);
                     g.1 = g.1.min(*e);
                 }
-                let group = |k: &(ShaderKey, bool), e: &Entity| groups[&(*k, batch(e))];
-                opaque.sort_by(|a, b| {
-                    let (ga, gb) = (group(&a.0, &a.2), group(&b.0, &b.2));
-                    a.0.cmp(&b.0)
-                        .then(ga.0.total_cmp(&gb.0))
-                        .then(ga.1.cmp(&gb.1))
+                // (pipeline, group's nearest depth, group's first entity),
+                // depth, entity.
+                type Keyed = (((ShaderKey, bool), f64, Entity), f64, Entity);
+                let mut keyed: Vec<Keyed> = opaque
+                    .iter()
+                    .zip(&batches)
+                    .map(|((k, d, e), b)| {
+                        let g = groups[&(*k, *b)];
+                        ((*k, g.0, g.1), *d, *e)
+                    })
+                    .collect();
+                keyed.sort_by(|a, b| {
+                    (a.0.0)
+                        .cmp(&b.0.0)
+                        .then(a.0.1.total_cmp(&b.0.1))
+                        .then(a.0.2.cmp(&b.0.2))
                         .then(a.1.total_cmp(&b.1))
                         .then(a.2.cmp(&b.2))
-                })
+                });
+                opaque = keyed
+                    .into_iter()
+                    .map(|((k, _, _), d, e)| (k, d, e))
+                    .collect();
             }
             OpaqueOrder::Entity => opaque.sort_by_key(|o| o.2),
             OpaqueOrder::BackToFront => {
@@ -164,14 +182,13 @@ struct Targets {
 
 /// What recording one frame reads.
 pub(crate) struct PassInputs<'a> {
-    pub(crate) draws: &'a DrawList,
     pub(crate) frame: &'a FrameUniforms,
     pub(crate) objects: &'a Objects,
     pub(crate) meshes: &'a Meshes,
     pub(crate) pipelines: &'a Pipelines,
     pub(crate) lightmaps: &'a Lightmaps,
-    /// Whether runs of alike objects are instanced draws.
-    pub(crate) batching: bool,
+    /// The draw list in drawing order and its draw calls ([`draw_runs`]).
+    pub(crate) runs: (&'a [Entity], &'a [std::ops::Range<usize>]),
 }
 
 /// The pass's own state: attachments, clear colour, sample count.
@@ -278,10 +295,10 @@ impl ForwardPass {
             multiview_mask: None,
         });
         pass.set_bind_group(0, &inputs.frame.bind_group, &[]);
-        let order: Vec<Entity> = inputs.draws.iter().collect();
-        for run in draw_runs(inputs.draws, inputs.objects, inputs.batching) {
+        let (order, runs) = inputs.runs;
+        for run in runs {
             let o = &inputs.objects.map[&order[run.start]];
-            let instances = run.start as u32..run.end as u32;
+            let instances = 0..run.len() as u32;
             let m = inputs.meshes.get(o.mesh);
             let key = PipelineKey {
                 shader: ShaderKey {
@@ -312,6 +329,9 @@ impl ForwardPass {
             {
                 pass.set_vertex_buffer(5, uv.slice(..));
             }
+            // The run's object slots, one per instance.
+            let slots = inputs.objects.draw_slots();
+            pass.set_vertex_buffer(6, slots.slice(run.start as u64 * 4..run.end as u64 * 4));
             pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
             pass.draw_indexed(0..m.index_count, 0, instances);
         }

@@ -150,10 +150,10 @@ impl Layouts {
                 tex_entry(6),
                 sampler_entry(7),
                 tex_entry(8),
-                // 9: every object's slot; 10: the draw list's slots (the
-                // vertex stage's instance transforms).
+                // 9: every object's slot (the vertex stage's instance
+                // transforms; the draw list's slots arrive as an
+                // instance-rate vertex attribute).
                 storage_entry(9),
-                storage_entry(10),
             ],
         });
         let lightmap_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -358,12 +358,10 @@ impl Pipelines {
             key.shader.vertex_colors,
             key.shader.lightmap,
         ];
-        let n = if key.shader.lightmap {
-            6
-        } else {
-            4 + used[4] as usize
-        };
-        let buffers: Vec<_> = (0..n)
+        // Slot 6: the draw list's object slots, one per instance (the
+        // vertex stage reads each instance's transform from that slot).
+        let instance_slot = [attr(6, wgpu::VertexFormat::Uint32)];
+        let mut buffers: Vec<_> = (0..6)
             .map(|i| {
                 used[i].then(|| wgpu::VertexBufferLayout {
                     array_stride: strides[i],
@@ -372,6 +370,11 @@ impl Pipelines {
                 })
             })
             .collect();
+        buffers.push(Some(wgpu::VertexBufferLayout {
+            array_stride: 4,
+            step_mode: wgpu::VertexStepMode::Instance,
+            attributes: &instance_slot,
+        }));
         let blend = key.shader.alpha_blend;
         let device = &ctx.device;
         let layout = &self.layout;

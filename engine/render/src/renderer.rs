@@ -63,6 +63,10 @@ pub struct Renderer {
     origin: Option<DVec3>,
     /// Instanced draws for runs of alike objects.
     batching: bool,
+    /// The draw list in drawing order and its draw calls (runs of it),
+    /// computed at the first recording after the list or an object's
+    /// pipeline changed.
+    runs: Option<(Vec<Entity>, Vec<std::ops::Range<usize>>)>,
     /// The [`GatheredLights::version`] the Mixed lights' slot table was
     /// made for.
     mixed_slots_version: Option<u64>,
@@ -114,6 +118,7 @@ impl Renderer {
                 opaque_order: OpaqueOrder::default(),
                 origin: None,
                 batching: true,
+                runs: None,
                 mixed_slots_version: None,
                 draws_dirty: false,
                 uploader: Uploader::default(),
@@ -157,14 +162,20 @@ impl Renderer {
     /// The draw calls the current draw list records: one per run of alike
     /// objects with batching on, one per object without.
     pub fn draw_calls(&self) -> usize {
-        crate::pass::draw_runs(&self.draws, &self.objects, self.batching).len()
+        match &self.runs {
+            Some((_, runs)) => runs.len(),
+            None => crate::pass::draw_runs(&self.draws, &self.objects, self.batching).len(),
+        }
     }
 
     /// Whether objects that share pipeline, mesh, maps and material (runs
     /// of the draw list) are drawn as one instanced draw (the default) or
     /// one draw each (to measure batching, or to compare against it).
     pub fn set_batching(&mut self, on: bool) {
-        self.batching = on;
+        if on != self.batching {
+            self.batching = on;
+            self.runs = None;
+        }
     }
 
     /// Sets the order of the opaque draws (by default grouped by pipeline
@@ -301,13 +312,12 @@ impl Renderer {
             target,
             format,
             PassInputs {
-                draws: &self.draws,
                 frame: &self.frame,
                 objects: &self.objects,
                 meshes: &self.meshes,
                 pipelines: &self.pipelines,
                 lightmaps: &self.lightmaps,
-                batching: self.batching,
+                runs: self.runs.as_ref().map_or((&[], &[]), |(o, r)| (o, r)),
             },
         );
     }
@@ -354,8 +364,15 @@ impl Renderer {
         // Preparation built every pipeline for the renderer's own format and
         // sample count; a host rendering to another format, or a sample-count
         // change, gets the missing pipelines built here, once.
-        for e in self.draws.iter() {
-            let o = &self.objects.map[&e];
+        if self.runs.is_none() {
+            let order: Vec<Entity> = self.draws.iter().collect();
+            let runs = crate::pass::draw_runs(&self.draws, &self.objects, self.batching);
+            self.runs = Some((order, runs));
+        }
+        let (order, runs) = self.runs.as_ref().expect("computed above");
+        // One pipeline per draw call (a run shares its pipeline).
+        for run in runs {
+            let o = &self.objects.map[&order[run.start]];
             let key = PipelineKey {
                 shader: ShaderKey {
                     lights: self.frame.features,
@@ -516,17 +533,21 @@ pub fn prepare_gpu(
     let Some(v) = view.0.as_ref() else {
         if changed {
             r.draws = DrawList::build(&r.objects, None, origin, r.opaque_order);
+            r.runs = None;
             let order: Vec<Entity> = r.draws.iter().collect();
             r.objects
-                .write_draws(&r.ctx, &mut r.uploader, &r.textures, order.into_iter());
+                .write_draws(&r.ctx, &mut r.uploader, order.into_iter());
         }
         return;
     };
     for (entity, mesh, material, global, shading, lightmapped, is_static) in &objects {
         let method = effective_shading(&settings, shading);
         // A method switch changes only which (prebuilt) pipeline draws it.
-        if let Some(o) = r.objects.map.get_mut(&entity) {
+        if let Some(o) = r.objects.map.get_mut(&entity)
+            && o.key.method != method
+        {
             o.key.method = method;
+            r.runs = None;
         }
         // A view change alone re-prepares nothing (objects are
         // origin-relative); a rebase re-prepares every object once.
@@ -580,7 +601,8 @@ pub fn prepare_gpu(
     r.meshes.sweep();
     r.textures.sweep();
     r.draws = DrawList::build(&r.objects, Some(v), origin, r.opaque_order);
+    r.runs = None;
     let order: Vec<Entity> = r.draws.iter().collect();
     r.objects
-        .write_draws(&r.ctx, &mut r.uploader, &r.textures, order.into_iter());
+        .write_draws(&r.ctx, &mut r.uploader, order.into_iter());
 }

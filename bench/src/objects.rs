@@ -1,0 +1,313 @@
+//! `phong-bench objects`: many objects sharing one mesh and ten materials
+//! in a grid, N of them (each N in a process of its own, so peak resident
+//! memory is that N's), seen whole or a tenth of them: peak memory, and
+//! the CPU time of an idle frame, a frame where the camera moves and one
+//! where every object moves, split into the schedule (gathering, transform
+//! propagation, the renderer's preparation) and recording plus submission,
+//! batched and with batching off; against the hand-written renderer's
+//! one-draw-per-cube case (`../shared/anchor-raster --cases 4`) with
+//! `--anchor`.
+//!
+//! Data comes from the engine as a host drives it (PhongPlugin in a World
+//! and Schedule of the benchmark's own, `Renderer::render` into an
+//! offscreen target) and from the anchor's printed table; results go to
+//! stdout and a JSON report.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result, anyhow, bail};
+use bevy_ecs::schedule::Schedule;
+use bevy_ecs::world::World;
+use glam::DVec3;
+use phong_engine::components::*;
+use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
+use phong_engine::plugin::PhongPlugin;
+use serde_json::{Value, json};
+
+/// Options of `phong-bench objects`.
+#[derive(clap::Args, Clone)]
+pub struct ObjectsArgs {
+    /// Object counts (each measured in a process of its own; 300 is always
+    /// added, the baseline of the memory per object).
+    #[arg(long, value_delimiter = ',', default_value = "100,1000,10000,100000")]
+    pub counts: Vec<usize>,
+    /// Timed frames per kind of frame (after 3 warm-up frames).
+    #[arg(long, default_value_t = 10)]
+    pub frames: usize,
+    /// The anchor-raster binary: its case 4 (one draw per cube) is run at
+    /// 1,000 and 10,000 cubes.
+    #[arg(long)]
+    pub anchor: Option<PathBuf>,
+    /// JSON report.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// (Internal) measure this count in this process and print its JSON.
+    #[arg(long, hide = true)]
+    pub one: Option<usize>,
+    /// (Internal, with `--one`) the camera sees a tenth of the grid.
+    #[arg(long, hide = true)]
+    pub tenth: bool,
+}
+
+const SIZE: (u32, u32) = (320, 240);
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The grid's side and spacing for `n` objects.
+fn grid(n: usize) -> (usize, f64) {
+    ((n as f64).sqrt().ceil() as usize, 0.5)
+}
+
+/// Measures one count in this process.
+fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Value> {
+    let format = wgpu::TextureFormat::Rgba8UnormSrgb;
+    let mut world = World::new();
+    let mut schedule = Schedule::default();
+    PhongPlugin::new(ctx.clone(), format).build(&mut world, &mut schedule)?;
+    {
+        let mut s = world.resource_mut::<RenderSettings>();
+        (s.width, s.height) = SIZE;
+    }
+    let (side, step) = grid(n);
+    let extent = side as f64 * step;
+    // Whole: far enough to see the grid; a tenth: a tenth of its width.
+    let reach = if tenth { extent / 10.0 } else { extent };
+    let camera_at = DVec3::new(0.0, reach * 0.8 + 2.0, reach * 0.6 + 2.0);
+    let camera = world
+        .spawn((
+            Camera::perspective(60.0, 0.05, 10.0 * extent + 100.0),
+            Transform::from_translation(camera_at)
+                .looking_at(DVec3::new(0.0, 0.0, -reach * 0.2), DVec3::Y),
+        ))
+        .id();
+    world.spawn((Light::point(), Transform::from_translation(camera_at)));
+    let cube = Mesh::new(phong_engine::mesh::cube(0.3));
+    let materials: Vec<PhongMaterial> = (0..10)
+        .map(|k| PhongMaterial {
+            diffuse: glam::Vec3::new(0.2 + 0.07 * k as f32, 0.5, 0.8 - 0.06 * k as f32),
+            specular: glam::Vec3::splat(0.3),
+            shininess: 24.0,
+            ..Default::default()
+        })
+        .collect();
+    let mut movers = Vec::with_capacity(n);
+    for k in 0..n {
+        let at = DVec3::new(
+            (k % side) as f64 * step - extent / 2.0,
+            0.0,
+            -((k / side) as f64) * step + extent / 2.0,
+        );
+        movers.push(
+            world
+                .spawn((
+                    cube.clone(),
+                    materials[k % 10].clone(),
+                    Transform::from_translation(at),
+                ))
+                .id(),
+        );
+    }
+    let target = OffscreenTarget::new(ctx, SIZE, format);
+    // (schedule, record + submit, GPU wait) in ms.
+    let frame = |world: &mut World, schedule: &mut Schedule| -> Result<(f64, f64, f64)> {
+        let t0 = Instant::now();
+        schedule.run(world);
+        let t1 = Instant::now();
+        world
+            .resource_mut::<Renderer>()
+            .render(&target.view, format, SIZE)
+            .map_err(|e| anyhow!("render: {e}"))?;
+        let t2 = Instant::now();
+        ctx.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
+        Ok((ms(t1 - t0), ms(t2 - t1), ms(t2.elapsed())))
+    };
+    for _ in 0..3 {
+        frame(&mut world, &mut schedule)?;
+    }
+    let mut kinds = serde_json::Map::new();
+    for kind in ["idle", "camera_moves", "every_object_moves"] {
+        let (mut sched, mut rec, mut gpu) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..frames {
+            match kind {
+                "camera_moves" => {
+                    let mut t = world.get_mut::<Transform>(camera).expect("camera");
+                    t.translation.x += if i % 2 == 0 { 0.01 } else { -0.01 };
+                }
+                "every_object_moves" => {
+                    let dy = if i % 2 == 0 { 0.01 } else { -0.01 };
+                    for &e in &movers {
+                        world.get_mut::<Transform>(e).expect("object").translation.y += dy;
+                    }
+                }
+                _ => {}
+            }
+            let (s, r, g) = frame(&mut world, &mut schedule)?;
+            sched.push(s);
+            rec.push(r);
+            gpu.push(g);
+        }
+        let (s, r, g) = (median(sched), median(rec), median(gpu));
+        kinds.insert(
+            kind.into(),
+            json!({"schedule_ms": s, "record_submit_ms": r, "gpu_wait_ms": g, "frame_ms": s + r + g}),
+        );
+    }
+    let draws = world.resource::<Renderer>().draws.clone();
+    let batched_calls = world.resource::<Renderer>().draw_calls();
+    // Before the unbatched frames: their per-draw driver memory is not
+    // what the engine costs batched.
+    let memory = phong_tools::memory::resident().context("reading resident memory")?;
+    // Batching off: the same idle frame, one draw per object.
+    world.resource_mut::<Renderer>().set_batching(false);
+    let unbatched_calls = world.resource::<Renderer>().draw_calls();
+    let mut rec = Vec::new();
+    for _ in 0..frames.max(1) {
+        rec.push(frame(&mut world, &mut schedule)?.1);
+    }
+    Ok(json!({
+        "count": n,
+        "sees": if tenth { "a tenth" } else { "all" },
+        "visible": draws.opaque.len() + draws.blend.len(),
+        "culled": draws.culled,
+        "draw_calls": batched_calls,
+        "peak_resident_bytes": memory.peak,
+        "frames": Value::Object(kinds),
+        "unbatched": {"draw_calls": unbatched_calls, "record_submit_ms": median(rec)},
+    }))
+}
+
+fn ms(d: std::time::Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// The anchor's case-4 medians (ms) of one draw per cube, by cube count.
+fn anchor_case4(path: &std::path::Path) -> Result<Vec<(usize, f64)>> {
+    let text = crate::fill::run_anchor(
+        path,
+        &["--cases", "4", "--cubes", "1000,10000", "--frames", "30"],
+    )?;
+    let mut out = Vec::new();
+    for line in text.lines().filter(|l| l.starts_with("| 4 |")) {
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        let label = cells.get(2).copied().unwrap_or_default();
+        if !label.contains("1 draw each") {
+            continue;
+        }
+        let count: usize = label
+            .split_whitespace()
+            .next()
+            .and_then(|c| c.parse().ok())
+            .ok_or_else(|| anyhow!("unreadable row `{line}`"))?;
+        let median: f64 = cells
+            .get(3)
+            .and_then(|c| c.parse().ok())
+            .ok_or_else(|| anyhow!("unreadable row `{line}`"))?;
+        out.push((count, median));
+    }
+    if out.is_empty() {
+        bail!("{}: no case 4 rows", path.display());
+    }
+    Ok(out)
+}
+
+/// Runs the benchmark (or, with `--one`, one count in this process).
+pub fn run(ctx: &GpuContext, args: &ObjectsArgs) -> Result<Value> {
+    if let Some(n) = args.one {
+        return measure(ctx, n, args.tenth, args.frames);
+    }
+    let exe = std::env::current_exe().context("the benchmark's own path")?;
+    let mut counts = args.counts.clone();
+    if !counts.contains(&300) {
+        counts.push(300);
+    }
+    counts.sort_unstable();
+    let mut runs = Vec::new();
+    for &n in &counts {
+        for tenth in [false, true] {
+            let mut cmd = std::process::Command::new(&exe);
+            cmd.args(["objects", "--one", &n.to_string(), "--frames"])
+                .arg(args.frames.to_string());
+            if tenth {
+                cmd.arg("--tenth");
+            }
+            let out = cmd.output().context("running one count")?;
+            if !out.status.success() {
+                // Recorded, not fatal: lavapipe (Mesa 25.0.7) crashes in its
+                // rasteriser with about 65,000 small cubes in view at once.
+                let sees = if tenth { "a tenth" } else { "all" };
+                println!(
+                    "objects {n:>6} sees {sees:>7}: the process failed ({})",
+                    out.status
+                );
+                runs.push(json!({"count": n, "sees": sees, "failed": out.status.to_string()}));
+                continue;
+            }
+            let v: Value = serde_json::from_slice(&out.stdout)
+                .with_context(|| format!("objects --one {n}: its JSON"))?;
+            let f = &v["frames"];
+            println!(
+                "objects {n:>6} sees {:>7}: peak {:7.1} MiB, {:>5} draws ({:>6} unbatched); idle {:.2} + {:.2} ms, camera moves {:.2} + {:.2} ms, all move {:.2} + {:.2} ms (schedule + record/submit; GPU wait apart); unbatched record/submit {:.2} ms",
+                v["sees"].as_str().unwrap_or_default(),
+                v["peak_resident_bytes"].as_f64().unwrap_or(0.0) / 1048576.0,
+                v["draw_calls"],
+                v["unbatched"]["draw_calls"],
+                f["idle"]["schedule_ms"].as_f64().unwrap_or(0.0),
+                f["idle"]["record_submit_ms"].as_f64().unwrap_or(0.0),
+                f["camera_moves"]["schedule_ms"].as_f64().unwrap_or(0.0),
+                f["camera_moves"]["record_submit_ms"]
+                    .as_f64()
+                    .unwrap_or(0.0),
+                f["every_object_moves"]["schedule_ms"]
+                    .as_f64()
+                    .unwrap_or(0.0),
+                f["every_object_moves"]["record_submit_ms"]
+                    .as_f64()
+                    .unwrap_or(0.0),
+                v["unbatched"]["record_submit_ms"].as_f64().unwrap_or(0.0),
+            );
+            runs.push(v);
+        }
+    }
+    let peak = |n: usize| {
+        runs.iter()
+            .find(|v| v["count"] == n && v["sees"] == "all")
+            .and_then(|v| v["peak_resident_bytes"].as_f64())
+    };
+    let per_object = match (peak(300), peak(10_000)) {
+        (Some(a), Some(b)) => {
+            let kib = (b - a) / 9_700.0 / 1024.0;
+            println!(
+                "memory per object (peak at 10,000 - at 300) / 9,700: {kib:.2} KiB (goal <= 2 KiB)"
+            );
+            json!(kib)
+        }
+        _ => Value::Null,
+    };
+    let anchor = match &args.anchor {
+        Some(path) => {
+            let rows = anchor_case4(path)?;
+            for (count, ms) in &rows {
+                println!("anchor case 4: {count} cubes, one draw each: {ms:.2} ms");
+            }
+            json!(
+                rows.iter()
+                    .map(|(c, m)| json!({"cubes": c, "one_draw_each_ms": m}))
+                    .collect::<Vec<_>>()
+            )
+        }
+        None => Value::Null,
+    };
+    Ok(json!({
+        "size": [SIZE.0, SIZE.1],
+        "frames": args.frames,
+        "runs": runs,
+        "memory_per_object_kib": per_object,
+        "anchor_case4": anchor,
+    }))
+}
