@@ -313,6 +313,45 @@ pub mod build {
             .id()
     }
 
+    /// The camera and light of a field of cubes ([`cube_grid`]) seen
+    /// whole from above at 10,000 cubes.
+    pub fn cube_field_view(world: &mut World) {
+        perspective(
+            world,
+            DVec3::new(0.0, 30.0, 30.0),
+            DVec3::new(0.0, 0.0, -10.0),
+            60.0,
+        );
+        point_light(world, DVec3::new(0.0, 10.0, 0.0), Light::point());
+    }
+
+    /// Cubes `range` of a grid 100 wide and 0.4 m apart, all of `mesh`,
+    /// cube k with the k % `materials`-th of `materials` grey levels.
+    pub fn cube_grid(
+        world: &mut World,
+        mesh: &Mesh,
+        range: std::ops::Range<usize>,
+        materials: usize,
+    ) -> Vec<Entity> {
+        range
+            .map(|k| {
+                let at = DVec3::new(
+                    (k % 100) as f64 * 0.4 - 20.0,
+                    0.0,
+                    -((k / 100) as f64) * 0.4 + 10.0,
+                );
+                let m = material(
+                    0.1 + 0.8 * (k % materials) as f32 / materials as f32,
+                    0.3,
+                    16.0,
+                );
+                world
+                    .spawn((mesh.clone(), m, Transform::from_translation(at)))
+                    .id()
+            })
+            .collect()
+    }
+
     /// A point light at `at`.
     pub fn point_light(world: &mut World, at: DVec3, light: Light) -> Entity {
         world.spawn((light, Transform::from_translation(at))).id()

@@ -398,35 +398,15 @@ fn the_inlining_guard_changes_no_pixel() {
 fn an_object_costs_its_data_not_an_allocation_per_object() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let mut s = Scene::new(160, 120);
-    build::perspective(
-        &mut s.world,
-        DVec3::new(0.0, 30.0, 30.0),
-        DVec3::new(0.0, 0.0, -10.0),
-        60.0,
-    );
-    build::point_light(&mut s.world, DVec3::new(0.0, 10.0, 0.0), Light::point());
+    build::cube_field_view(&mut s.world);
     let target = OffscreenTarget::new(&s.ctx, (160, 120), SRGB);
     let cube = Mesh::new(mesh::cube(0.2));
-    let mut spawned = 0;
-    let mut spawn_to = |world: &mut World, n: usize| {
-        while spawned < n {
-            let k = spawned;
-            let at = DVec3::new(
-                (k % 100) as f64 * 0.4 - 20.0,
-                0.0,
-                -((k / 100) as f64) * 0.4 + 10.0,
-            );
-            let m = build::material(0.1 + 0.08 * (k % 10) as f32, 0.3, 16.0);
-            world.spawn((cube.clone(), m, Transform::from_translation(at)));
-            spawned += 1;
-        }
-    };
-    spawn_to(&mut s.world, 300);
+    build::cube_grid(&mut s.world, &cube, 0..300, 10);
     for _ in 0..3 {
         render_frame(&mut s, &target);
     }
     let at_300 = resident_now();
-    spawn_to(&mut s.world, 3_300);
+    build::cube_grid(&mut s.world, &cube, 300..3_300, 10);
     for _ in 0..3 {
         render_frame(&mut s, &target);
     }

@@ -146,24 +146,9 @@ fn ten_thousand_objects_match_the_reference_in_four_draws() {
     // 10,000 small cubes of 4 materials on one mesh, seen whole: the core
     // tolerances hold, in one draw per material and pipeline.
     let mut s = Scene::new(160, 120);
-    build::perspective(
-        &mut s.world,
-        DVec3::new(0.0, 30.0, 30.0),
-        DVec3::new(0.0, 0.0, -10.0),
-        60.0,
-    );
-    build::point_light(&mut s.world, DVec3::new(0.0, 10.0, 0.0), Light::point());
+    build::cube_field_view(&mut s.world);
     let mesh = Mesh::new(phong_engine::mesh::cube(0.2));
-    for k in 0..10_000 {
-        let at = DVec3::new(
-            (k % 100) as f64 * 0.4 - 20.0,
-            0.0,
-            -((k / 100) as f64) * 0.4 + 10.0,
-        );
-        let m = build::material(0.2 + 0.2 * (k % 4) as f32, 0.3, 16.0);
-        s.world
-            .spawn((mesh.clone(), m, Transform::from_translation(at)));
-    }
+    build::cube_grid(&mut s.world, &mesh, 0..10_000, 4);
     s.compare("batching_10000").assert_core_tolerances();
     let r = s.world.resource::<Renderer>();
     assert_eq!(r.draws.opaque.len() + r.draws.culled, 10_000);
