@@ -419,16 +419,17 @@ pub type ObjectQuery = (
     Ref<'static, Mesh>,
     Ref<'static, PhongMaterial>,
     Ref<'static, GlobalTransform>,
-    Option<&'static Shading>,
+    Option<Ref<'static, Shading>>,
     Option<Ref<'static, Lightmapped>>,
     Has<StaticGeometry>,
 );
 
 /// The change-detected preparation system: uploads the view uniform, the
 /// light block, and each object whose mesh, material or transform changed
-/// (all objects when the camera moved: their transforms are camera-relative),
-/// builds pipelines for new permutations, drops despawned objects, and
-/// builds the frustum-culled draw list.
+/// (all objects once when the camera has gone far enough to move the
+/// origin they are relative to), builds pipelines for new permutations,
+/// drops despawned objects, and builds the frustum-culled draw list (when
+/// the view or an object changed).
 #[allow(clippy::too_many_arguments)]
 pub fn prepare_gpu(
     mut renderer: ResMut<Renderer>,
@@ -442,6 +443,7 @@ pub fn prepare_gpu(
     mut removed_material: RemovedComponents<PhongMaterial>,
     mut removed_lightmap: RemovedComponents<Lightmapped>,
     mut removed_static: RemovedComponents<StaticGeometry>,
+    mut removed_shading: RemovedComponents<Shading>,
 ) {
     let r = &mut *renderer;
     // Lightmap atlases: uploaded once per applied bake.
@@ -451,6 +453,7 @@ pub fn prepare_gpu(
         .read()
         .chain(removed_static.read())
         .collect();
+    let settings_changed = render_settings.as_ref().is_some_and(|s| s.is_changed());
     let settings = render_settings.map(|s| *s).unwrap_or_default();
     if settings.msaa != r.pass.samples {
         r.pass.samples = settings.msaa.max(1);
@@ -540,28 +543,34 @@ pub fn prepare_gpu(
         }
         return;
     };
+    // An idle frame costs each object a few change-tick comparisons: no
+    // lookup, no upload. (A removed `Shading` re-evaluates every method.)
+    let settings_changed = settings_changed || removed_shading.read().count() > 0;
     for (entity, mesh, material, global, shading, lightmapped, is_static) in &objects {
-        let method = effective_shading(&settings, shading);
         // A method switch changes only which (prebuilt) pipeline draws it.
-        if let Some(o) = r.objects.map.get_mut(&entity)
-            && o.key.method != method
-        {
-            o.key.method = method;
-            r.runs = None;
+        if settings_changed || shading.as_ref().is_some_and(|s| s.is_changed()) {
+            let method = effective_shading(&settings, shading.as_deref());
+            if let Some(o) = r.objects.map.get_mut(&entity)
+                && o.key.method != method
+            {
+                o.key.method = method;
+                r.runs = None;
+            }
         }
         // A view change alone re-prepares nothing (objects are
-        // origin-relative); a rebase re-prepares every object once.
+        // origin-relative); a rebase re-prepares every object once. A new
+        // object is a changed one (its components were added).
         let stale = rebased
             || !same_bake
             || mesh.is_changed()
             || material.is_changed()
             || global.is_changed()
             || lightmapped.as_ref().is_some_and(|l| l.is_changed())
-            || unlit.contains(&entity)
-            || !r.objects.map.contains_key(&entity);
+            || (!unlit.is_empty() && unlit.contains(&entity));
         if !stale {
             continue;
         }
+        let method = effective_shading(&settings, shading.as_deref());
         changed = true;
         // A lightmap only for static objects of the applied bake, drawn
         // with the mesh it was baked for, whose atlas is on the GPU.
