@@ -172,3 +172,45 @@ fn per_object_method_with_global_override() {
         .insert(Shading(ShadingMethod::Flat));
     s.compare("per_object_method").assert_core_tolerances();
 }
+
+#[test]
+fn adding_and_removing_an_objects_method_after_the_first_frame_takes_effect() {
+    // Preparation skips unchanged objects: a Shading added to one object
+    // after a frame, then removed, must still switch its pipeline.
+    let mut s = scene(ShadingMethod::Phong);
+    s.world.resource_mut::<RenderSettings>().shading_override = None;
+    let mut q = s
+        .world
+        .query_filtered::<bevy_ecs::entity::Entity, bevy_ecs::query::With<Mesh>>();
+    let objects: Vec<_> = q.iter(&s.world).collect();
+    let before = s.gpu_srgb8();
+    s.world
+        .entity_mut(objects[1])
+        .insert(Shading(ShadingMethod::Flat));
+    let flat = s.gpu_srgb8();
+    assert_ne!(flat, before, "the added method did not take effect");
+    let mut fresh = scene(ShadingMethod::Phong);
+    fresh
+        .world
+        .resource_mut::<RenderSettings>()
+        .shading_override = None;
+    let mut q = fresh
+        .world
+        .query_filtered::<bevy_ecs::entity::Entity, bevy_ecs::query::With<Mesh>>();
+    let fresh_objects: Vec<_> = q.iter(&fresh.world).collect();
+    fresh
+        .world
+        .entity_mut(fresh_objects[1])
+        .insert(Shading(ShadingMethod::Flat));
+    assert_eq!(
+        flat,
+        fresh.gpu_srgb8(),
+        "switched differs from spawned with it"
+    );
+    s.world.entity_mut(objects[1]).remove::<Shading>();
+    assert_eq!(
+        s.gpu_srgb8(),
+        before,
+        "the removed method did not take effect"
+    );
+}
