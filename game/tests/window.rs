@@ -68,11 +68,13 @@ impl Xvfb {
                 if child.try_wait().ok().flatten().is_some() {
                     break; // lost the number to another server
                 }
-                if Path::new(&socket).exists() {
-                    return Self {
-                        child,
-                        display: format!(":{n}"),
-                    };
+                // The socket appears before the server takes clients:
+                // ready once a client (xdotool) gets an answer.
+                let display = format!(":{n}");
+                if Path::new(&socket).exists()
+                    && xdotool(&display, &["getdisplaygeometry"]).is_some()
+                {
+                    return Self { child, display };
                 }
                 std::thread::sleep(Duration::from_millis(50));
             }
@@ -101,14 +103,18 @@ fn xdotool(display: &str, args: &[&str]) -> Option<String> {
 }
 
 /// Waits for the demo's window (its title starts with "phong") and
-/// returns its id.
-fn window_id(display: &str, demo: &mut Child) -> String {
+/// returns its id, or what the demo said when it exited first.
+fn try_window_id(
+    display: &str,
+    demo: &mut Child,
+    log: Option<&std::sync::Mutex<String>>,
+) -> Result<String, String> {
     let start = Instant::now();
     loop {
         if let Some(id) = xdotool(display, &["search", "--name", "^phong"])
             && let Some(first) = id.lines().next()
         {
-            return first.to_string();
+            return Ok(first.to_string());
         }
         if let Ok(Some(status)) = demo.try_wait() {
             // What it said, when its stderr is piped and not yet taken.
@@ -116,8 +122,14 @@ fn window_id(display: &str, demo: &mut Child) -> String {
             if let Some(mut e) = demo.stderr.take() {
                 use std::io::Read;
                 let _ = e.read_to_string(&mut said);
+            } else if let Some(log) = log {
+                // Read on a thread: give it the last lines.
+                std::thread::sleep(Duration::from_millis(300));
+                said = log.lock().unwrap().clone();
             }
-            panic!("the demo exited before its window appeared: {status}\n{said}");
+            return Err(format!(
+                "the demo exited before its window appeared: {status}\n{said}"
+            ));
         }
         assert!(
             start.elapsed() < Duration::from_secs(120),
@@ -125,6 +137,51 @@ fn window_id(display: &str, demo: &mut Child) -> String {
         );
         std::thread::sleep(Duration::from_millis(100));
     }
+}
+
+/// Runs the windowed demo from `make` to its end: its output, the demo
+/// started again (three times at most) when it could not open the display
+/// (see [`spawn_with_window`]).
+fn output_windowed(make: impl Fn() -> Command) -> std::process::Output {
+    for _ in 0..2 {
+        let o = make().output().expect("running the demo");
+        if o.status.success() || !String::from_utf8_lossy(&o.stderr).contains("opening the display")
+        {
+            return o;
+        }
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    make().output().expect("running the demo")
+}
+
+/// Starts the demo from `make` (stderr piped; read into a log with
+/// `log`) and waits for its window: (demo, log, window id). The X server
+/// sometimes refuses a client right after it first answered one, with
+/// four tests' servers and demos starting at once on two cores; a demo
+/// that could not open the display is started again, three times at most.
+fn spawn_with_window(
+    display: &str,
+    make: impl Fn() -> Command,
+    log: bool,
+) -> (
+    Child,
+    Option<std::sync::Arc<std::sync::Mutex<String>>>,
+    String,
+) {
+    let mut last = String::new();
+    for _ in 0..3 {
+        let mut demo = make().spawn().expect("starting the demo");
+        let l = log.then(|| log_of(&mut demo));
+        match try_window_id(display, &mut demo, l.as_deref()) {
+            Ok(id) => return (demo, l, id),
+            Err(e) if e.contains("opening the display") => {
+                last = e;
+                std::thread::sleep(Duration::from_millis(500));
+            }
+            Err(e) => panic!("{e}"),
+        }
+    }
+    panic!("{last}");
 }
 
 /// The demo on `display` (none: headless) at `size`, replaying `script`,
@@ -186,11 +243,11 @@ fn a_scripted_window_screenshot_equals_the_headless_replay() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = demo_cmd(Some(&x.display), &dir, (200, 120), &script)
-        .arg("--screenshots")
-        .arg(dir.join("window"))
-        .output()
-        .unwrap();
+    let o = output_windowed(|| {
+        let mut c = demo_cmd(Some(&x.display), &dir, (200, 120), &script);
+        c.arg("--screenshots").arg(dir.join("window"));
+        c
+    });
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         o.status.success(),
@@ -230,14 +287,18 @@ fn resizes_down_to_one_pixel_and_back_survive_and_render() {
         "0 down W\n1 up W\n100000 press F12\n100001 press Q\n",
     )
     .unwrap();
-    let mut demo = demo_cmd(Some(&x.display), &dir, (160, 100), &script)
-        .arg("--screenshots")
-        .arg(&dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let id = window_id(&x.display, &mut demo);
+    let (mut demo, _, id) = spawn_with_window(
+        &x.display,
+        || {
+            let mut c = demo_cmd(Some(&x.display), &dir, (160, 100), &script);
+            c.arg("--screenshots")
+                .arg(&dir)
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped());
+            c
+        },
+        false,
+    );
     for (w, h) in [(320, 200), (1, 1), (64, 1), (1, 64), (240, 150)] {
         xdotool(
             &x.display,
@@ -331,15 +392,19 @@ fn an_edited_shader_reloads_live_and_a_broken_edit_keeps_the_last_good_pipelines
     }
     let script = dir.join("idle.txt");
     std::fs::write(&script, "0 down W\n1 up W\n100000 press Q\n").unwrap();
-    let mut demo = demo_cmd(Some(&x.display), &dir, (160, 100), &script)
-        .arg("--shaders")
-        .arg(&shaders)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let log = log_of(&mut demo);
-    let id = window_id(&x.display, &mut demo);
+    let (mut demo, log, id) = spawn_with_window(
+        &x.display,
+        || {
+            let mut c = demo_cmd(Some(&x.display), &dir, (160, 100), &script);
+            c.arg("--shaders")
+                .arg(&shaders)
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped());
+            c
+        },
+        true,
+    );
+    let log = log.expect("logged");
     wait_for(&log, "controls:", &mut demo);
     std::thread::sleep(Duration::from_millis(800));
     let forward = shaders.join("forward.wgsl");
@@ -368,11 +433,12 @@ fn a_half_render_scale_fills_the_window_with_a_softer_frame() {
     let script = dir.join("walk.txt");
     std::fs::write(&script, SCRIPT).unwrap();
     let shot = |scale: &str, out: &str| {
-        let o = demo_cmd(Some(&x.display), &dir, (200, 120), &script)
-            .args(["--render-scale", scale, "--screenshots"])
-            .arg(dir.join(out))
-            .output()
-            .unwrap();
+        let o = output_windowed(|| {
+            let mut c = demo_cmd(Some(&x.display), &dir, (200, 120), &script);
+            c.args(["--render-scale", scale, "--screenshots"])
+                .arg(dir.join(out));
+            c
+        });
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         image::open(dir.join(out).join("screenshot-001.png"))
             .unwrap()
