@@ -159,14 +159,20 @@ fn switching_methods_at_run_time_builds_no_pipeline() {
     );
 }
 
-#[test]
-fn per_object_method_with_global_override() {
+/// The scene without a global method override, and its objects.
+fn scene_per_object() -> (Scene, Vec<bevy_ecs::entity::Entity>) {
     let mut s = scene(ShadingMethod::Phong);
     s.world.resource_mut::<RenderSettings>().shading_override = None;
     let mut q = s
         .world
         .query_filtered::<bevy_ecs::entity::Entity, bevy_ecs::query::With<Mesh>>();
-    let objects: Vec<_> = q.iter(&s.world).collect();
+    let objects = q.iter(&s.world).collect();
+    (s, objects)
+}
+
+#[test]
+fn per_object_method_with_global_override() {
+    let (mut s, objects) = scene_per_object();
     s.world
         .entity_mut(objects[1])
         .insert(Shading(ShadingMethod::Flat));
@@ -177,27 +183,14 @@ fn per_object_method_with_global_override() {
 fn adding_and_removing_an_objects_method_after_the_first_frame_takes_effect() {
     // Preparation skips unchanged objects: a Shading added to one object
     // after a frame, then removed, must still switch its pipeline.
-    let mut s = scene(ShadingMethod::Phong);
-    s.world.resource_mut::<RenderSettings>().shading_override = None;
-    let mut q = s
-        .world
-        .query_filtered::<bevy_ecs::entity::Entity, bevy_ecs::query::With<Mesh>>();
-    let objects: Vec<_> = q.iter(&s.world).collect();
+    let (mut s, objects) = scene_per_object();
     let before = s.gpu_srgb8();
     s.world
         .entity_mut(objects[1])
         .insert(Shading(ShadingMethod::Flat));
     let flat = s.gpu_srgb8();
     assert_ne!(flat, before, "the added method did not take effect");
-    let mut fresh = scene(ShadingMethod::Phong);
-    fresh
-        .world
-        .resource_mut::<RenderSettings>()
-        .shading_override = None;
-    let mut q = fresh
-        .world
-        .query_filtered::<bevy_ecs::entity::Entity, bevy_ecs::query::With<Mesh>>();
-    let fresh_objects: Vec<_> = q.iter(&fresh.world).collect();
+    let (mut fresh, fresh_objects) = scene_per_object();
     fresh
         .world
         .entity_mut(fresh_objects[1])

@@ -577,8 +577,8 @@ fn lights(lamps: &[Lamp]) -> Vec<CorridorLight> {
             layer: l.layer,
         })
         .collect();
-    let dynamic = dynamic_light;
-    lights.push(dynamic(
+
+    lights.push(dynamic_light(
         "flashlight",
         DVec3::new(0.0, 1.5, -1.0),
         // A soft edge: cos(25 deg)^40 = 2% of the centre.
@@ -590,7 +590,7 @@ fn lights(lamps: &[Lamp]) -> Vec<CorridorLight> {
     ));
     // Walks the court's middle aisle (x = 7.5, z in [-24.5, -17.5]); 3 m of
     // range keep it 4.5 m and more from the halls beyond the walls.
-    lights.push(dynamic(
+    lights.push(dynamic_light(
         "patrol",
         DVec3::new(7.5, 1.4, -24.5),
         None,

@@ -518,8 +518,8 @@ fn lights() -> Vec<CorridorLight> {
             layer,
         });
     }
-    let dynamic = dynamic_light;
-    lights.push(dynamic(
+
+    lights.push(dynamic_light(
         "flashlight",
         DVec3::new(0.0, 1.5, -0.8),
         Some((DVec3::new(0.0, -0.12, -1.0).normalize(), 22.0, 10.0)),
@@ -528,7 +528,7 @@ fn lights() -> Vec<CorridorLight> {
         21.0,
         "hard",
     ));
-    lights.push(dynamic(
+    lights.push(dynamic_light(
         "patrol_red",
         DVec3::new(0.0, 1.2, -20.0),
         None,
@@ -537,7 +537,7 @@ fn lights() -> Vec<CorridorLight> {
         4.0,
         "hard",
     ));
-    lights.push(dynamic(
+    lights.push(dynamic_light(
         "patrol_blue",
         DVec3::new(10.0, 1.2, -20.0),
         None,
@@ -546,7 +546,7 @@ fn lights() -> Vec<CorridorLight> {
         4.0,
         "hard",
     ));
-    lights.push(dynamic(
+    lights.push(dynamic_light(
         "end_spot",
         DVec3::new(10.0, 2.6, -5.4),
         Some((DVec3::new(0.0, -0.35, -1.0).normalize(), 30.0, 4.0)),
