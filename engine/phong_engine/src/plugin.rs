@@ -34,7 +34,8 @@
 //!   own; with a device, also the [`Renderer`] and the [`GpuContext`]. All
 //!   state lives in the World: two Worlds with the plugin share nothing.
 //! - **Systems**, in [`EngineSet`]s chained in this order:
-//!   [`EngineSet::Transforms`] (transform propagation, unless
+//!   [`EngineSet::Transforms`] (change-detected transform propagation,
+//!   counted in [`PropagationStats`], unless
 //!   [`PhongPlugin::without_transform_propagation`]: the host then runs its
 //!   own there), [`EngineSet::Gather`] (active view, layer weights, bake
 //!   staleness, light gathering; CPU only) and [`EngineSet::Prepare`] (GPU
@@ -66,7 +67,7 @@ use phong_core::gather::{
     ActiveView, GatheredLights, LightCapacity, gather_lights, update_active_view,
 };
 use phong_core::lightmap::{notice_static_changes, resolve_layer_weights};
-use phong_core::transform::propagate_transforms;
+use phong_core::transform::{PropagationStats, propagate_transforms};
 use phong_render::{GpuContext, GpuError, Renderer, prepare_gpu};
 
 /// The engine's systems, in order. A host may order its own systems
@@ -163,6 +164,7 @@ impl PhongPlugin {
         schedule
             .configure_sets((EngineSet::Transforms, EngineSet::Gather, EngineSet::Prepare).chain());
         if self.transform_propagation {
+            world.init_resource::<PropagationStats>();
             schedule.add_systems(propagate_transforms.in_set(EngineSet::Transforms));
         }
         phong_core::lightmap::install(world);
