@@ -158,7 +158,7 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
             json!({"schedule_ms": s, "record_submit_ms": r, "gpu_wait_ms": g, "frame_ms": s + r + g}),
         );
     }
-    let draws = world.resource::<Renderer>().draws.clone();
+    let draws = world.resource::<Renderer>().draws().clone();
     let batched_calls = world.resource::<Renderer>().draw_calls();
     // Before the unbatched frames: their per-draw driver memory is not
     // what the engine costs batched.

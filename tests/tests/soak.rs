@@ -316,8 +316,8 @@ fn loading_spawning_and_despawning_gltf_two_hundred_times_holds_memory_flat() {
             },
         );
         render_frame(&mut s, &target);
-        let draws = s.world.resource::<Renderer>().draws.opaque.len()
-            + s.world.resource::<Renderer>().draws.blend.len();
+        let draws = s.world.resource::<Renderer>().draws().opaque.len()
+            + s.world.resource::<Renderer>().draws().blend.len();
         assert!(draws > 0, "the model is drawn");
         for e in spawned.all() {
             s.world.despawn(e);

@@ -118,7 +118,8 @@ pub enum Projection {
 }
 
 /// A camera: looks down its local -Z with local +Y up. The entity's
-/// [`GlobalTransform`] places it; the renderer uses the first active camera.
+/// [`GlobalTransform`] places it; the main view is the active camera with
+/// the lowest entity id that is not an [`ExtraView`].
 #[derive(Component, Clone, Copy, Debug, PartialEq)]
 #[require(Transform)]
 pub struct Camera {
@@ -126,6 +127,21 @@ pub struct Camera {
     pub projection: Projection,
     /// Only active cameras render.
     pub active: bool,
+}
+
+/// Makes an active camera a view of its own beside the main view (a
+/// rear-view mirror, the second player's half of a split screen): the
+/// renderer keeps its own view data, light block (its own selection when the
+/// lights exceed the capacity) and frustum-culled draw list for it, and the
+/// host records it into a target, or a viewport of one, of `width` x
+/// `height` pixels (`Renderer::record_view`). A camera with an
+/// `ExtraView` is never the main view; an inactive one is not prepared.
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ExtraView {
+    /// Width of its target or viewport, pixels.
+    pub width: u32,
+    /// Height of its target or viewport, pixels.
+    pub height: u32,
 }
 
 impl Camera {

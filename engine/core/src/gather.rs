@@ -146,16 +146,52 @@ pub struct LightCapacity(pub u32);
 #[derive(Resource, Clone, Copy, Debug, Default, PartialEq)]
 pub struct ActiveView(pub Option<View>);
 
-/// Recomputes [`ActiveView`] from the first active camera and the target
-/// size in [`crate::components::RenderSettings`].
+/// The extra views for this frame (a resource): one per active camera with
+/// an [`crate::components::ExtraView`], in entity order. Written by
+/// [`update_active_view`] only when it changes.
+#[derive(Resource, Clone, Debug, Default, PartialEq)]
+pub struct ExtraViews(pub Vec<View>);
+
+/// Recomputes [`ActiveView`] from the first active camera (not an extra
+/// view) and the target size in [`crate::components::RenderSettings`], and
+/// [`ExtraViews`] from the extra views' cameras.
 pub fn update_active_view(world: &mut World) {
     let (w, h) = world
         .get_resource::<crate::components::RenderSettings>()
         .map(|s| (s.width, s.height))
         .unwrap_or((1, 1));
     let view = View::from_world(world, w, h);
+    let extras = View::extras_from_world(world);
     let mut active = world.get_resource_or_insert_with(ActiveView::default);
     active.set_if_neq(ActiveView(view));
+    let mut extra = world.get_resource_or_insert_with(ExtraViews::default);
+    extra.set_if_neq(ExtraViews(extras));
+}
+
+/// The light block of one extra view: gathered like the main view's
+/// ([`GatheredLights`]), culled against its own frustum, camera-relative to
+/// its own camera, with its own selection when the lights exceed the
+/// capacity.
+#[derive(Debug)]
+pub struct ViewLights {
+    /// The view the block was gathered for.
+    pub view: View,
+    /// Its light block.
+    pub lights: GatheredLights,
+}
+
+/// The extra views' light blocks (a resource), in [`ExtraViews`] order.
+#[derive(Resource, Debug, Default)]
+pub struct ExtraViewLights(pub Vec<ViewLights>);
+
+impl ExtraViewLights {
+    /// The light block of the extra view of `camera`.
+    pub fn get(&self, camera: Entity) -> Option<&GatheredLights> {
+        self.0
+            .iter()
+            .find(|v| v.view.camera == camera)
+            .map(|v| &v.lights)
+    }
 }
 
 /// The packed light block and the state that selection keeps between frames.
@@ -339,12 +375,13 @@ pub fn gather_lights(
     weights: Option<Res<LayerWeights>>,
     lightmaps: Option<Res<Lightmaps>>,
     mut out: ResMut<GatheredLights>,
+    extras: Option<Res<ExtraViews>>,
+    extra_out: Option<ResMut<ExtraViewLights>>,
 ) {
     let any_removed = removed.read().count() > 0;
     let settings_changed = settings.as_ref().is_some_and(|s| s.is_changed());
-    let changed = out.rebuilds == 0
-        || any_removed
-        || view.is_changed()
+    // What every view's block depends on besides its view.
+    let scene_changed = any_removed
         || settings_changed
         || capacity.is_changed()
         || weights.as_ref().is_some_and(|w| w.is_changed())
@@ -352,24 +389,50 @@ pub fn gather_lights(
         || lights
             .iter()
             .any(|(_, l, g)| l.is_changed() || g.is_changed());
-    if !changed {
-        return;
-    }
     let settings = settings.map(|s| *s).unwrap_or_default();
     let baked = BakedLights {
         weights: weights.as_deref(),
         lightmaps: lightmaps.as_deref(),
     };
-    rebuild(
-        lights
+    let gather = |view: Option<&View>, out: &mut GatheredLights| {
+        rebuild(
+            lights
+                .iter()
+                .map(|(e, l, g)| (e, l.into_inner(), g.into_inner())),
+            view,
+            &settings,
+            capacity.0 as usize,
+            &baked,
+            out,
+        );
+    };
+    if out.rebuilds == 0 || scene_changed || view.is_changed() {
+        gather(view.0.as_ref(), &mut out);
+    }
+    // Each extra view's block: kept across frames (its selection has
+    // hysteresis), rebuilt when the scene or that view changed.
+    let (Some(extras), Some(mut extra_out)) = (extras, extra_out) else {
+        return;
+    };
+    if !extras.is_changed() && !scene_changed {
+        return;
+    }
+    let mut old = std::mem::take(&mut extra_out.0);
+    for v in &extras.0 {
+        let kept = old
             .iter()
-            .map(|(e, l, g)| (e, l.into_inner(), g.into_inner())),
-        view.0.as_ref(),
-        &settings,
-        capacity.0 as usize,
-        &baked,
-        &mut out,
-    );
+            .position(|o| o.view.camera == v.camera)
+            .map(|i| old.swap_remove(i));
+        let mut entry = kept.unwrap_or_else(|| ViewLights {
+            view: *v,
+            lights: GatheredLights::default(),
+        });
+        if entry.lights.rebuilds == 0 || scene_changed || entry.view != *v {
+            entry.view = *v;
+            gather(Some(v), &mut entry.lights);
+        }
+        extra_out.0.push(entry);
+    }
 }
 
 /// What gathering needs to know of baked lighting: the layer weights and

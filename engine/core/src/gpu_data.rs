@@ -32,8 +32,9 @@ pub struct ViewUniform {
     pub exposure: f32,
     /// Tone-mapping code.
     pub tone_mapping: u32,
-    /// Padding.
-    pub _pad: [f32; 2],
+    /// The view's top-left pixel in its target (a viewport's origin; 0 for
+    /// a whole target): fragment positions minus this are view pixels.
+    pub viewport_origin: [f32; 2],
     /// The camera's position relative to the renderer's origin (objects'
     /// transforms are origin-relative; the vertex stage subtracts this to
     /// make them camera-relative).

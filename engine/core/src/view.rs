@@ -1,5 +1,6 @@
-//! The view a frame is rendered from: which camera, its f64 position, and
-//! the camera-relative matrices shared by the GPU pass, gathering and the CPU
+//! The views a frame is rendered from (the main view and any
+//! [`ExtraView`]s): which camera, its f64 position, and the camera-relative
+//! matrices shared by the GPU pass, gathering and the CPU
 //! reference.
 //!
 //! Data comes from the ECS ([`Camera`] + [`GlobalTransform`]); it goes to
@@ -13,7 +14,7 @@
 use bevy_ecs::prelude::*;
 use glam::{DMat4, DVec3, DVec4};
 
-use crate::components::{Camera, GlobalTransform};
+use crate::components::{Camera, ExtraView, GlobalTransform};
 
 /// Everything about the view, in f64.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -41,16 +42,31 @@ pub struct View {
 }
 
 impl View {
-    /// The view from the active camera with the lowest entity id, for a
-    /// target of `width` x `height` pixels. `None` when no camera is active.
+    /// The main view: from the active camera with the lowest entity id that
+    /// is not an [`ExtraView`], for a target of `width` x `height` pixels.
+    /// `None` when no such camera is active.
     pub fn from_world(world: &mut World, width: u32, height: u32) -> Option<View> {
-        let mut query = world.query::<(Entity, &Camera, &GlobalTransform)>();
+        let mut query =
+            world.query_filtered::<(Entity, &Camera, &GlobalTransform), Without<ExtraView>>();
         let (camera, projection, global) = query
             .iter(world)
             .filter(|(_, c, _)| c.active)
             .min_by_key(|(e, _, _)| *e)
             .map(|(e, c, g)| (e, *c, *g))?;
         Some(Self::new(camera, projection, &global, width, height))
+    }
+
+    /// The extra views: one per active camera with an [`ExtraView`], at
+    /// its size, in entity order.
+    pub fn extras_from_world(world: &mut World) -> Vec<View> {
+        let mut query = world.query::<(Entity, &Camera, &GlobalTransform, &ExtraView)>();
+        let mut views: Vec<View> = query
+            .iter(world)
+            .filter(|(_, c, _, _)| c.active)
+            .map(|(e, c, g, x)| Self::new(e, *c, g, x.width, x.height))
+            .collect();
+        views.sort_by_key(|v| v.camera);
+        views
     }
 
     /// Builds the view from explicit parts.

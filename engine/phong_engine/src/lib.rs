@@ -61,5 +61,5 @@ pub mod prelude {
     pub use phong_io::gltf::{GltfLoadOptions, SpawnOptions, load_gltf};
     pub use phong_io::scene::{LoadedScene, load_scene};
     pub use phong_reference::{ReferenceImage, render_reference};
-    pub use phong_render::{GpuContext, GpuError, OffscreenTarget, Renderer};
+    pub use phong_render::{GpuContext, GpuError, OffscreenTarget, Renderer, Viewport};
 }

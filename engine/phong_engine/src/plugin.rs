@@ -53,10 +53,16 @@
 //!   the encoder (its error scope, else its uncaptured-error handler). The
 //!   engine owns its depth buffer. [`Renderer::render`] records into an
 //!   encoder of its own and submits it, for hosts with nothing else to draw.
-//! - **Views.** One active camera per World today; the renderer's per-view
-//!   data (view uniform, draw list) sits apart from the shared GPU data
-//!   (meshes, textures, pipelines), where several views per frame will add
-//!   one set per view.
+//! - **Views.** The main view is the first active camera (lowest entity
+//!   id) without an [`ExtraView`](phong_core::components::ExtraView), at [`RenderSettings`]' size; every active
+//!   camera with an [`ExtraView`](phong_core::components::ExtraView) is a view of its own at that size (a
+//!   rear-view mirror, a split screen), with its own light block, light
+//!   selection and frustum-culled draw list ([`ExtraViews`],
+//!   [`ExtraViewLights`]). Object data, meshes, textures and pipelines are
+//!   shared by every view. The host records each view once per frame with
+//!   [`Renderer::record_view`] (the main view also with
+//!   [`Renderer::record`]), into a target of its own or a
+//!   [`phong_render::Viewport`] of one, into one encoder.
 
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::SystemSet;
@@ -64,7 +70,8 @@ use bevy_ecs::schedule::SystemSet;
 use phong_bake::world::check_bake_staleness;
 use phong_core::components::{RenderSettings, SceneSettings};
 use phong_core::gather::{
-    ActiveView, GatheredLights, LightCapacity, gather_lights, update_active_view,
+    ActiveView, ExtraViewLights, ExtraViews, GatheredLights, LightCapacity, gather_lights,
+    update_active_view,
 };
 use phong_core::lightmap::{notice_static_changes, resolve_layer_weights};
 use phong_core::transform::{PropagationStats, propagate_transforms};
@@ -155,6 +162,8 @@ impl PhongPlugin {
         world.insert_resource(LightCapacity(capacity));
         world.init_resource::<GatheredLights>();
         world.init_resource::<ActiveView>();
+        world.init_resource::<ExtraViews>();
+        world.init_resource::<ExtraViewLights>();
         if !world.contains_resource::<SceneSettings>() {
             world.init_resource::<SceneSettings>();
         }

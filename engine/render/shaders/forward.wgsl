@@ -13,7 +13,7 @@ struct ViewUniform {
     orthographic: u32,
     exposure: f32,
     tone_mapping: u32,
-    _pad: vec2<f32>,
+    viewport_origin: vec2<f32>,      // the view's top-left pixel in its target
     origin_to_camera: vec3<f32>,     // camera - origin (objects are origin-relative)
     _pad2: f32,
 }
@@ -89,12 +89,12 @@ fn lightmap_light(uv: vec2<f32>) -> vec3<f32> {
 
 // Beside the mask: per texel, which Mixed light each channel holds (its
 // index in the bake's Mixed list plus one, 0 = none), and each Mixed light's
-// slot in the light block (Rust: lightmaps::MAX_MIXED_LIGHTS, NO_SLOT).
+// slot in this view's light block (group 0: views select lights apart) (Rust: lightmaps::MAX_MIXED_LIGHTS, NO_SLOT).
 @group(2) @binding(3) var mask_lights: texture_2d<u32>;
 struct MixedSlots {
     slots: array<vec4<u32>, MIXED_SLOT_ROWS>,
 }
-@group(2) @binding(4) var<uniform> mixed_slots: MixedSlots;
+@group(0) @binding(3) var<uniform> mixed_slots: MixedSlots;
 
 // The Mixed lights' visibility at a lightmap UV (nothing to sample when the
 // block holds no Mixed light).
@@ -408,7 +408,7 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
     // With LIGHTS_CLUSTERED the ranged live lights of this fragment's
     // cluster only; otherwise one loop over the block.
 #ifdef LIGHTS_CLUSTERED
-    let live = live_lights_clustered(p, n, v, shininess, in.clip.xy, dot(p, view.forward));
+    let live = live_lights_clustered(p, n, v, shininess, in.clip.xy - view.viewport_origin, dot(p, view.forward));
 #ifdef LIGHTMAP
     let mixed = mixed_lights(p, n, v, shininess, in.lightmap_uv);
     var terms = add_terms(live, mixed);

@@ -42,6 +42,23 @@ pub enum GpuError {
         /// Configured size.
         want: (u32, u32),
     },
+    /// [`crate::Renderer::record_view`] named a camera that is not a
+    /// prepared view this frame.
+    #[error(
+        "camera {0} is not a view this frame: the main view is the first active camera \
+         without an ExtraView, an extra view is an active camera with one"
+    )]
+    UnknownView(bevy_ecs::entity::Entity),
+    /// A viewport that does not fit its target.
+    #[error(
+        "viewport {viewport:?} (x, y, width, height) is empty or does not fit a {target:?} target"
+    )]
+    Viewport {
+        /// The viewport: x, y, width, height.
+        viewport: [u32; 4],
+        /// The target's size.
+        target: (u32, u32),
+    },
     /// Reading a frame back failed.
     #[error("read-back failed: {0}")]
     Readback(String),

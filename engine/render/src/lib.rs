@@ -38,7 +38,7 @@ mod upload;
 pub use clusters::ClusterStats;
 pub use context::{GpuContext, GpuError};
 pub use lights::{LightCulling, MixedLights};
-pub use pass::{DrawList, OpaqueOrder};
+pub use pass::{DrawList, OpaqueOrder, Viewport};
 pub use pipelines::DEPTH_FORMAT;
 pub use renderer::{ObjectQuery, REBASE_DISTANCE, Renderer, prepare_gpu};
 pub use shader::{DebugView, ShaderSources};

@@ -70,11 +70,6 @@ pub(crate) struct Lightmaps {
     composited: Option<[[f32; 4]; 8]>,
     /// Composite passes handed out for recording so far.
     passes: u64,
-    /// The light-block slot of each of the bake's Mixed lights (WGSL
-    /// `mixed_slots`), shared by every atlas's bind group.
-    mixed_slots: wgpu::Buffer,
-    /// What `mixed_slots` holds.
-    slots_written: Vec<u32>,
 }
 
 /// Side of the square tiles a weight change redraws, texels.
@@ -174,12 +169,6 @@ impl Lightmaps {
             format: wgpu::TextureFormat::Rgba16Uint,
             ..empty_descriptor()
         });
-        let mixed_slots = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("mixed light slots"),
-            size: MAX_MIXED_LIGHTS as u64 * 4,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
         let empty = lightmap_bind_group(
             device,
             &layout,
@@ -189,7 +178,6 @@ impl Lightmaps {
                 &empty_ids.create_view(&Default::default()),
             ],
             &sampler,
-            &mixed_slots,
         );
         Self {
             layout,
@@ -201,8 +189,6 @@ impl Lightmaps {
             source: None,
             composited: None,
             passes: 0,
-            mixed_slots,
-            slots_written: Vec::new(),
         }
     }
 
@@ -352,29 +338,6 @@ impl Lightmaps {
                 pass.draw(0..3, 0..1);
             }
         }
-    }
-
-    /// Writes the light-block slot of each of the bake's Mixed lights
-    /// ([`NO_SLOT`] for one not uploaded this frame) when it changed.
-    pub(crate) fn set_mixed_slots(
-        &mut self,
-        ctx: &GpuContext,
-        uploader: &mut Uploader,
-        slots: &[u32],
-    ) {
-        let slots = &slots[..slots.len().min(MAX_MIXED_LIGHTS as usize)];
-        if self.slots_written == slots {
-            return;
-        }
-        if !slots.is_empty() {
-            uploader.write_buffer(
-                &ctx.queue,
-                &self.mixed_slots,
-                0,
-                bytemuck::cast_slice(slots),
-            );
-        }
-        self.slots_written = slots.to_vec();
     }
 
     /// The composite texture of an atlas (for read-back).
@@ -565,7 +528,6 @@ impl Lightmaps {
                 &ids_texture.create_view(&Default::default()),
             ],
             &self.sampler,
-            &self.mixed_slots,
         );
         GpuAtlas {
             size,
@@ -675,7 +637,6 @@ fn lightmap_bind_group(
     layout: &wgpu::BindGroupLayout,
     [composite, mask, ids]: [&wgpu::TextureView; 3],
     sampler: &wgpu::Sampler,
-    slots: &wgpu::Buffer,
 ) -> wgpu::BindGroup {
     device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("lightmap"),
@@ -696,10 +657,6 @@ fn lightmap_bind_group(
             wgpu::BindGroupEntry {
                 binding: 3,
                 resource: wgpu::BindingResource::TextureView(ids),
-            },
-            wgpu::BindGroupEntry {
-                binding: 4,
-                resource: slots.as_entire_binding(),
             },
         ],
     })

@@ -1,11 +1,13 @@
-//! The light manager: the light block's uniform buffer (header plus
-//! `capacity` lights), the light clusters' storage buffer, and the frame's
-//! bind group (group 0: the view uniform, the lights, the clusters), each
-//! written only when its bytes change.
+//! The light manager of one view: the light block's uniform buffer (header
+//! plus `capacity` lights), the light clusters' storage buffer, the Mixed
+//! lights' slots in the block, and the view's bind group (group 0: the view
+//! uniform, the lights, the clusters, the slots), each written only when its
+//! bytes change. Every view of a frame has its own (one view's writes never
+//! reach another's draws).
 //!
 //! Data comes from [`GatheredLights`] (gathered on the CPU by
-//! `phong_core::gather`, versioned), the view uniform and the active view;
-//! it goes to every draw's group 0. The capacity follows from the device's
+//! `phong_core::gather` for this view, versioned), the view uniform and the
+//! view; it goes to every draw's group 0 in this view. The capacity follows from the device's
 //! uniform binding size ([`phong_core::gather::capacity_for_binding_size`]).
 //! The clusters ([`crate::clusters`]) are rebuilt when the culled lights or
 //! the view change, and only while the block holds enough ranged live
@@ -62,6 +64,14 @@ pub(crate) struct FrameUniforms {
     view_buffer: wgpu::Buffer,
     light_buffer: wgpu::Buffer,
     cluster_buffer: wgpu::Buffer,
+    /// The light-block slot of each of the bake's Mixed lights (WGSL
+    /// `mixed_slots`).
+    mixed_slots: wgpu::Buffer,
+    /// What `mixed_slots` holds.
+    slots_written: Vec<u32>,
+    /// The [`GatheredLights::version`] and bake the slot table was made
+    /// for.
+    pub(crate) slots_for: Option<(u64, usize)>,
     layout: wgpu::BindGroupLayout,
     pub(crate) bind_group: wgpu::BindGroup,
     /// What the view buffer holds.
@@ -91,7 +101,7 @@ pub(crate) struct FrameUniforms {
 fn frame_bind_group(
     device: &wgpu::Device,
     layout: &wgpu::BindGroupLayout,
-    buffers: [&wgpu::Buffer; 3],
+    buffers: [&wgpu::Buffer; 4],
 ) -> wgpu::BindGroup {
     device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("frame"),
@@ -108,6 +118,10 @@ fn frame_bind_group(
             wgpu::BindGroupEntry {
                 binding: 2,
                 resource: buffers[2].as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: buffers[3].as_entire_binding(),
             },
         ],
     })
@@ -138,15 +152,24 @@ impl FrameUniforms {
             mapped_at_creation: false,
         });
         let cluster_buffer = cluster_buffer(device, INITIAL_CLUSTER_BYTES);
+        let mixed_slots = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("mixed light slots"),
+            size: crate::lightmaps::MAX_MIXED_LIGHTS as u64 * 4,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
         let bind_group = frame_bind_group(
             device,
             layout,
-            [&view_buffer, &light_buffer, &cluster_buffer],
+            [&view_buffer, &light_buffer, &cluster_buffer, &mixed_slots],
         );
         Self {
             view_buffer,
             light_buffer,
             cluster_buffer,
+            mixed_slots,
+            slots_written: Vec::new(),
+            slots_for: None,
             layout: layout.clone(),
             bind_group,
             view: None,
@@ -161,12 +184,36 @@ impl FrameUniforms {
         }
     }
 
+    /// What the view buffer holds.
+    pub(crate) fn view_uniform(&self) -> Option<ViewUniform> {
+        self.view
+    }
+
     /// Writes the view uniform when it differs from what the buffer holds.
     pub(crate) fn write_view(&mut self, ctx: &GpuContext, up: &mut Uploader, view: ViewUniform) {
         if self.view != Some(view) {
             up.write_buffer(&ctx.queue, &self.view_buffer, 0, bytemuck::bytes_of(&view));
             self.view = Some(view);
         }
+    }
+
+    /// Writes the light-block slot of each of the bake's Mixed lights
+    /// ([`crate::lightmaps::NO_SLOT`] for one not in this view's block)
+    /// when it changed.
+    pub(crate) fn set_mixed_slots(&mut self, ctx: &GpuContext, up: &mut Uploader, slots: &[u32]) {
+        let slots = &slots[..slots.len().min(crate::lightmaps::MAX_MIXED_LIGHTS as usize)];
+        if self.slots_written == slots {
+            return;
+        }
+        if !slots.is_empty() {
+            up.write_buffer(
+                &ctx.queue,
+                &self.mixed_slots,
+                0,
+                bytemuck::cast_slice(slots),
+            );
+        }
+        self.slots_written = slots.to_vec();
     }
 
     /// Writes the light block (header + count * stride) when its version
@@ -238,7 +285,12 @@ impl FrameUniforms {
             self.bind_group = frame_bind_group(
                 &ctx.device,
                 &self.layout,
-                [&self.view_buffer, &self.light_buffer, &self.cluster_buffer],
+                [
+                    &self.view_buffer,
+                    &self.light_buffer,
+                    &self.cluster_buffer,
+                    &self.mixed_slots,
+                ],
             );
         }
         up.write_buffer(&ctx.queue, &self.cluster_buffer, 0, bytes);

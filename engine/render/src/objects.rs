@@ -103,11 +103,83 @@ pub(crate) struct Objects {
     /// The buffer was replaced (grown): everything is written again.
     rewrite: bool,
     groups: HashMap<TextureSet, SharedGroup>,
-    /// The draw list's slots in drawing order (instance index -> slot),
-    /// its capacity and its CPU copy.
-    draws: wgpu::Buffer,
-    draw_capacity: u32,
-    draw_slots: Vec<u32>,
+}
+
+/// One view's draw list as object slots in drawing order (instance index
+/// -> slot): an instance-rate vertex buffer, its capacity and its CPU copy.
+pub(crate) struct DrawSlots {
+    buffer: wgpu::Buffer,
+    capacity: u32,
+    slots: Vec<u32>,
+}
+
+impl DrawSlots {
+    pub(crate) fn new(device: &wgpu::Device) -> Self {
+        Self {
+            buffer: draw_buffer(device, FIRST_CAPACITY),
+            capacity: FIRST_CAPACITY,
+            slots: Vec::new(),
+        }
+    }
+
+    /// Writes the slots of `order` (a draw list, in drawing order) where
+    /// they differ from the last list: the instance index of draw-list entry
+    /// k reads slot `order[k]`'s transform.
+    pub(crate) fn write(
+        &mut self,
+        ctx: &GpuContext,
+        uploader: &mut Uploader,
+        objects: &Objects,
+        order: impl Iterator<Item = Entity>,
+    ) {
+        let slots: Vec<u32> = order.map(|e| objects.map[&e].slot).collect();
+        if slots == self.slots {
+            return;
+        }
+        let mut regrouped = false;
+        if slots.len() as u32 > self.capacity {
+            while (self.capacity as usize) < slots.len() {
+                self.capacity *= 2;
+            }
+            self.buffer = draw_buffer(&ctx.device, self.capacity);
+            regrouped = true;
+        }
+        // The changed span only (a new buffer: all of it).
+        let same = if regrouped {
+            0
+        } else {
+            slots
+                .iter()
+                .zip(&self.slots)
+                .take_while(|(a, b)| a == b)
+                .count()
+        };
+        let end = if regrouped || slots.len() != self.slots.len() {
+            slots.len()
+        } else {
+            slots.len()
+                - slots
+                    .iter()
+                    .rev()
+                    .zip(self.slots.iter().rev())
+                    .take_while(|(a, b)| a == b)
+                    .count()
+        };
+        if end > same {
+            uploader.write_buffer(
+                &ctx.queue,
+                &self.buffer,
+                same as u64 * 4,
+                bytemuck::cast_slice(&slots[same..end]),
+            );
+        }
+        self.slots = slots;
+    }
+
+    /// The buffer (a draw binds the span of its run).
+    pub(crate) fn buffer(&self) -> &wgpu::Buffer {
+        &self.buffer
+    }
 }
 
 impl Objects {
@@ -137,9 +209,6 @@ impl Objects {
             dirty: BTreeSet::new(),
             rewrite: false,
             groups: HashMap::new(),
-            draws: draw_buffer(device, FIRST_CAPACITY),
-            draw_capacity: FIRST_CAPACITY,
-            draw_slots: Vec::new(),
         }
     }
 
@@ -151,65 +220,6 @@ impl Objects {
             && a.textures == b.textures
             && bytemuck::bytes_of(&a.written)[MATERIAL_BYTES]
                 == bytemuck::bytes_of(&b.written)[MATERIAL_BYTES]
-    }
-
-    /// Writes the slots of `order` (the draw list, in drawing order) where
-    /// they differ from the last list: the instance index of draw-list entry
-    /// k reads slot `order[k]`'s transform.
-    pub(crate) fn write_draws(
-        &mut self,
-        ctx: &GpuContext,
-        uploader: &mut Uploader,
-        order: impl Iterator<Item = Entity>,
-    ) {
-        let slots: Vec<u32> = order.map(|e| self.map[&e].slot).collect();
-        if slots == self.draw_slots {
-            return;
-        }
-        let mut regrouped = false;
-        if slots.len() as u32 > self.draw_capacity {
-            while (self.draw_capacity as usize) < slots.len() {
-                self.draw_capacity *= 2;
-            }
-            self.draws = draw_buffer(&ctx.device, self.draw_capacity);
-            regrouped = true;
-        }
-        // The changed span only (a new buffer: all of it).
-        let same = if regrouped {
-            0
-        } else {
-            slots
-                .iter()
-                .zip(&self.draw_slots)
-                .take_while(|(a, b)| a == b)
-                .count()
-        };
-        let end = if regrouped || slots.len() != self.draw_slots.len() {
-            slots.len()
-        } else {
-            slots.len()
-                - slots
-                    .iter()
-                    .rev()
-                    .zip(self.draw_slots.iter().rev())
-                    .take_while(|(a, b)| a == b)
-                    .count()
-        };
-        if end > same {
-            uploader.write_buffer(
-                &ctx.queue,
-                &self.draws,
-                same as u64 * 4,
-                bytemuck::cast_slice(&slots[same..end]),
-            );
-        }
-        self.draw_slots = slots;
-    }
-
-    /// The draw list's object slots (an instance-rate vertex buffer: a
-    /// draw binds the span of its run).
-    pub(crate) fn draw_slots(&self) -> &wgpu::Buffer {
-        &self.draws
     }
 
     fn rebind_all(&mut self, device: &wgpu::Device, store: &Textures) {

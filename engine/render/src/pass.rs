@@ -17,7 +17,7 @@ use crate::context::{GpuContext, GpuError};
 use crate::lightmaps::Lightmaps;
 use crate::lights::FrameUniforms;
 use crate::meshes::Meshes;
-use crate::objects::Objects;
+use crate::objects::{DrawSlots, Objects};
 use crate::pipelines::{DEPTH_FORMAT, PipelineKey, Pipelines};
 use crate::shader::ShaderKey;
 
@@ -170,57 +170,110 @@ pub(crate) fn draw_runs(
     runs
 }
 
-/// The attachments the pass owns: depth, and the multisampled colour
-/// target when MSAA is on (resolved into the host's target).
-struct Targets {
-    size: (u32, u32),
-    samples: u32,
-    format: wgpu::TextureFormat,
-    depth: wgpu::TextureView,
-    msaa: Option<wgpu::TextureView>,
+/// Where in its target a view is drawn: a rectangle of pixels (x right,
+/// y down from the top-left corner), for a rear-view mirror over the main
+/// view or one half of a split screen. The view's size is the viewport's.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Viewport {
+    /// Left edge, pixels.
+    pub x: u32,
+    /// Top edge, pixels.
+    pub y: u32,
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
 }
 
-/// What recording one frame reads.
+/// The attachments the pass owns for one (size, sample count, format):
+/// depth, and the multisampled colour target when MSAA is on (resolved
+/// into the host's target).
+struct Targets {
+    depth: wgpu::TextureView,
+    msaa: Option<wgpu::TextureView>,
+    /// The frame (count of [`ForwardPass::end_frame`] calls) it was last
+    /// used in.
+    used: u64,
+}
+
+/// What recording one view reads.
 pub(crate) struct PassInputs<'a> {
     pub(crate) frame: &'a FrameUniforms,
     pub(crate) objects: &'a Objects,
     pub(crate) meshes: &'a Meshes,
     pub(crate) pipelines: &'a Pipelines,
     pub(crate) lightmaps: &'a Lightmaps,
-    /// The draw list in drawing order and its draw calls ([`draw_runs`]).
+    /// The view's draw list in drawing order and its draw calls
+    /// ([`draw_runs`]).
     pub(crate) runs: (&'a [Entity], &'a [std::ops::Range<usize>]),
+    /// The view's draw-list slots.
+    pub(crate) slots: &'a DrawSlots,
 }
 
-/// The pass's own state: attachments, clear colour, sample count.
+type TargetKey = ((u32, u32), u32, wgpu::TextureFormat);
+
+/// The pass's own state: attachments per target size (views of one frame
+/// drawn into targets of one size share them), clear colour, sample count,
+/// the viewport background pipelines.
 pub(crate) struct ForwardPass {
-    targets: Option<Targets>,
+    targets: HashMap<TargetKey, Targets>,
+    backgrounds: HashMap<(wgpu::TextureFormat, u32), wgpu::RenderPipeline>,
+    frame: u64,
     pub(crate) background: wgpu::Color,
     pub(crate) samples: u32,
 }
 
+/// A viewport's background: a triangle over the viewport (the scissor
+/// clips it) whose colour is the pass's blend constant.
+const BACKGROUND_WGSL: &str = "
+@vertex fn vs(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
+    let corner = vec2<f32>(f32((i << 1u) & 2u), f32(i & 2u));
+    return vec4<f32>(corner * 2.0 - 1.0, 0.0, 1.0);
+}
+@fragment fn fs() -> @location(0) vec4<f32> {
+    return vec4<f32>(1.0);
+}
+";
+
 impl ForwardPass {
     pub(crate) fn new() -> Self {
         Self {
-            targets: None,
+            targets: HashMap::new(),
+            backgrounds: HashMap::new(),
+            frame: 0,
             background: wgpu::Color::BLACK,
             samples: 1,
         }
     }
 
-    /// Makes the attachments match the target (size, format) and the
-    /// sample count; they are recreated only when one of those changes.
+    /// A frame was prepared: attachments no view used in the last frame
+    /// are dropped.
+    pub(crate) fn end_frame(&mut self) {
+        let frame = self.frame;
+        self.targets.retain(|_, t| t.used + 1 >= frame);
+        self.frame += 1;
+    }
+
+    /// Makes the attachments for a target of `size` and `format` at the
+    /// current sample count (kept while a view uses them), and the
+    /// background pipeline a viewport needs.
     pub(crate) fn ensure_targets(
         &mut self,
         ctx: &GpuContext,
         size: (u32, u32),
         format: wgpu::TextureFormat,
+        viewport: bool,
     ) -> Result<(), GpuError> {
         let samples = self.samples;
-        if self
-            .targets
-            .as_ref()
-            .is_some_and(|t| t.size == size && t.samples == samples && t.format == format)
-        {
+        let frame = self.frame;
+        if viewport && !self.backgrounds.contains_key(&(format, samples)) {
+            let pipeline = ctx.scoped("viewport background pipeline", || {
+                background_pipeline(&ctx.device, format, samples)
+            })?;
+            self.backgrounds.insert((format, samples), pipeline);
+        }
+        if let Some(t) = self.targets.get_mut(&(size, samples, format)) {
+            t.used = frame;
             return Ok(());
         }
         let device = &ctx.device;
@@ -245,31 +298,41 @@ impl ForwardPass {
                     .create_view(&Default::default())
             };
             Targets {
-                size,
-                samples,
-                format,
                 depth: make("depth", DEPTH_FORMAT),
                 msaa: (samples > 1).then(|| make("msaa colour", format)),
+                used: frame,
             }
         })?;
-        self.targets = Some(targets);
+        self.targets.insert((size, samples, format), targets);
         Ok(())
     }
 
-    /// Records the pass into `encoder`: clears the target and the depth
-    /// buffer, then draws the list. [`Self::ensure_targets`] and the
-    /// pipelines for `format` must be ready.
+    /// Records one view's pass into `encoder`: clears the target (only the
+    /// viewport, to the background, when there is one; the rest of the
+    /// target keeps what earlier passes drew) and the depth buffer, then
+    /// draws the list. [`Self::ensure_targets`] and the pipelines for
+    /// `format` must be ready.
+    ///
+    /// With MSAA a viewport pass resolves its whole multisampled target into
+    /// the host's: views drawn into viewports of one target must follow
+    /// each other, with no pass of the host's between them.
     pub(crate) fn record(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         target: &wgpu::TextureView,
         format: wgpu::TextureFormat,
+        size: (u32, u32),
+        viewport: Option<Viewport>,
         inputs: PassInputs<'_>,
     ) {
-        let targets = self.targets.as_ref().expect("ensure_targets ran first");
+        let targets = &self.targets[&(size, self.samples, format)];
         let (view, resolve) = match &targets.msaa {
             Some(msaa) => (msaa, Some(target)),
             None => (target, None),
+        };
+        let load = match viewport {
+            Some(_) => wgpu::LoadOp::Load,
+            None => wgpu::LoadOp::Clear(self.background),
         };
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("forward"),
@@ -278,7 +341,7 @@ impl ForwardPass {
                 depth_slice: None,
                 resolve_target: resolve,
                 ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(self.background),
+                    load,
                     store: wgpu::StoreOp::Store,
                 },
             })],
@@ -294,6 +357,14 @@ impl ForwardPass {
             occlusion_query_set: None,
             multiview_mask: None,
         });
+        if let Some(v) = viewport {
+            let (x, y, w, h) = (v.x as f32, v.y as f32, v.width as f32, v.height as f32);
+            pass.set_viewport(x, y, w, h, 0.0, 1.0);
+            pass.set_scissor_rect(v.x, v.y, v.width, v.height);
+            pass.set_pipeline(&self.backgrounds[&(format, self.samples)]);
+            pass.set_blend_constant(self.background);
+            pass.draw(0..3, 0..1);
+        }
         pass.set_bind_group(0, &inputs.frame.bind_group, &[]);
         let (order, runs) = inputs.runs;
         for run in runs {
@@ -330,10 +401,65 @@ impl ForwardPass {
                 pass.set_vertex_buffer(5, uv.slice(..));
             }
             // The run's object slots, one per instance.
-            let slots = inputs.objects.draw_slots();
+            let slots = inputs.slots.buffer();
             pass.set_vertex_buffer(6, slots.slice(run.start as u64 * 4..run.end as u64 * 4));
             pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
             pass.draw_indexed(0..m.index_count, 0, instances);
         }
     }
+}
+
+/// The viewport background pipeline for a target format and sample count:
+/// writes the blend constant, leaves depth alone (the pass cleared it).
+fn background_pipeline(
+    device: &wgpu::Device,
+    format: wgpu::TextureFormat,
+    samples: u32,
+) -> wgpu::RenderPipeline {
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("viewport background"),
+        source: wgpu::ShaderSource::Wgsl(BACKGROUND_WGSL.into()),
+    });
+    let constant = wgpu::BlendComponent {
+        src_factor: wgpu::BlendFactor::Constant,
+        dst_factor: wgpu::BlendFactor::Zero,
+        operation: wgpu::BlendOperation::Add,
+    };
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("viewport background"),
+        layout: None,
+        vertex: wgpu::VertexState {
+            module: &module,
+            entry_point: Some("vs"),
+            compilation_options: Default::default(),
+            buffers: &[],
+        },
+        primitive: wgpu::PrimitiveState::default(),
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(false),
+            depth_compare: Some(wgpu::CompareFunction::Always),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: wgpu::MultisampleState {
+            count: samples,
+            ..Default::default()
+        },
+        fragment: Some(wgpu::FragmentState {
+            module: &module,
+            entry_point: Some("fs"),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format,
+                blend: Some(wgpu::BlendState {
+                    color: constant,
+                    alpha: constant,
+                }),
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
 }

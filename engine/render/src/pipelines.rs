@@ -93,6 +93,9 @@ impl Layouts {
                     },
                     count: None,
                 },
+                // Each of the bake's Mixed lights' slot in this view's
+                // light block (lightmapped objects only).
+                uniform_entry(3, vf),
             ],
         });
         let tex_entry = |binding| wgpu::BindGroupLayoutEntry {
@@ -189,8 +192,6 @@ impl Layouts {
                     },
                     count: None,
                 },
-                // Each Mixed light's slot in the light block.
-                uniform_entry(4, vf),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {

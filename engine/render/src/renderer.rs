@@ -4,22 +4,31 @@
 //! forward pass that records into a host's command encoder.
 //!
 //! Data comes from the World through [`prepare_gpu`] (components, the
-//! active view, gathered lights, lightmaps); it goes to the host's encoder
-//! and target view through [`Renderer::record`] (the host submits), or
-//! [`Renderer::render`], which records into an encoder of its own and
-//! submits it.
+//! main view and the extra views, each view's gathered lights, lightmaps);
+//! it goes to the host's encoder and targets through [`Renderer::record`]
+//! (the main view) and [`Renderer::record_view`] (any view, into a target
+//! or a viewport of one; the host submits), or [`Renderer::render`], which
+//! records the main view into an encoder of its own and submits it.
+//!
+//! Object data (transforms, materials, meshes, textures, pipelines) is
+//! shared by every view; each view has its own uniforms (view, light block,
+//! clusters, Mixed-light slots), draw list and draw-list slots, so views
+//! recorded into one encoder never overwrite each other's data.
 
 use std::collections::HashMap;
 use std::sync::{Arc, Weak};
 
 use bevy_ecs::prelude::*;
 use glam::DVec3;
+use phong_core::view::View;
 
 use phong_core::components::{
     GlobalTransform, Mesh, PhongMaterial, RenderSettings, SceneSettings, Shading, ShadingMethod,
     StaticGeometry, ToneMapping, effective_shading,
 };
-use phong_core::gather::{ActiveView, GatheredLights, capacity_for_binding_size};
+use phong_core::gather::{
+    ActiveView, ExtraViewLights, ExtraViews, GatheredLights, capacity_for_binding_size,
+};
 use phong_core::gpu_data::{TONE_MAP_NONE, TONE_MAP_REINHARD, ViewUniform};
 use phong_core::lightmap::{Lightmapped, Lightmaps};
 
@@ -28,8 +37,8 @@ use crate::context::{GpuContext, GpuError};
 use crate::lightmaps::{CompositePass, Lightmaps as GpuLightmaps, NO_SLOT};
 use crate::lights::{FrameUniforms, LightCulling, MixedLights};
 use crate::meshes::Meshes;
-use crate::objects::{Objects, Stores};
-use crate::pass::{DrawList, ForwardPass, OpaqueOrder, PassInputs};
+use crate::objects::{DrawSlots, Objects, Stores};
+use crate::pass::{DrawList, ForwardPass, OpaqueOrder, PassInputs, Viewport};
 use crate::pipelines::{Layouts, PipelineKey, Pipelines};
 use crate::shader::{DebugView, ShaderKey, ShaderSources};
 use crate::textures::Textures;
@@ -40,14 +49,59 @@ use crate::upload::{UploadStats, Uploader};
 /// an f32 position is still good to 31 µm.
 pub const REBASE_DISTANCE: f64 = 256.0;
 
+/// The draw list in drawing order and its draw calls (runs of it).
+type Runs = (Vec<Entity>, Vec<std::ops::Range<usize>>);
+
+/// One view's own GPU data.
+struct ViewData {
+    /// Its camera: `None` for the main view (whichever camera that is).
+    camera: Option<Entity>,
+    /// The view it was last prepared for.
+    view: Option<View>,
+    /// Its uniforms: view, light block, clusters, Mixed-light slots.
+    frame: FrameUniforms,
+    /// Its frustum-culled draw list.
+    draws: DrawList,
+    /// The draw list's draw calls, computed at the first recording after
+    /// the list or an object's pipeline changed.
+    runs: Option<Runs>,
+    /// The draw list as object slots (the instance-rate vertex buffer).
+    slots: DrawSlots,
+    /// The viewport origin its view uniform holds (set when it is
+    /// recorded).
+    viewport_origin: [f32; 2],
+}
+
+impl ViewData {
+    fn new(
+        ctx: &GpuContext,
+        layout: &wgpu::BindGroupLayout,
+        capacity: u32,
+        camera: Option<Entity>,
+    ) -> Self {
+        Self {
+            camera,
+            view: None,
+            frame: FrameUniforms::new(ctx, layout, capacity),
+            draws: DrawList::default(),
+            runs: None,
+            slots: DrawSlots::new(&ctx.device),
+            viewport_origin: [0.0; 2],
+        }
+    }
+}
+
 /// The forward renderer (a resource): GPU copies of everything the scene
-/// uses, the pipelines its materials reach, and the draw list.
+/// uses, the pipelines its materials reach, and each view's uniforms and
+/// draw list.
 #[derive(Resource)]
 pub struct Renderer {
     ctx: GpuContext,
     color_format: wgpu::TextureFormat,
     capacity: u32,
-    frame: FrameUniforms,
+    frame_layout: wgpu::BindGroupLayout,
+    /// The main view first, then the extra views in entity order.
+    views: Vec<ViewData>,
     meshes: Meshes,
     textures: Textures,
     objects: Objects,
@@ -55,22 +109,13 @@ pub struct Renderer {
     pipelines: Pipelines,
     pass: ForwardPass,
     target_size_hint: (u32, u32),
-    /// This frame's draw list.
-    pub draws: DrawList,
     opaque_order: OpaqueOrder,
     /// What object data is relative to (the camera's position when it was
     /// last rebased); none before the first view.
     origin: Option<DVec3>,
     /// Instanced draws for runs of alike objects.
     batching: bool,
-    /// The draw list in drawing order and its draw calls (runs of it),
-    /// computed at the first recording after the list or an object's
-    /// pipeline changed.
-    runs: Option<(Vec<Entity>, Vec<std::ops::Range<usize>>)>,
-    /// The [`GatheredLights::version`] the Mixed lights' slot table was
-    /// made for.
-    mixed_slots_version: Option<u64>,
-    /// The draw list must be rebuilt at the next preparation.
+    /// The draw lists must be rebuilt at the next preparation.
     draws_dirty: bool,
     uploader: Uploader,
     error: Option<GpuError>,
@@ -102,7 +147,8 @@ impl Renderer {
             Self {
                 color_format,
                 capacity,
-                frame: FrameUniforms::new(c, &layouts.frame, capacity),
+                views: vec![ViewData::new(c, &layouts.frame, capacity, None)],
+                frame_layout: layouts.frame.clone(),
                 meshes: Meshes::default(),
                 textures: Textures::new(&c.device),
                 objects: Objects::new(&ctx.device, layouts.object),
@@ -114,12 +160,9 @@ impl Renderer {
                 ),
                 pass: ForwardPass::new(),
                 target_size_hint: (0, 0),
-                draws: DrawList::default(),
                 opaque_order: OpaqueOrder::default(),
                 origin: None,
                 batching: true,
-                runs: None,
-                mixed_slots_version: None,
                 draws_dirty: false,
                 uploader: Uploader::default(),
                 error: None,
@@ -159,13 +202,33 @@ impl Renderer {
         self.pipelines.set_inlining_guard(on);
     }
 
-    /// The draw calls the current draw list records: one per run of alike
-    /// objects with batching on, one per object without.
+    /// The draw calls the main view's draw list records: one per run of
+    /// alike objects with batching on, one per object without.
     pub fn draw_calls(&self) -> usize {
-        match &self.runs {
+        let v = &self.views[0];
+        match &v.runs {
             Some((_, runs)) => runs.len(),
-            None => crate::pass::draw_runs(&self.draws, &self.objects, self.batching).len(),
+            None => crate::pass::draw_runs(&v.draws, &self.objects, self.batching).len(),
         }
+    }
+
+    /// The main view's draw list (this frame's, once prepared).
+    pub fn draws(&self) -> &DrawList {
+        &self.views[0].draws
+    }
+
+    /// The draw list of the extra view of `camera` (`None` when it has no
+    /// active [`phong_core::components::ExtraView`]).
+    pub fn view_draws(&self, camera: Entity) -> Option<&DrawList> {
+        self.views
+            .iter()
+            .find(|v| v.camera == Some(camera))
+            .map(|v| &v.draws)
+    }
+
+    /// Views prepared this frame: the main view and the extra views.
+    pub fn view_count(&self) -> usize {
+        self.views.len()
     }
 
     /// Whether objects that share pipeline, mesh, maps and material (runs
@@ -174,7 +237,9 @@ impl Renderer {
     pub fn set_batching(&mut self, on: bool) {
         if on != self.batching {
             self.batching = on;
-            self.runs = None;
+            for v in &mut self.views {
+                v.runs = None;
+            }
         }
     }
 
@@ -193,7 +258,9 @@ impl Renderer {
     /// every light, skipping by range in the loop). For tests and
     /// measurements; a host needs no call.
     pub fn set_light_culling(&mut self, culling: LightCulling) {
-        self.frame.culling = culling;
+        for v in &mut self.views {
+            v.frame.culling = culling;
+        }
     }
 
     /// Hot reload: rebuilds every shader permutation in use from `sources`
@@ -213,12 +280,14 @@ impl Renderer {
     /// charts, light ranges). Takes effect at the next frame; a view's
     /// pipelines are built the first time it is used.
     pub fn set_debug_view(&mut self, view: DebugView) {
-        self.frame.debug = view;
+        for v in &mut self.views {
+            v.frame.debug = view;
+        }
     }
 
     /// The debug view in use.
     pub fn debug_view(&self) -> DebugView {
-        self.frame.debug
+        self.views[0].frame.debug
     }
 
     /// How lightmapped fragments find their Mixed lights: the four at most
@@ -226,13 +295,16 @@ impl Renderer {
     /// over them ([`MixedLights::Loop`]). Both evaluate the same lights;
     /// for measuring them. A host needs no call.
     pub fn set_mixed_lights(&mut self, mode: MixedLights) {
-        self.frame.mixed_lights = mode;
+        for v in &mut self.views {
+            v.frame.mixed_lights = mode;
+        }
     }
 
-    /// What this frame's light clusters hold (`None` when no light is
-    /// culled per cluster: no ranged live or Mixed light, or culling off).
+    /// What the main view's light clusters hold this frame (`None` when no
+    /// light is culled per cluster: no ranged live or Mixed light, or
+    /// culling off).
     pub fn light_cluster_stats(&self) -> Option<ClusterStats> {
-        self.frame.cluster_stats
+        self.views[0].frame.cluster_stats
     }
 
     /// Upload totals (every GPU write of the engine goes through them).
@@ -273,11 +345,11 @@ impl Renderer {
         self.pipelines.shader_keys()
     }
 
-    /// Records the prepared frame into the host's `encoder`, drawing into
-    /// `target` (a view of a texture of `size` pixels and format `format`,
-    /// owned by the host). The host finishes and submits the encoder, and
-    /// may record its own passes before or after this one (a HUD, a post
-    /// effect).
+    /// Records the prepared main view into the host's `encoder`, drawing
+    /// into the whole of `target` (a view of a texture of `size` pixels and
+    /// format `format`, owned by the host). The host finishes and submits
+    /// the encoder, and may record its own passes before or after this one
+    /// (a HUD, a post effect).
     ///
     /// Errors from preparation, and wgpu validation errors while the engine
     /// creates attachments or pipelines, come back typed. Errors wgpu finds
@@ -293,38 +365,109 @@ impl Renderer {
         format: wgpu::TextureFormat,
         size: (u32, u32),
     ) -> Result<(), GpuError> {
-        let composites = self.ready(format, size)?;
-        self.encode(encoder, target, format, &composites);
+        let composites = self.ready(0, format, size, None)?;
+        self.encode(0, encoder, target, format, size, None, &composites);
         Ok(())
     }
 
-    /// Records the forward pass ([`Self::ready`] ran for this target).
+    /// Records the prepared view of `camera` (the main view's camera or an
+    /// [`phong_core::components::ExtraView`]'s) into the host's `encoder`:
+    /// into the whole of `target` (a texture of `target_size` pixels), or
+    /// only into `viewport` of it, which is cleared to the background first
+    /// while the rest of the target keeps what was drawn there (a rear-view
+    /// mirror over the main view, one half of a split screen). The view's
+    /// size (the viewport's, or else the target's) must be the one it was
+    /// prepared for: [`RenderSettings`]' for the main view, the
+    /// `ExtraView`'s for an extra view. Record each view at most once per
+    /// frame, every view of a frame into one encoder or several submitted
+    /// in order. With MSAA, views drawn into viewports of one target must
+    /// be recorded one after the other. Errors as [`Self::record`]'s.
+    #[allow(clippy::too_many_arguments)]
+    pub fn record_view(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        camera: Entity,
+        target: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+        target_size: (u32, u32),
+        viewport: Option<Viewport>,
+    ) -> Result<(), GpuError> {
+        let index = self
+            .views
+            .iter()
+            .position(|v| v.view.is_some_and(|view| view.camera == camera))
+            .ok_or(GpuError::UnknownView(camera))?;
+        if let Some(v) = viewport
+            && (v.width == 0
+                || v.height == 0
+                || v.x as u64 + v.width as u64 > target_size.0 as u64
+                || v.y as u64 + v.height as u64 > target_size.1 as u64)
+        {
+            return Err(GpuError::Viewport {
+                viewport: [v.x, v.y, v.width, v.height],
+                target: target_size,
+            });
+        }
+        let composites = self.ready(index, format, target_size, viewport)?;
+        // The fragment stage finds its light cluster from view pixels.
+        let origin = viewport.map_or([0.0; 2], |v| [v.x as f32, v.y as f32]);
+        let data = &mut self.views[index];
+        if data.viewport_origin != origin {
+            data.viewport_origin = origin;
+            if let Some(mut uniform) = data.frame.view_uniform() {
+                uniform.viewport_origin = origin;
+                data.frame
+                    .write_view(&self.ctx, &mut self.uploader, uniform);
+            }
+        }
+        self.encode(
+            index,
+            encoder,
+            target,
+            format,
+            target_size,
+            viewport,
+            &composites,
+        );
+        Ok(())
+    }
+
+    /// Records view `index`'s forward pass ([`Self::ready`] ran for this
+    /// target).
+    #[allow(clippy::too_many_arguments)]
     fn encode(
         &self,
+        index: usize,
         encoder: &mut wgpu::CommandEncoder,
         target: &wgpu::TextureView,
         format: wgpu::TextureFormat,
+        size: (u32, u32),
+        viewport: Option<Viewport>,
         composites: &[CompositePass],
     ) {
         self.lightmaps.record_composites(encoder, composites);
+        let v = &self.views[index];
         self.pass.record(
             encoder,
             target,
             format,
+            size,
+            viewport,
             PassInputs {
-                frame: &self.frame,
+                frame: &v.frame,
                 objects: &self.objects,
                 meshes: &self.meshes,
                 pipelines: &self.pipelines,
                 lightmaps: &self.lightmaps,
-                runs: self.runs.as_ref().map_or((&[], &[]), |(o, r)| (o, r)),
+                runs: v.runs.as_ref().map_or((&[], &[]), |(o, r)| (o, r)),
+                slots: &v.slots,
             },
         );
     }
 
-    /// Renders the prepared frame into `target` with an encoder of its own
-    /// and submits it: [`Self::record`] for hosts that have nothing else to
-    /// put in the frame. wgpu's errors from recording and submission come
+    /// Renders the prepared main view into `target` with an encoder of its
+    /// own and submits it: [`Self::record`] for hosts that have nothing else
+    /// to put in the frame. wgpu's errors from recording and submission come
     /// back typed too.
     pub fn render(
         &mut self,
@@ -332,7 +475,7 @@ impl Renderer {
         format: wgpu::TextureFormat,
         size: (u32, u32),
     ) -> Result<(), GpuError> {
-        let composites = self.ready(format, size)?;
+        let composites = self.ready(0, format, size, None)?;
         let ctx = &self.ctx;
         ctx.scoped("forward pass", || {
             let mut encoder = ctx
@@ -340,43 +483,52 @@ impl Renderer {
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                     label: Some("forward"),
                 });
-            self.encode(&mut encoder, target, format, &composites);
+            self.encode(0, &mut encoder, target, format, size, None, &composites);
             ctx.queue.submit([encoder.finish()]);
         })
     }
 
-    /// Reports a pending preparation error, checks the target's size,
-    /// makes the attachments and the pipelines of this target's format, and
-    /// hands out the lightmap composite passes due.
+    /// Reports a pending preparation error, checks the view's size, makes
+    /// the attachments and the pipelines of this target's format, and hands
+    /// out the lightmap composite passes due (to the first view recorded
+    /// after them).
     fn ready(
         &mut self,
+        index: usize,
         format: wgpu::TextureFormat,
         size: (u32, u32),
+        viewport: Option<Viewport>,
     ) -> Result<Vec<CompositePass>, GpuError> {
         if let Some(e) = self.error.take() {
             return Err(e);
         }
-        let want = self.target_size_hint;
-        if want != (0, 0) && want != size {
-            return Err(GpuError::TargetSize { got: size, want });
+        let got = viewport.map_or(size, |v| (v.width, v.height));
+        let want = match self.views[index].camera {
+            None => self.target_size_hint,
+            Some(_) => self.views[index].view.map_or((0, 0), |v| v.size),
+        };
+        if want != (0, 0) && want != got {
+            return Err(GpuError::TargetSize { got, want });
         }
-        self.pass.ensure_targets(&self.ctx, size, format)?;
+        self.pass
+            .ensure_targets(&self.ctx, size, format, viewport.is_some())?;
         // Preparation built every pipeline for the renderer's own format and
         // sample count; a host rendering to another format, or a sample-count
         // change, gets the missing pipelines built here, once.
-        if self.runs.is_none() {
-            let order: Vec<Entity> = self.draws.iter().collect();
-            let runs = crate::pass::draw_runs(&self.draws, &self.objects, self.batching);
-            self.runs = Some((order, runs));
+        let v = &mut self.views[index];
+        if v.runs.is_none() {
+            let order: Vec<Entity> = v.draws.iter().collect();
+            let runs = crate::pass::draw_runs(&v.draws, &self.objects, self.batching);
+            v.runs = Some((order, runs));
         }
-        let (order, runs) = self.runs.as_ref().expect("computed above");
+        let (order, runs) = v.runs.as_ref().expect("computed above");
         // One pipeline per draw call (a run shares its pipeline).
         for run in runs {
             let o = &self.objects.map[&order[run.start]];
             let key = PipelineKey {
                 shader: ShaderKey {
-                    lights: self.frame.features,
-                    debug: self.frame.debug,
+                    lights: v.frame.features,
+                    debug: v.frame.debug,
                     ..o.key
                 },
                 mirrored: o.mirrored,
@@ -390,24 +542,33 @@ impl Renderer {
         Ok(self.lightmaps.take_pending())
     }
 
-    /// Builds every method's pipeline of a prepared object, so switching
-    /// methods at run time never stalls on pipeline creation.
+    /// Builds every method's pipeline of a prepared object for every
+    /// view's light features, so switching methods at run time never stalls
+    /// on pipeline creation.
     fn ensure_pipelines(&mut self, key: ShaderKey, mirrored: bool) -> Result<(), GpuError> {
-        for method in ShadingMethod::ALL {
-            self.pipelines.ensure(
-                &self.ctx,
-                PipelineKey {
-                    shader: ShaderKey {
-                        method,
-                        lights: self.frame.features,
-                        debug: self.frame.debug,
-                        ..key
+        let mut seen = Vec::with_capacity(self.views.len());
+        for v in 0..self.views.len() {
+            let (lights, debug) = (self.views[v].frame.features, self.views[v].frame.debug);
+            if seen.contains(&(lights, debug)) {
+                continue;
+            }
+            seen.push((lights, debug));
+            for method in ShadingMethod::ALL {
+                self.pipelines.ensure(
+                    &self.ctx,
+                    PipelineKey {
+                        shader: ShaderKey {
+                            method,
+                            lights,
+                            debug,
+                            ..key
+                        },
+                        mirrored,
+                        samples: self.pass.samples,
+                        format: self.color_format,
                     },
-                    mirrored,
-                    samples: self.pass.samples,
-                    format: self.color_format,
-                },
-            )?;
+                )?;
+            }
         }
         Ok(())
     }
@@ -424,19 +585,22 @@ pub type ObjectQuery = (
     Has<StaticGeometry>,
 );
 
-/// The change-detected preparation system: uploads the view uniform, the
-/// light block, and each object whose mesh, material or transform changed
-/// (all objects once when the camera has gone far enough to move the
-/// origin they are relative to), builds pipelines for new permutations,
-/// drops despawned objects, and builds the frustum-culled draw list (when
-/// the view or an object changed).
+/// The change-detected preparation system: uploads each view's uniform and
+/// light block (the main view's and every extra view's), and each object
+/// whose mesh, material or transform changed (all objects once when the
+/// camera has gone far enough to move the origin they are relative to),
+/// builds pipelines for new permutations, drops despawned objects, and
+/// builds each view's frustum-culled draw list (when that view or an object
+/// changed).
 #[allow(clippy::too_many_arguments)]
 pub fn prepare_gpu(
     mut renderer: ResMut<Renderer>,
     view: Res<ActiveView>,
+    extras: Option<Res<ExtraViews>>,
     scene: Option<Res<SceneSettings>>,
     render_settings: Option<Res<RenderSettings>>,
     gathered: Res<GatheredLights>,
+    extra_lights: Option<Res<ExtraViewLights>>,
     objects: Query<ObjectQuery>,
     lightmaps: Option<Res<Lightmaps>>,
     mut removed_mesh: RemovedComponents<Mesh>,
@@ -446,6 +610,7 @@ pub fn prepare_gpu(
     mut removed_shading: RemovedComponents<Shading>,
 ) {
     let r = &mut *renderer;
+    r.pass.end_frame();
     // Lightmap atlases: uploaded once per applied bake.
     let bake = lightmaps.as_ref().map(|l| &l.output);
     let same_bake = r.lightmaps.sync(&r.ctx, &mut r.uploader, bake);
@@ -466,11 +631,38 @@ pub fn prepare_gpu(
         b: scene.background.z.clamp(0.0, 1.0) as f64,
         a: 1.0,
     };
-    // Objects are drawn relative to an origin near the camera, moved only
-    // when the camera has gone [`REBASE_DISTANCE`] from it: a camera move
-    // rewrites the view uniform, not every object.
+    // This frame's views: the main one first, then the extra views (their
+    // data kept by camera; a view gone drops its data).
+    let extra_views: &[View] = extras.as_ref().map_or(&[], |e| &e.0);
+    if r.views.len() != 1 + extra_views.len()
+        || r.views[1..]
+            .iter()
+            .zip(extra_views)
+            .any(|(d, v)| d.camera != Some(v.camera))
+    {
+        let mut old: Vec<ViewData> = r.views.drain(1..).collect();
+        for v in extra_views {
+            let data = match old.iter().position(|d| d.camera == Some(v.camera)) {
+                Some(k) => old.swap_remove(k),
+                None => {
+                    let mut d = ViewData::new(&r.ctx, &r.frame_layout, r.capacity, Some(v.camera));
+                    let main = &r.views[0].frame;
+                    (d.frame.culling, d.frame.mixed_lights, d.frame.debug) =
+                        (main.culling, main.mixed_lights, main.debug);
+                    d
+                }
+            };
+            r.views.push(data);
+        }
+    }
+    let current: Vec<Option<View>> = std::iter::once(view.0)
+        .chain(extra_views.iter().copied().map(Some))
+        .collect();
+    // Objects are drawn relative to an origin near the (main, else first)
+    // camera, moved only when that camera has gone [`REBASE_DISTANCE`] from
+    // it: a camera move rewrites the view uniforms, not every object.
     let mut rebased = false;
-    if let Some(v) = view.0.as_ref() {
+    if let Some(v) = current.iter().flatten().next() {
         let far = r
             .origin
             .is_none_or(|o| o.distance(v.camera_position) > REBASE_DISTANCE);
@@ -480,69 +672,68 @@ pub fn prepare_gpu(
         }
     }
     let origin = r.origin.unwrap_or(DVec3::ZERO);
-    if let Some(v) = view.0.as_ref() {
-        let uniform = ViewUniform {
-            clip_from_relative: v.clip_from_relative.as_mat4().to_cols_array_2d(),
-            forward: v.forward.as_vec3().to_array(),
-            orthographic: v.projection.is_orthographic() as u32,
-            exposure: scene.exposure,
-            tone_mapping: match scene.tone_mapping {
-                ToneMapping::None => TONE_MAP_NONE,
-                ToneMapping::Reinhard => TONE_MAP_REINHARD,
-            },
-            _pad: [0.0; 2],
-            origin_to_camera: (v.camera_position - origin).as_vec3().to_array(),
-            _pad2: 0.0,
+    let no_lights = GatheredLights::default();
+    for (index, v) in current.iter().enumerate() {
+        let lights = match index {
+            0 => &*gathered,
+            _ => extra_lights
+                .as_ref()
+                .and_then(|l| l.get(v.expect("extra views have one").camera))
+                .unwrap_or(&no_lights),
         };
-        r.frame.write_view(&r.ctx, &mut r.uploader, uniform);
-    }
-    r.frame
-        .write_lights(&r.ctx, &mut r.uploader, &gathered, view.0.as_ref());
-    // Where each of the bake's Mixed lights sits in the light block (the
-    // texels name them by their number in the bake): when the block or the
-    // bake changed.
-    if let Some(lm) = lightmaps.as_ref()
-        && (!same_bake || r.mixed_slots_version != Some(gathered.version))
-    {
-        let h = &gathered.header;
-        let start = h.dynamic_count as usize;
-        let end = (h.dynamic_count + h.mixed_count) as usize;
-        let slot_of: HashMap<Entity, u32> = gathered
-            .entities
-            .get(start..end)
-            .unwrap_or(&[])
-            .iter()
-            .enumerate()
-            .map(|(k, &e)| (e, (start + k) as u32))
-            .collect();
-        let slots: Vec<u32> = lm
-            .mixed_lights
-            .iter()
-            .map(|e| e.and_then(|e| slot_of.get(&e).copied()).unwrap_or(NO_SLOT))
-            .collect();
-        r.lightmaps.set_mixed_slots(&r.ctx, &mut r.uploader, &slots);
-        r.mixed_slots_version = Some(gathered.version);
+        let data = &mut r.views[index];
+        if let Some(v) = v.as_ref() {
+            let uniform = ViewUniform {
+                clip_from_relative: v.clip_from_relative.as_mat4().to_cols_array_2d(),
+                forward: v.forward.as_vec3().to_array(),
+                orthographic: v.projection.is_orthographic() as u32,
+                exposure: scene.exposure,
+                tone_mapping: match scene.tone_mapping {
+                    ToneMapping::None => TONE_MAP_NONE,
+                    ToneMapping::Reinhard => TONE_MAP_REINHARD,
+                },
+                viewport_origin: data.viewport_origin,
+                origin_to_camera: (v.camera_position - origin).as_vec3().to_array(),
+                _pad2: 0.0,
+            };
+            data.frame.write_view(&r.ctx, &mut r.uploader, uniform);
+        }
+        data.frame
+            .write_lights(&r.ctx, &mut r.uploader, lights, v.as_ref());
+        // Where each of the bake's Mixed lights sits in this view's light
+        // block (the texels name them by their number in the bake): when
+        // the block or the bake changed.
+        if let Some(lm) = lightmaps.as_ref() {
+            let made_for = (lights.version, Arc::as_ptr(&lm.output) as usize);
+            if !same_bake || data.frame.slots_for != Some(made_for) {
+                data.frame
+                    .set_mixed_slots(&r.ctx, &mut r.uploader, &mixed_slots(lights, lm));
+                data.frame.slots_for = Some(made_for);
+            }
+        }
     }
     // The composites follow the layer weights (redrawn at the next
     // recording only when a weight or the bake changed).
     r.lightmaps
         .set_weights(&r.ctx, &mut r.uploader, &gathered.header.layer_weights);
-    // Whether the set of objects, their bounds or the view changed: only
-    // then are the draw list and the GPU caches revisited.
-    let mut changed = view.is_changed() || std::mem::take(&mut r.draws_dirty);
+    // Whether the set of objects or their bounds changed: only then are the
+    // draw lists and the GPU caches revisited.
+    let mut changed = std::mem::take(&mut r.draws_dirty);
     for e in removed_mesh.read().chain(removed_material.read()) {
         changed |= r.objects.remove(e);
     }
-    let Some(v) = view.0.as_ref() else {
-        if changed {
-            r.draws = DrawList::build(&r.objects, None, origin, r.opaque_order);
-            r.runs = None;
-            let order: Vec<Entity> = r.draws.iter().collect();
-            r.objects
-                .write_draws(&r.ctx, &mut r.uploader, order.into_iter());
+    if current.iter().all(Option::is_none) {
+        if changed || view.is_changed() {
+            let data = &mut r.views[0];
+            data.draws = DrawList::build(&r.objects, None, origin, r.opaque_order);
+            data.runs = None;
+            data.view = None;
+            let order: Vec<Entity> = data.draws.iter().collect();
+            data.slots
+                .write(&r.ctx, &mut r.uploader, &r.objects, order.into_iter());
         }
         return;
-    };
+    }
     // An idle frame costs each object a few change-tick comparisons: no
     // lookup, no upload. (A removed `Shading` re-evaluates every method.)
     let settings_changed = settings_changed || removed_shading.read().count() > 0;
@@ -554,7 +745,9 @@ pub fn prepare_gpu(
                 && o.key.method != method
             {
                 o.key.method = method;
-                r.runs = None;
+                for v in &mut r.views {
+                    v.runs = None;
+                }
             }
         }
         // A view change alone re-prepares nothing (objects are
@@ -603,15 +796,42 @@ pub fn prepare_gpu(
         }
     }
     r.objects.flush(&r.ctx, &mut r.uploader);
-    if !changed {
-        return;
+    if changed {
+        // Forget GPU copies whose source data is gone.
+        r.meshes.sweep();
+        r.textures.sweep();
     }
-    // Forget GPU copies whose source data is gone.
-    r.meshes.sweep();
-    r.textures.sweep();
-    r.draws = DrawList::build(&r.objects, Some(v), origin, r.opaque_order);
-    r.runs = None;
-    let order: Vec<Entity> = r.draws.iter().collect();
-    r.objects
-        .write_draws(&r.ctx, &mut r.uploader, order.into_iter());
+    // Each view's draw list: when an object or that view changed.
+    for (index, v) in current.iter().enumerate() {
+        let data = &mut r.views[index];
+        if !changed && data.view == *v {
+            continue;
+        }
+        data.view = *v;
+        data.draws = DrawList::build(&r.objects, v.as_ref(), origin, r.opaque_order);
+        data.runs = None;
+        let order: Vec<Entity> = data.draws.iter().collect();
+        data.slots
+            .write(&r.ctx, &mut r.uploader, &r.objects, order.into_iter());
+    }
+}
+
+/// The light-block slot of each of the bake's Mixed lights in `lights`
+/// ([`NO_SLOT`] for one not in the block).
+fn mixed_slots(lights: &GatheredLights, lm: &Lightmaps) -> Vec<u32> {
+    let h = &lights.header;
+    let start = h.dynamic_count as usize;
+    let end = (h.dynamic_count + h.mixed_count) as usize;
+    let slot_of: HashMap<Entity, u32> = lights
+        .entities
+        .get(start..end)
+        .unwrap_or(&[])
+        .iter()
+        .enumerate()
+        .map(|(k, &e)| (e, (start + k) as u32))
+        .collect();
+    lm.mixed_lights
+        .iter()
+        .map(|e| e.and_then(|e| slot_of.get(&e).copied()).unwrap_or(NO_SLOT))
+        .collect()
 }

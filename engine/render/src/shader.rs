@@ -757,7 +757,7 @@ mod tests {
                 orthographic,
                 exposure,
                 tone_mapping,
-                _pad,
+                viewport_origin,
                 origin_to_camera,
                 _pad2
             )

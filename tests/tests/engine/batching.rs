@@ -151,6 +151,6 @@ fn ten_thousand_objects_match_the_reference_in_four_draws() {
     build::cube_grid(&mut s.world, &mesh, 0..10_000, 4);
     s.compare("batching_10000").assert_core_tolerances();
     let r = s.world.resource::<Renderer>();
-    assert_eq!(r.draws.opaque.len() + r.draws.culled, 10_000);
+    assert_eq!(r.draws().opaque.len() + r.draws().culled, 10_000);
     assert_eq!(r.draw_calls(), 4);
 }

@@ -91,14 +91,23 @@ fn despawning_a_light_rewrites_the_block_once_then_nothing() {
 fn despawning_an_object_writes_nothing_and_stops_drawing_it() {
     let (mut s, _, _) = scene();
     s.gpu_srgb8();
-    let drawn = s.world.resource::<Renderer>().draws.opaque.len();
-    let victim = *s.world.resource::<Renderer>().draws.opaque.last().unwrap();
+    let drawn = s.world.resource::<Renderer>().draws().opaque.len();
+    let victim = *s
+        .world
+        .resource::<Renderer>()
+        .draws()
+        .opaque
+        .last()
+        .unwrap();
     let before = stats(&s);
     s.world.despawn(victim);
     s.update();
     s.update();
     assert_eq!(delta(before, stats(&s)), (0, 0));
-    assert_eq!(s.world.resource::<Renderer>().draws.opaque.len(), drawn - 1);
+    assert_eq!(
+        s.world.resource::<Renderer>().draws().opaque.len(),
+        drawn - 1
+    );
 }
 
 #[test]
@@ -157,8 +166,8 @@ fn objects_outside_the_frustum_are_not_drawn() {
     );
     s.update();
     let r = s.world.resource::<Renderer>();
-    assert_eq!(r.draws.culled, 1);
-    assert_eq!(r.draws.opaque.len(), 2);
+    assert_eq!(r.draws().culled, 1);
+    assert_eq!(r.draws().opaque.len(), 2);
 }
 
 #[test]
@@ -202,7 +211,7 @@ fn an_invalid_mesh_is_not_drawn_and_breaks_nothing() {
         Transform::default(),
     ));
     let img = s.gpu_srgb8();
-    assert_eq!(s.world.resource::<Renderer>().draws.opaque.len(), 2);
+    assert_eq!(s.world.resource::<Renderer>().draws().opaque.len(), 2);
     assert!(img.chunks(4).any(|p| p[0] > 0));
 }
 
@@ -267,7 +276,7 @@ fn objects_share_one_bind_group_per_texture_set() {
     let (mut s, _) = grid(200, 10);
     s.gpu_srgb8();
     assert_eq!(s.world.resource::<Renderer>().object_bind_groups(), 1);
-    assert_eq!(s.world.resource::<Renderer>().draws.opaque.len(), 200);
+    assert_eq!(s.world.resource::<Renderer>().draws().opaque.len(), 200);
     // Two more sets: a diffuse map, and the same map with another sampler.
     let texture = build::smooth_texture(16, 1);
     let mut ids = Vec::new();
@@ -306,5 +315,5 @@ fn the_object_buffer_grows_and_every_object_still_renders_right() {
         build::sphere(&mut s.world, at, 0.2, m);
     }
     s.compare("object_buffer_growth").assert_core_tolerances();
-    assert_eq!(s.world.resource::<Renderer>().draws.opaque.len(), 200);
+    assert_eq!(s.world.resource::<Renderer>().draws().opaque.len(), 200);
 }

@@ -22,3 +22,4 @@ mod stability;
 mod terms;
 mod transparency_depth;
 mod validation;
+mod views;

@@ -187,7 +187,7 @@ fn opaque_draws_are_grouped_by_pipeline_and_sorted_front_to_back() {
     let order = s
         .world
         .resource::<phong_engine::gpu::Renderer>()
-        .draws
+        .draws()
         .opaque
         .clone();
     assert_eq!(order.len(), 8);
