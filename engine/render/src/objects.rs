@@ -103,6 +103,10 @@ pub(crate) struct Objects {
     /// The buffer was replaced (grown): everything is written again.
     rewrite: bool,
     groups: HashMap<TextureSet, SharedGroup>,
+    /// Objects came or went since [`Objects::take_changes`].
+    came_or_went: bool,
+    /// Objects whose bounds changed since then.
+    moved: Vec<Entity>,
 }
 
 /// One view's draw list as object slots in drawing order (instance index
@@ -209,6 +213,8 @@ impl Objects {
             dirty: BTreeSet::new(),
             rewrite: false,
             groups: HashMap::new(),
+            came_or_went: false,
+            moved: Vec::new(),
         }
     }
 
@@ -245,10 +251,20 @@ impl Objects {
 
     /// Forgets `entity`'s object: its slot is free for the next object,
     /// its texture set's group dropped with its last user. Writes nothing.
+    /// Whether objects came or went, and which moved (their bounds
+    /// changed), since the last call.
+    pub(crate) fn take_changes(&mut self) -> (bool, Vec<Entity>) {
+        (
+            std::mem::take(&mut self.came_or_went),
+            std::mem::take(&mut self.moved),
+        )
+    }
+
     pub(crate) fn remove(&mut self, entity: Entity) -> bool {
         let Some(o) = self.map.remove(&entity) else {
             return false;
         };
+        self.came_or_went = true;
         self.free.push(o.slot);
         self.owners[o.slot as usize] = None;
         self.dirty.remove(&o.slot);
@@ -445,6 +461,7 @@ impl Objects {
         ];
         let mut key = shader_key(material, drawn, method);
         let mirrored = global.0.matrix3.determinant() < 0.0;
+        let old_sphere = self.map.get(&entity).map(|o| o.sphere);
         // The normal matrix needs an inverse: only when the transform moved.
         let normal_from_local = match self.map.get(&entity) {
             Some(o) if !transform_changed => o.written.normal_from_local,
@@ -489,6 +506,12 @@ impl Objects {
             .length()
             .max(m.y_axis.length())
             .max(m.z_axis.length());
+        let sphere = (center, r as f64 * scale);
+        match old_sphere {
+            None => self.came_or_went = true,
+            Some(old) if old != sphere => self.moved.push(entity),
+            Some(_) => {}
+        }
         self.map.insert(
             entity,
             GpuObject {
@@ -500,7 +523,7 @@ impl Objects {
                 atlas: lightmap.map(|l| l.atlas),
                 mirrored,
                 textures,
-                sphere: (center, r as f64 * scale),
+                sphere,
             },
         );
         Some((key, mirrored))

@@ -20,6 +20,7 @@ use crate::meshes::Meshes;
 use crate::objects::{DrawSlots, Objects};
 use crate::pipelines::{DEPTH_FORMAT, PipelineKey, Pipelines};
 use crate::shader::ShaderKey;
+use crate::spatial::{Bvh, CullStats};
 
 /// The order of the opaque draws.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -46,6 +47,9 @@ pub struct DrawList {
     pub blend: Vec<Entity>,
     /// Objects outside the view frustum this frame.
     pub culled: usize,
+    /// What culling tested to find them (the bounding volume hierarchy's
+    /// nodes and the objects of the leaves the frustum's boundary crosses).
+    pub tested: CullStats,
 }
 
 impl DrawList {
@@ -55,10 +59,12 @@ impl DrawList {
     }
 
     /// The draw list of the prepared objects (their bounds relative to
-    /// `origin`) seen from `view` (every object, unsorted by depth, without
-    /// a view).
+    /// `origin`, in `bvh`) seen from `view` (every object, unsorted by
+    /// depth, without a view). Costs what the view sees: the hierarchy
+    /// hands over the objects in the frustum.
     pub(crate) fn build(
         objects: &Objects,
+        bvh: &Bvh,
         view: Option<&View>,
         origin: glam::DVec3,
         order: OpaqueOrder,
@@ -67,14 +73,20 @@ impl DrawList {
         let mut blend = Vec::new();
         let mut opaque = Vec::new();
         let to_relative = view.map_or(glam::DVec3::ZERO, |v| v.camera_position - origin);
-        for (&e, o) in &objects.map {
+        let visible: Vec<Entity> = match view {
+            Some(v) => {
+                let mut visible = Vec::new();
+                draws.tested = bvh.visible(&v.planes, to_relative, &mut visible);
+                visible
+            }
+            None => objects.map.keys().copied().collect(),
+        };
+        draws.culled = objects.map.len() - visible.len();
+        for e in visible {
+            let o = &objects.map[&e];
             let center = o.sphere.0 - to_relative;
             let mut depth = 0.0;
             if let Some(v) = view {
-                if !v.sphere_visible(center, o.sphere.1) {
-                    draws.culled += 1;
-                    continue;
-                }
                 depth = -(v.view_from_relative.transform_point3(center)).z;
             }
             if o.key.alpha_blend {

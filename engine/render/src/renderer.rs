@@ -105,6 +105,8 @@ pub struct Renderer {
     meshes: Meshes,
     textures: Textures,
     objects: Objects,
+    /// The objects' bounds, for culling each view.
+    bvh: crate::spatial::Bvh,
     lightmaps: GpuLightmaps,
     pipelines: Pipelines,
     pass: ForwardPass,
@@ -152,6 +154,7 @@ impl Renderer {
                 meshes: Meshes::default(),
                 textures: Textures::new(&c.device),
                 objects: Objects::new(&ctx.device, layouts.object),
+                bvh: Default::default(),
                 lightmaps: GpuLightmaps::new(c, layouts.lightmap),
                 pipelines: Pipelines::new(
                     layouts.pipeline,
@@ -725,7 +728,7 @@ pub fn prepare_gpu(
     if current.iter().all(Option::is_none) {
         if changed || view.is_changed() {
             let data = &mut r.views[0];
-            data.draws = DrawList::build(&r.objects, None, origin, r.opaque_order);
+            data.draws = DrawList::build(&r.objects, &r.bvh, None, origin, r.opaque_order);
             data.runs = None;
             data.view = None;
             let order: Vec<Entity> = data.draws.iter().collect();
@@ -801,6 +804,20 @@ pub fn prepare_gpu(
         r.meshes.sweep();
         r.textures.sweep();
     }
+    // The bounds hierarchy: refitted where objects moved, built again when
+    // objects came or went.
+    let (came_or_went, moved) = r.objects.take_changes();
+    if came_or_went {
+        r.bvh.invalidate();
+    }
+    if came_or_went || !moved.is_empty() {
+        let map = &r.objects.map;
+        r.bvh.update(
+            || map.iter().map(|(&e, o)| (e, o.sphere.0, o.sphere.1)),
+            |e| map.get(&e).map(|o| o.sphere),
+            &moved,
+        );
+    }
     // Each view's draw list: when an object or that view changed.
     for (index, v) in current.iter().enumerate() {
         let data = &mut r.views[index];
@@ -808,7 +825,7 @@ pub fn prepare_gpu(
             continue;
         }
         data.view = *v;
-        data.draws = DrawList::build(&r.objects, v.as_ref(), origin, r.opaque_order);
+        data.draws = DrawList::build(&r.objects, &r.bvh, v.as_ref(), origin, r.opaque_order);
         data.runs = None;
         let order: Vec<Entity> = data.draws.iter().collect();
         data.slots

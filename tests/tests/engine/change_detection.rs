@@ -317,3 +317,36 @@ fn the_object_buffer_grows_and_every_object_still_renders_right() {
     s.compare("object_buffer_growth").assert_core_tolerances();
     assert_eq!(s.world.resource::<Renderer>().draws().opaque.len(), 200);
 }
+
+#[test]
+fn a_camera_move_over_10000_objects_tests_what_it_sees_not_every_object() {
+    let mut s = Scene::new(128, 96);
+    let cube = Mesh::new(phong_engine::mesh::cube(0.3));
+    build::cube_grid(&mut s.world, &cube, 0..10_000, 10);
+    // Over one part of the 40 x 40 m field, looking down at it.
+    let camera = build::perspective(
+        &mut s.world,
+        DVec3::new(-15.0, 4.0, 5.0),
+        DVec3::new(-15.0, 0.0, 3.0),
+        50.0,
+    );
+    build::point_light(&mut s.world, DVec3::new(-15.0, 5.0, 5.0), Light::point());
+    s.update();
+    for step in 1..=3 {
+        s.world.get_mut::<Transform>(camera).unwrap().translation.x += 0.5 * step as f64;
+        s.update();
+        let draws = s.world.resource::<Renderer>().draws();
+        let drawn = draws.opaque.len();
+        assert_eq!(drawn + draws.culled, 10_000);
+        assert!((100..3000).contains(&drawn), "{drawn} drawn");
+        // Only the objects of leaves the frustum's boundary crosses are
+        // tested one by one, and the nodes above them: the work follows
+        // what is drawn (about 230 here), not the 10,000 objects.
+        let t = draws.tested;
+        eprintln!("camera step {step}: {drawn} drawn, tested {t:?}");
+        assert!(
+            t.objects < 2 * drawn && t.nodes < 2 * drawn && t.objects + t.nodes < 1000,
+            "step {step}: {t:?} for {drawn} drawn"
+        );
+    }
+}
