@@ -111,6 +111,17 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
                 .id(),
         );
     }
+    // Resident memory (current, peak) at each stage, MiB: where it grows.
+    let mut stages = serde_json::Map::new();
+    let mut stage = |name: &str| {
+        if let Some(m) = phong_tools::memory::resident() {
+            stages.insert(
+                name.into(),
+                json!([m.current as f64 / 1048576.0, m.peak as f64 / 1048576.0]),
+            );
+        }
+    };
+    stage("spawned");
     let target = OffscreenTarget::new(ctx, SIZE, format);
     // (schedule, record + submit, GPU wait) in ms.
     let frame = |world: &mut World, schedule: &mut Schedule| -> Result<(f64, f64, f64)> {
@@ -130,6 +141,7 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
     for _ in 0..3 {
         frame(&mut world, &mut schedule)?;
     }
+    stage("first_frames");
     let mut kinds = serde_json::Map::new();
     for kind in ["idle", "camera_moves", "every_object_moves"] {
         let (mut sched, mut rec, mut gpu) = (Vec::new(), Vec::new(), Vec::new());
@@ -152,6 +164,7 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
             rec.push(r);
             gpu.push(g);
         }
+        stage(kind);
         let (s, r, g) = (median(sched), median(rec), median(gpu));
         kinds.insert(
             kind.into(),
@@ -179,6 +192,7 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
         "peak_resident_bytes": memory.peak,
         "frames": Value::Object(kinds),
         "unbatched": {"draw_calls": unbatched_calls, "record_submit_ms": median(rec)},
+        "resident_mib_current_peak": Value::Object(stages),
     }))
 }
 
@@ -186,34 +200,89 @@ fn ms(d: std::time::Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
 
-/// The anchor's case-4 medians (ms) of one draw per cube, by cube count.
-fn anchor_case4(path: &std::path::Path) -> Result<Vec<(usize, f64)>> {
-    let text = crate::fill::run_anchor(
+/// One row of the anchor's case 4 with one draw per cube: the cube count,
+/// its CPU cost of recording and submitting (encode = record + finish, then
+/// submit; medians, ms) and its whole frame (median, ms).
+struct AnchorRow {
+    cubes: usize,
+    record_submit_ms: f64,
+    frame_ms: f64,
+}
+
+/// Runs the anchor's case 4 at 1,000 and 10,000 cubes and reads its CSV.
+fn anchor_case4(path: &std::path::Path) -> Result<Vec<AnchorRow>> {
+    let csv = std::env::temp_dir().join(format!("phong-anchor-{}.csv", std::process::id()));
+    let csv_arg = csv.display().to_string();
+    crate::fill::run_anchor(
         path,
-        &["--cases", "4", "--cubes", "1000,10000", "--frames", "30"],
+        &[
+            "--cases",
+            "4",
+            "--cubes",
+            "1000,10000",
+            "--frames",
+            "30",
+            "--csv",
+            &csv_arg,
+        ],
     )?;
+    let text = std::fs::read_to_string(&csv).with_context(|| format!("reading {csv_arg}"))?;
+    let _ = std::fs::remove_file(&csv);
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let column = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or_else(|| anyhow!("{csv_arg}: no column `{name}`"))
+    };
+    let (label, encode, submit, frame) = (
+        column("label")?,
+        column("encode_med_ms")?,
+        column("submit_med_ms")?,
+        column("frame_med_ms")?,
+    );
     let mut out = Vec::new();
-    for line in text.lines().filter(|l| l.starts_with("| 4 |")) {
-        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
-        let label = cells.get(2).copied().unwrap_or_default();
-        if !label.contains("1 draw each") {
+    for line in lines {
+        let cells = csv_cells(line);
+        let Some(text) = cells.get(label).filter(|l| l.contains("1 draw each")) else {
             continue;
-        }
-        let count: usize = label
-            .split_whitespace()
-            .next()
-            .and_then(|c| c.parse().ok())
-            .ok_or_else(|| anyhow!("unreadable row `{line}`"))?;
-        let median: f64 = cells
-            .get(3)
-            .and_then(|c| c.parse().ok())
-            .ok_or_else(|| anyhow!("unreadable row `{line}`"))?;
-        out.push((count, median));
+        };
+        let number = |k: usize| -> Result<f64> {
+            cells
+                .get(k)
+                .and_then(|c| c.parse().ok())
+                .ok_or_else(|| anyhow!("{csv_arg}: unreadable row `{line}`"))
+        };
+        out.push(AnchorRow {
+            cubes: text
+                .split_whitespace()
+                .next()
+                .and_then(|c| c.parse().ok())
+                .ok_or_else(|| anyhow!("{csv_arg}: unreadable label `{text}`"))?,
+            record_submit_ms: number(encode)? + number(submit)?,
+            frame_ms: number(frame)?,
+        });
     }
     if out.is_empty() {
         bail!("{}: no case 4 rows", path.display());
     }
     Ok(out)
+}
+
+/// The cells of one CSV line (quoted cells may hold commas; the anchor
+/// writes no escaped quotes).
+fn csv_cells(line: &str) -> Vec<String> {
+    let mut cells = vec![String::new()];
+    let mut quoted = false;
+    for c in line.chars() {
+        match c {
+            '"' => quoted = !quoted,
+            ',' if !quoted => cells.push(String::new()),
+            c => cells.last_mut().expect("one cell at least").push(c),
+        }
+    }
+    cells
 }
 
 /// Runs the benchmark (or, with `--one`, one count in this process).
@@ -289,17 +358,45 @@ pub fn run(ctx: &GpuContext, args: &ObjectsArgs) -> Result<Value> {
         }
         _ => Value::Null,
     };
+    // The engine with batching off against the anchor's one draw per cube,
+    // per draw call: record + submit (CPU) divided by draw calls, at the
+    // anchor's row of the same count.
     let anchor = match &args.anchor {
         Some(path) => {
             let rows = anchor_case4(path)?;
-            for (count, ms) in &rows {
-                println!("anchor case 4: {count} cubes, one draw each: {ms:.2} ms");
+            let mut out = Vec::new();
+            for row in &rows {
+                let anchor_per_draw = row.record_submit_ms / row.cubes as f64;
+                println!(
+                    "anchor case 4: {} cubes, one draw each: record + submit {:.2} ms ({:.2} us per draw), frame {:.2} ms",
+                    row.cubes,
+                    row.record_submit_ms,
+                    anchor_per_draw * 1e3,
+                    row.frame_ms
+                );
+                let engine = runs.iter().find(|v| {
+                    v["count"] == row.cubes && v["sees"] == "all" && v["failed"].is_null()
+                });
+                let ratio = engine.and_then(|v| {
+                    let calls = v["unbatched"]["draw_calls"].as_f64()?;
+                    let ms = v["unbatched"]["record_submit_ms"].as_f64()?;
+                    let per_draw = ms / calls;
+                    println!(
+                        "  engine unbatched, {} objects: {calls} draws, record + submit {ms:.2} ms ({:.2} us per draw): {:.2}x the anchor per draw (goal <= 2x)",
+                        row.cubes,
+                        per_draw * 1e3,
+                        per_draw / anchor_per_draw
+                    );
+                    Some(per_draw / anchor_per_draw)
+                });
+                out.push(json!({
+                    "cubes": row.cubes,
+                    "record_submit_ms": row.record_submit_ms,
+                    "frame_ms": row.frame_ms,
+                    "engine_unbatched_per_draw_ratio": ratio,
+                }));
             }
-            json!(
-                rows.iter()
-                    .map(|(c, m)| json!({"cubes": c, "one_draw_each_ms": m}))
-                    .collect::<Vec<_>>()
-            )
+            json!(out)
         }
         None => Value::Null,
     };

@@ -1,6 +1,7 @@
 //! The structs the shaders read, laid out byte for byte as their WGSL
 //! counterparts (`engine/render/shaders/forward.wgsl`), with the codes they
-//! carry: the view uniform and the per-object uniform. The light block's
+//! carry: the view uniform, each object's transform and each material's
+//! parameters. The light block's
 //! structs are in [`crate::gather`], which packs them.
 //!
 //! Data comes from the active [`crate::view::View`], each object's
@@ -43,16 +44,25 @@ pub struct ViewUniform {
     pub _pad2: f32,
 }
 
-/// Per-object uniform (WGSL `ObjectUniform`): origin-relative transform
-/// (the renderer's origin, near the camera and moved rarely), normal matrix
-/// and material parameters.
+/// An object's placement (WGSL `ObjectTransform`, one per object in the
+/// object buffer, read per instance by the vertex stage): origin-relative
+/// transform (the renderer's origin, near the camera and moved rarely) and
+/// normal matrix.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct ObjectUniform {
+pub struct ObjectTransform {
     /// Origin-relative `world_from_local`.
     pub world_from_local: [[f32; 4]; 4],
     /// Normal matrix, three columns padded to vec4.
     pub normal_from_local: [[f32; 4]; 3],
+}
+
+/// A material's parameters (WGSL `MaterialUniform`, one per distinct
+/// material in the material buffer, shared by every object with the same
+/// bytes).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct MaterialUniform {
     /// c_a.
     pub ambient: [f32; 3],
     /// n.
@@ -101,7 +111,7 @@ fn uv_rows(map: &Option<TextureRef>) -> ([f32; 4], [f32; 4]) {
     }
 }
 
-impl ObjectUniform {
+impl ObjectTransform {
     /// The packed normal matrix of a world transform
     /// ([`crate::transform::normal_from_local`]), columns padded to vec4.
     pub fn pack_normal_matrix(global: &GlobalTransform) -> [[f32; 4]; 3] {
@@ -110,25 +120,28 @@ impl ObjectUniform {
         [col(n.x_axis), col(n.y_axis), col(n.z_axis)]
     }
 
-    /// Packs an object: `world_from_local` made relative to `origin` in
-    /// f64, then narrowed; `normal_from_local` from [`Self::pack_normal_matrix`]
-    /// (computed only when the transform changes).
-    pub fn new(
-        global: &GlobalTransform,
-        origin: DVec3,
-        m: &PhongMaterial,
-        normal_from_local: [[f32; 4]; 3],
-    ) -> Self {
+    /// Packs a placement: `world_from_local` made relative to `origin` in
+    /// f64, then narrowed; `normal_from_local` from
+    /// [`Self::pack_normal_matrix`] (computed only when the transform
+    /// changes).
+    pub fn new(global: &GlobalTransform, origin: DVec3, normal_from_local: [[f32; 4]; 3]) -> Self {
         let mut rel = global.0;
         rel.translation -= origin;
-        let world_from_local = Mat4::from(rel.as_affine3a()).to_cols_array_2d();
+        Self {
+            world_from_local: Mat4::from(rel.as_affine3a()).to_cols_array_2d(),
+            normal_from_local,
+        }
+    }
+}
+
+impl MaterialUniform {
+    /// Packs a material.
+    pub fn new(m: &PhongMaterial) -> Self {
         let (du, dv) = uv_rows(&m.diffuse_map);
         let (su, sv) = uv_rows(&m.specular_map);
         let (eu, ev) = uv_rows(&m.emission_map);
         let (au, av) = uv_rows(&m.ambient_map);
         Self {
-            world_from_local,
-            normal_from_local,
             ambient: m.ambient.to_array(),
             shininess: m.shininess,
             diffuse: m.diffuse.to_array(),
@@ -157,15 +170,15 @@ mod tests {
     use super::*;
 
     #[test]
-    fn object_uniform_is_camera_relative_in_f64() {
+    fn object_transform_is_origin_relative_in_f64() {
         // 10 km from the origin, 1 mm from the camera: the relative offset
         // survives the narrowing to f32 exactly.
         let far = DVec3::new(10_000.0, 0.0, -10_000.0);
         let global = GlobalTransform(glam::DAffine3::from_translation(
             far + DVec3::new(0.001, 0.0, 0.0),
         ));
-        let n = ObjectUniform::pack_normal_matrix(&global);
-        let u = ObjectUniform::new(&global, far, &PhongMaterial::default(), n);
+        let n = ObjectTransform::pack_normal_matrix(&global);
+        let u = ObjectTransform::new(&global, far, n);
         assert!((u.world_from_local[3][0] - 0.001).abs() < 1e-9);
         assert_eq!(u.world_from_local[3][2], 0.0);
     }

@@ -18,11 +18,16 @@ struct ViewUniform {
     _pad2: f32,
 }
 
-// Rust: gpu::ObjectUniform. UV transforms are two rows of a 2x3 matrix; each
-// row's w holds the UV set (0 or 1) of that map.
-struct ObjectUniform {
+// Rust: gpu_data::ObjectTransform. One per object in the object buffer.
+struct ObjectTransform {
     world_from_local: mat4x4<f32>,   // origin-relative world_from_local
     normal_from_local: mat3x3<f32>,
+}
+
+// Rust: gpu_data::MaterialUniform. One per distinct material in the
+// material buffer. UV transforms are two rows of a 2x3 matrix; each row's w
+// holds the UV set (0 or 1) of that map.
+struct MaterialUniform {
     ambient: vec3<f32>,
     shininess: f32,
     diffuse: vec3<f32>,
@@ -41,19 +46,13 @@ struct ObjectUniform {
     ambient_uv_v: vec4<f32>,
 }
 
-// Every object's data, one 512-byte slot each (the uniform `object` is
-// this buffer at the draw's dynamic offset: the first object of the draw,
-// whose material every instance of the draw shares).
-struct ObjectSlot {
-    object: ObjectUniform,
-    _pad: array<vec4<f32>, 13>,
-}
-
 @group(0) @binding(0) var<uniform> view: ViewUniform;
-@group(1) @binding(0) var<uniform> object: ObjectUniform;
-// The instances' transforms, by object slot (each instance's slot is a
+// The draw's material (every instance of a draw shares it): the material
+// buffer at the material's dynamic offset.
+@group(1) @binding(0) var<uniform> material: MaterialUniform;
+// Every object's transform, by object slot (each instance's slot is a
 // per-instance vertex attribute: the draw list's slot array).
-@group(1) @binding(9) var<storage, read> object_slots: array<ObjectSlot>;
+@group(1) @binding(9) var<storage, read> transforms: array<ObjectTransform>;
 // One sampler per map (bindings 1-3: its wrap modes and filters), then the
 // maps (bindings 4-6).
 #ifdef DIFFUSE_MAP
@@ -231,7 +230,7 @@ fn vs_main(in: VertexIn) -> VertexOut {
     // Zero (no draw reaches vertex index 2^32 - 1), unknown to the compiler.
     inlining_guard = u32(in.vertex_index == 0xffffffffu);
 #endif
-    let instance = object_slots[in.slot].object;
+    let instance = transforms[in.slot];
     let relative = instance.world_from_local * vec4<f32>(in.position, 1.0)
         - vec4<f32>(view.origin_to_camera, 0.0);
     out.clip = view.clip_from_relative * relative;
@@ -248,17 +247,17 @@ fn vs_main(in: VertexIn) -> VertexOut {
     let nv = select(v, out.normal, n2 > 0.0);
 #ifdef LIGHTMAP
     // Per vertex, like the rest of Gouraud: the mask at the vertex.
-    let front = sum_lights_lightmapped(out.relative, nv, v, object.shininess, in.lightmap_uv);
+    let front = sum_lights_lightmapped(out.relative, nv, v, material.shininess, in.lightmap_uv);
 #else
-    let front = sum_lights(out.relative, nv, v, object.shininess);
+    let front = sum_lights(out.relative, nv, v, material.shininess);
 #endif
     out.d_front = front.diffuse;
     out.s_front = front.specular;
 #ifdef TWO_SIDED
 #ifdef LIGHTMAP
-    let back = sum_lights_lightmapped(out.relative, -nv, v, object.shininess, in.lightmap_uv);
+    let back = sum_lights_lightmapped(out.relative, -nv, v, material.shininess, in.lightmap_uv);
 #else
-    let back = sum_lights(out.relative, -nv, v, object.shininess);
+    let back = sum_lights(out.relative, -nv, v, material.shininess);
 #endif
     out.d_back = back.diffuse;
     out.s_back = back.specular;
@@ -292,7 +291,7 @@ fn debug_color(in: VertexOut, p: vec3<f32>, n_face: vec3<f32>, terms: LightTerms
 #ifdef LIGHTMAP
     var baked = lightmap_light(in.lightmap_uv);
 #ifdef PHONG_SHADING
-    baked = baked + mixed_lights(p, normalize(select(n_face, in.normal, length(in.normal) > 1e-12)), view_vector(p), object.shininess, in.lightmap_uv).specular;
+    baked = baked + mixed_lights(p, normalize(select(n_face, in.normal, length(in.normal) > 1e-12)), view_vector(p), material.shininess, in.lightmap_uv).specular;
 #endif
     return finish_color(baked, view.exposure, view.tone_mapping);
 #else
@@ -358,32 +357,32 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
 
     var tex_d = vec4<f32>(1.0);
 #ifdef DIFFUSE_MAP
-    tex_d = textureSample(diffuse_map, diffuse_sampler, map_uv(object.diffuse_uv_u, object.diffuse_uv_v, in.uv0, in.uv1));
+    tex_d = textureSample(diffuse_map, diffuse_sampler, map_uv(material.diffuse_uv_u, material.diffuse_uv_v, in.uv0, in.uv1));
 #endif
 #ifdef VERTEX_COLORS
     tex_d = tex_d * in.color;
 #endif
     var tex_s = vec4<f32>(1.0);
 #ifdef SPECULAR_MAP
-    tex_s = textureSample(specular_map, specular_sampler, map_uv(object.specular_uv_u, object.specular_uv_v, in.uv0, in.uv1));
+    tex_s = textureSample(specular_map, specular_sampler, map_uv(material.specular_uv_u, material.specular_uv_v, in.uv0, in.uv1));
 #endif
     var tex_e = vec3<f32>(1.0);
 #ifdef EMISSION_MAP
-    tex_e = textureSample(emission_map, emission_sampler, map_uv(object.emission_uv_u, object.emission_uv_v, in.uv0, in.uv1)).rgb;
+    tex_e = textureSample(emission_map, emission_sampler, map_uv(material.emission_uv_u, material.emission_uv_v, in.uv0, in.uv1)).rgb;
 #endif
     // The ambient term's texture: the ambient map (times the vertex
     // colour) where there is one, else the diffuse map's.
     var tex_a = tex_d.rgb;
 #ifdef AMBIENT_MAP
-    tex_a = textureSample(ambient_map, ambient_sampler, map_uv(object.ambient_uv_u, object.ambient_uv_v, in.uv0, in.uv1)).rgb;
+    tex_a = textureSample(ambient_map, ambient_sampler, map_uv(material.ambient_uv_u, material.ambient_uv_v, in.uv0, in.uv1)).rgb;
 #ifdef VERTEX_COLORS
     tex_a = tex_a * in.color.rgb;
 #endif
 #endif
 
-    let alpha = object.alpha * tex_d.a;
+    let alpha = material.alpha * tex_d.a;
 #ifdef ALPHA_MASK
-    if alpha < object.alpha_cutoff {
+    if alpha < material.alpha_cutoff {
         discard;
     }
 #endif
@@ -401,7 +400,7 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
         n = -n;
     }
 #endif
-    var shininess = object.shininess;
+    var shininess = material.shininess;
 #ifdef GLOSS_FROM_SPECULAR_ALPHA
     shininess = shininess * tex_s.a;
 #endif
@@ -435,9 +434,9 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
     // One value per triangle: at the provoking vertex, with the face normal
     // (already facing the viewer, so flipped on a two-sided back face).
 #ifdef LIGHTMAP
-    var terms = sum_lights_lightmapped(in.flat_position, n_face, view_vector(in.flat_position), object.shininess, in.lightmap_uv);
+    var terms = sum_lights_lightmapped(in.flat_position, n_face, view_vector(in.flat_position), material.shininess, in.lightmap_uv);
 #else
-    var terms = sum_lights(in.flat_position, n_face, view_vector(in.flat_position), object.shininess);
+    var terms = sum_lights(in.flat_position, n_face, view_vector(in.flat_position), material.shininess);
 #endif
 #endif
 #ifdef LIGHTMAP
@@ -445,13 +444,13 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front_facing: bool) -> @locatio
     terms.diffuse = terms.diffuse + lightmap_light(in.lightmap_uv);
 #endif
 
-    let c_a = object.ambient * tex_a;
-    let c_d = object.diffuse * tex_d.rgb;
-    let c_s = object.specular * tex_s.rgb;
+    let c_a = material.ambient * tex_a;
+    let c_d = material.diffuse * tex_d.rgb;
+    let c_s = material.specular * tex_s.rgb;
 #ifdef DEBUG_VIEW
     return vec4<f32>(debug_color(in, p, n_face, terms), 1.0);
 #endif
-    let total = object.emission * tex_e + c_a * lights.ambient + c_d * terms.diffuse + c_s * terms.specular;
+    let total = material.emission * tex_e + c_a * lights.ambient + c_d * terms.diffuse + c_s * terms.specular;
     let color = finish_color(total, view.exposure, view.tone_mapping);
 #ifdef ALPHA_BLEND
     return vec4<f32>(color, alpha);

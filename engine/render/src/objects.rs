@@ -1,12 +1,13 @@
 //! The object manager: per drawable entity, its slot in one shared object
-//! buffer (transform, normal matrix, material; bound with a dynamic offset),
-//! the bind group of its texture set (one per distinct set of maps and
-//! samplers, shared by every object that uses it), the mesh and
-//! permutation it draws with, and its bounds for culling and sorting.
-//! Changed slots are written once per frame, adjacent ones in one write.
-//! The vertex stage reads each instance's transform from the same buffer
-//! through the draw list's slot array, so objects that share mesh, maps and
-//! material bytes draw as one instanced draw ([`Objects::batchable`]).
+//! buffer (transform and normal matrix, 112 bytes, read per instance by the
+//! vertex stage through the draw list's slot array), its material's slot in
+//! a shared material buffer (materials deduplicated by content: objects with
+//! equal material bytes share one, bound with a dynamic offset), the bind
+//! group of its texture set (one per distinct set of maps and samplers,
+//! shared by every object that uses it), the mesh and permutation it draws
+//! with, and its bounds for culling and sorting. Changed slots are written
+//! once per frame, adjacent ones in one write. Objects that share mesh, maps
+//! and material draw as one instanced draw ([`Objects::batchable`]).
 //!
 //! Data comes from each entity's [`Mesh`], [`PhongMaterial`],
 //! [`GlobalTransform`] and [`Lightmapped`] (change-detected by
@@ -20,7 +21,7 @@ use bevy_ecs::prelude::*;
 use glam::DVec3;
 
 use phong_core::components::{GlobalTransform, Mesh, PhongMaterial, ShadingMethod, TextureRef};
-use phong_core::gpu_data::ObjectUniform;
+use phong_core::gpu_data::{MaterialUniform, ObjectTransform};
 use phong_core::lightmap::Lightmapped;
 
 use crate::context::GpuContext;
@@ -34,7 +35,10 @@ use crate::upload::Uploader;
 pub(crate) struct GpuObject {
     /// Its place in the shared object buffer.
     slot: u32,
-    written: ObjectUniform,
+    /// What its slot holds.
+    written: ObjectTransform,
+    /// Its material's slot in the material buffer.
+    pub(crate) material: u32,
     pub(crate) mesh: usize,
     pub(crate) key: ShaderKey,
     /// Atlas index when lightmapped.
@@ -42,8 +46,8 @@ pub(crate) struct GpuObject {
     pub(crate) mirrored: bool,
     /// Per slot: the texture key and the sampler settings.
     textures: [Option<SlotBinding>; 4],
-    /// Hash of what an instanced draw shares (mesh, maps, material bytes):
-    /// groups batch candidates in the draw list's order.
+    /// Hash of what an instanced draw shares (mesh, maps, material): groups
+    /// batch candidates in the draw list's order.
     pub(crate) batch: u64,
     /// Origin-relative bounding sphere centre and radius (the draw list
     /// culls and sorts with it; a camera move changes nothing here).
@@ -68,16 +72,34 @@ struct SharedGroup {
     users: u32,
 }
 
-/// The size of one object's data in the shared buffer.
-const OBJECT_SIZE: u64 = std::mem::size_of::<ObjectUniform>() as u64;
-/// Bytes from one slot to the next: WGSL's `ObjectSlot` (a multiple of
-/// every device's dynamic-offset alignment, at most 256 in Vulkan).
-const SLOT: u64 = 512;
-/// The bytes of an object's data that are its material (after the
-/// transform and normal matrix): equal for every instance of a draw.
-const MATERIAL_BYTES: std::ops::Range<usize> = 112..OBJECT_SIZE as usize;
+/// The size of one object's data in the shared buffer (WGSL's
+/// `array<ObjectTransform>` stride).
+const OBJECT_SIZE: u64 = std::mem::size_of::<ObjectTransform>() as u64;
+/// The size of one material's data.
+const MATERIAL_SIZE: u64 = std::mem::size_of::<MaterialUniform>() as u64;
+/// Bytes from one material slot to the next: every device's dynamic-offset
+/// alignment divides 256 (WebGPU's largest).
+const MATERIAL_SLOT: u64 = 256;
 /// Slots of a new object buffer.
 const FIRST_CAPACITY: u32 = 64;
+/// Slots of a new material buffer.
+const FIRST_MATERIALS: u32 = 16;
+
+/// A material's bytes: the key it is shared by.
+type MaterialKey = [u32; MATERIAL_SIZE as usize / 4];
+
+/// The deduplicated materials: one slot per distinct material, with its
+/// users; a slot is written once, when its material first appears.
+struct Materials {
+    buffer: wgpu::Buffer,
+    capacity: u32,
+    slots: HashMap<MaterialKey, (u32, u32)>,
+    /// Each slot's key (`None`: free).
+    keys: Vec<Option<MaterialKey>>,
+    free: Vec<u32>,
+    /// Slots to write at the next flush.
+    dirty: Vec<u32>,
+}
 
 /// Every prepared object.
 pub(crate) struct Objects {
@@ -102,6 +124,7 @@ pub(crate) struct Objects {
     dirty: BTreeSet<u32>,
     /// The buffer was replaced (grown): everything is written again.
     rewrite: bool,
+    materials: Materials,
     groups: HashMap<TextureSet, SharedGroup>,
     /// Objects came or went since [`Objects::take_changes`].
     came_or_went: bool,
@@ -190,10 +213,10 @@ impl Objects {
     pub(crate) fn new(device: &wgpu::Device, layout: wgpu::BindGroupLayout) -> Self {
         let align = device.limits().min_uniform_buffer_offset_alignment as u64;
         assert!(
-            SLOT.is_multiple_of(align) && SLOT >= OBJECT_SIZE,
+            MATERIAL_SLOT.is_multiple_of(align) && MATERIAL_SLOT >= MATERIAL_SIZE,
             "dynamic offset alignment {align}"
         );
-        let stride = SLOT;
+        let stride = OBJECT_SIZE;
         Self {
             layout,
             map: HashMap::new(),
@@ -202,7 +225,7 @@ impl Objects {
             max_slots: {
                 let l = device.limits();
                 let bytes = l.max_storage_buffer_binding_size.min(l.max_buffer_size);
-                (bytes / SLOT).min(u32::MAX as u64) as u32
+                (bytes / OBJECT_SIZE).min(u32::MAX as u64) as u32
             },
             buffer: object_buffer(device, FIRST_CAPACITY, stride),
             owners: Vec::new(),
@@ -212,6 +235,14 @@ impl Objects {
             free: Vec::new(),
             dirty: BTreeSet::new(),
             rewrite: false,
+            materials: Materials {
+                buffer: material_buffer(device, FIRST_MATERIALS),
+                capacity: FIRST_MATERIALS,
+                slots: HashMap::new(),
+                keys: Vec::new(),
+                free: Vec::new(),
+                dirty: Vec::new(),
+            },
             groups: HashMap::new(),
             came_or_went: false,
             moved: Vec::new(),
@@ -219,13 +250,66 @@ impl Objects {
     }
 
     /// Whether `b` can join the instanced draw `a` heads: same mesh, maps
-    /// and material bytes (the caller checks pipeline and lightmap atlas).
+    /// and material (the caller checks pipeline and lightmap atlas).
     pub(crate) fn batchable(a: &GpuObject, b: &GpuObject) -> bool {
         a.batch == b.batch
             && a.mesh == b.mesh
             && a.textures == b.textures
-            && bytemuck::bytes_of(&a.written)[MATERIAL_BYTES]
-                == bytemuck::bytes_of(&b.written)[MATERIAL_BYTES]
+            && a.material == b.material
+    }
+
+    /// The material slot of `material`'s bytes: shared with every object
+    /// that has the same, a new one (written at the next flush, the buffer
+    /// grown when full) otherwise.
+    fn acquire_material(
+        &mut self,
+        device: &wgpu::Device,
+        store: &Textures,
+        bytes: &MaterialUniform,
+    ) -> u32 {
+        let key: MaterialKey = bytemuck::cast(*bytes);
+        let m = &mut self.materials;
+        if let Some((slot, users)) = m.slots.get_mut(&key) {
+            *users += 1;
+            return *slot;
+        }
+        let slot = match m.free.pop() {
+            Some(slot) => slot,
+            None => {
+                m.keys.push(None);
+                m.keys.len() as u32 - 1
+            }
+        };
+        m.keys[slot as usize] = Some(key);
+        m.slots.insert(key, (slot, 1));
+        m.dirty.push(slot);
+        if m.keys.len() as u32 > m.capacity {
+            m.capacity *= 2;
+            m.buffer = material_buffer(device, m.capacity);
+            // Every live material again, into the new buffer.
+            m.dirty = (0..m.keys.len() as u32).collect();
+            self.rebind_all(device, store);
+        }
+        slot
+    }
+
+    fn release_material(&mut self, slot: u32) {
+        let m = &mut self.materials;
+        let Some(key) = m.keys[slot as usize] else {
+            return;
+        };
+        let users = &mut m.slots.get_mut(&key).expect("a live slot has its key").1;
+        *users -= 1;
+        if *users == 0 {
+            m.slots.remove(&key);
+            m.keys[slot as usize] = None;
+            m.free.push(slot);
+        }
+    }
+
+    /// Distinct materials on the GPU (each shared by its users).
+    pub(crate) fn material_count(&self) -> usize {
+        self.materials.slots.len()
     }
 
     fn rebind_all(&mut self, device: &wgpu::Device, store: &Textures) {
@@ -236,11 +320,12 @@ impl Objects {
         }
     }
 
-    /// The bind group `o` draws with and its dynamic offset.
+    /// The bind group `o` draws with and its dynamic offset (its
+    /// material's).
     pub(crate) fn binding(&self, o: &GpuObject) -> (&wgpu::BindGroup, u32) {
         (
             &self.groups[&o.textures].group,
-            (o.slot as u64 * self.stride) as u32,
+            (o.material as u64 * MATERIAL_SLOT) as u32,
         )
     }
 
@@ -269,6 +354,7 @@ impl Objects {
         self.owners[o.slot as usize] = None;
         self.dirty.remove(&o.slot);
         self.release(&o.textures);
+        self.release_material(o.material);
         true
     }
 
@@ -326,6 +412,19 @@ impl Objects {
     /// Writes the slots changed since the last call: runs of adjacent slots
     /// in one write each (the whole buffer once after it grew).
     pub(crate) fn flush(&mut self, ctx: &GpuContext, uploader: &mut Uploader) {
+        let m = &mut self.materials;
+        m.dirty.sort_unstable();
+        m.dirty.dedup();
+        for slot in std::mem::take(&mut m.dirty) {
+            if let Some(key) = &m.keys[slot as usize] {
+                uploader.write_buffer(
+                    &ctx.queue,
+                    &m.buffer,
+                    slot as u64 * MATERIAL_SLOT,
+                    bytemuck::cast_slice(key),
+                );
+            }
+        }
         if std::mem::take(&mut self.rewrite) {
             self.dirty.clear();
             if self.next > 0 {
@@ -361,9 +460,9 @@ impl Objects {
                 wgpu::BindGroupEntry {
                     binding: 0,
                     resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                        buffer: &self.buffer,
+                        buffer: &self.materials.buffer,
                         offset: 0,
-                        size: NonZeroU64::new(OBJECT_SIZE),
+                        size: NonZeroU64::new(MATERIAL_SIZE),
                     }),
                 },
                 wgpu::BindGroupEntry {
@@ -465,19 +564,29 @@ impl Objects {
         // The normal matrix needs an inverse: only when the transform moved.
         let normal_from_local = match self.map.get(&entity) {
             Some(o) if !transform_changed => o.written.normal_from_local,
-            _ => ObjectUniform::pack_normal_matrix(global),
+            _ => ObjectTransform::pack_normal_matrix(global),
         };
-        let uniform = ObjectUniform::new(global, origin, material, normal_from_local);
+        let uniform = ObjectTransform::new(global, origin, normal_from_local);
+        let material_bytes = MaterialUniform::new(material);
         // The atlas's composite holds every layer's weighted sum (a layer
         // that does not reach the object is zero on its charts).
         key.lightmap = lightmap.is_some();
-        let (slot, previous) = match self.map.remove(&entity) {
+        let (slot, previous, material_slot) = match self.map.remove(&entity) {
             Some(o) => {
                 if o.textures != textures {
                     self.release(&o.textures);
                     self.acquire(&ctx.device, store, &textures);
                 }
-                (o.slot, Some(o.written))
+                let same = self.materials.keys[o.material as usize]
+                    == Some(bytemuck::cast::<_, MaterialKey>(material_bytes));
+                let material_slot = if same {
+                    o.material
+                } else {
+                    let new = self.acquire_material(&ctx.device, store, &material_bytes);
+                    self.release_material(o.material);
+                    new
+                };
+                (o.slot, Some(o.written), material_slot)
             }
             None => {
                 let Some(slot) = self.allocate(&ctx.device, store) else {
@@ -490,7 +599,8 @@ impl Objects {
                     return None;
                 };
                 self.acquire(&ctx.device, store, &textures);
-                (slot, None)
+                let material_slot = self.acquire_material(&ctx.device, store, &material_bytes);
+                (slot, None, material_slot)
             }
         };
         // A change that leaves the packed bytes equal writes nothing.
@@ -516,8 +626,9 @@ impl Objects {
             entity,
             GpuObject {
                 slot,
-                batch: batch_hash(mesh_id, &textures, &uniform),
+                batch: batch_hash(mesh_id, &textures, material_slot),
                 written: uniform,
+                material: material_slot,
                 mesh: mesh_id,
                 key,
                 atlas: lightmap.map(|l| l.atlas),
@@ -530,16 +641,13 @@ impl Objects {
     }
 }
 
-/// An object buffer of `capacity` slots `stride` bytes apart (a uniform
-/// at dynamic offsets for the fragment stage, storage for the vertex
-/// stage's instances).
+/// An object buffer of `capacity` slots `stride` bytes apart (storage for
+/// the vertex stage's instances).
 fn object_buffer(device: &wgpu::Device, capacity: u32, stride: u64) -> wgpu::Buffer {
     device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("objects"),
         size: capacity as u64 * stride,
-        usage: wgpu::BufferUsages::UNIFORM
-            | wgpu::BufferUsages::STORAGE
-            | wgpu::BufferUsages::COPY_DST,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     })
 }
@@ -555,11 +663,21 @@ fn draw_buffer(device: &wgpu::Device, capacity: u32) -> wgpu::Buffer {
 }
 
 /// Hash of what an instanced draw shares.
-fn batch_hash(mesh: usize, textures: &TextureSet, uniform: &ObjectUniform) -> u64 {
+fn batch_hash(mesh: usize, textures: &TextureSet, material: u32) -> u64 {
     use std::hash::{Hash, Hasher};
     let mut h = std::collections::hash_map::DefaultHasher::new();
     mesh.hash(&mut h);
     textures.hash(&mut h);
-    bytemuck::bytes_of(uniform)[MATERIAL_BYTES].hash(&mut h);
+    material.hash(&mut h);
     h.finish()
+}
+
+/// A material buffer of `capacity` slots (a uniform at dynamic offsets).
+fn material_buffer(device: &wgpu::Device, capacity: u32) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("materials"),
+        size: capacity as u64 * MATERIAL_SLOT,
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
 }

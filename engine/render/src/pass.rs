@@ -378,11 +378,19 @@ impl ForwardPass {
             pass.draw(0..3, 0..1);
         }
         pass.set_bind_group(0, &inputs.frame.bind_group, &[]);
+        // The draw list's slots, bound once: a draw's instances are its run
+        // of the list (instance k of the frame reads slot k).
+        pass.set_vertex_buffer(6, inputs.slots.buffer().slice(..));
         let (order, runs) = inputs.runs;
+        // State already set is not set again: consecutive draws of one mesh
+        // and pipeline (one draw per object with batching off) cost a
+        // dynamic offset and a draw each.
+        let mut pipeline = None;
+        let mut group = None;
+        let mut atlas = None;
+        let mut mesh = None;
         for run in runs {
             let o = &inputs.objects.map[&order[run.start]];
-            let instances = 0..run.len() as u32;
-            let m = inputs.meshes.get(o.mesh);
             let key = PipelineKey {
                 shader: ShaderKey {
                     lights: inputs.frame.features,
@@ -393,30 +401,43 @@ impl ForwardPass {
                 samples: self.samples,
                 format,
             };
-            pass.set_pipeline(inputs.pipelines.get(&key));
-            let (group, offset) = inputs.objects.binding(o);
-            pass.set_bind_group(1, group, &[offset]);
-            pass.set_bind_group(2, inputs.lightmaps.group(o.atlas), &[]);
-            pass.set_vertex_buffer(0, m.positions.slice(..));
-            pass.set_vertex_buffer(1, m.normals.slice(..));
-            pass.set_vertex_buffer(2, m.uv0.slice(..));
-            // A mesh without uv1 reads uv0 for maps on UV set 1.
-            pass.set_vertex_buffer(3, m.uv1.as_ref().unwrap_or(&m.uv0).slice(..));
-            if o.key.vertex_colors
-                && let Some(c) = &m.colors
-            {
-                pass.set_vertex_buffer(4, c.slice(..));
+            if pipeline != Some(key) {
+                pass.set_pipeline(inputs.pipelines.get(&key));
+                pipeline = Some(key);
+                // Another pipeline may read other vertex buffers.
+                mesh = None;
             }
-            if o.key.lightmap
-                && let Some(uv) = &m.lightmap_uv
-            {
-                pass.set_vertex_buffer(5, uv.slice(..));
+            let (bind_group, offset) = inputs.objects.binding(o);
+            let id = (bind_group as *const wgpu::BindGroup, offset);
+            if group != Some(id) {
+                pass.set_bind_group(1, bind_group, &[offset]);
+                group = Some(id);
             }
-            // The run's object slots, one per instance.
-            let slots = inputs.slots.buffer();
-            pass.set_vertex_buffer(6, slots.slice(run.start as u64 * 4..run.end as u64 * 4));
-            pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
-            pass.draw_indexed(0..m.index_count, 0, instances);
+            if atlas != Some(o.atlas) {
+                pass.set_bind_group(2, inputs.lightmaps.group(o.atlas), &[]);
+                atlas = Some(o.atlas);
+            }
+            let m = inputs.meshes.get(o.mesh);
+            if mesh != Some(o.mesh) {
+                pass.set_vertex_buffer(0, m.positions.slice(..));
+                pass.set_vertex_buffer(1, m.normals.slice(..));
+                pass.set_vertex_buffer(2, m.uv0.slice(..));
+                // A mesh without uv1 reads uv0 for maps on UV set 1.
+                pass.set_vertex_buffer(3, m.uv1.as_ref().unwrap_or(&m.uv0).slice(..));
+                if o.key.vertex_colors
+                    && let Some(c) = &m.colors
+                {
+                    pass.set_vertex_buffer(4, c.slice(..));
+                }
+                if o.key.lightmap
+                    && let Some(uv) = &m.lightmap_uv
+                {
+                    pass.set_vertex_buffer(5, uv.slice(..));
+                }
+                pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
+                mesh = Some(o.mesh);
+            }
+            pass.draw_indexed(0..m.index_count, 0, run.start as u32..run.end as u32);
         }
     }
 }

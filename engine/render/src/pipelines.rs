@@ -127,8 +127,8 @@ impl Layouts {
         let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("object"),
             entries: &[
-                // Every object's data in one buffer: a dynamic offset per
-                // draw (phong_render::objects).
+                // The draw's material in the material buffer: a dynamic
+                // offset per draw (phong_render::objects).
                 wgpu::BindGroupLayoutEntry {
                     binding: 0,
                     visibility: vf,
@@ -136,7 +136,7 @@ impl Layouts {
                         ty: wgpu::BufferBindingType::Uniform,
                         has_dynamic_offset: true,
                         min_binding_size: std::num::NonZeroU64::new(std::mem::size_of::<
-                            phong_core::gpu_data::ObjectUniform,
+                            phong_core::gpu_data::MaterialUniform,
                         >()
                             as u64),
                     },
@@ -153,8 +153,8 @@ impl Layouts {
                 tex_entry(6),
                 sampler_entry(7),
                 tex_entry(8),
-                // 9: every object's slot (the vertex stage's instance
-                // transforms; the draw list's slots arrive as an
+                // 9: every object's transform (the vertex stage's instance
+                // transforms, by slot; the draw list's slots arrive as an
                 // instance-rate vertex attribute).
                 storage_entry(9),
             ],

@@ -186,6 +186,12 @@ impl Renderer {
         self.objects.bind_groups()
     }
 
+    /// Distinct materials on the GPU: one slot each in the material
+    /// buffer, shared by every object whose material has the same bytes.
+    pub fn material_count(&self) -> usize {
+        self.objects.material_count()
+    }
+
     /// The colour format pipelines are prepared for.
     pub fn color_format(&self) -> wgpu::TextureFormat {
         self.color_format

@@ -471,7 +471,7 @@ pub(crate) fn validate(source: &str, key_name: &str) -> Result<naga::Module, Sha
 mod tests {
     use super::*;
     use phong_core::gather::{GpuLight, LIGHT_HEADER_SIZE, LIGHT_STRIDE, LightHeader};
-    use phong_core::gpu_data::{ObjectUniform, ViewUniform};
+    use phong_core::gpu_data::{MaterialUniform, ObjectTransform, ViewUniform};
 
     #[test]
     fn every_permutation_validates_with_naga() {
@@ -763,13 +763,17 @@ mod tests {
             )
         );
         assert_eq!(span as usize, std::mem::size_of::<ViewUniform>());
-        let (members, span) = reflect(&module, "ObjectUniform");
+        let (members, span) = reflect(&module, "ObjectTransform");
+        assert_eq!(
+            members,
+            rust_layout!(ObjectTransform, world_from_local, normal_from_local)
+        );
+        assert_eq!(span as usize, std::mem::size_of::<ObjectTransform>());
+        let (members, span) = reflect(&module, "MaterialUniform");
         assert_eq!(
             members,
             rust_layout!(
-                ObjectUniform,
-                world_from_local,
-                normal_from_local,
+                MaterialUniform,
                 ambient,
                 shininess,
                 diffuse,
@@ -788,7 +792,7 @@ mod tests {
                 ambient_uv_v
             )
         );
-        assert_eq!(span as usize, std::mem::size_of::<ObjectUniform>());
+        assert_eq!(span as usize, std::mem::size_of::<MaterialUniform>());
 
         let clustered = ShaderKey {
             lights: LightFeatures::ALL,

@@ -147,9 +147,9 @@ fn a_camera_gone_far_moves_the_origin_and_rewrites_every_object_once() {
     // The two objects (adjacent slots: one write) and the lights; the
     // view uniform is as it was (the origin is the camera again, the
     // camera only moved).
-    let object = std::mem::size_of::<phong_engine::gpu_data::ObjectUniform>() as u64;
+    let object = std::mem::size_of::<phong_engine::gpu_data::ObjectTransform>() as u64;
     let lights = (LIGHT_HEADER_SIZE + 3 * LIGHT_STRIDE) as u64;
-    assert_eq!(delta(before, stats(&s)), (2, 512 + object + lights));
+    assert_eq!(delta(before, stats(&s)), (2, 2 * object + lights));
     // Back where it was (another rebase), the frame is the reference's.
     s.world.get_mut::<Transform>(cam).unwrap().translation.x -= far;
     s.compare("rebased_origin").assert_core_tolerances();
@@ -244,15 +244,17 @@ fn moving_one_of_many_objects_writes_its_bytes_only() {
     s.world.get_mut::<Transform>(objects[137]).unwrap().rotation =
         glam::DQuat::from_rotation_y(0.5);
     s.update();
-    let object = std::mem::size_of::<phong_engine::gpu_data::ObjectUniform>() as u64;
+    let object = std::mem::size_of::<phong_engine::gpu_data::ObjectTransform>() as u64;
     assert_eq!(delta(before, stats(&s)), (1, object));
-    // Despawning one and spawning another (with a mesh already on the GPU)
-    // reuses its slot: one write of one object's bytes...
+    // Despawning one and spawning another (with a mesh and a material
+    // already on the GPU) reuses its slot: one write of one object's
+    // bytes...
     let mesh = s.world.get::<Mesh>(objects[0]).unwrap().clone();
+    let material = s.world.get::<PhongMaterial>(objects[0]).unwrap().clone();
     s.world.despawn(objects[3]);
     s.world.spawn((
         mesh,
-        build::material(0.5, 0.3, 16.0),
+        material,
         Transform::from_translation(DVec3::new(3.0, 0.0, 0.0)),
     ));
     let mid = stats(&s);
@@ -349,4 +351,35 @@ fn a_camera_move_over_10000_objects_tests_what_it_sees_not_every_object() {
             "step {step}: {t:?} for {drawn} drawn"
         );
     }
+}
+
+#[test]
+fn materials_are_shared_by_content_and_written_once() {
+    let (mut s, objects) = grid(200, 10);
+    s.gpu_srgb8();
+    assert_eq!(s.world.resource::<Renderer>().material_count(), 10);
+    // A new colour on one object: one new material, its bytes written once
+    // (the object's own slot unchanged).
+    let before = stats(&s);
+    s.world
+        .get_mut::<PhongMaterial>(objects[42])
+        .unwrap()
+        .diffuse = Vec3::new(0.9, 0.1, 0.1);
+    s.update();
+    let material = std::mem::size_of::<phong_engine::gpu_data::MaterialUniform>() as u64;
+    assert_eq!(delta(before, stats(&s)), (1, material));
+    assert_eq!(s.world.resource::<Renderer>().material_count(), 11);
+    // The same colour on another: shared.
+    s.world
+        .get_mut::<PhongMaterial>(objects[43])
+        .unwrap()
+        .diffuse = Vec3::new(0.9, 0.1, 0.1);
+    s.update();
+    assert_eq!(s.world.resource::<Renderer>().material_count(), 11);
+    // Its users gone, a material goes; the image is still the reference's.
+    s.world.despawn(objects[42]);
+    s.world.despawn(objects[43]);
+    s.update();
+    assert_eq!(s.world.resource::<Renderer>().material_count(), 10);
+    s.compare("shared_materials").assert_core_tolerances();
 }
