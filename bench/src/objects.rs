@@ -74,14 +74,23 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
     }
     let (side, step) = grid(n);
     let extent = side as f64 * step;
-    // Whole: far enough to see the grid; a tenth: a tenth of its width.
-    let reach = if tenth { extent / 10.0 } else { extent };
-    let camera_at = DVec3::new(0.0, reach * 0.8 + 2.0, reach * 0.6 + 2.0);
+    // Whole: far enough to see the grid. A tenth: straight down from the
+    // height where a 60-degree, 4:3 view covers a tenth of the grid's area
+    // (1.78 h^2 = extent^2 / 10).
+    let (camera_at, look_at, up) = if tenth {
+        let h = extent * (0.1f64 / 1.78).sqrt();
+        (DVec3::new(0.0, h, 0.0), DVec3::ZERO, DVec3::NEG_Z)
+    } else {
+        (
+            DVec3::new(0.0, extent * 0.8 + 2.0, extent * 0.6 + 2.0),
+            DVec3::new(0.0, 0.0, -extent * 0.2),
+            DVec3::Y,
+        )
+    };
     let camera = world
         .spawn((
-            Camera::perspective(60.0, 0.05, 10.0 * extent + 100.0),
-            Transform::from_translation(camera_at)
-                .looking_at(DVec3::new(0.0, 0.0, -reach * 0.2), DVec3::Y),
+            Camera::perspective(60f64.to_radians(), 0.05, 10.0 * extent + 100.0),
+            Transform::from_translation(camera_at).looking_at(look_at, up),
         ))
         .id();
     world.spawn((Light::point(), Transform::from_translation(camera_at)));

@@ -45,7 +45,7 @@ pub(crate) struct GpuObject {
     pub(crate) atlas: Option<u32>,
     pub(crate) mirrored: bool,
     /// Per slot: the texture key and the sampler settings.
-    textures: [Option<SlotBinding>; 4],
+    pub(crate) textures: [Option<SlotBinding>; 4],
     /// Hash of what an instanced draw shares (mesh, maps, material): groups
     /// batch candidates in the draw list's order.
     pub(crate) batch: u64,
@@ -64,7 +64,7 @@ pub(crate) struct Stores<'a> {
 
 /// The maps and samplers of an object's four texture slots: the key of
 /// the bind group it shares with every object that has the same.
-type TextureSet = [Option<SlotBinding>; 4];
+pub(crate) type TextureSet = [Option<SlotBinding>; 4];
 
 /// A texture set's bind group and how many objects use it.
 struct SharedGroup {
@@ -320,12 +320,12 @@ impl Objects {
         }
     }
 
-    /// The bind group `o` draws with and its dynamic offset (its
-    /// material's).
-    pub(crate) fn binding(&self, o: &GpuObject) -> (&wgpu::BindGroup, u32) {
+    /// The bind group of a texture set and the dynamic offset of a
+    /// material slot (what an object draws with).
+    pub(crate) fn binding(&self, textures: &TextureSet, material: u32) -> (&wgpu::BindGroup, u32) {
         (
-            &self.groups[&o.textures].group,
-            (o.material as u64 * MATERIAL_SLOT) as u32,
+            &self.groups[textures].group,
+            (material as u64 * MATERIAL_SLOT) as u32,
         )
     }
 

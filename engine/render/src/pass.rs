@@ -17,7 +17,7 @@ use crate::context::{GpuContext, GpuError};
 use crate::lightmaps::Lightmaps;
 use crate::lights::FrameUniforms;
 use crate::meshes::Meshes;
-use crate::objects::{DrawSlots, Objects};
+use crate::objects::{DrawSlots, Objects, TextureSet};
 use crate::pipelines::{DEPTH_FORMAT, PipelineKey, Pipelines};
 use crate::shader::ShaderKey;
 use crate::spatial::{Bvh, CullStats};
@@ -152,15 +152,23 @@ impl DrawList {
     }
 }
 
+/// One draw call: a run of the draw list (its instances: instance k of the
+/// frame reads draw-list entry k's slot) and what its objects share.
+#[derive(Clone, Debug)]
+pub(crate) struct Run {
+    pub(crate) instances: std::ops::Range<u32>,
+    pub(crate) key: ShaderKey,
+    pub(crate) mirrored: bool,
+    pub(crate) mesh: usize,
+    pub(crate) atlas: Option<u32>,
+    pub(crate) textures: TextureSet,
+    pub(crate) material: u32,
+}
+
 /// The draw calls of `draws`: runs of draw-list entries that share
 /// pipeline, lightmap atlas, mesh, maps and material are one instanced draw
-/// (with `batching`; one entry each without). Instance index k is draw-list
-/// entry k: the vertex stage reads its slot.
-pub(crate) fn draw_runs(
-    draws: &DrawList,
-    objects: &Objects,
-    batching: bool,
-) -> Vec<std::ops::Range<usize>> {
+/// (with `batching`; one entry each without).
+pub(crate) fn draw_runs(draws: &DrawList, objects: &Objects, batching: bool) -> Vec<Run> {
     let order: Vec<&crate::objects::GpuObject> = draws.iter().map(|e| &objects.map[&e]).collect();
     let mut runs = Vec::new();
     let mut k = 0;
@@ -176,7 +184,15 @@ pub(crate) fn draw_runs(
             }
             end += 1;
         }
-        runs.push(k..end);
+        runs.push(Run {
+            instances: k as u32..end as u32,
+            key: o.key,
+            mirrored: o.mirrored,
+            mesh: o.mesh,
+            atlas: o.atlas,
+            textures: o.textures,
+            material: o.material,
+        });
         k = end;
     }
     runs
@@ -215,9 +231,8 @@ pub(crate) struct PassInputs<'a> {
     pub(crate) meshes: &'a Meshes,
     pub(crate) pipelines: &'a Pipelines,
     pub(crate) lightmaps: &'a Lightmaps,
-    /// The view's draw list in drawing order and its draw calls
-    /// ([`draw_runs`]).
-    pub(crate) runs: (&'a [Entity], &'a [std::ops::Range<usize>]),
+    /// The view's draw calls ([`draw_runs`]).
+    pub(crate) runs: &'a [Run],
     /// The view's draw-list slots.
     pub(crate) slots: &'a DrawSlots,
 }
@@ -381,16 +396,14 @@ impl ForwardPass {
         // The draw list's slots, bound once: a draw's instances are its run
         // of the list (instance k of the frame reads slot k).
         pass.set_vertex_buffer(6, inputs.slots.buffer().slice(..));
-        let (order, runs) = inputs.runs;
-        // State already set is not set again: consecutive draws of one mesh
-        // and pipeline (one draw per object with batching off) cost a
-        // dynamic offset and a draw each.
+        // State already set is not set again: consecutive draws of one mesh,
+        // pipeline and material (one draw per object with batching off) cost
+        // a draw each.
         let mut pipeline = None;
         let mut group = None;
         let mut atlas = None;
         let mut mesh = None;
-        for run in runs {
-            let o = &inputs.objects.map[&order[run.start]];
+        for o in inputs.runs {
             let key = PipelineKey {
                 shader: ShaderKey {
                     lights: inputs.frame.features,
@@ -407,11 +420,10 @@ impl ForwardPass {
                 // Another pipeline may read other vertex buffers.
                 mesh = None;
             }
-            let (bind_group, offset) = inputs.objects.binding(o);
-            let id = (bind_group as *const wgpu::BindGroup, offset);
-            if group != Some(id) {
+            if group != Some((o.textures, o.material)) {
+                let (bind_group, offset) = inputs.objects.binding(&o.textures, o.material);
                 pass.set_bind_group(1, bind_group, &[offset]);
-                group = Some(id);
+                group = Some((o.textures, o.material));
             }
             if atlas != Some(o.atlas) {
                 pass.set_bind_group(2, inputs.lightmaps.group(o.atlas), &[]);
@@ -437,7 +449,7 @@ impl ForwardPass {
                 pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
                 mesh = Some(o.mesh);
             }
-            pass.draw_indexed(0..m.index_count, 0, run.start as u32..run.end as u32);
+            pass.draw_indexed(0..m.index_count, 0, o.instances.clone());
         }
     }
 }

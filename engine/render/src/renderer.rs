@@ -49,8 +49,8 @@ use crate::upload::{UploadStats, Uploader};
 /// an f32 position is still good to 31 µm.
 pub const REBASE_DISTANCE: f64 = 256.0;
 
-/// The draw list in drawing order and its draw calls (runs of it).
-type Runs = (Vec<Entity>, Vec<std::ops::Range<usize>>);
+/// The draw list's draw calls (runs of it).
+type Runs = Vec<crate::pass::Run>;
 
 /// One view's own GPU data.
 struct ViewData {
@@ -216,7 +216,7 @@ impl Renderer {
     pub fn draw_calls(&self) -> usize {
         let v = &self.views[0];
         match &v.runs {
-            Some((_, runs)) => runs.len(),
+            Some(runs) => runs.len(),
             None => crate::pass::draw_runs(&v.draws, &self.objects, self.batching).len(),
         }
     }
@@ -468,7 +468,7 @@ impl Renderer {
                 meshes: &self.meshes,
                 pipelines: &self.pipelines,
                 lightmaps: &self.lightmaps,
-                runs: v.runs.as_ref().map_or((&[], &[]), |(o, r)| (o, r)),
+                runs: v.runs.as_deref().unwrap_or(&[]),
                 slots: &v.slots,
             },
         );
@@ -526,14 +526,17 @@ impl Renderer {
         // change, gets the missing pipelines built here, once.
         let v = &mut self.views[index];
         if v.runs.is_none() {
-            let order: Vec<Entity> = v.draws.iter().collect();
-            let runs = crate::pass::draw_runs(&v.draws, &self.objects, self.batching);
-            v.runs = Some((order, runs));
+            v.runs = Some(crate::pass::draw_runs(
+                &v.draws,
+                &self.objects,
+                self.batching,
+            ));
         }
-        let (order, runs) = v.runs.as_ref().expect("computed above");
-        // One pipeline per draw call (a run shares its pipeline).
-        for run in runs {
-            let o = &self.objects.map[&order[run.start]];
+        let runs = v.runs.as_ref().expect("computed above");
+        // One pipeline per draw call (a run shares its pipeline); a key
+        // like the last one's is known to be there.
+        let mut last = None;
+        for o in runs {
             let key = PipelineKey {
                 shader: ShaderKey {
                     lights: v.frame.features,
@@ -544,9 +547,13 @@ impl Renderer {
                 samples: self.pass.samples,
                 format,
             };
+            if last == Some(key) {
+                continue;
+            }
             if !self.pipelines.contains(&key) {
                 self.pipelines.ensure(&self.ctx, key)?;
             }
+            last = Some(key);
         }
         Ok(self.lightmaps.take_pending())
     }
