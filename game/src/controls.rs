@@ -46,6 +46,8 @@ pub enum Action {
     ToggleBaked,
     /// F: the flashlight.
     ToggleFlashlight,
+    /// C: the rear-view camera (a second view in a strip at the top).
+    ToggleRearView,
     /// L: the lamp bank.
     ToggleBank,
     /// H: the HUD (the host's).
@@ -82,6 +84,7 @@ impl Action {
             "M" => Self::CycleMethod,
             "B" => Self::ToggleBaked,
             "F" => Self::ToggleFlashlight,
+            "C" => Self::ToggleRearView,
             "L" => Self::ToggleBank,
             "H" => Self::ToggleHud,
             "V" => Self::CycleDebugView,
@@ -106,6 +109,10 @@ impl Action {
             Self::ToggleFlashlight => {
                 let on = !demo.flashlight();
                 demo.set_flashlight(on);
+            }
+            Self::ToggleRearView => {
+                let on = !demo.rear_view();
+                demo.set_rear_view(on);
             }
             Self::ToggleBank => {
                 let on = !demo.bank();

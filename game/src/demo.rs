@@ -26,16 +26,16 @@ use bevy_ecs::name::Name;
 use bevy_ecs::prelude::{Entity, With, World};
 use bevy_ecs::schedule::Schedule;
 use bevy_ecs::system::RunSystemOnce;
-use glam::{DVec2, DVec3, Vec3};
+use glam::{DQuat, DVec2, DVec3, Vec3};
 use phong_engine::bake::BakeSettings;
 use phong_engine::bake::baker::BakeError;
 use phong_engine::bake::cache::BakeCache;
 use phong_engine::bake::world::{CollectedScene, apply, collect};
 use phong_engine::components::{
-    Camera, GlobalTransform, Light, Mesh, PhongMaterial, RenderSettings, ShadingMethod,
+    Camera, ExtraView, GlobalTransform, Light, Mesh, PhongMaterial, RenderSettings, ShadingMethod,
     StaticGeometry, Transform,
 };
-use phong_engine::gpu::{GpuContext, Renderer};
+use phong_engine::gpu::{GpuContext, Renderer, Viewport};
 use phong_engine::lightmap::{BakeOutput, LayerWeight, LightClock, LightLayers, Lightmapped};
 use phong_engine::plugin::PhongPlugin;
 
@@ -214,6 +214,9 @@ pub struct Demo {
     /// The level's walls (from its static geometry).
     pub walls: Walls,
     camera: Entity,
+    /// The rear-view camera (an extra view drawn into a strip at the top
+    /// of the frame) while it is on.
+    rear: Option<Entity>,
     flashlight: Option<Entity>,
     patrols: Vec<Patrol>,
     fittings: Vec<FittingPart>,
@@ -231,6 +234,19 @@ pub struct Demo {
     pub scene: PathBuf,
     /// The level file's walk, bank and patrols.
     level: DemoLevel,
+}
+
+/// Where the rear-view camera draws in a target of `size`: a strip 3/10 of
+/// its width, 3.5 times as wide as high, centred at the top.
+pub fn rear_viewport(size: (u32, u32)) -> Viewport {
+    let width = (size.0 * 3 / 10).clamp(1, size.0.max(1));
+    let height = ((width as f64 / 3.5) as u32).clamp(1, size.1.max(1));
+    Viewport {
+        x: (size.0 - width) / 2,
+        y: (size.1 / 40).min(size.1 - height),
+        width,
+        height,
+    }
 }
 
 /// The player's start: the active camera's position and heading.
@@ -388,6 +404,7 @@ impl Demo {
             walk: WalkSettings::default(),
             walls,
             camera,
+            rear: None,
             flashlight,
             patrols,
             fittings,
@@ -513,6 +530,15 @@ impl Demo {
         if let Some(mut t) = self.world.get_mut::<Transform>(self.camera) {
             t.set_if_neq(eye);
         }
+        if let Some(rear) = self.rear
+            && let Some(mut t) = self.world.get_mut::<Transform>(rear)
+        {
+            // Where the player stands, looking back.
+            t.set_if_neq(Transform {
+                rotation: eye.rotation * DQuat::from_rotation_y(std::f64::consts::PI),
+                ..eye
+            });
+        }
         if let Some(f) = self.flashlight
             && let Some(mut t) = self.world.get_mut::<Transform>(f)
         {
@@ -603,18 +629,77 @@ impl Demo {
         format: wgpu::TextureFormat,
         size: (u32, u32),
     ) -> Result<()> {
-        // A target of a new size (a resized window): the view and the
-        // draw list are prepared again for it before recording.
+        // A target of a new size (a resized window): the views and their
+        // draw lists are prepared again for it before recording.
         let settings = *self.world.resource::<RenderSettings>();
+        let mut resized = false;
         if (settings.width, settings.height) != size {
             let mut s = self.world.resource_mut::<RenderSettings>();
             (s.width, s.height) = size;
+            resized = true;
+        }
+        let mirror = rear_viewport(size);
+        if let Some(rear) = self.rear
+            && let Some(mut v) = self.world.get_mut::<ExtraView>(rear)
+        {
+            let want = ExtraView {
+                width: mirror.width,
+                height: mirror.height,
+            };
+            resized |= *v != want;
+            v.set_if_neq(want);
+        }
+        if resized {
             self.schedule.run(&mut self.world);
         }
-        self.world
-            .resource_mut::<Renderer>()
-            .record(encoder, target, format, size)?;
+        let mut renderer = self.world.resource_mut::<Renderer>();
+        renderer.record(encoder, target, format, size)?;
+        if let Some(rear) = self.rear {
+            renderer.record_view(encoder, rear, target, format, size, Some(mirror))?;
+        }
         Ok(())
+    }
+
+    /// Whether the rear-view camera is on.
+    pub fn rear_view(&self) -> bool {
+        self.rear.is_some()
+    }
+
+    /// Switches the rear-view camera: a second view of the level, from
+    /// where the player stands looking back, in a strip at the top of the
+    /// frame (an extra view of the engine, recorded into a viewport of the
+    /// same target after the main view).
+    pub fn set_rear_view(&mut self, on: bool) {
+        match (on, self.rear) {
+            (true, None) => {
+                let camera = *self
+                    .world
+                    .get::<Camera>(self.camera)
+                    .expect("the player's camera");
+                let size = {
+                    let s = self.world.resource::<RenderSettings>();
+                    rear_viewport((s.width, s.height))
+                };
+                let rear = self
+                    .world
+                    .spawn((
+                        camera,
+                        Transform::default(),
+                        ExtraView {
+                            width: size.width,
+                            height: size.height,
+                        },
+                    ))
+                    .id();
+                self.rear = Some(rear);
+                self.place();
+            }
+            (false, Some(rear)) => {
+                self.world.despawn(rear);
+                self.rear = None;
+            }
+            _ => {}
+        }
     }
 
     /// The shading method every object uses now.

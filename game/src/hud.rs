@@ -120,7 +120,24 @@ impl Hud {
         let history: Vec<f32> = self.history.iter().copied().collect();
         let visible = self.visible;
         let mut editing = self.editing;
+        let rear = demo.rear_view();
         let out = ctx.run_pass(input, |ctx| {
+            if rear {
+                // A frame round the rear view's strip (the engine draws the
+                // view; the frame is the host's).
+                let v = crate::demo::rear_viewport(host.window);
+                let ppp = ctx.pixels_per_point();
+                let rect = egui::Rect::from_min_size(
+                    egui::pos2(v.x as f32 / ppp, v.y as f32 / ppp),
+                    egui::vec2(v.width as f32 / ppp, v.height as f32 / ppp),
+                );
+                ctx.layer_painter(egui::LayerId::background()).rect_stroke(
+                    rect.expand(1.0),
+                    3.0,
+                    egui::Stroke::new(2.0, Color32::from_gray(20)),
+                    egui::StrokeKind::Outside,
+                );
+            }
             if visible {
                 stats_window(ctx, demo, host, &stats, median, &history);
             }

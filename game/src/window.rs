@@ -557,6 +557,7 @@ fn action(code: KeyCode) -> Option<Action> {
         KeyCode::KeyM => Action::CycleMethod,
         KeyCode::KeyB => Action::ToggleBaked,
         KeyCode::KeyF => Action::ToggleFlashlight,
+        KeyCode::KeyC => Action::ToggleRearView,
         KeyCode::KeyL => Action::ToggleBank,
         KeyCode::KeyV => Action::CycleDebugView,
         KeyCode::KeyH => Action::ToggleHud,

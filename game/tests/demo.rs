@@ -429,3 +429,45 @@ fn a_level_naming_a_light_or_mesh_the_scene_lacks_is_an_error_naming_it() {
         );
     }
 }
+
+#[test]
+fn the_rear_view_shows_what_is_behind_in_its_strip_and_leaves_the_rest() {
+    let ctx = ctx();
+    let mut d = level_demo(&ctx, |_| {});
+    let size = (320, 192);
+    let plain = render_rgba8(&ctx, &mut d, size).unwrap();
+    phong_game::controls::Action::parse("C")
+        .expect("C is the rear-view key")
+        .apply(&mut d);
+    assert!(d.rear_view());
+    let with = render_rgba8(&ctx, &mut d, size).unwrap();
+    let strip = phong_game::demo::rear_viewport(size);
+    let inside = |i: usize| {
+        let (x, y) = ((i as u32) % size.0, (i as u32) / size.0);
+        (strip.x..strip.x + strip.width).contains(&x)
+            && (strip.y..strip.y + strip.height).contains(&y)
+    };
+    let (mut same_outside, mut differ_inside, mut total_inside) = (true, 0, 0);
+    for (i, (p, q)) in plain.chunks_exact(4).zip(with.chunks_exact(4)).enumerate() {
+        if inside(i) {
+            total_inside += 1;
+            differ_inside += (p[..3] != q[..3]) as usize;
+        } else {
+            same_outside &= p[..3] == q[..3];
+        }
+    }
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/test-output/demo");
+    std::fs::create_dir_all(&dir).unwrap();
+    phong_game::headless::save_png(&dir.join("rear-view.png"), size, with.clone()).unwrap();
+    assert!(same_outside, "the main view outside the strip is untouched");
+    assert!(
+        differ_inside * 2 > total_inside,
+        "the strip shows another view: {differ_inside} of {total_inside} pixels differ"
+    );
+    // Off again: the frame is the first one exactly.
+    phong_game::controls::Action::parse("C")
+        .unwrap()
+        .apply(&mut d);
+    assert!(!d.rear_view());
+    assert_eq!(render_rgba8(&ctx, &mut d, size).unwrap(), plain);
+}
