@@ -20,7 +20,7 @@ struct Composite {
 @group(0) @binding(1) var<uniform> composite: Composite;
 
 @vertex
-fn vs_main(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
+fn vs(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
     // (-1,-1), (3,-1), (-1,3): covers the target.
     let x = f32(i32(i & 1u) * 4 - 1);
     let y = f32(i32(i >> 1u) * 4 - 1);
@@ -28,7 +28,7 @@ fn vs_main(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
 }
 
 @fragment
-fn fs_main(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
+fn fs(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
     let texel = vec2<i32>(pos.xy);
     // `u32(pos.x < 0.0)` is a zero the compiler cannot see: the loop bound
     // is not uniform-only, which old lavapipe releases would otherwise

@@ -23,6 +23,7 @@
 mod clusters;
 mod context;
 pub mod driver;
+mod fullscreen;
 mod lightmaps;
 mod lights;
 mod meshes;
@@ -38,6 +39,7 @@ mod upload;
 
 pub use clusters::ClusterStats;
 pub use context::{GpuContext, GpuError};
+pub use fullscreen::FullscreenPipeline;
 pub use lights::{LightCulling, MixedLights};
 pub use pass::{DrawList, OpaqueOrder, Viewport};
 pub use pipelines::DEPTH_FORMAT;

@@ -130,31 +130,15 @@ impl Lightmaps {
             bind_group_layouts: &[Some(&composite_layout)],
             immediate_size: 0,
         });
-        let composite_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("lightmap composite"),
+        let composite_pipeline = crate::FullscreenPipeline {
+            label: "lightmap composite",
+            module: &module,
             layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            primitive: Default::default(),
+            target: LIGHTMAP_FORMAT.into(),
             depth_stencil: None,
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: LIGHTMAP_FORMAT,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+            samples: 1,
+        }
+        .build(device);
         let empty = device.create_texture(&wgpu::TextureDescriptor {
             label: Some("no lightmap"),
             ..empty_descriptor()

@@ -1,0 +1,56 @@
+//! Full-screen passes: one triangle over the target (or the viewport and
+//! scissor a pass sets), drawn with `draw(0..3, 0..1)`. One builder for
+//! their pipelines, used by the lightmap composite, the viewport
+//! background and the hosts' own passes (the demo's upscaler, the tools'
+//! overlay).
+//!
+//! Data comes from the caller's shader module (entry points `vs`, which
+//! makes the triangle from `@builtin(vertex_index)`, and `fs`) and target
+//! description; it goes to the caller as a render pipeline.
+
+/// What a full-screen pipeline differs in.
+#[derive(Clone, Debug)]
+pub struct FullscreenPipeline<'a> {
+    /// Debug label.
+    pub label: &'a str,
+    /// The shader, with entry points `vs` and `fs`.
+    pub module: &'a wgpu::ShaderModule,
+    /// Its bind group layouts (`None`: derived from the shader).
+    pub layout: Option<&'a wgpu::PipelineLayout>,
+    /// The colour target: format, blending, write mask.
+    pub target: wgpu::ColorTargetState,
+    /// The depth attachment it runs with, if the pass has one.
+    pub depth_stencil: Option<wgpu::DepthStencilState>,
+    /// MSAA samples of the pass.
+    pub samples: u32,
+}
+
+impl FullscreenPipeline<'_> {
+    /// Builds the pipeline on `device`.
+    pub fn build(&self, device: &wgpu::Device) -> wgpu::RenderPipeline {
+        device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some(self.label),
+            layout: self.layout,
+            vertex: wgpu::VertexState {
+                module: self.module,
+                entry_point: Some("vs"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: self.depth_stencil.clone(),
+            multisample: wgpu::MultisampleState {
+                count: self.samples.max(1),
+                ..Default::default()
+            },
+            fragment: Some(wgpu::FragmentState {
+                module: self.module,
+                entry_point: Some("fs"),
+                compilation_options: Default::default(),
+                targets: &[Some(self.target.clone())],
+            }),
+            multiview_mask: None,
+            cache: None,
+        })
+    }
+}
