@@ -383,3 +383,23 @@ fn materials_are_shared_by_content_and_written_once() {
     assert_eq!(s.world.resource::<Renderer>().material_count(), 10);
     s.compare("shared_materials").assert_core_tolerances();
 }
+
+#[test]
+fn moving_one_of_10000_objects_writes_its_bytes_only_and_an_idle_frame_nothing() {
+    let mut s = Scene::new(128, 96);
+    let cube = Mesh::new(phong_engine::mesh::cube(0.3));
+    let objects = build::cube_grid(&mut s.world, &cube, 0..10_000, 10);
+    build::cube_field_view(&mut s.world);
+    s.update();
+    let before = stats(&s);
+    s.update();
+    assert_eq!(delta(before, stats(&s)), (0, 0), "idle frame");
+    // Turned in place: its transform changes, its bounds and the draw
+    // order do not.
+    s.world.get_mut::<Transform>(objects[6789]).unwrap().rotation =
+        glam::DQuat::from_rotation_y(0.3);
+    let before = stats(&s);
+    s.update();
+    let object = std::mem::size_of::<phong_engine::gpu_data::ObjectTransform>() as u64;
+    assert_eq!(delta(before, stats(&s)), (1, object));
+}
