@@ -103,41 +103,42 @@ impl DrawList {
                 // to back: objects that share nothing stay front to back.
                 // A group is known by its nearest depth and its first
                 // entity (not by the hash, which holds addresses: the order
-                // is the same in every run). Keys computed once, then one
-                // sort of plain tuples.
-                let mut groups: HashMap<((ShaderKey, bool), u64), (f64, Entity)> = HashMap::new();
-                let batches: Vec<u64> = opaque
+                // is the same in every run). Pipelines ranked by their key
+                // (few distinct ones), depths as totally ordered integers:
+                // one sort of plain integer tuples.
+                let distinct: std::collections::HashSet<(ShaderKey, bool)> =
+                    opaque.iter().map(|o| o.0).collect();
+                let mut pipelines: Vec<(ShaderKey, bool)> = distinct.into_iter().collect();
+                pipelines.sort_unstable();
+                let rank: HashMap<(ShaderKey, bool), u32> = pipelines
                     .iter()
-                    .map(|(_, _, e)| objects.map[e].batch)
+                    .enumerate()
+                    .map(|(r, k)| (*k, r as u32))
                     .collect();
-                for ((k, d, e), b) in opaque.iter().zip(&batches) {
-                    let g = groups.entry((*k, *b)).or_insert((*d, *e));
+                let mut groups: HashMap<(u32, u64), (f64, Entity)> = HashMap::new();
+                let ranked: Vec<(u32, u64)> = opaque
+                    .iter()
+                    .map(|(k, _, e)| (rank[k], objects.map[e].batch))
+                    .collect();
+                for ((_, d, e), g) in opaque.iter().zip(&ranked) {
+                    let g = groups.entry(*g).or_insert((*d, *e));
                     g.0 = g.0.min(*d);
                     g.1 = g.1.min(*e);
                 }
-                // (pipeline, group's nearest depth, group's first entity),
-                // depth, entity.
-                type Keyed = (((ShaderKey, bool), f64, Entity), f64, Entity);
-                let mut keyed: Vec<Keyed> = opaque
+                // (pipeline rank, group's nearest depth, group's first
+                // entity, depth, entity) and the draw's index.
+                type SortKey = (u32, u64, Entity, u64, Entity);
+                let mut keyed: Vec<(SortKey, u32)> = opaque
                     .iter()
-                    .zip(&batches)
-                    .map(|((k, d, e), b)| {
-                        let g = groups[&(*k, *b)];
-                        ((*k, g.0, g.1), *d, *e)
+                    .zip(&ranked)
+                    .enumerate()
+                    .map(|(i, ((_, d, e), g))| {
+                        let (gd, ge) = groups[g];
+                        ((g.0, depth_bits(gd), ge, depth_bits(*d), *e), i as u32)
                     })
                     .collect();
-                keyed.sort_by(|a, b| {
-                    (a.0.0)
-                        .cmp(&b.0.0)
-                        .then(a.0.1.total_cmp(&b.0.1))
-                        .then(a.0.2.cmp(&b.0.2))
-                        .then(a.1.total_cmp(&b.1))
-                        .then(a.2.cmp(&b.2))
-                });
-                opaque = keyed
-                    .into_iter()
-                    .map(|((k, _, _), d, e)| (k, d, e))
-                    .collect();
+                keyed.sort_unstable();
+                opaque = keyed.iter().map(|(_, i)| opaque[*i as usize]).collect();
             }
             OpaqueOrder::Entity => opaque.sort_by_key(|o| o.2),
             OpaqueOrder::BackToFront => {
@@ -150,6 +151,12 @@ impl DrawList {
         draws.blend = blend.into_iter().map(|(_, e)| e).collect();
         draws
     }
+}
+
+/// A depth as an integer of the same order as `f64::total_cmp`.
+fn depth_bits(d: f64) -> u64 {
+    let b = d.to_bits();
+    if b >> 63 == 1 { !b } else { b | 1 << 63 }
 }
 
 /// One draw call: a run of the draw list (its instances: instance k of the

@@ -396,8 +396,10 @@ fn moving_one_of_10000_objects_writes_its_bytes_only_and_an_idle_frame_nothing()
     assert_eq!(delta(before, stats(&s)), (0, 0), "idle frame");
     // Turned in place: its transform changes, its bounds and the draw
     // order do not.
-    s.world.get_mut::<Transform>(objects[6789]).unwrap().rotation =
-        glam::DQuat::from_rotation_y(0.3);
+    s.world
+        .get_mut::<Transform>(objects[6789])
+        .unwrap()
+        .rotation = glam::DQuat::from_rotation_y(0.3);
     let before = stats(&s);
     s.update();
     let object = std::mem::size_of::<phong_engine::gpu_data::ObjectTransform>() as u64;
