@@ -8,8 +8,7 @@
 //! and rewrites their subtrees only, so an idle frame visits no entity and
 //! change detection downstream sees exactly the objects that moved.
 
-use std::collections::HashSet;
-
+use bevy_ecs::entity::EntityHashSet;
 use bevy_ecs::hierarchy::{ChildOf, Children};
 use bevy_ecs::prelude::*;
 
@@ -47,7 +46,7 @@ pub fn propagate_transforms(
     mut globals: Query<&mut GlobalTransform>,
     stats: Option<ResMut<PropagationStats>>,
 ) {
-    let mut dirty: HashSet<Entity> = moved.iter().collect();
+    let mut dirty: EntityHashSet = moved.iter().collect();
     dirty.extend(orphaned.read().filter(|&e| nodes.contains(e)));
     if dirty.is_empty() {
         return;

@@ -14,9 +14,10 @@
 //! `prepare_gpu`); it goes to the forward pass as the draw list's objects.
 //! Meshes, textures and lightmap groups are shared through their managers.
 
-use std::collections::{BTreeSet, HashMap, HashSet};
+use std::collections::{BTreeSet, HashMap};
 use std::num::NonZeroU64;
 
+use bevy_ecs::entity::{EntityHashMap, EntityHashSet};
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 
@@ -104,9 +105,9 @@ struct Materials {
 /// Every prepared object.
 pub(crate) struct Objects {
     layout: wgpu::BindGroupLayout,
-    pub(crate) map: HashMap<Entity, GpuObject>,
+    pub(crate) map: EntityHashMap<GpuObject>,
     /// Entities warned about for an invalid material.
-    warned: HashSet<Entity>,
+    warned: EntityHashSet,
     /// Most slots: what the device can bind as one storage buffer.
     max_slots: u32,
     /// Warned that objects past `max_slots` are not drawn.
@@ -219,8 +220,8 @@ impl Objects {
         let stride = OBJECT_SIZE;
         Self {
             layout,
-            map: HashMap::new(),
-            warned: HashSet::new(),
+            map: EntityHashMap::default(),
+            warned: EntityHashSet::default(),
             warned_full: false,
             max_slots: {
                 let l = device.limits();

@@ -12,8 +12,7 @@
 //! come or go; an object that moved refits its leaf and the leaf's
 //! ancestors.
 
-use std::collections::HashMap;
-
+use bevy_ecs::entity::EntityHashMap;
 use bevy_ecs::prelude::*;
 use glam::{DVec3, DVec4};
 
@@ -49,7 +48,7 @@ pub(crate) struct Bvh {
     /// Object entities in leaf order, with their spheres.
     items: Vec<(Entity, DVec3, f64)>,
     /// Each object's leaf and its place in `items`.
-    place: HashMap<Entity, (u32, u32)>,
+    place: EntityHashMap<(u32, u32)>,
     /// Objects came or went since the last build.
     stale: bool,
 }
