@@ -220,12 +220,14 @@ fn wait_exit(demo: &mut Child) {
 }
 
 const SCRIPT: &str = "\
-# walk 1 s, turn right, switch to Gouraud, screenshot, quit
+# walk 1 s, turn right, switch to Gouraud, the rear view on, screenshot,
+# quit
 0 down W
 60 up W
 61 look 120 -20
 62 press M
 62 press M
+63 press C
 64 press F12
 65 press Q
 ";
