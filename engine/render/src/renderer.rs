@@ -374,9 +374,7 @@ impl Renderer {
         format: wgpu::TextureFormat,
         size: (u32, u32),
     ) -> Result<(), GpuError> {
-        let composites = self.ready(0, format, size, None)?;
-        self.encode(0, encoder, target, format, size, None, &composites);
-        Ok(())
+        self.record_index(0, encoder, target, format, size, None)
     }
 
     /// Records the prepared view of `camera` (the main view's camera or an
@@ -417,18 +415,22 @@ impl Renderer {
                 target: target_size,
             });
         }
+        self.record_index(index, encoder, target, format, target_size, viewport)
+    }
+
+    /// Records view `index` (its viewport origin written first when it
+    /// moved: the fragment stage finds its light cluster from view pixels).
+    fn record_index(
+        &mut self,
+        index: usize,
+        encoder: &mut wgpu::CommandEncoder,
+        target: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+        target_size: (u32, u32),
+        viewport: Option<Viewport>,
+    ) -> Result<(), GpuError> {
         let composites = self.ready(index, format, target_size, viewport)?;
-        // The fragment stage finds its light cluster from view pixels.
-        let origin = viewport.map_or([0.0; 2], |v| [v.x as f32, v.y as f32]);
-        let data = &mut self.views[index];
-        if data.viewport_origin != origin {
-            data.viewport_origin = origin;
-            if let Some(mut uniform) = data.frame.view_uniform() {
-                uniform.viewport_origin = origin;
-                data.frame
-                    .write_view(&self.ctx, &mut self.uploader, uniform);
-            }
-        }
+        self.set_viewport_origin(index, viewport);
         self.encode(
             index,
             encoder,
@@ -439,6 +441,19 @@ impl Renderer {
             &composites,
         );
         Ok(())
+    }
+
+    fn set_viewport_origin(&mut self, index: usize, viewport: Option<Viewport>) {
+        let origin = viewport.map_or([0.0; 2], |v| [v.x as f32, v.y as f32]);
+        let data = &mut self.views[index];
+        if data.viewport_origin != origin {
+            data.viewport_origin = origin;
+            if let Some(mut uniform) = data.frame.view_uniform() {
+                uniform.viewport_origin = origin;
+                data.frame
+                    .write_view(&self.ctx, &mut self.uploader, uniform);
+            }
+        }
     }
 
     /// Records view `index`'s forward pass ([`Self::ready`] ran for this
@@ -485,6 +500,7 @@ impl Renderer {
         size: (u32, u32),
     ) -> Result<(), GpuError> {
         let composites = self.ready(0, format, size, None)?;
+        self.set_viewport_origin(0, None);
         let ctx = &self.ctx;
         ctx.scoped("forward pass", || {
             let mut encoder = ctx

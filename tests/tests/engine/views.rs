@@ -339,3 +339,77 @@ fn recording_a_view_checks_camera_viewport_and_size() {
     let message = GpuError::UnknownView(stranger).to_string();
     assert!(message.contains("ExtraView"), "{message}");
 }
+
+#[test]
+fn a_split_screen_draws_each_half_as_its_view_alone_and_the_viewport_does_not_stick() {
+    let half = (80, 120);
+    let size = (160, 120);
+    let mut s = scene(half, 1);
+    props(&mut s.world);
+    camera(&mut s.world, LEFT, None);
+    let other = camera(&mut s.world, RIGHT, Some(half));
+    s.update();
+    let main_camera = s
+        .world
+        .resource::<phong_engine::gather::ActiveView>()
+        .0
+        .expect("a main view")
+        .camera;
+    let target = OffscreenTarget::new(&s.ctx, size, SRGB);
+    let side = |x| {
+        Some(Viewport {
+            x,
+            y: 0,
+            width: half.0,
+            height: half.1,
+        })
+    };
+    let mut encoder = s.ctx.device.create_command_encoder(&Default::default());
+    {
+        let mut r = s.world.resource_mut::<Renderer>();
+        // The main view on the right, the other on the left.
+        r.record_view(
+            &mut encoder,
+            main_camera,
+            &target.view,
+            SRGB,
+            size,
+            side(80),
+        )
+        .expect("right half");
+        r.record_view(&mut encoder, other, &target.view, SRGB, size, side(0))
+            .expect("left half");
+    }
+    s.ctx.queue.submit([encoder.finish()]);
+    let frame = target.read_bytes(&s.ctx).expect("read back");
+    let cut = |x0: u32| -> Vec<u8> {
+        (0..half.1)
+            .flat_map(|y| {
+                let i = ((y * size.0 + x0) * 4) as usize;
+                frame[i..i + half.0 as usize * 4].to_vec()
+            })
+            .collect()
+    };
+    let (right, left) = (cut(80), cut(0));
+    let main_alone = alone(LEFT, half, 1);
+    assert_eq!(
+        differences(&right, &main_alone),
+        (0, 0),
+        "the main view's half"
+    );
+    assert_alike("views/split-left", half, &left, &alone(RIGHT, half, 1));
+    // The main view into a whole target of its own next frame: its
+    // viewport's origin is gone with the viewport.
+    s.update();
+    let whole = OffscreenTarget::new(&s.ctx, half, SRGB);
+    let mut encoder = s.ctx.device.create_command_encoder(&Default::default());
+    s.world
+        .resource_mut::<Renderer>()
+        .record(&mut encoder, &whole.view, SRGB, half)
+        .expect("whole target");
+    s.ctx.queue.submit([encoder.finish()]);
+    assert_eq!(
+        differences(&whole.read_bytes(&s.ctx).unwrap(), &main_alone),
+        (0, 0)
+    );
+}
