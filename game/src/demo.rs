@@ -665,6 +665,24 @@ impl Demo {
         self.rear.is_some()
     }
 
+    /// Where the rear view is drawn in a window of `window` pixels when the
+    /// frame is rendered at `render` pixels and scaled up to it (its strip
+    /// in the rendered frame, scaled), or `None` while it is off.
+    pub fn rear_strip(&self, render: (u32, u32), window: (u32, u32)) -> Option<Viewport> {
+        self.rear?;
+        let v = rear_viewport(render);
+        let sx = window.0 as f64 / render.0.max(1) as f64;
+        let sy = window.1 as f64 / render.1.max(1) as f64;
+        let x = (v.x as f64 * sx).round() as u32;
+        let y = (v.y as f64 * sy).round() as u32;
+        Some(Viewport {
+            x,
+            y,
+            width: ((v.x + v.width) as f64 * sx).round() as u32 - x,
+            height: ((v.y + v.height) as f64 * sy).round() as u32 - y,
+        })
+    }
+
     /// Switches the rear-view camera: a second view of the level, from
     /// where the player stands looking back, in a strip at the top of the
     /// frame (an extra view of the engine, recorded into a viewport of the

@@ -120,12 +120,17 @@ impl Hud {
         let history: Vec<f32> = self.history.iter().copied().collect();
         let visible = self.visible;
         let mut editing = self.editing;
-        let rear = demo.rear_view();
+        let rendered = {
+            let s = demo
+                .world
+                .resource::<phong_engine::components::RenderSettings>();
+            (s.width, s.height)
+        };
+        let rear = demo.rear_strip(rendered, host.window);
         let out = ctx.run_pass(input, |ctx| {
-            if rear {
+            if let Some(v) = rear {
                 // A frame round the rear view's strip (the engine draws the
-                // view; the frame is the host's).
-                let v = crate::demo::rear_viewport(host.window);
+                // view into the rendered frame; the frame is the host's).
                 let ppp = ctx.pixels_per_point();
                 let rect = egui::Rect::from_min_size(
                     egui::pos2(v.x as f32 / ppp, v.y as f32 / ppp),

@@ -131,6 +131,23 @@ pub(crate) struct Objects {
     came_or_went: bool,
     /// Objects whose bounds changed since then.
     moved: Vec<Entity>,
+    /// An object's drawing (pipeline, mesh, maps, material, atlas)
+    /// changed since then.
+    restyled: bool,
+}
+
+/// What [`Objects::take_changes`] reports.
+pub(crate) struct ObjectChanges {
+    pub(crate) came_or_went: bool,
+    pub(crate) moved: Vec<Entity>,
+    pub(crate) restyled: bool,
+}
+
+impl ObjectChanges {
+    /// Whether the draw lists must be built again.
+    pub(crate) fn any(&self) -> bool {
+        self.came_or_went || self.restyled || !self.moved.is_empty()
+    }
 }
 
 /// One view's draw list as object slots in drawing order (instance index
@@ -247,6 +264,7 @@ impl Objects {
             groups: HashMap::new(),
             came_or_went: false,
             moved: Vec::new(),
+            restyled: false,
         }
     }
 
@@ -335,17 +353,20 @@ impl Objects {
         self.groups.len()
     }
 
-    /// Forgets `entity`'s object: its slot is free for the next object,
-    /// its texture set's group dropped with its last user. Writes nothing.
-    /// Whether objects came or went, and which moved (their bounds
-    /// changed), since the last call.
-    pub(crate) fn take_changes(&mut self) -> (bool, Vec<Entity>) {
-        (
-            std::mem::take(&mut self.came_or_went),
-            std::mem::take(&mut self.moved),
-        )
+    /// What changed for the draw lists since the last call: whether
+    /// objects came or went, which moved (their bounds changed), and
+    /// whether an object's drawing changed (pipeline, mesh, maps, material,
+    /// atlas). A transform change that keeps the bounds is none of these.
+    pub(crate) fn take_changes(&mut self) -> ObjectChanges {
+        ObjectChanges {
+            came_or_went: std::mem::take(&mut self.came_or_went),
+            moved: std::mem::take(&mut self.moved),
+            restyled: std::mem::take(&mut self.restyled),
+        }
     }
 
+    /// Forgets `entity`'s object: its slot is free for the next object,
+    /// its texture set's group dropped with its last user. Writes nothing.
     pub(crate) fn remove(&mut self, entity: Entity) -> bool {
         let Some(o) = self.map.remove(&entity) else {
             return false;
@@ -561,7 +582,12 @@ impl Objects {
         ];
         let mut key = shader_key(material, drawn, method);
         let mirrored = global.0.matrix3.determinant() < 0.0;
-        let old_sphere = self.map.get(&entity).map(|o| o.sphere);
+        let old = self.map.get(&entity).map(|o| {
+            (
+                o.sphere,
+                (o.key, o.mirrored, o.mesh, o.atlas, o.material, o.textures),
+            )
+        });
         // The normal matrix needs an inverse: only when the transform moved.
         let normal_from_local = match self.map.get(&entity) {
             Some(o) if !transform_changed => o.written.normal_from_local,
@@ -618,10 +644,22 @@ impl Objects {
             .max(m.y_axis.length())
             .max(m.z_axis.length());
         let sphere = (center, r as f64 * scale);
-        match old_sphere {
+        let style = (
+            key,
+            mirrored,
+            mesh_id,
+            lightmap.map(|l| l.atlas),
+            material_slot,
+            textures,
+        );
+        match old {
             None => self.came_or_went = true,
-            Some(old) if old != sphere => self.moved.push(entity),
-            Some(_) => {}
+            Some((old_sphere, old_style)) => {
+                if old_sphere != sphere {
+                    self.moved.push(entity);
+                }
+                self.restyled |= old_style != style;
+            }
         }
         self.map.insert(
             entity,

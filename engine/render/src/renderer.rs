@@ -499,18 +499,16 @@ impl Renderer {
         format: wgpu::TextureFormat,
         size: (u32, u32),
     ) -> Result<(), GpuError> {
-        let composites = self.ready(0, format, size, None)?;
-        self.set_viewport_origin(0, None);
-        let ctx = &self.ctx;
-        ctx.scoped("forward pass", || {
-            let mut encoder = ctx
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("forward"),
-                });
-            self.encode(0, &mut encoder, target, format, size, None, &composites);
-            ctx.queue.submit([encoder.finish()]);
-        })
+        let ctx = self.ctx.clone();
+        let mut encoder = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("forward"),
+            });
+        self.record_index(0, &mut encoder, target, format, size, None)?;
+        // wgpu reports errors in the recorded commands at finish and submit.
+        ctx.scoped("forward pass", || ctx.queue.submit([encoder.finish()]))?;
+        Ok(())
     }
 
     /// Reports a pending preparation error, checks the view's size, makes
@@ -528,11 +526,13 @@ impl Renderer {
             return Err(e);
         }
         let got = viewport.map_or(size, |v| (v.width, v.height));
-        let want = match self.views[index].camera {
-            None => self.target_size_hint,
-            Some(_) => self.views[index].view.map_or((0, 0), |v| v.size),
+        // The main view takes any size until RenderSettings name one; an
+        // extra view's is its ExtraView's (an empty one fits no target).
+        let (want, any) = match self.views[index].camera {
+            None => (self.target_size_hint, self.target_size_hint == (0, 0)),
+            Some(_) => (self.views[index].view.map_or((0, 0), |v| v.size), false),
         };
-        if want != (0, 0) && want != got {
+        if !any && want != got {
             return Err(GpuError::TargetSize { got, want });
         }
         self.pass
@@ -572,6 +572,35 @@ impl Renderer {
             last = Some(key);
         }
         Ok(self.lightmaps.take_pending())
+    }
+
+    /// Builds view `index`'s draw list for `view` (prepared at `origin`)
+    /// and writes its slots. The main view without a camera while extra
+    /// views exist draws nothing (no one can record it usefully); with no
+    /// view at all it lists every object, unsorted by depth.
+    fn rebuild_draws(&mut self, index: usize, view: Option<View>, origin: DVec3) {
+        let draws = if view.is_none() && self.views.len() > 1 {
+            DrawList::default()
+        } else {
+            DrawList::build(
+                &self.objects,
+                &self.bvh,
+                view.as_ref(),
+                origin,
+                self.opaque_order,
+            )
+        };
+        let data = &mut self.views[index];
+        data.view = view;
+        data.draws = draws;
+        data.runs = None;
+        let order: Vec<Entity> = data.draws.iter().collect();
+        data.slots.write(
+            &self.ctx,
+            &mut self.uploader,
+            &self.objects,
+            order.into_iter(),
+        );
     }
 
     /// Builds every method's pipeline of a prepared object for every
@@ -750,19 +779,18 @@ pub fn prepare_gpu(
         .set_weights(&r.ctx, &mut r.uploader, &gathered.header.layer_weights);
     // Whether the set of objects or their bounds changed: only then are the
     // draw lists and the GPU caches revisited.
-    let mut changed = std::mem::take(&mut r.draws_dirty);
+    let redo_lists = std::mem::take(&mut r.draws_dirty);
     for e in removed_mesh.read().chain(removed_material.read()) {
-        changed |= r.objects.remove(e);
+        r.objects.remove(e);
     }
     if current.iter().all(Option::is_none) {
-        if changed || view.is_changed() {
-            let data = &mut r.views[0];
-            data.draws = DrawList::build(&r.objects, &r.bvh, None, origin, r.opaque_order);
-            data.runs = None;
-            data.view = None;
-            let order: Vec<Entity> = data.draws.iter().collect();
-            data.slots
-                .write(&r.ctx, &mut r.uploader, &r.objects, order.into_iter());
+        let changes = r.objects.take_changes();
+        if changes.came_or_went || !changes.moved.is_empty() {
+            r.bvh.invalidate();
+        }
+        if redo_lists || changes.any() || view.is_changed() {
+            // No view: every object, unsorted by depth.
+            r.rebuild_draws(0, None, origin);
         }
         return;
     }
@@ -796,7 +824,6 @@ pub fn prepare_gpu(
             continue;
         }
         let method = effective_shading(&settings, shading.as_deref());
-        changed = true;
         // A lightmap only for static objects of the applied bake, drawn
         // with the mesh it was baked for, whose atlas is on the GPU.
         let lightmap = lightmapped.as_deref().filter(|l| {
@@ -828,37 +855,32 @@ pub fn prepare_gpu(
         }
     }
     r.objects.flush(&r.ctx, &mut r.uploader);
-    if changed {
+    let changes = r.objects.take_changes();
+    if changes.came_or_went || changes.restyled {
         // Forget GPU copies whose source data is gone.
         r.meshes.sweep();
         r.textures.sweep();
     }
     // The bounds hierarchy: refitted where objects moved, built again when
     // objects came or went.
-    let (came_or_went, moved) = r.objects.take_changes();
-    if came_or_went {
+    if changes.came_or_went {
         r.bvh.invalidate();
     }
-    if came_or_went || !moved.is_empty() {
+    if changes.came_or_went || !changes.moved.is_empty() {
         let map = &r.objects.map;
         r.bvh.update(
             || map.iter().map(|(&e, o)| (e, o.sphere.0, o.sphere.1)),
             |e| map.get(&e).map(|o| o.sphere),
-            &moved,
+            &changes.moved,
         );
     }
-    // Each view's draw list: when an object or that view changed.
+    // Each view's draw list: when an object's bounds or drawing, or that
+    // view, changed (a transform that keeps the bounds changes no list).
+    let redo_lists = redo_lists || changes.any();
     for (index, v) in current.iter().enumerate() {
-        let data = &mut r.views[index];
-        if !changed && data.view == *v {
-            continue;
+        if redo_lists || r.views[index].view != *v {
+            r.rebuild_draws(index, *v, origin);
         }
-        data.view = *v;
-        data.draws = DrawList::build(&r.objects, &r.bvh, v.as_ref(), origin, r.opaque_order);
-        data.runs = None;
-        let order: Vec<Entity> = data.draws.iter().collect();
-        data.slots
-            .write(&r.ctx, &mut r.uploader, &r.objects, order.into_iter());
     }
 }
 

@@ -234,13 +234,14 @@ fn a_viewport_view_draws_its_rectangle_only_and_clears_it_to_the_background() {
         // culled per cluster: a cluster looked up at target pixels instead
         // of view pixels shows.)
         let want = alone(RIGHT, (mirror.width, mirror.height), msaa);
-        let background = want
+        // The background the viewport's clear draws, in the mirror.
+        let background = cut
             .chunks(4)
             .filter(|p| p[..3] == want[..3] && p[2] > p[0])
             .count();
         assert!(
-            background * 8 > want.len() / 4,
-            "the mirror's view shows the background ({background} pixels)"
+            background * 8 > cut.len() / 4,
+            "the mirror shows the background ({background} pixels)"
         );
         assert_alike(
             &format!("views/mirror-msaa{msaa}"),
