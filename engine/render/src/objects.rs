@@ -127,8 +127,9 @@ pub(crate) struct Objects {
     rewrite: bool,
     materials: Materials,
     groups: HashMap<TextureSet, SharedGroup>,
-    /// Objects came or went since [`Objects::take_changes`].
-    came_or_went: bool,
+    /// Objects that came, and that went, since [`Objects::take_changes`].
+    added: Vec<Entity>,
+    removed: Vec<Entity>,
     /// Objects whose bounds changed since then.
     moved: Vec<Entity>,
     /// An object's drawing (pipeline, mesh, maps, material, atlas)
@@ -138,15 +139,22 @@ pub(crate) struct Objects {
 
 /// What [`Objects::take_changes`] reports.
 pub(crate) struct ObjectChanges {
-    pub(crate) came_or_went: bool,
+    /// Objects that went (first), and that came.
+    pub(crate) removed: Vec<Entity>,
+    pub(crate) added: Vec<Entity>,
     pub(crate) moved: Vec<Entity>,
     pub(crate) restyled: bool,
 }
 
 impl ObjectChanges {
+    /// Whether objects came or went.
+    pub(crate) fn came_or_went(&self) -> bool {
+        !self.added.is_empty() || !self.removed.is_empty()
+    }
+
     /// Whether the draw lists must be built again.
     pub(crate) fn any(&self) -> bool {
-        self.came_or_went || self.restyled || !self.moved.is_empty()
+        self.came_or_went() || self.restyled || !self.moved.is_empty()
     }
 }
 
@@ -262,7 +270,8 @@ impl Objects {
                 dirty: Vec::new(),
             },
             groups: HashMap::new(),
-            came_or_went: false,
+            added: Vec::new(),
+            removed: Vec::new(),
             moved: Vec::new(),
             restyled: false,
         }
@@ -359,7 +368,8 @@ impl Objects {
     /// atlas). A transform change that keeps the bounds is none of these.
     pub(crate) fn take_changes(&mut self) -> ObjectChanges {
         ObjectChanges {
-            came_or_went: std::mem::take(&mut self.came_or_went),
+            removed: std::mem::take(&mut self.removed),
+            added: std::mem::take(&mut self.added),
             moved: std::mem::take(&mut self.moved),
             restyled: std::mem::take(&mut self.restyled),
         }
@@ -371,7 +381,7 @@ impl Objects {
         let Some(o) = self.map.remove(&entity) else {
             return false;
         };
-        self.came_or_went = true;
+        self.removed.push(entity);
         self.free.push(o.slot);
         self.owners[o.slot as usize] = None;
         self.dirty.remove(&o.slot);
@@ -653,7 +663,7 @@ impl Objects {
             textures,
         );
         match old {
-            None => self.came_or_went = true,
+            None => self.added.push(entity),
             Some((old_sphere, old_style)) => {
                 if old_sphere != sphere {
                     self.moved.push(entity);

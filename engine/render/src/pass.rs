@@ -81,9 +81,12 @@ impl DrawList {
             }
             None => objects.map.keys().copied().collect(),
         };
-        draws.culled = objects.map.len() - visible.len();
+        draws.culled = objects.map.len().saturating_sub(visible.len());
         for e in visible {
-            let o = &objects.map[&e];
+            let Some(o) = objects.map.get(&e) else {
+                debug_assert!(false, "the hierarchy lists {e}, which is not prepared");
+                continue;
+            };
             let center = o.sphere.0 - to_relative;
             let mut depth = 0.0;
             if let Some(v) = view {

@@ -785,7 +785,7 @@ pub fn prepare_gpu(
     }
     if current.iter().all(Option::is_none) {
         let changes = r.objects.take_changes();
-        if changes.came_or_went || !changes.moved.is_empty() {
+        if changes.any() {
             r.bvh.invalidate();
         }
         if redo_lists || changes.any() || view.is_changed() {
@@ -856,22 +856,19 @@ pub fn prepare_gpu(
     }
     r.objects.flush(&r.ctx, &mut r.uploader);
     let changes = r.objects.take_changes();
-    if changes.came_or_went || changes.restyled {
+    if changes.came_or_went() || changes.restyled {
         // Forget GPU copies whose source data is gone.
         r.meshes.sweep();
         r.textures.sweep();
     }
-    // The bounds hierarchy: refitted where objects moved, built again when
-    // objects came or went.
-    if changes.came_or_went {
-        r.bvh.invalidate();
-    }
-    if changes.came_or_went || !changes.moved.is_empty() {
+    // The bounds hierarchy: refitted where objects moved, objects that came
+    // or went added and dropped in place (built again when many did).
+    if changes.came_or_went() || !changes.moved.is_empty() {
         let map = &r.objects.map;
         r.bvh.update(
             || map.iter().map(|(&e, o)| (e, o.sphere.0, o.sphere.1)),
             |e| map.get(&e).map(|o| o.sphere),
-            &changes.moved,
+            &changes,
         );
     }
     // Each view's draw list: when an object's bounds or drawing, or that

@@ -8,13 +8,17 @@
 //!
 //! Data comes from the object manager (each object's origin-relative
 //! sphere); it goes to the draw lists of the views ([`crate::pass`]). Built
-//! top down (median split on the widest axis of the centres) when objects
-//! come or go; an object that moved refits its leaf and the leaf's
-//! ancestors.
+//! top down (median split on the widest axis of the centres); an object
+//! that moved refits its leaf and the leaf's ancestors, one that went
+//! leaves a hole its leaf skips, one that came waits in a short list tested
+//! flat, and the tree is built again when holes and newcomers pass a
+//! quarter of it.
 
 use bevy_ecs::entity::EntityHashMap;
 use bevy_ecs::prelude::*;
 use glam::{DVec3, DVec4};
+
+use crate::objects::ObjectChanges;
 
 /// Objects per leaf at most.
 const LEAF: usize = 8;
@@ -49,43 +53,82 @@ pub(crate) struct Bvh {
     items: Vec<(Entity, DVec3, f64)>,
     /// Each object's leaf and its place in `items`.
     place: EntityHashMap<(u32, u32)>,
-    /// Objects came or went since the last build.
+    /// Holes in `items` (objects gone since the build: radius [`HOLE`]).
+    holes: usize,
+    /// Objects that came since the build, tested one by one, and each
+    /// one's place in the list.
+    extra: Vec<(Entity, DVec3, f64)>,
+    extra_place: EntityHashMap<usize>,
+    /// Build again at the next update.
     stale: bool,
 }
 
+/// Radius of a hole.
+const HOLE: f64 = -1.0;
+
 impl Bvh {
-    /// Objects were added or removed: the next query builds again.
+    /// The next update builds again (changes were not followed).
     pub(crate) fn invalidate(&mut self) {
         self.stale = true;
     }
 
-    /// Brings the hierarchy up to date: built again from `all` (every
-    /// object with its sphere) when objects came or went (or many moved),
-    /// else each of the `moved` objects' leaf and its ancestors refitted to
-    /// `sphere_of` it.
+    /// Brings the hierarchy up to date with `changes`: objects that went
+    /// become holes, objects that came join the flat list, moved ones
+    /// refit their leaf (or their place in the list) to `sphere_of` them;
+    /// built again from `all` (every object with its sphere) when asked to,
+    /// or when moves, holes and newcomers pass a quarter of it.
     pub(crate) fn update<I: Iterator<Item = (Entity, DVec3, f64)>>(
         &mut self,
         all: impl FnOnce() -> I,
         sphere_of: impl Fn(Entity) -> Option<(DVec3, f64)>,
-        moved: &[Entity],
+        changes: &ObjectChanges,
     ) {
-        if self.stale || moved.len() * 4 > self.items.len() {
+        let size = self.items.len() + self.extra.len();
+        if self.stale || changes.moved.len() * 4 > size {
             self.build(all());
             return;
         }
-        for &e in moved {
-            let (Some(&(leaf, at)), Some((c, r))) = (self.place.get(&e), sphere_of(e)) else {
-                // Not placed, or gone: only a build knows.
-                self.build(all());
-                return;
+        for e in &changes.removed {
+            if let Some((_, at)) = self.place.remove(e) {
+                self.items[at as usize].2 = HOLE;
+                self.holes += 1;
+            } else if let Some(k) = self.extra_place.remove(e) {
+                self.extra.swap_remove(k);
+                if let Some(&(moved, _, _)) = self.extra.get(k) {
+                    self.extra_place.insert(moved, k);
+                }
+            }
+        }
+        for &e in &changes.added {
+            if let Some((c, r)) = sphere_of(e)
+                && !self.place.contains_key(&e)
+                && !self.extra_place.contains_key(&e)
+            {
+                self.extra_place.insert(e, self.extra.len());
+                self.extra.push((e, c, r));
+            }
+        }
+        for &e in &changes.moved {
+            let Some((c, r)) = sphere_of(e) else {
+                continue;
             };
-            self.items[at as usize] = (e, c, r);
-            self.refit(leaf);
+            if let Some(&(leaf, at)) = self.place.get(&e) {
+                self.items[at as usize] = (e, c, r);
+                self.refit(leaf);
+            } else if let Some(&k) = self.extra_place.get(&e) {
+                self.extra[k] = (e, c, r);
+            }
+        }
+        if (self.holes + self.extra.len()) * 4 > self.items.len().max(64) {
+            self.build(all());
         }
     }
 
     fn build(&mut self, all: impl Iterator<Item = (Entity, DVec3, f64)>) {
         self.stale = false;
+        self.holes = 0;
+        self.extra.clear();
+        self.extra_place.clear();
         self.items.clear();
         self.items.extend(all);
         // Entity order first: the same objects build the same tree.
@@ -181,10 +224,23 @@ impl Bvh {
         out: &mut Vec<Entity>,
     ) -> CullStats {
         let mut stats = CullStats::default();
-        if self.nodes.is_empty() {
-            return stats;
-        }
-        let mut stack = vec![0u32];
+        let sphere_in = |c: DVec3, r: f64| {
+            let c = c - offset;
+            planes.iter().all(|p| p.truncate().dot(c) + p.w >= -r)
+        };
+        // Newcomers since the build, one by one.
+        stats.objects += self.extra.len();
+        out.extend(
+            self.extra
+                .iter()
+                .filter(|&&(_, c, r)| sphere_in(c, r))
+                .map(|i| i.0),
+        );
+        let mut stack = if self.nodes.is_empty() {
+            Vec::new()
+        } else {
+            vec![0u32]
+        };
         while let Some(n) = stack.pop() {
             let node = &self.nodes[n as usize];
             stats.nodes += 1;
@@ -209,7 +265,7 @@ impl Bvh {
             }
             let items = &self.items[node.start as usize..node.end as usize];
             if inside {
-                out.extend(items.iter().map(|i| i.0));
+                out.extend(items.iter().filter(|i| i.2 != HOLE).map(|i| i.0));
                 continue;
             }
             match node.children {
@@ -220,8 +276,7 @@ impl Bvh {
                 None => {
                     stats.objects += items.len();
                     for &(e, c, r) in items {
-                        let c = c - offset;
-                        if planes.iter().all(|p| p.truncate().dot(c) + p.w >= -r) {
+                        if r != HOLE && sphere_in(c, r) {
                             out.push(e);
                         }
                     }
@@ -234,7 +289,7 @@ impl Bvh {
 
 /// The box round a set of spheres.
 fn bounds(items: &[(Entity, DVec3, f64)]) -> (DVec3, DVec3) {
-    items.iter().fold(
+    items.iter().filter(|i| i.2 != HOLE).fold(
         (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
         |(lo, hi), &(_, c, r)| (lo.min(c - r), hi.max(c + r)),
     )
@@ -269,6 +324,15 @@ mod tests {
         v
     }
 
+    fn changes(removed: &[Entity], added: &[Entity], moved: &[Entity]) -> ObjectChanges {
+        ObjectChanges {
+            removed: removed.to_vec(),
+            added: added.to_vec(),
+            moved: moved.to_vec(),
+            restyled: false,
+        }
+    }
+
     fn view_from(eye: DVec3, target: DVec3) -> View {
         let t = Transform::from_translation(eye).looking_at(target, DVec3::Y);
         View::new(
@@ -296,7 +360,7 @@ mod tests {
         let mut bvh = Bvh::default();
         bvh.invalidate();
         let all = items.clone();
-        bvh.update(|| all.into_iter(), |_| None, &[]);
+        bvh.update(|| all.into_iter(), |_| None, &changes(&[], &[], &[]));
         for round in 0..40 {
             if round % 4 == 3 {
                 // Some objects move (a refit, not a build).
@@ -311,7 +375,7 @@ mod tests {
                 bvh.update(
                     || Vec::new().into_iter(),
                     |e| now.iter().find(|i| i.0 == e).map(|i| (i.1, i.2)),
-                    &moved,
+                    &changes(&[], &[], &moved),
                 );
             }
             let eye = DVec3::new(
@@ -334,7 +398,7 @@ mod tests {
             let mut bvh_shifted = Bvh::default();
             bvh_shifted.invalidate();
             let s2 = shifted.clone();
-            bvh_shifted.update(|| s2.into_iter(), |_| None, &[]);
+            bvh_shifted.update(|| s2.into_iter(), |_| None, &changes(&[], &[], &[]));
             let mut got = Vec::new();
             bvh_shifted.visible(&view.planes, offset, &mut got);
             got.sort();
@@ -364,7 +428,7 @@ mod tests {
         let mut bvh = Bvh::default();
         bvh.invalidate();
         let all = items.clone();
-        bvh.update(|| all.into_iter(), |_| None, &[]);
+        bvh.update(|| all.into_iter(), |_| None, &changes(&[], &[], &[]));
         let view = view_from(DVec3::new(-5.0, 6.0, 5.0), DVec3::new(10.0, 0.0, -10.0));
         let mut got = Vec::new();
         let stats = bvh.visible(&view.planes, view.camera_position, &mut got);
@@ -381,5 +445,67 @@ mod tests {
             "{stats:?} for {} visible",
             expect.len()
         );
+    }
+
+    #[test]
+    fn objects_coming_and_going_keep_culling_exact_without_a_build_each_frame() {
+        let mut seed = 11;
+        let mut next = 0usize;
+        let mut live: Vec<(Entity, DVec3, f64)> = Vec::new();
+        let mut spawn = |seed: &mut u64| {
+            next += 1;
+            let c = DVec3::new(
+                random(seed) * 200.0 - 100.0,
+                random(seed) * 10.0,
+                random(seed) * 200.0 - 100.0,
+            );
+            (entity(next), c, 0.1 + random(seed) * 2.0)
+        };
+        for _ in 0..4000 {
+            live.push(spawn(&mut seed));
+        }
+        let mut bvh = Bvh::default();
+        bvh.invalidate();
+        let all = live.clone();
+        bvh.update(|| all.into_iter(), |_| None, &changes(&[], &[], &[]));
+        let mut builds = 0;
+        for round in 0..60 {
+            // A few go, a few come, a few move: a bullet or a streamed prop.
+            let mut removed = Vec::new();
+            for _ in 0..5 {
+                let k = (random(&mut seed) * live.len() as f64) as usize;
+                removed.push(live.swap_remove(k).0);
+            }
+            let mut added = Vec::new();
+            for _ in 0..5 {
+                let o = spawn(&mut seed);
+                added.push(o.0);
+                live.push(o);
+            }
+            let mut moved = Vec::new();
+            for _ in 0..5 {
+                let k = (random(&mut seed) * live.len() as f64) as usize;
+                live[k].1.x += 3.0;
+                moved.push(live[k].0);
+            }
+            let now = live.clone();
+            let before = bvh.nodes.len();
+            let all = live.clone();
+            bvh.update(
+                || all.into_iter(),
+                |e| now.iter().find(|i| i.0 == e).map(|i| (i.1, i.2)),
+                &changes(&removed, &added, &moved),
+            );
+            builds += (bvh.holes == 0 && bvh.extra.is_empty() && before > 0) as usize;
+            let eye = DVec3::new(random(&mut seed) * 100.0 - 50.0, 20.0, 60.0);
+            let view = view_from(eye, DVec3::new(random(&mut seed) * 40.0 - 20.0, 0.0, 0.0));
+            let mut got = Vec::new();
+            bvh.visible(&view.planes, eye, &mut got);
+            got.sort();
+            assert_eq!(got, brute_force(&live, &view, eye), "round {round}");
+        }
+        // Holes and newcomers pass a quarter of 4,000 after 200 frames: no
+        // build in these 60.
+        assert_eq!(builds, 0);
     }
 }
