@@ -431,14 +431,23 @@ impl Renderer {
     ) -> Result<(), GpuError> {
         let composites = self.ready(index, format, target_size, viewport)?;
         self.set_viewport_origin(index, viewport);
-        self.encode(
-            index,
+        self.lightmaps.record_composites(encoder, &composites);
+        let v = &self.views[index];
+        self.pass.record(
             encoder,
             target,
             format,
             target_size,
             viewport,
-            &composites,
+            PassInputs {
+                frame: &v.frame,
+                objects: &self.objects,
+                meshes: &self.meshes,
+                pipelines: &self.pipelines,
+                lightmaps: &self.lightmaps,
+                runs: v.runs.as_deref().unwrap_or(&[]),
+                slots: &v.slots,
+            },
         );
         Ok(())
     }
@@ -454,39 +463,6 @@ impl Renderer {
                     .write_view(&self.ctx, &mut self.uploader, uniform);
             }
         }
-    }
-
-    /// Records view `index`'s forward pass ([`Self::ready`] ran for this
-    /// target).
-    #[allow(clippy::too_many_arguments)]
-    fn encode(
-        &self,
-        index: usize,
-        encoder: &mut wgpu::CommandEncoder,
-        target: &wgpu::TextureView,
-        format: wgpu::TextureFormat,
-        size: (u32, u32),
-        viewport: Option<Viewport>,
-        composites: &[CompositePass],
-    ) {
-        self.lightmaps.record_composites(encoder, composites);
-        let v = &self.views[index];
-        self.pass.record(
-            encoder,
-            target,
-            format,
-            size,
-            viewport,
-            PassInputs {
-                frame: &v.frame,
-                objects: &self.objects,
-                meshes: &self.meshes,
-                pipelines: &self.pipelines,
-                lightmaps: &self.lightmaps,
-                runs: v.runs.as_deref().unwrap_or(&[]),
-                slots: &v.slots,
-            },
-        );
     }
 
     /// Renders the prepared main view into `target` with an encoder of its
