@@ -206,8 +206,20 @@ impl Comparison {
         save_png(&dir.join("difference.png"), self.size, &d);
     }
 
+    /// Pixels with geometry in the reference that the comparison does not
+    /// mask.
+    pub fn compared_geometry(&self) -> usize {
+        self.reference
+            .covered
+            .iter()
+            .zip(&self.reference.mask)
+            .filter(|&(&c, &m)| c && !m)
+            .count()
+    }
+
     /// Asserts the engine core tolerances: mean <= 0.5/255, max <= 2/255,
-    /// FLIP mean <= 0.01, and that a meaningful share of pixels is compared.
+    /// FLIP mean <= 0.01, and that a meaningful share of pixels (of all, and
+    /// of those with geometry) is compared.
     pub fn assert_core_tolerances(&self) {
         self.assert_within(0.5, 2, 0.01);
     }
@@ -222,6 +234,18 @@ impl Comparison {
             self.name,
             d.compared,
             total
+        );
+        // Where the reference drew something, enough of it is compared: a
+        // mask that swallows the geometry (objects a few pixels across,
+        // every pixel near an edge) would make the comparison vacuous.
+        let covered = self.reference.covered.iter().filter(|&&c| c).count();
+        let compared_geometry = self.compared_geometry();
+        assert!(
+            covered < 64 || (compared_geometry * 10 >= covered && compared_geometry >= 32),
+            "{}: only {compared_geometry} of the {covered} pixels with geometry compared (objects \
+             too small on screen for the mask?); images in {}",
+            self.name,
+            output_dir(&self.name).display()
         );
         assert!(
             d.mean_abs <= mean && d.max_abs <= max && d.flip_mean <= flip,
@@ -307,6 +331,20 @@ pub mod build {
         world
             .spawn((
                 Mesh::new(mesh::uv_sphere(radius, 48, 24)),
+                m,
+                Transform::from_translation(at),
+            ))
+            .id()
+    }
+
+    /// A sphere of 16 segments and 8 rings: for spheres a few dozen pixels
+    /// across, whose triangles must stay larger than a pixel for the
+    /// reference's mask to leave their insides compared (neighbouring
+    /// pixels on triangles that share no vertex are masked).
+    pub fn coarse_sphere(world: &mut World, at: DVec3, radius: f32, m: PhongMaterial) -> Entity {
+        world
+            .spawn((
+                Mesh::new(mesh::uv_sphere(radius, 16, 8)),
                 m,
                 Transform::from_translation(at),
             ))

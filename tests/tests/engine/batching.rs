@@ -13,11 +13,12 @@ use phong_tests::{Scene, build};
 /// `n` objects in a grid sharing one cube mesh, `materials` materials
 /// (`k % materials`), lit by two point lights.
 fn shared_mesh_grid(n: usize, materials: usize) -> (Scene, Vec<bevy_ecs::entity::Entity>) {
-    let mut s = Scene::new(128, 96);
+    // Near enough for the cubes' faces to be compared inside their edges.
+    let mut s = Scene::new(256, 192);
     build::perspective(
         &mut s.world,
-        DVec3::new(0.0, 4.0, 7.0),
-        DVec3::new(0.0, 0.0, -2.0),
+        DVec3::new(0.0, 3.0, 4.0),
+        DVec3::new(0.0, 0.0, -1.5),
         60.0,
     );
     build::point_light(&mut s.world, DVec3::new(-2.0, 3.0, 1.0), Light::point());
@@ -143,14 +144,27 @@ fn different_materials_maps_meshes_and_blending_are_never_merged() {
 
 #[test]
 fn ten_thousand_objects_match_the_reference_in_four_draws() {
-    // 10,000 small cubes of 4 materials on one mesh, seen whole: the core
+    // 10,000 small cubes of 4 materials on one mesh, seen from low over
+    // the near edge of the field (the near cubes large enough to be
+    // compared inside their edges, the far rows down to a pixel): the core
     // tolerances hold, in one draw per material and pipeline.
-    let mut s = Scene::new(160, 120);
-    build::cube_field_view(&mut s.world);
-    let mesh = Mesh::new(phong_engine::mesh::cube(0.2));
+    let mut s = Scene::new(320, 240);
+    build::perspective(
+        &mut s.world,
+        DVec3::new(0.0, 2.5, 13.5),
+        DVec3::new(0.0, 0.0, 4.0),
+        60.0,
+    );
+    build::point_light(&mut s.world, DVec3::new(0.0, 4.0, 8.0), Light::point());
+    let mesh = Mesh::new(phong_engine::mesh::cube(0.3));
     build::cube_grid(&mut s.world, &mesh, 0..10_000, 4);
     s.compare("batching_10000").assert_core_tolerances();
     let r = s.world.resource::<Renderer>();
     assert_eq!(r.draws().opaque.len() + r.draws().culled, 10_000);
+    assert!(
+        r.draws().opaque.len() > 7_000,
+        "{} cubes in view",
+        r.draws().opaque.len()
+    );
     assert_eq!(r.draw_calls(), 4);
 }

@@ -218,8 +218,14 @@ fn an_invalid_mesh_is_not_drawn_and_breaks_nothing() {
 /// A grid of `n` spheres (0.2 m, 0.5 m apart) before the camera, material
 /// `k % materials` of `materials` distinct colours.
 fn grid(n: usize, materials: usize) -> (Scene, Vec<bevy_ecs::entity::Entity>) {
-    let mut s = Scene::new(96, 96);
-    build::perspective(&mut s.world, DVec3::new(0.0, 3.0, 8.0), DVec3::ZERO, 60.0);
+    // Near enough for the front rows to be compared inside their outlines.
+    let mut s = Scene::new(192, 192);
+    build::perspective(
+        &mut s.world,
+        DVec3::new(0.0, 2.5, 4.5),
+        DVec3::new(0.0, 0.0, -1.5),
+        60.0,
+    );
     build::point_light(&mut s.world, DVec3::new(0.0, 3.0, 2.0), Light::point());
     let objects = (0..n)
         .map(|k| {
@@ -229,7 +235,7 @@ fn grid(n: usize, materials: usize) -> (Scene, Vec<bevy_ecs::entity::Entity>) {
                 0.3,
                 16.0,
             );
-            build::sphere(&mut s.world, at, 0.2, m)
+            build::coarse_sphere(&mut s.world, at, 0.2, m)
         })
         .collect();
     (s, objects)
@@ -304,18 +310,44 @@ fn objects_share_one_bind_group_per_texture_set() {
     assert_eq!(s.world.resource::<Renderer>().object_bind_groups(), 2);
 }
 
-#[test]
-fn the_object_buffer_grows_and_every_object_still_renders_right() {
-    // 40 objects fit the first buffer; 160 more make it grow twice while
-    // the first ones are already on the GPU (their groups rebuilt on the new
-    // buffer, every slot written again).
-    let (mut s, _) = grid(40, 4);
-    s.gpu_srgb8();
+/// Objects 40..200 of the growth test's grid.
+fn spawn_rows_behind(s: &mut Scene) {
     for k in 40..200 {
         let at = DVec3::new((k % 10) as f64 * 0.5 - 2.25, 0.0, -((k / 10) as f64) * 0.5);
         let m = build::material(0.2 + 0.6 * (k % 3) as f32 / 3.0, 0.3, 16.0);
-        build::sphere(&mut s.world, at, 0.2, m);
+        build::coarse_sphere(&mut s.world, at, 0.2, m);
     }
+}
+
+#[test]
+fn the_object_buffer_grows_and_every_object_still_renders_right() {
+    // 40 objects fit the first buffer; 160 more make it grow twice while
+    // the first ones are already on the GPU: the new buffer starts as a GPU
+    // copy of the old one (nothing of the first 40 is written again), their
+    // groups rebuilt on it.
+    let (mut s, _) = grid(40, 4);
+    let first = s.gpu_srgb8();
+    spawn_rows_behind(&mut s);
+    let grown = s.gpu_srgb8();
+    // The same 200 objects prepared in one frame (no object on the GPU
+    // before the buffer grew): the same image, byte for byte. The
+    // reference comparison alone masks the small spheres' silhouettes,
+    // most of their pixels at this size.
+    let (mut once, _) = grid(40, 4);
+    spawn_rows_behind(&mut once);
+    assert!(grown == once.gpu_srgb8(), "the grown buffer lost objects");
+    // The front rows (the first 40) are lit in both frames.
+    let lit = |img: &[u8]| {
+        img.chunks(4)
+            .filter(|p| p[..3].iter().any(|&c| c > 20))
+            .count()
+    };
+    assert!(
+        lit(&first) > 200,
+        "the first 40 objects cover {} pixels",
+        lit(&first)
+    );
+    assert!(lit(&grown) > lit(&first));
     s.compare("object_buffer_growth").assert_core_tolerances();
     assert_eq!(s.world.resource::<Renderer>().draws().opaque.len(), 200);
 }

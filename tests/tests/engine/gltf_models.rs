@@ -19,16 +19,16 @@ fn sample(rel: &str) -> PathBuf {
 const W: u32 = 160;
 const H: u32 = 120;
 
-/// A sample loaded and spawned into a GPU scene of W x H, as `phong render
+/// A sample loaded and spawned into a GPU scene of `w` x `h`, as `phong render
 /// FILE` does (its camera or a framing one, its lights or the default rig).
-fn spawned(rel: &str) -> (phong_engine::gltf::GltfScene, Scene) {
+fn spawned_at(rel: &str, (w, h): (u32, u32)) -> (phong_engine::gltf::GltfScene, Scene) {
     let path = sample(rel);
     let scene = load_gltf(&path).unwrap_or_else(|e| panic!("{e}"));
-    let mut s = Scene::new(W, H);
+    let mut s = Scene::new(w, h);
     scene.spawn(
         &mut s.world,
         &SpawnOptions {
-            aspect: W as f64 / H as f64,
+            aspect: w as f64 / h as f64,
             ..Default::default()
         },
     );
@@ -37,8 +37,13 @@ fn spawned(rel: &str) -> (phong_engine::gltf::GltfScene, Scene) {
 
 /// Loads a sample, renders it both ways and returns the comparison.
 fn render(rel: &str, name: &str) -> phong_tests::Comparison {
-    let (w, h) = (W, H);
-    let (_, mut s) = spawned(rel);
+    render_at(rel, name, (W, H))
+}
+
+/// [`render`] at another size (models of many small parts: their insides
+/// must be larger than the mask's reach to be compared).
+fn render_at(rel: &str, name: &str, (w, h): (u32, u32)) -> phong_tests::Comparison {
+    let (_, mut s) = spawned_at(rel, (w, h));
     let c = s.compare(name);
     let covered = c.reference.covered.iter().filter(|&&x| x).count();
     assert!(
@@ -98,14 +103,63 @@ fn two_sided_plane() {
     .assert_within(1.0, 255, 0.05);
 }
 
+/// Moves the scene's camera to look at its mesh nearest the centre of all
+/// meshes, from `radii` of that mesh's radius away along +z.
+fn close_up(s: &mut Scene, radii: f64) {
+    use glam::DVec3;
+    use phong_engine::components::{Camera, GlobalTransform, Mesh, Transform};
+    s.update();
+    let mut meshes = s.world.query::<(&Mesh, &GlobalTransform)>();
+    let spheres: Vec<(DVec3, f64)> = meshes
+        .iter(&s.world)
+        .map(|(m, g)| {
+            let points: Vec<DVec3> =
+                m.0.positions
+                    .iter()
+                    .map(|p| g.0.transform_point3(DVec3::from(p.map(f64::from))))
+                    .collect();
+            let centre = points.iter().copied().sum::<DVec3>() / points.len() as f64;
+            let radius = points
+                .iter()
+                .map(|p| p.distance(centre))
+                .fold(0.0, f64::max);
+            (centre, radius)
+        })
+        .collect();
+    let middle = spheres.iter().map(|s| s.0).sum::<DVec3>() / spheres.len() as f64;
+    let (centre, radius) = spheres
+        .iter()
+        .copied()
+        .min_by(|a, b| a.0.distance(middle).total_cmp(&b.0.distance(middle)))
+        .expect("a mesh");
+    let mut cameras = s.world.query::<(&mut Camera, &mut Transform)>();
+    for (mut camera, mut t) in cameras.iter_mut(&mut s.world) {
+        *camera = Camera::perspective(45f64.to_radians(), radius * 0.1, radius * 100.0);
+        *t = Transform::from_translation(centre + DVec3::Z * radius * radii)
+            .looking_at(centre, DVec3::Y);
+    }
+}
+
 #[test]
-// Measured: mean 0.000/255, max 0/255, FLIP 0.0000 (28% masked: many silhouettes).
+// Whole, each sphere is 25 pixels across at 320 x 240 and its ~10,600
+// triangles are sub-pixel: the mask (neighbouring pixels on triangles that
+// share no vertex) takes every sphere. So the frame compared is one sphere
+// close up, among its neighbours.
+// Measured: mean 0.028/255, max 1/255, FLIP 0.0012 (6,700 pixels of geometry
+// compared).
 fn metal_rough_spheres() {
-    render(
+    let name = "gltf_metal_rough_spheres";
+    let (_, mut s) = spawned_at(
         "MetalRoughSpheresNoTextures/glTF/MetalRoughSpheresNoTextures.gltf",
-        "gltf_metal_rough_spheres",
-    )
-    .assert_core_tolerances();
+        (160, 120),
+    );
+    close_up(&mut s, 3.0);
+    let c = s.compare(name);
+    eprintln!(
+        "{name}: {} pixels with geometry compared",
+        c.compared_geometry()
+    );
+    c.assert_core_tolerances();
 }
 
 #[test]
@@ -133,8 +187,12 @@ fn texture_settings_test() {
 /// 254 or more), and its lit surfaces not black (at least half the model's
 /// pixels above 8/255 in some channel).
 fn wild(rel: &str, name: &str) -> phong_tests::Comparison {
-    let (w, h) = (W, H);
-    let (scene, mut s) = spawned(&format!("wild/{rel}"));
+    wild_at(rel, name, (W, H))
+}
+
+/// [`wild`] at another size.
+fn wild_at(rel: &str, name: &str, (w, h): (u32, u32)) -> phong_tests::Comparison {
+    let (scene, mut s) = spawned_at(&format!("wild/{rel}"), (w, h));
     if let (Some(e), Some(a)) = (scene.viewer_exposure(), scene.viewer_ambient()) {
         let mut settings = s
             .world
@@ -195,9 +253,10 @@ fn wild_damaged_helmet() {
 // Photometric point and spot lights (1.5 to 180 cd within the lamp's
 // 0.5 m): the viewer exposure keeps them from blowing the frame out.
 fn wild_lights_punctual_lamp() {
-    wild(
+    wild_at(
         "LightsPunctualLamp/glTF/LightsPunctualLamp.gltf",
         "gltf_wild_lamp",
+        (320, 240),
     )
     .assert_within(1.0, 255, 0.05);
 }

@@ -396,12 +396,14 @@ fn scene_ten_kilometres_from_the_origin() {
         quadratic: 0.3,
     };
     let far = DVec3::new(10_000.0, 20.0, -10_000.0);
+    // 16 x 8: the flat-shaded frame masks every triangle edge, a finer
+    // sphere leaves nothing of it compared.
     edge_case(
         "ten_km",
         l,
         DVec3::new(0.4, 0.6, 0.3),
         build::material(0.8, 0.6, 32.0),
-        mesh::uv_sphere(0.5, 32, 16),
+        mesh::uv_sphere(0.5, 16, 8),
         far,
     );
     // And the same image as at the origin.

@@ -174,7 +174,7 @@ fn opaque_draws_are_grouped_by_pipeline_and_sorted_front_to_back() {
         } else {
             textured.clone()
         };
-        let e = build::sphere(
+        let e = build::coarse_sphere(
             &mut s.world,
             DVec3::new(0.3 * k as f64 - 1.0, 0.5, z),
             0.3,
