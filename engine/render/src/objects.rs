@@ -14,7 +14,7 @@
 //! `prepare_gpu`); it goes to the forward pass as the draw list's objects.
 //! Meshes, textures and lightmap groups are shared through their managers.
 
-use std::collections::{BTreeSet, HashMap};
+use std::collections::{BTreeMap, HashMap};
 use std::num::NonZeroU64;
 
 use bevy_ecs::entity::{EntityHashMap, EntityHashSet};
@@ -34,10 +34,9 @@ use crate::upload::Uploader;
 
 /// One prepared object.
 pub(crate) struct GpuObject {
-    /// Its place in the shared object buffer.
-    slot: u32,
-    /// What its slot holds.
-    written: ObjectTransform,
+    /// The entity it draws (its slot in the object buffer is its index in
+    /// [`Objects`]' slot list).
+    entity: Entity,
     /// Its material's slot in the material buffer.
     pub(crate) material: u32,
     pub(crate) mesh: usize,
@@ -45,8 +44,9 @@ pub(crate) struct GpuObject {
     /// Atlas index when lightmapped.
     pub(crate) atlas: Option<u32>,
     pub(crate) mirrored: bool,
-    /// Per slot: the texture key and the sampler settings.
-    pub(crate) textures: [Option<SlotBinding>; 4],
+    /// Its texture set's number (the set's maps and samplers are kept once,
+    /// with the bind group every object that has the same set shares).
+    pub(crate) textures: u32,
     /// Hash of what an instanced draw shares (mesh, maps, material): groups
     /// batch candidates in the draw list's order.
     pub(crate) batch: u64,
@@ -67,8 +67,9 @@ pub(crate) struct Stores<'a> {
 /// the bind group it shares with every object that has the same.
 pub(crate) type TextureSet = [Option<SlotBinding>; 4];
 
-/// A texture set's bind group and how many objects use it.
+/// A texture set, its bind group and how many objects use it.
 struct SharedGroup {
+    set: TextureSet,
     group: wgpu::BindGroup,
     users: u32,
 }
@@ -105,28 +106,36 @@ struct Materials {
 /// Every prepared object.
 pub(crate) struct Objects {
     layout: wgpu::BindGroupLayout,
-    pub(crate) map: EntityHashMap<GpuObject>,
+    /// Each entity's slot.
+    index: EntityHashMap<u32>,
+    /// Each slot's object (`None`: free): the objects, densely, in the
+    /// order of their data in the object buffer.
+    slots: Vec<Option<GpuObject>>,
     /// Entities warned about for an invalid material.
     warned: EntityHashSet,
     /// Most slots: what the device can bind as one storage buffer.
     max_slots: u32,
     /// Warned that objects past `max_slots` are not drawn.
     warned_full: bool,
-    /// Every object's data, `stride` bytes apart, and each slot's object
-    /// (its bytes are the object's `written`: no second copy).
+    /// Every object's data, `stride` bytes apart (the GPU holds the only
+    /// copy: objects are written from their components when these change,
+    /// and a grown buffer starts as a GPU copy of the old one).
     buffer: wgpu::Buffer,
-    owners: Vec<Option<Entity>>,
     stride: u64,
     capacity: u32,
     /// Slots never used yet start at `next`; freed ones are reused first.
     next: u32,
     free: Vec<u32>,
-    /// Slots whose bytes changed since the last flush.
-    dirty: BTreeSet<u32>,
-    /// The buffer was replaced (grown): everything is written again.
-    rewrite: bool,
+    /// Slots whose bytes changed since the last flush, and their bytes.
+    dirty: BTreeMap<u32, ObjectTransform>,
+    /// The buffer it replaced (grown) this frame, copied into it at the
+    /// next flush.
+    grown_from: Option<(wgpu::Buffer, u64)>,
     materials: Materials,
-    groups: HashMap<TextureSet, SharedGroup>,
+    /// Texture sets by number (`None`: free), and each set's number.
+    groups: Vec<Option<SharedGroup>>,
+    group_of: HashMap<TextureSet, u32>,
+    free_groups: Vec<u32>,
     /// Objects that came, and that went, since [`Objects::take_changes`].
     added: Vec<Entity>,
     removed: Vec<Entity>,
@@ -185,7 +194,7 @@ impl DrawSlots {
         objects: &Objects,
         order: impl Iterator<Item = Entity>,
     ) {
-        let slots: Vec<u32> = order.map(|e| objects.map[&e].slot).collect();
+        let slots: Vec<u32> = order.map(|e| objects.index[&e]).collect();
         if slots == self.slots {
             return;
         }
@@ -245,7 +254,8 @@ impl Objects {
         let stride = OBJECT_SIZE;
         Self {
             layout,
-            map: EntityHashMap::default(),
+            index: EntityHashMap::default(),
+            slots: Vec::new(),
             warned: EntityHashSet::default(),
             warned_full: false,
             max_slots: {
@@ -254,13 +264,12 @@ impl Objects {
                 (bytes / OBJECT_SIZE).min(u32::MAX as u64) as u32
             },
             buffer: object_buffer(device, FIRST_CAPACITY, stride),
-            owners: Vec::new(),
             stride,
             capacity: FIRST_CAPACITY,
             next: 0,
             free: Vec::new(),
-            dirty: BTreeSet::new(),
-            rewrite: false,
+            dirty: BTreeMap::new(),
+            grown_from: None,
             materials: Materials {
                 buffer: material_buffer(device, FIRST_MATERIALS),
                 capacity: FIRST_MATERIALS,
@@ -269,7 +278,9 @@ impl Objects {
                 free: Vec::new(),
                 dirty: Vec::new(),
             },
-            groups: HashMap::new(),
+            groups: Vec::new(),
+            group_of: HashMap::new(),
+            free_groups: Vec::new(),
             added: Vec::new(),
             removed: Vec::new(),
             moved: Vec::new(),
@@ -341,25 +352,51 @@ impl Objects {
     }
 
     fn rebind_all(&mut self, device: &wgpu::Device, store: &Textures) {
-        let sets: Vec<TextureSet> = self.groups.keys().copied().collect();
-        for set in sets {
-            let group = self.bind(device, store, &set);
-            self.groups.get_mut(&set).expect("listed").group = group;
+        for k in 0..self.groups.len() {
+            if let Some(set) = self.groups[k].as_ref().map(|g| g.set) {
+                let group = self.bind(device, store, &set);
+                self.groups[k].as_mut().expect("listed").group = group;
+            }
         }
     }
 
-    /// The bind group of a texture set and the dynamic offset of a
-    /// material slot (what an object draws with).
-    pub(crate) fn binding(&self, textures: &TextureSet, material: u32) -> (&wgpu::BindGroup, u32) {
+    /// The bind group of a texture set (by number) and the dynamic offset
+    /// of a material slot (what an object draws with).
+    pub(crate) fn binding(&self, textures: u32, material: u32) -> (&wgpu::BindGroup, u32) {
         (
-            &self.groups[textures].group,
+            &self.groups[textures as usize]
+                .as_ref()
+                .expect("a drawn object's set is live")
+                .group,
             (material as u64 * MATERIAL_SLOT) as u32,
         )
     }
 
     /// Texture sets with a bind group (each shared by its users).
     pub(crate) fn bind_groups(&self) -> usize {
-        self.groups.len()
+        self.group_of.len()
+    }
+
+    /// `entity`'s prepared object.
+    pub(crate) fn get(&self, entity: Entity) -> Option<&GpuObject> {
+        let slot = *self.index.get(&entity)?;
+        self.slots[slot as usize].as_ref()
+    }
+
+    /// `entity`'s prepared object, to change what it draws with.
+    pub(crate) fn get_mut(&mut self, entity: Entity) -> Option<&mut GpuObject> {
+        let slot = *self.index.get(&entity)?;
+        self.slots[slot as usize].as_mut()
+    }
+
+    /// Every prepared object with its entity, in slot order.
+    pub(crate) fn iter(&self) -> impl Iterator<Item = (Entity, &GpuObject)> {
+        self.slots.iter().flatten().map(|o| (o.entity, o))
+    }
+
+    /// How many objects are prepared.
+    pub(crate) fn len(&self) -> usize {
+        self.index.len()
     }
 
     /// What changed for the draw lists since the last call: whether
@@ -378,34 +415,69 @@ impl Objects {
     /// Forgets `entity`'s object: its slot is free for the next object,
     /// its texture set's group dropped with its last user. Writes nothing.
     pub(crate) fn remove(&mut self, entity: Entity) -> bool {
-        let Some(o) = self.map.remove(&entity) else {
+        let Some(slot) = self.index.remove(&entity) else {
             return false;
         };
+        let o = self.slots[slot as usize]
+            .take()
+            .expect("an indexed slot is live");
         self.removed.push(entity);
-        self.free.push(o.slot);
-        self.owners[o.slot as usize] = None;
-        self.dirty.remove(&o.slot);
-        self.release(&o.textures);
+        self.free.push(slot);
+        self.dirty.remove(&slot);
+        self.release(o.textures);
         self.release_material(o.material);
         true
     }
 
-    fn release(&mut self, set: &TextureSet) {
-        if let Some(g) = self.groups.get_mut(set) {
-            g.users -= 1;
-            if g.users == 0 {
-                self.groups.remove(set);
-            }
+    fn release(&mut self, number: u32) {
+        let g = self.groups[number as usize]
+            .as_mut()
+            .expect("a used set is live");
+        g.users -= 1;
+        if g.users == 0 {
+            let set = g.set;
+            self.groups[number as usize] = None;
+            self.group_of.remove(&set);
+            self.free_groups.push(number);
         }
     }
 
-    fn acquire(&mut self, device: &wgpu::Device, store: &Textures, set: &TextureSet) {
-        if let Some(g) = self.groups.get_mut(set) {
-            g.users += 1;
-        } else {
-            let group = self.bind(device, store, set);
-            self.groups.insert(*set, SharedGroup { group, users: 1 });
+    /// The number of texture set `set`, with one more user (its bind group
+    /// made with its first).
+    fn acquire(&mut self, device: &wgpu::Device, store: &Textures, set: &TextureSet) -> u32 {
+        if let Some(&number) = self.group_of.get(set) {
+            self.groups[number as usize]
+                .as_mut()
+                .expect("a numbered set is live")
+                .users += 1;
+            return number;
         }
+        let group = self.bind(device, store, set);
+        let shared = Some(SharedGroup {
+            set: *set,
+            group,
+            users: 1,
+        });
+        let number = match self.free_groups.pop() {
+            Some(n) => {
+                self.groups[n as usize] = shared;
+                n
+            }
+            None => {
+                self.groups.push(shared);
+                self.groups.len() as u32 - 1
+            }
+        };
+        self.group_of.insert(*set, number);
+        number
+    }
+
+    /// The texture set of number `number`.
+    fn set(&self, number: u32) -> &TextureSet {
+        &self.groups[number as usize]
+            .as_ref()
+            .expect("a used set is live")
+            .set
     }
 
     /// A slot for a new object, the buffer grown (and every group rebuilt
@@ -419,26 +491,21 @@ impl Objects {
         }
         if self.next == self.capacity {
             self.capacity = (self.capacity * 2).min(self.max_slots);
-            self.buffer = object_buffer(device, self.capacity, self.stride);
-            self.rewrite = true;
+            let old = std::mem::replace(
+                &mut self.buffer,
+                object_buffer(device, self.capacity, self.stride),
+            );
+            // What the old buffer held before this frame (nothing is
+            // written before the flush); the first buffer of a frame that
+            // grew several times is the one to copy.
+            if self.grown_from.is_none() {
+                self.grown_from = Some((old, self.next as u64 * self.stride));
+            }
             self.rebind_all(device, store);
         }
         self.next += 1;
-        self.owners.push(None);
+        self.slots.push(None);
         Some(self.next - 1)
-    }
-
-    /// The bytes of slots `first..=last` as the buffer holds them (free
-    /// slots and padding zero).
-    fn slot_bytes(&self, first: u32, last: u32) -> Vec<u8> {
-        let mut out = vec![0u8; ((last - first) as u64 * self.stride + OBJECT_SIZE) as usize];
-        for slot in first..=last {
-            if let Some(o) = self.owners[slot as usize].and_then(|e| self.map.get(&e)) {
-                let at = ((slot - first) as u64 * self.stride) as usize;
-                out[at..at + OBJECT_SIZE as usize].copy_from_slice(bytemuck::bytes_of(&o.written));
-            }
-        }
-        out
     }
 
     /// Writes the slots changed since the last call: runs of adjacent slots
@@ -457,22 +524,30 @@ impl Objects {
                 );
             }
         }
-        if std::mem::take(&mut self.rewrite) {
-            self.dirty.clear();
-            if self.next > 0 {
-                let bytes = self.slot_bytes(0, self.next - 1);
-                uploader.write_buffer(&ctx.queue, &self.buffer, 0, &bytes);
-            }
-            return;
+        if let Some((old, bytes)) = self.grown_from.take()
+            && bytes > 0
+        {
+            // A GPU copy, submitted now: writes queued from here on land
+            // after it.
+            let mut encoder = ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("object buffer growth"),
+                });
+            encoder.copy_buffer_to_buffer(&old, 0, &self.buffer, 0, bytes);
+            ctx.queue.submit([encoder.finish()]);
         }
         let dirty = std::mem::take(&mut self.dirty);
         let mut slots = dirty.into_iter().peekable();
-        while let Some(first) = slots.next() {
+        let mut bytes = Vec::new();
+        while let Some((first, data)) = slots.next() {
+            bytes.clear();
+            bytes.extend_from_slice(bytemuck::bytes_of(&data));
             let mut last = first;
-            while slots.peek() == Some(&(last + 1)) {
-                last = slots.next().expect("peeked");
+            while let Some((_, next)) = slots.next_if(|(s, _)| *s == last + 1) {
+                bytes.extend_from_slice(bytemuck::bytes_of(&next));
+                last += 1;
             }
-            let bytes = self.slot_bytes(first, last);
             uploader.write_buffer(&ctx.queue, &self.buffer, first as u64 * self.stride, &bytes);
         }
     }
@@ -538,8 +613,9 @@ impl Objects {
     }
 
     /// Prepares what changed of one object (its mesh and maps uploaded on
-    /// first use, its slot's bytes marked for [`Objects::flush`] when they
-    /// differ, its texture set's group when its maps changed) and returns
+    /// first use, its slot's bytes marked for [`Objects::flush`] when it is
+    /// new or `write_transform` says its transform or the origin changed,
+    /// its texture set's group when its maps changed) and returns
     /// the pipeline it needs, `None` when it is not drawn (invalid mesh
     /// data).
     #[allow(clippy::too_many_arguments)]
@@ -552,7 +628,7 @@ impl Objects {
         global: &GlobalTransform,
         origin: DVec3,
         method: ShadingMethod,
-        transform_changed: bool,
+        write_transform: bool,
         lightmap: Option<&Lightmapped>,
     ) -> Option<(ShaderKey, bool)> {
         let Stores {
@@ -592,28 +668,37 @@ impl Objects {
         ];
         let mut key = shader_key(material, drawn, method);
         let mirrored = global.0.matrix3.determinant() < 0.0;
-        let old = self.map.get(&entity).map(|o| {
-            (
-                o.sphere,
-                (o.key, o.mirrored, o.mesh, o.atlas, o.material, o.textures),
-            )
-        });
-        // The normal matrix needs an inverse: only when the transform moved.
-        let normal_from_local = match self.map.get(&entity) {
-            Some(o) if !transform_changed => o.written.normal_from_local,
-            _ => ObjectTransform::pack_normal_matrix(global),
-        };
-        let uniform = ObjectTransform::new(global, origin, normal_from_local);
         let material_bytes = MaterialUniform::new(material);
         // The atlas's composite holds every layer's weighted sum (a layer
         // that does not reach the object is zero on its charts).
         key.lightmap = lightmap.is_some();
-        let (slot, previous, material_slot) = match self.map.remove(&entity) {
-            Some(o) => {
-                if o.textures != textures {
-                    self.release(&o.textures);
-                    self.acquire(&ctx.device, store, &textures);
-                }
+        let existing = self.index.get(&entity).copied();
+        let old = existing.map(|slot| {
+            let o = self.slots[slot as usize].take();
+            (slot, o.expect("an indexed slot is live"))
+        });
+        let old_style = old.as_ref().map(|(_, o)| {
+            (
+                o.sphere,
+                (
+                    o.key,
+                    o.mirrored,
+                    o.mesh,
+                    o.atlas,
+                    o.material,
+                    *self.set(o.textures),
+                ),
+            )
+        });
+        let (slot, set_number, material_slot) = match old {
+            Some((slot, o)) => {
+                let set_number = if *self.set(o.textures) != textures {
+                    let new = self.acquire(&ctx.device, store, &textures);
+                    self.release(o.textures);
+                    new
+                } else {
+                    o.textures
+                };
                 let same = self.materials.keys[o.material as usize]
                     == Some(bytemuck::cast::<_, MaterialKey>(material_bytes));
                 let material_slot = if same {
@@ -623,7 +708,7 @@ impl Objects {
                     self.release_material(o.material);
                     new
                 };
-                (o.slot, Some(o.written), material_slot)
+                (slot, set_number, material_slot)
             }
             None => {
                 let Some(slot) = self.allocate(&ctx.device, store) else {
@@ -635,16 +720,21 @@ impl Objects {
                     }
                     return None;
                 };
-                self.acquire(&ctx.device, store, &textures);
+                let set_number = self.acquire(&ctx.device, store, &textures);
                 let material_slot = self.acquire_material(&ctx.device, store, &material_bytes);
-                (slot, None, material_slot)
+                self.index.insert(entity, slot);
+                (slot, set_number, material_slot)
             }
         };
-        // A change that leaves the packed bytes equal writes nothing.
-        if previous != Some(uniform) {
-            self.dirty.insert(slot);
+        // The normal matrix needs an inverse: only when the transform or
+        // the origin moved, or the object is new.
+        if write_transform || existing.is_none() {
+            let normal_from_local = ObjectTransform::pack_normal_matrix(global);
+            self.dirty.insert(
+                slot,
+                ObjectTransform::new(global, origin, normal_from_local),
+            );
         }
-        self.owners[slot as usize] = Some(entity);
         let (c, r) = meshes.get(mesh_id).sphere;
         let center = global.0.transform_point3(DVec3::from(c.map(f64::from))) - origin;
         let m = global.0.matrix3;
@@ -662,7 +752,7 @@ impl Objects {
             material_slot,
             textures,
         );
-        match old {
+        match old_style {
             None => self.added.push(entity),
             Some((old_sphere, old_style)) => {
                 if old_sphere != sphere {
@@ -671,21 +761,17 @@ impl Objects {
                 self.restyled |= old_style != style;
             }
         }
-        self.map.insert(
+        self.slots[slot as usize] = Some(GpuObject {
             entity,
-            GpuObject {
-                slot,
-                batch: batch_hash(mesh_id, &textures, material_slot),
-                written: uniform,
-                material: material_slot,
-                mesh: mesh_id,
-                key,
-                atlas: lightmap.map(|l| l.atlas),
-                mirrored,
-                textures,
-                sphere,
-            },
-        );
+            batch: batch_hash(mesh_id, set_number, material_slot),
+            material: material_slot,
+            mesh: mesh_id,
+            key,
+            atlas: lightmap.map(|l| l.atlas),
+            mirrored,
+            textures: set_number,
+            sphere,
+        });
         Some((key, mirrored))
     }
 }
@@ -696,7 +782,9 @@ fn object_buffer(device: &wgpu::Device, capacity: u32, stride: u64) -> wgpu::Buf
     device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("objects"),
         size: capacity as u64 * stride,
-        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        usage: wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_DST
+            | wgpu::BufferUsages::COPY_SRC,
         mapped_at_creation: false,
     })
 }
@@ -712,7 +800,7 @@ fn draw_buffer(device: &wgpu::Device, capacity: u32) -> wgpu::Buffer {
 }
 
 /// Hash of what an instanced draw shares.
-fn batch_hash(mesh: usize, textures: &TextureSet, material: u32) -> u64 {
+fn batch_hash(mesh: usize, textures: u32, material: u32) -> u64 {
     use std::hash::{Hash, Hasher};
     let mut h = std::collections::hash_map::DefaultHasher::new();
     mesh.hash(&mut h);

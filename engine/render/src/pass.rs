@@ -17,7 +17,7 @@ use crate::context::{GpuContext, GpuError};
 use crate::lightmaps::Lightmaps;
 use crate::lights::FrameUniforms;
 use crate::meshes::Meshes;
-use crate::objects::{DrawSlots, Objects, TextureSet};
+use crate::objects::{DrawSlots, Objects};
 use crate::pipelines::{DEPTH_FORMAT, PipelineKey, Pipelines};
 use crate::shader::ShaderKey;
 use crate::spatial::{Bvh, CullStats};
@@ -79,11 +79,11 @@ impl DrawList {
                 draws.tested = bvh.visible(&v.planes, to_relative, &mut visible);
                 visible
             }
-            None => objects.map.keys().copied().collect(),
+            None => objects.iter().map(|(e, _)| e).collect(),
         };
-        draws.culled = objects.map.len().saturating_sub(visible.len());
+        draws.culled = objects.len().saturating_sub(visible.len());
         for e in visible {
-            let Some(o) = objects.map.get(&e) else {
+            let Some(o) = objects.get(e) else {
                 debug_assert!(false, "the hierarchy lists {e}, which is not prepared");
                 continue;
             };
@@ -121,7 +121,7 @@ impl DrawList {
                 let mut groups: HashMap<(u32, u64), (f64, Entity)> = HashMap::new();
                 let ranked: Vec<(u32, u64)> = opaque
                     .iter()
-                    .map(|(k, _, e)| (rank[k], objects.map[e].batch))
+                    .map(|(k, _, e)| (rank[k], objects.get(*e).expect("listed").batch))
                     .collect();
                 for ((_, d, e), g) in opaque.iter().zip(&ranked) {
                     let g = groups.entry(*g).or_insert((*d, *e));
@@ -171,7 +171,7 @@ pub(crate) struct Run {
     pub(crate) mirrored: bool,
     pub(crate) mesh: usize,
     pub(crate) atlas: Option<u32>,
-    pub(crate) textures: TextureSet,
+    pub(crate) textures: u32,
     pub(crate) material: u32,
 }
 
@@ -179,7 +179,10 @@ pub(crate) struct Run {
 /// pipeline, lightmap atlas, mesh, maps and material are one instanced draw
 /// (with `batching`; one entry each without).
 pub(crate) fn draw_runs(draws: &DrawList, objects: &Objects, batching: bool) -> Vec<Run> {
-    let order: Vec<&crate::objects::GpuObject> = draws.iter().map(|e| &objects.map[&e]).collect();
+    let order: Vec<&crate::objects::GpuObject> = draws
+        .iter()
+        .map(|e| objects.get(e).expect("listed"))
+        .collect();
     let mut runs = Vec::new();
     let mut k = 0;
     while k < order.len() {
@@ -431,7 +434,7 @@ impl ForwardPass {
                 mesh = None;
             }
             if group != Some((o.textures, o.material)) {
-                let (bind_group, offset) = inputs.objects.binding(&o.textures, o.material);
+                let (bind_group, offset) = inputs.objects.binding(o.textures, o.material);
                 pass.set_bind_group(1, bind_group, &[offset]);
                 group = Some((o.textures, o.material));
             }

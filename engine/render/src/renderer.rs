@@ -777,7 +777,7 @@ pub fn prepare_gpu(
         // A method switch changes only which (prebuilt) pipeline draws it.
         if settings_changed || shading.as_ref().is_some_and(|s| s.is_changed()) {
             let method = effective_shading(&settings, shading.as_deref());
-            if let Some(o) = r.objects.map.get_mut(&entity)
+            if let Some(o) = r.objects.get_mut(entity)
                 && o.key.method != method
             {
                 o.key.method = method;
@@ -820,7 +820,7 @@ pub fn prepare_gpu(
             &global,
             origin,
             method,
-            global.is_changed(),
+            global.is_changed() || rebased,
             lightmap,
         );
         if let Some((key, mirrored)) = prepared
@@ -840,10 +840,10 @@ pub fn prepare_gpu(
     // The bounds hierarchy: refitted where objects moved, objects that came
     // or went added and dropped in place (built again when many did).
     if changes.came_or_went() || !changes.moved.is_empty() {
-        let map = &r.objects.map;
+        let objects = &r.objects;
         r.bvh.update(
-            || map.iter().map(|(&e, o)| (e, o.sphere.0, o.sphere.1)),
-            |e| map.get(&e).map(|o| o.sphere),
+            || objects.iter().map(|(e, o)| (e, o.sphere.0, o.sphere.1)),
+            |e| objects.get(e).map(|o| o.sphere),
             &changes,
         );
     }
