@@ -48,6 +48,11 @@ mod demo;
 mod fill;
 mod objects;
 
+/// Counts this program's own (Rust) allocations: `objects` splits its
+/// memory into the engine's and the driver's with it.
+#[global_allocator]
+static ALLOCATOR: phong_tools::memory::CountingAllocator = phong_tools::memory::CountingAllocator;
+
 #[derive(Parser)]
 #[command(
     name = "phong-bench",

@@ -124,9 +124,15 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
     let mut stages = serde_json::Map::new();
     let mut stage = |name: &str| {
         if let Some(m) = phong_tools::memory::resident() {
+            let heap = phong_tools::memory::rust_heap();
             stages.insert(
                 name.into(),
-                json!([m.current as f64 / 1048576.0, m.peak as f64 / 1048576.0]),
+                json!([
+                    m.current as f64 / 1048576.0,
+                    m.peak as f64 / 1048576.0,
+                    heap.current as f64 / 1048576.0,
+                    heap.peak as f64 / 1048576.0
+                ]),
             );
         }
     };
@@ -185,6 +191,7 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
     // Before the unbatched frames: their per-draw driver memory is not
     // what the engine costs batched.
     let memory = phong_tools::memory::resident().context("reading resident memory")?;
+    let heap = phong_tools::memory::rust_heap();
     // Batching off: the same idle frame, one draw per object.
     world.resource_mut::<Renderer>().set_batching(false);
     let unbatched_calls = world.resource::<Renderer>().draw_calls();
@@ -199,6 +206,7 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
         "culled": draws.culled,
         "draw_calls": batched_calls,
         "peak_resident_bytes": memory.peak,
+        "peak_rust_heap_bytes": heap.peak,
         "frames": Value::Object(kinds),
         "unbatched": {"draw_calls": unbatched_calls, "record_submit_ms": median(rec)},
         "resident_mib_current_peak": Value::Object(stages),
@@ -357,11 +365,29 @@ pub fn run(ctx: &GpuContext, args: &ObjectsArgs) -> Result<Value> {
             .find(|v| v["count"] == n && v["sees"] == "all")
             .and_then(|v| v["peak_resident_bytes"].as_f64())
     };
+    let heap = |n: usize, sees: &str| {
+        runs.iter()
+            .find(|v| v["count"] == n && v["sees"] == sees)
+            .and_then(|v| v["peak_rust_heap_bytes"].as_f64())
+    };
     let per_object = match (peak(300), peak(10_000)) {
         (Some(a), Some(b)) => {
             let kib = (b - a) / 9_700.0 / 1024.0;
             println!(
                 "memory per object (peak at 10,000 - at 300) / 9,700: {kib:.2} KiB (goal <= 2 KiB)"
+            );
+            json!(kib)
+        }
+        _ => Value::Null,
+    };
+    // Of that, what the program's Rust code holds (the ECS and the
+    // engine's CPU-side data): the rest is the driver's (on lavapipe its
+    // rasteriser's per-frame triangle bins, and the GPU buffers).
+    let heap_per_object = match (heap(300, "all"), heap(10_000, "all")) {
+        (Some(a), Some(b)) => {
+            let kib = (b - a) / 9_700.0 / 1024.0;
+            println!(
+                "  of which the program's own heap (ECS and engine, peak): {kib:.2} KiB per object"
             );
             json!(kib)
         }
@@ -414,6 +440,7 @@ pub fn run(ctx: &GpuContext, args: &ObjectsArgs) -> Result<Value> {
         "frames": args.frames,
         "runs": runs,
         "memory_per_object_kib": per_object,
+        "rust_heap_per_object_kib": heap_per_object,
         "anchor_case4": anchor,
     }))
 }

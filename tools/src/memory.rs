@@ -4,7 +4,8 @@
 //! Read from the kernel (`/proc/self/status`: `VmRSS` and `VmHWM`) at each
 //! call; nothing is cached. Resident memory counts everything the process
 //! touches, the driver's allocations included: on a software driver such as
-//! lavapipe, that is where GPU memory lives too.
+//! lavapipe, that is where GPU memory lives too. [`CountingAllocator`]
+//! tells a binary's own Rust allocations apart from the rest.
 
 /// Resident memory of this process, bytes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -39,14 +40,114 @@ pub fn parse_status(status: &str) -> Option<ResidentMemory> {
     })
 }
 
+/// A global allocator that counts the bytes a Rust program holds (its
+/// own allocations: the ECS, the engine's CPU-side data; not the driver's,
+/// which allocate through C's `malloc`), now and at most, on top of the
+/// system allocator. A binary installs it with
+/// `#[global_allocator] static A: CountingAllocator = CountingAllocator;`
+/// and reads [`rust_heap`]; the cost is two relaxed atomic operations per
+/// allocation.
+pub struct CountingAllocator;
+
+static HELD: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+static MOST: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+fn held_grew(by: usize) {
+    use std::sync::atomic::Ordering::Relaxed;
+    let now = HELD.fetch_add(by, Relaxed) + by;
+    MOST.fetch_max(now, Relaxed);
+}
+
+fn held_shrank(by: usize) {
+    HELD.fetch_sub(by, std::sync::atomic::Ordering::Relaxed);
+}
+
+// SAFETY: every call is forwarded to the system allocator unchanged; the
+// counters only observe sizes.
+unsafe impl std::alloc::GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        // SAFETY: the caller's contract, passed on.
+        let p = unsafe { std::alloc::System.alloc(layout) };
+        if !p.is_null() {
+            held_grew(layout.size());
+        }
+        p
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: std::alloc::Layout) -> *mut u8 {
+        // SAFETY: the caller's contract, passed on.
+        let p = unsafe { std::alloc::System.alloc_zeroed(layout) };
+        if !p.is_null() {
+            held_grew(layout.size());
+        }
+        p
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        // SAFETY: the caller's contract, passed on.
+        unsafe { std::alloc::System.dealloc(ptr, layout) };
+        held_shrank(layout.size());
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: std::alloc::Layout, new_size: usize) -> *mut u8 {
+        // SAFETY: the caller's contract, passed on.
+        let p = unsafe { std::alloc::System.realloc(ptr, layout, new_size) };
+        if !p.is_null() {
+            if new_size >= layout.size() {
+                held_grew(new_size - layout.size());
+            } else {
+                held_shrank(layout.size() - new_size);
+            }
+        }
+        p
+    }
+}
+
+/// Bytes the program's Rust code holds now and at most so far, when the
+/// binary installed [`CountingAllocator`] (zeros otherwise).
+pub fn rust_heap() -> ResidentMemory {
+    use std::sync::atomic::Ordering::Relaxed;
+    ResidentMemory {
+        current: HELD.load(Relaxed) as u64,
+        peak: MOST.load(Relaxed) as u64,
+    }
+}
+
 /// Bytes as MiB, for reports.
 pub fn mib(bytes: u64) -> f64 {
     bytes as f64 / (1u64 << 20) as f64
 }
 
 #[cfg(test)]
+#[global_allocator]
+static COUNTED: CountingAllocator = CountingAllocator;
+
+#[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_counting_allocator_follows_allocations_and_their_peak() {
+        // 64 MiB against whatever the other tests of this binary hold at
+        // the same time (a few KiB).
+        const SIZE: usize = 64 << 20;
+        let before = rust_heap();
+        let mut block = vec![0u8; SIZE];
+        block[SIZE - 1] = 1;
+        let held = rust_heap();
+        let grew = held.current as i64 - before.current as i64;
+        assert!(
+            (SIZE as i64 - (1 << 20)..SIZE as i64 + (1 << 20)).contains(&grew),
+            "{grew}"
+        );
+        assert!(held.peak >= held.current);
+        block.resize(SIZE * 2, 0);
+        assert!(rust_heap().current >= held.current + SIZE as u64 - (1 << 20));
+        drop(block);
+        let after = rust_heap();
+        assert!(after.current < held.current, "{after:?} after freeing");
+        assert!(after.peak >= before.current + 2 * SIZE as u64 - (1 << 20));
+    }
 
     #[test]
     fn status_fields_parse_in_bytes() {
