@@ -17,6 +17,9 @@
 //!   resident memory sampled over the run (`docs/bench/soak.json`, chart
 //!   `docs/images/soak.png`).
 //!
+//! - `run SCRIPT...`: scene scripts (module [`script`]): a scene plus a
+//!   timeline, recorded frame by frame.
+//!
 //! - `fill`: the fragment cost of the light loop on a full-screen quad with
 //!   N point lights (module [`fill`]), the workload of
 //!   `../shared/anchor-raster` cases 1 and 2.
@@ -47,6 +50,7 @@ use serde_json::{Value, json};
 mod demo;
 mod fill;
 mod objects;
+mod script;
 
 /// Counts this program's own (Rust) allocations: `objects` splits its
 /// memory into the engine's and the driver's with it.
@@ -96,6 +100,10 @@ enum Cmd {
     /// idle, camera moving, every object moving (against
     /// `../shared/anchor-raster --cases 4` with `--anchor`).
     Objects(objects::ObjectsArgs),
+    /// Runs scene scripts (`assets/bench/*.ron`): per-frame CPU phases,
+    /// queue time, uploads, draws, lights, accuracy on sampled frames
+    /// (JSON and CSV under `--out-dir`).
+    Run(script::RunArgs),
     /// Everything, written to `--out` and the chart.
     All {
         /// Bakes to time.
@@ -192,6 +200,11 @@ fn main() -> Result<()> {
             } else {
                 let r = json!({"machine": machine, "objects": objects::run(&ctx, &args)?});
                 write_report(&r, args.out.as_deref())?;
+            }
+        }
+        Cmd::Run(args) => {
+            for path in &args.scripts {
+                script::run_script(&ctx, &machine, path, &args)?;
             }
         }
         Cmd::Fill(args) => {

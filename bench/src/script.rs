@@ -1,0 +1,835 @@
+//! `phong-bench run SCRIPT...`: scene scripts and their runner.
+//!
+//! A script (RON, `assets/bench/*.ron`) names a scene file and a timeline:
+//! frame-indexed camera keys (positions and look-at points interpolated
+//! linearly between keys), events at given frames (a light moved, toggled,
+//! enabled or disabled, its colours changed, a light layer's weight set, the
+//! shading method switched), a fixed frame time (the light clock that
+//! drives flickering layers advances by it each frame), the resolution,
+//! the frame count and the warm-up frames, and optionally accuracy samples.
+//! Nothing in a run reads the wall clock to decide what to draw, so two runs
+//! do the same work and render the same frames.
+//!
+//! The runner is a host like any other: it loads the scene into its own
+//! World, installs the engine's systems into its own Schedule with the
+//! plugin, renders into its own offscreen target. It times each phase with
+//! systems of its own placed between the engine's sets (transforms, gather,
+//! prepare), then the record and submit of the frame, then the wait for the
+//! queue to finish it (the adapter's GPU time is not read: the wait is
+//! labelled as such in the report). Per frame it records the bytes and
+//! writes the engine uploaded, the draw calls, the objects drawn and culled,
+//! the enabled lights by kind and mobility, and on sampled frames the error
+//! against the CPU reference (rendered at a reduced resolution: mean and
+//! max absolute error on the pixels its mask keeps, FLIP mean): against
+//! per-fragment Phong, what a cheaper method gives up, and against the
+//! reference of the methods the frame used, what the GPU gets wrong. The
+//! reference has no shadows: baked shadows count as differences. Results go
+//! to `<out-dir>/<script name>.json` and `.csv` (default `target/bench/`),
+//! with the adapter, driver, CPU, thread count and build profile.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, anyhow, bail};
+use bevy_ecs::name::Name;
+use bevy_ecs::prelude::{Entity, IntoScheduleConfigs, ResMut, Resource, Schedule, With, World};
+use glam::{DVec3, Vec3};
+use phong_engine::components::{
+    Camera, Light, LightKind, Mobility, RenderSettings, ShadingMethod, Transform,
+};
+use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
+use phong_engine::lightmap::{LayerWeight, LightClock, LightLayers};
+use phong_engine::plugin::EngineSet;
+use serde::Deserialize;
+use serde_json::{Value, json};
+
+/// A scene script.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Script {
+    /// The scene file, relative to the script's folder.
+    pub scene: PathBuf,
+    /// Frame width and height in pixels.
+    #[serde(default = "default_size")]
+    pub size: (u32, u32),
+    /// Frames recorded.
+    pub frames: usize,
+    /// Frames rendered first at the timeline's frame 0, not recorded.
+    #[serde(default = "default_warmup")]
+    pub warmup: usize,
+    /// Seconds from one frame to the next on the light clock.
+    #[serde(default = "default_frame_time")]
+    pub frame_time: f64,
+    /// Bake the scene's static lights before the run (in memory; not
+    /// timed).
+    #[serde(default)]
+    pub bake: bool,
+    /// Camera keys (at least one when the scene's camera is not to be
+    /// used as it is).
+    #[serde(default)]
+    pub camera: Vec<CameraKey>,
+    /// Events, applied before the frame they name is run.
+    #[serde(default)]
+    pub events: Vec<Event>,
+    /// Accuracy against the CPU reference on sampled frames.
+    #[serde(default)]
+    pub accuracy: Option<Sampling>,
+}
+
+fn default_size() -> (u32, u32) {
+    (640, 360)
+}
+
+fn default_warmup() -> usize {
+    3
+}
+
+fn default_frame_time() -> f64 {
+    1.0 / 60.0
+}
+
+/// Three numbers, written `[x, y, z]` as in scene files (RON reads a
+/// fixed-size array as a tuple otherwise).
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(try_from = "Vec<f64>")]
+pub struct Triple(pub [f64; 3]);
+
+impl TryFrom<Vec<f64>> for Triple {
+    type Error = String;
+
+    fn try_from(v: Vec<f64>) -> Result<Self, String> {
+        match v[..] {
+            [x, y, z] => Ok(Self([x, y, z])),
+            _ => Err(format!("expected [x, y, z], found {} numbers", v.len())),
+        }
+    }
+}
+
+impl Triple {
+    fn finite(&self) -> bool {
+        self.0.iter().all(|v| v.is_finite())
+    }
+
+    fn dvec3(&self) -> DVec3 {
+        DVec3::from(self.0)
+    }
+
+    fn vec3(&self) -> Vec3 {
+        self.dvec3().as_vec3()
+    }
+}
+
+/// Where the camera is at a frame.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraKey {
+    /// The frame of the key.
+    pub frame: usize,
+    /// The eye, world space (metres).
+    pub position: Triple,
+    /// The point looked at.
+    pub look_at: Triple,
+}
+
+/// An event of the timeline.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Event {
+    /// The frame it happens at (before that frame is run).
+    pub frame: usize,
+    /// What happens.
+    pub action: Action,
+}
+
+/// What an event does. Lights are named as in the scene (its own lights'
+/// names, glTF lights' node names).
+#[derive(Clone, Debug, Deserialize)]
+pub enum Action {
+    /// Moves a light to a world position.
+    MoveLight {
+        /// The light's name.
+        light: String,
+        /// The new position.
+        to: Triple,
+    },
+    /// Switches a light on or off.
+    Enable {
+        /// The light's name.
+        light: String,
+        /// On or off.
+        on: bool,
+    },
+    /// Flips a light on or off.
+    Toggle {
+        /// The light's name.
+        light: String,
+    },
+    /// Changes a light's diffuse and specular intensities.
+    Colour {
+        /// The light's name.
+        light: String,
+        /// The new i_d.
+        diffuse: Triple,
+        /// The new i_s.
+        specular: Triple,
+    },
+    /// Sets a light layer's weight (the base layer is `"base"`).
+    Layer {
+        /// The layer's name.
+        layer: String,
+        /// Its new weight.
+        weight: Weight,
+    },
+    /// Shades every object with one method from here on.
+    Method(Method),
+}
+
+/// A light layer's weight in a script.
+#[derive(Clone, Debug, Deserialize)]
+pub enum Weight {
+    /// 1.
+    On,
+    /// 0.
+    Off,
+    /// A constant weight.
+    Dimmed(f32),
+    /// A Quake light style: letters `a` (0) to `z`, `m` = 1.
+    Flicker {
+        /// The letters.
+        pattern: String,
+        /// Steps per second of the light clock.
+        rate_hz: f32,
+    },
+}
+
+impl Weight {
+    fn layer_weight(&self) -> LayerWeight {
+        match self {
+            Weight::On => LayerWeight::On,
+            Weight::Off => LayerWeight::Off,
+            Weight::Dimmed(w) => LayerWeight::Dimmed(*w),
+            Weight::Flicker { pattern, rate_hz } => LayerWeight::Flicker {
+                pattern: pattern.clone(),
+                rate_hz: *rate_hz,
+            },
+        }
+    }
+}
+
+/// A shading method in a script.
+#[derive(Clone, Copy, Debug, Deserialize)]
+pub enum Method {
+    /// One value per triangle.
+    Flat,
+    /// Per vertex, interpolated.
+    Gouraud,
+    /// Per fragment.
+    Phong,
+}
+
+impl From<Method> for ShadingMethod {
+    fn from(m: Method) -> Self {
+        match m {
+            Method::Flat => ShadingMethod::Flat,
+            Method::Gouraud => ShadingMethod::Gouraud,
+            Method::Phong => ShadingMethod::Phong,
+        }
+    }
+}
+
+/// Which frames are compared against the CPU reference, and at what size.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sampling {
+    /// Every this many frames (frame 0 included).
+    pub every: usize,
+    /// The reference's size as a fraction of the frame's (it is rendered on
+    /// the CPU: a quarter of the width keeps a sampled frame short).
+    pub scale: f64,
+}
+
+/// The command line of `run`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct RunArgs {
+    /// Scene scripts (RON).
+    #[arg(required = true)]
+    pub scripts: Vec<PathBuf>,
+    /// Frames recorded, instead of each script's count (the accuracy
+    /// sampling keeps its spacing, at least frame 0 is sampled).
+    #[arg(long)]
+    pub frames: Option<usize>,
+    /// Frame size `WxH`, instead of each script's.
+    #[arg(long, value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
+    /// Where the JSON and CSV reports go.
+    #[arg(long, default_value = "target/bench")]
+    pub out_dir: PathBuf,
+}
+
+fn parse_size(text: &str) -> Result<(u32, u32), String> {
+    let (w, h) = text
+        .split_once('x')
+        .ok_or_else(|| format!("`{text}`: expected WIDTHxHEIGHT"))?;
+    let px = |s: &str| {
+        s.parse::<u32>()
+            .ok()
+            .filter(|&v| (1..=8192).contains(&v))
+            .ok_or_else(|| format!("`{text}`: {s} is not a size from 1 to 8192"))
+    };
+    Ok((px(w)?, px(h)?))
+}
+
+/// Reads and checks a script.
+pub fn load(path: &Path) -> Result<Script> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let script: Script = ron::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let fail = |field: &str, why: String| anyhow!("{}: `{field}`: {why}", path.display());
+    if script.frames == 0 {
+        return Err(fail("frames", "must be at least 1".into()));
+    }
+    if script.size.0 == 0 || script.size.1 == 0 || script.size.0 > 8192 || script.size.1 > 8192 {
+        return Err(fail(
+            "size",
+            format!("{:?} is not 1 to 8192 pixels a side", script.size),
+        ));
+    }
+    if !(script.frame_time.is_finite() && script.frame_time > 0.0) {
+        return Err(fail(
+            "frame_time",
+            format!("{} must be a positive number", script.frame_time),
+        ));
+    }
+    for (k, key) in script.camera.iter().enumerate() {
+        let finite = key.position.finite() && key.look_at.finite();
+        if !finite || key.position == key.look_at {
+            return Err(fail(
+                &format!("camera[{k}]"),
+                "position and look_at must be finite and apart".into(),
+            ));
+        }
+        if k > 0 && key.frame <= script.camera[k - 1].frame {
+            return Err(fail(
+                &format!("camera[{k}].frame"),
+                "keys must be in frame order".into(),
+            ));
+        }
+    }
+    for (k, e) in script.events.iter().enumerate() {
+        let bad = match &e.action {
+            Action::MoveLight { to, .. } => !to.finite(),
+            Action::Colour {
+                diffuse, specular, ..
+            } => {
+                !(diffuse.finite() && specular.finite())
+                    || diffuse.0.iter().chain(&specular.0).any(|v| *v < 0.0)
+            }
+            Action::Layer { weight, .. } => weight.layer_weight().validate().is_err(),
+            _ => false,
+        };
+        if bad {
+            return Err(fail(
+                &format!("events[{k}].action"),
+                format!("{:?} has a value out of range", e.action),
+            ));
+        }
+    }
+    if let Some(s) = &script.accuracy
+        && (s.every == 0 || !(s.scale > 0.0 && s.scale <= 1.0))
+    {
+        return Err(fail(
+            "accuracy",
+            "every must be at least 1 and scale in (0, 1]".into(),
+        ));
+    }
+    Ok(script)
+}
+
+/// The camera at frame `f`: the keys interpolated (held before the first
+/// and after the last).
+fn camera_at(keys: &[CameraKey], f: usize) -> Option<Transform> {
+    let first = keys.first()?;
+    let mut a = first;
+    let mut b = first;
+    for k in keys {
+        if k.frame <= f {
+            a = k;
+            b = k;
+        } else {
+            b = k;
+            break;
+        }
+    }
+    let t = if b.frame > a.frame {
+        ((f - a.frame.min(f)) as f64 / (b.frame - a.frame) as f64).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let p = a.position.dvec3().lerp(b.position.dvec3(), t);
+    let at = a.look_at.dvec3().lerp(b.look_at.dvec3(), t);
+    Some(Transform::from_translation(p).looking_at(at, DVec3::Y))
+}
+
+/// The instants the runner's systems take between the engine's sets.
+#[derive(Resource, Default)]
+struct Stamps([Option<Instant>; 4]);
+
+fn stamp<const K: usize>(mut s: ResMut<Stamps>) {
+    s.0[K] = Some(Instant::now());
+}
+
+/// Milliseconds from stamp `a` to stamp `b`.
+fn between(s: &Stamps, a: usize, b: usize) -> f64 {
+    match (s.0[a], s.0[b]) {
+        (Some(x), Some(y)) => y.saturating_duration_since(x).as_secs_f64() * 1e3,
+        _ => 0.0,
+    }
+}
+
+/// A loaded script, ready to run.
+struct Run {
+    world: World,
+    schedule: Schedule,
+    target: OffscreenTarget,
+    camera: Entity,
+    lights: std::collections::HashMap<String, Entity>,
+}
+
+impl Run {
+    fn new(ctx: &GpuContext, script: &Script, scene: &Path, size: (u32, u32)) -> Result<Self> {
+        let loaded = phong_engine::scene::load_scene(scene)?;
+        let mut world = World::new();
+        let mut schedule = Schedule::default();
+        phong_engine::plugin::install_gpu_or_cpu(
+            &mut world,
+            &mut schedule,
+            Some(ctx),
+            wgpu::TextureFormat::Rgba8UnormSrgb,
+        )?;
+        world.init_resource::<Stamps>();
+        schedule.add_systems((
+            stamp::<0>.before(EngineSet::Transforms),
+            stamp::<1>
+                .after(EngineSet::Transforms)
+                .before(EngineSet::Gather),
+            stamp::<2>
+                .after(EngineSet::Gather)
+                .before(EngineSet::Prepare),
+            stamp::<3>.after(EngineSet::Prepare),
+        ));
+        loaded.spawn(&mut world);
+        {
+            let mut s = world.resource_mut::<RenderSettings>();
+            (s.width, s.height) = size;
+            s.msaa = 1;
+        }
+        if world.get_resource::<LightClock>().is_none() {
+            world.insert_resource(LightClock::default());
+        }
+        if world.get_resource::<LightLayers>().is_none() {
+            world.insert_resource(LightLayers::default());
+        }
+        // The script's camera (the scene's when it gives no key).
+        let camera = if script.camera.is_empty() {
+            let mut q = world.query::<(Entity, &Camera)>();
+            q.iter(&world)
+                .find(|(_, c)| c.active)
+                .map(|(e, _)| e)
+                .ok_or_else(|| {
+                    anyhow!(
+                        "{}: no active camera, and the script gives no camera key",
+                        scene.display()
+                    )
+                })?
+        } else {
+            for mut c in world.query::<&mut Camera>().iter_mut(&mut world) {
+                c.active = false;
+            }
+            let fov = loaded_fov(&loaded);
+            world
+                .spawn((
+                    Camera::perspective(fov, 0.05, 500.0),
+                    camera_at(&script.camera, 0).expect("a key"),
+                ))
+                .id()
+        };
+        let lights = world
+            .query_filtered::<(Entity, &Name), With<Light>>()
+            .iter(&world)
+            .map(|(e, n)| (n.as_str().to_string(), e))
+            .collect();
+        schedule.run(&mut world);
+        if script.bake {
+            let cancel = std::sync::atomic::AtomicBool::new(false);
+            phong_engine::bake::world::bake_world(
+                &mut world,
+                &loaded.bake,
+                None,
+                &|_, _| {},
+                &cancel,
+            )?;
+        }
+        let target = OffscreenTarget::new(ctx, size, wgpu::TextureFormat::Rgba8UnormSrgb);
+        Ok(Self {
+            world,
+            schedule,
+            target,
+            camera,
+            lights,
+        })
+    }
+
+    fn light(&self, name: &str, k: usize) -> Result<Entity> {
+        self.lights.get(name).copied().ok_or_else(|| {
+            let mut known: Vec<&str> = self.lights.keys().map(String::as_str).collect();
+            known.sort_unstable();
+            anyhow!("events[{k}]: no light named `{name}` in the scene (its lights: {known:?})")
+        })
+    }
+
+    /// Applies the events of frame `f` and the camera and clock at `f`.
+    fn set_frame(&mut self, script: &Script, f: usize, frame_time: f64) -> Result<()> {
+        for (k, e) in script
+            .events
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| e.frame == f)
+        {
+            match &e.action {
+                Action::MoveLight { light, to } => {
+                    let e = self.light(light, k)?;
+                    self.world
+                        .get_mut::<Transform>(e)
+                        .ok_or_else(|| anyhow!("events[{k}]: `{light}` has no transform"))?
+                        .translation = to.dvec3();
+                }
+                Action::Enable { light, on } => {
+                    let e = self.light(light, k)?;
+                    self.world.get_mut::<Light>(e).expect("a light").enabled = *on;
+                }
+                Action::Toggle { light } => {
+                    let e = self.light(light, k)?;
+                    let mut l = self.world.get_mut::<Light>(e).expect("a light");
+                    l.enabled = !l.enabled;
+                }
+                Action::Colour {
+                    light,
+                    diffuse,
+                    specular,
+                } => {
+                    let e = self.light(light, k)?;
+                    let mut l = self.world.get_mut::<Light>(e).expect("a light");
+                    l.diffuse = diffuse.vec3();
+                    l.specular = specular.vec3();
+                }
+                Action::Layer { layer, weight } => {
+                    let mut layers = self.world.resource_mut::<LightLayers>();
+                    if layer == "base" {
+                        layers.base = weight.layer_weight();
+                    } else {
+                        layers.groups.insert(layer.clone(), weight.layer_weight());
+                    }
+                }
+                Action::Method(m) => {
+                    self.world.resource_mut::<RenderSettings>().shading_override =
+                        Some((*m).into());
+                }
+            }
+        }
+        if let Some(t) = camera_at(&script.camera, f) {
+            *self
+                .world
+                .get_mut::<Transform>(self.camera)
+                .expect("camera") = t;
+        }
+        self.world.resource_mut::<LightClock>().seconds = f as f64 * frame_time;
+        Ok(())
+    }
+
+    /// One frame: (transforms, gather, prepare, record + submit, queue
+    /// wait) in ms.
+    fn frame(&mut self, ctx: &GpuContext) -> Result<[f64; 5]> {
+        let start = Instant::now();
+        self.schedule.run(&mut self.world);
+        let scheduled = Instant::now();
+        self.world.resource_mut::<Renderer>().render(
+            &self.target.view,
+            self.target.format,
+            self.target.size,
+        )?;
+        let submitted = Instant::now();
+        ctx.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| anyhow!("waiting for the queue: {e}"))?;
+        let done = Instant::now();
+        let s = self.world.resource::<Stamps>();
+        // The schedule's own work outside the sets (few systems) counts
+        // with prepare.
+        let transforms = between(s, 0, 1);
+        let gather = between(s, 1, 2);
+        let total = (scheduled - start).as_secs_f64() * 1e3;
+        Ok([
+            transforms,
+            gather,
+            (total - transforms - gather).max(0.0),
+            (submitted - scheduled).as_secs_f64() * 1e3,
+            (done - submitted).as_secs_f64() * 1e3,
+        ])
+    }
+
+    /// The frame as it stands against the CPU reference at `size`: the
+    /// engine renders it again at that size, then one untimed frame at the
+    /// run's size puts its caches back (the next recorded frame is not
+    /// charged for the detour).
+    fn accuracy(&mut self, ctx: &GpuContext, size: (u32, u32)) -> Result<Value> {
+        let format = wgpu::TextureFormat::Rgba8UnormSrgb;
+        let full = self.target.size;
+        let small = OffscreenTarget::new(ctx, size, format);
+        let set_size = |world: &mut World, (w, h): (u32, u32)| {
+            let mut s = world.resource_mut::<RenderSettings>();
+            (s.width, s.height) = (w, h);
+        };
+        set_size(&mut self.world, size);
+        self.schedule.run(&mut self.world);
+        self.world
+            .resource_mut::<Renderer>()
+            .render(&small.view, format, size)?;
+        let gpu = small.read_bytes(ctx)?;
+        // Against per-fragment Phong (the lighting model: what a cheaper
+        // method gives up), and against the reference of the methods the
+        // frame used (what the GPU gets wrong).
+        let phong = phong_engine::reference::render_reference_with(
+            &mut self.world,
+            size.0,
+            size.1,
+            Some(ShadingMethod::Phong),
+        )?;
+        let same = phong_engine::reference::render_reference(&mut self.world, size.0, size.1)?;
+        set_size(&mut self.world, full);
+        self.frame(ctx)?;
+        let diff = |r: &phong_engine::reference::ReferenceImage| {
+            phong_tools::compare::compare_rgba8(size, &r.to_srgb8(), &gpu, Some(&r.mask))
+        };
+        let (a, b) = (diff(&phong), diff(&same));
+        Ok(json!({
+            "size": [size.0, size.1],
+            "mean_abs_255": a.mean_abs,
+            "max_abs_255": a.max_abs,
+            "flip_mean": a.flip_mean,
+            "compared_pixels": a.compared,
+            "same_method": {
+                "mean_abs_255": b.mean_abs,
+                "max_abs_255": b.max_abs,
+                "flip_mean": b.flip_mean,
+                "compared_pixels": b.compared,
+            },
+        }))
+    }
+
+    /// Enabled lights by kind and mobility.
+    fn lights_by_kind(&mut self) -> Value {
+        let mut counts = std::collections::BTreeMap::<String, usize>::new();
+        for l in self.world.query::<&Light>().iter(&self.world) {
+            if !l.enabled {
+                continue;
+            }
+            let kind = match l.kind {
+                LightKind::Directional { .. } => "directional",
+                LightKind::Point => "point",
+                LightKind::Spot { .. } => "spot",
+            };
+            let mobility = match l.mobility {
+                Mobility::Dynamic => "dynamic",
+                Mobility::Static { .. } => "static",
+            };
+            *counts.entry(format!("{kind}_{mobility}")).or_default() += 1;
+        }
+        json!(counts)
+    }
+}
+
+/// The field of view of the scene's camera, radians (60 degrees when it
+/// is orthographic).
+fn loaded_fov(loaded: &phong_engine::scene::LoadedScene) -> f64 {
+    match loaded.camera.camera.projection {
+        phong_engine::components::Projection::Perspective { fov_y, .. } => fov_y,
+        _ => 60f64.to_radians(),
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Runs one script; returns its report (also written as JSON and CSV).
+pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs) -> Result<Value> {
+    let mut script = load(path)?;
+    if let Some(f) = args.frames {
+        if f == 0 {
+            bail!("--frames must be at least 1");
+        }
+        script.frames = f;
+    }
+    let size = args.size.unwrap_or(script.size);
+    let scene = path
+        .parent()
+        .unwrap_or_else(|| Path::new("."))
+        .join(&script.scene);
+    let mut run = Run::new(ctx, &script, &scene, size)
+        .with_context(|| format!("{}: setting up {}", path.display(), scene.display()))?;
+    let ft = script.frame_time;
+    run.set_frame(&script, 0, ft)
+        .with_context(|| path.display().to_string())?;
+    for _ in 0..script.warmup {
+        run.frame(ctx)?;
+    }
+    let mut rows = Vec::with_capacity(script.frames);
+    for f in 0..script.frames {
+        if f > 0 {
+            run.set_frame(&script, f, ft)
+                .with_context(|| path.display().to_string())?;
+        }
+        let before = run.world.resource::<Renderer>().upload_stats();
+        let [transforms, gather, prepare, record, wait] = run.frame(ctx)?;
+        let after = run.world.resource::<Renderer>().upload_stats();
+        let (draw_calls, drawn, culled) = {
+            let r = run.world.resource::<Renderer>();
+            let d = r.draws();
+            (r.draw_calls(), d.opaque.len() + d.blend.len(), d.culled)
+        };
+        let mut row = json!({
+            "frame": f,
+            "transforms_ms": transforms,
+            "gather_ms": gather,
+            "prepare_upload_ms": prepare,
+            "record_submit_ms": record,
+            "queue_wait_ms": wait,
+            "frame_ms": transforms + gather + prepare + record + wait,
+            "upload_bytes": after.bytes - before.bytes,
+            "upload_writes": after.writes - before.writes,
+            "draw_calls": draw_calls,
+            "objects_drawn": drawn,
+            "objects_culled": culled,
+            "lights": run.lights_by_kind(),
+        });
+        if let Some(s) = &script.accuracy
+            && f % s.every == 0
+        {
+            let small = (
+                ((size.0 as f64 * s.scale).round() as u32).max(1),
+                ((size.1 as f64 * s.scale).round() as u32).max(1),
+            );
+            row["accuracy"] = run.accuracy(ctx, small)?;
+        }
+        rows.push(row);
+    }
+    let col = |k: &str| -> Vec<f64> { rows.iter().filter_map(|r| r[k].as_f64()).collect() };
+    let mut summary = serde_json::Map::new();
+    for k in [
+        "transforms_ms",
+        "gather_ms",
+        "prepare_upload_ms",
+        "record_submit_ms",
+        "queue_wait_ms",
+        "frame_ms",
+        "upload_bytes",
+        "draw_calls",
+    ] {
+        summary.insert(format!("median_{k}"), json!(median(col(k))));
+    }
+    let sampled: Vec<&Value> = rows.iter().filter_map(|r| r.get("accuracy")).collect();
+    if !sampled.is_empty() {
+        let worst = |k: &str| {
+            sampled
+                .iter()
+                .filter_map(|a| a[k].as_f64())
+                .fold(0.0, f64::max)
+        };
+        summary.insert("worst_mean_abs_255".into(), json!(worst("mean_abs_255")));
+        summary.insert("worst_max_abs_255".into(), json!(worst("max_abs_255")));
+        summary.insert("worst_flip_mean".into(), json!(worst("flip_mean")));
+    }
+    let name = path
+        .file_stem()
+        .map_or_else(|| "script".into(), |s| s.to_string_lossy().into_owned());
+    let report = json!({
+        "machine": machine,
+        "build_profile": if cfg!(debug_assertions) { "debug" } else { "release" },
+        "script": path.display().to_string(),
+        "scene": scene.display().to_string(),
+        "size": [size.0, size.1],
+        "frames": script.frames,
+        "warmup": script.warmup,
+        "frame_time_s": ft,
+        "gpu_time": "not read (no timestamp queries): queue_wait_ms is the time from submit to the queue's completion",
+        "accuracy_reference": "accuracy: the GPU frame against the CPU reference of per-fragment Phong with every light per fragment and no shadows (a cheaper method's error, and baked shadows, count as differences); accuracy.same_method: against the reference of the methods the frame used",
+        "summary": summary,
+        "per_frame": rows,
+    });
+    std::fs::create_dir_all(&args.out_dir)
+        .with_context(|| format!("creating {}", args.out_dir.display()))?;
+    let json_path = args.out_dir.join(format!("{name}.json"));
+    phong_engine::files::write_atomic(
+        &json_path,
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )
+    .with_context(|| format!("writing {}", json_path.display()))?;
+    let csv_path = args.out_dir.join(format!("{name}.csv"));
+    phong_engine::files::write_atomic(&csv_path, csv(&report).as_bytes())
+        .with_context(|| format!("writing {}", csv_path.display()))?;
+    eprintln!(
+        "{}: {} frames at {}x{}, median frame {:.2} ms; wrote {} and {}",
+        path.display(),
+        script.frames,
+        size.0,
+        size.1,
+        summary["median_frame_ms"].as_f64().unwrap_or(0.0),
+        json_path.display(),
+        csv_path.display()
+    );
+    Ok(report)
+}
+
+/// One CSV row per frame; accuracy columns empty where not sampled.
+fn csv(report: &Value) -> String {
+    let columns = [
+        "frame",
+        "transforms_ms",
+        "gather_ms",
+        "prepare_upload_ms",
+        "record_submit_ms",
+        "queue_wait_ms",
+        "frame_ms",
+        "upload_bytes",
+        "upload_writes",
+        "draw_calls",
+        "objects_drawn",
+        "objects_culled",
+    ];
+    let mut out = columns.join(",");
+    out.push_str(",lights,mean_abs_255,max_abs_255,flip_mean\n");
+    for r in report["per_frame"].as_array().into_iter().flatten() {
+        let cells: Vec<String> = columns.iter().map(|c| r[*c].to_string()).collect();
+        out.push_str(&cells.join(","));
+        let lights: Vec<String> = r["lights"]
+            .as_object()
+            .into_iter()
+            .flatten()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect();
+        out.push_str(&format!(",{}", lights.join(" ")));
+        for k in ["mean_abs_255", "max_abs_255", "flip_mean"] {
+            let v = &r["accuracy"][k];
+            out.push(',');
+            if !v.is_null() {
+                out.push_str(&v.to_string());
+            }
+        }
+        out.push('\n');
+    }
+    out
+}

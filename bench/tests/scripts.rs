@@ -1,0 +1,185 @@
+//! Every shipped scene script (`assets/bench/*.ron`) runs through
+//! `phong-bench run` for a few frames at 64x64 and writes a report whose
+//! numbers are there and sane; a broken script is refused with its file
+//! and field named.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let dir = root().join("target/test-output/bench-scripts").join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("test output folder");
+    dir
+}
+
+fn bench(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_phong-bench"))
+        .current_dir(root())
+        .env("RUST_LOG", "error")
+        .args(args)
+        .output()
+        .expect("running phong-bench")
+}
+
+fn scripts() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("assets/bench"))
+        .expect("assets/bench")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn every_shipped_script_runs_and_reports() {
+    let scripts = scripts();
+    assert!(!scripts.is_empty(), "no script in assets/bench");
+    let dir = out_dir("all");
+    let mut args = vec!["run".to_string()];
+    args.extend(scripts.iter().map(|p| p.display().to_string()));
+    args.extend(["--frames", "3", "--size", "64x64", "--out-dir"].map(String::from));
+    args.push(dir.display().to_string());
+    let out = bench(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(
+        out.status.success(),
+        "phong-bench run failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for script in &scripts {
+        let name = script.file_stem().unwrap().to_string_lossy().into_owned();
+        let text = std::fs::read_to_string(dir.join(format!("{name}.json"))).expect("JSON report");
+        let report: serde_json::Value = serde_json::from_str(&text).expect("valid JSON");
+        assert_eq!(report["size"], serde_json::json!([64, 64]), "{name}");
+        assert!(
+            report["machine"]["adapter"].is_string(),
+            "{name}: no adapter"
+        );
+        let frames = report["per_frame"].as_array().expect("per_frame");
+        assert_eq!(frames.len(), 3, "{name}");
+        for (k, f) in frames.iter().enumerate() {
+            assert_eq!(f["frame"], k, "{name}");
+            for key in [
+                "transforms_ms",
+                "gather_ms",
+                "prepare_upload_ms",
+                "record_submit_ms",
+                "queue_wait_ms",
+            ] {
+                let v = f[key].as_f64().unwrap_or(-1.0);
+                assert!(v.is_finite() && v >= 0.0, "{name} frame {k}: {key} = {v}");
+            }
+            assert!(
+                f["draw_calls"].as_u64().unwrap_or(0) > 0,
+                "{name} frame {k}: no draw"
+            );
+            assert!(
+                f["lights"].as_object().is_some_and(|l| !l.is_empty()),
+                "{name}: no light"
+            );
+        }
+        // Frame 0 is sampled against the reference where the script asks.
+        if let Some(a) = frames[0].get("accuracy") {
+            let flip = a["flip_mean"].as_f64().expect("FLIP");
+            assert!((0.0..=1.0).contains(&flip), "{name}: FLIP {flip}");
+            assert!(
+                a["compared_pixels"].as_u64().unwrap_or(0) > 0,
+                "{name}: nothing compared"
+            );
+        }
+        let csv = std::fs::read_to_string(dir.join(format!("{name}.csv"))).expect("CSV report");
+        assert_eq!(csv.lines().count(), 4, "{name}: header and 3 rows");
+    }
+}
+
+#[test]
+fn two_runs_of_a_script_do_the_same_work() {
+    let script = root().join("assets/bench/corridor_walk.ron");
+    let run = |dir: &str| {
+        let dir = out_dir(dir);
+        let out = bench(&[
+            "run",
+            &script.display().to_string(),
+            "--frames",
+            "4",
+            "--size",
+            "64x64",
+            "--out-dir",
+            &dir.display().to_string(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let text = std::fs::read_to_string(dir.join("corridor_walk.json")).expect("report");
+        let v: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+        v["per_frame"]
+            .as_array()
+            .expect("frames")
+            .iter()
+            .map(|f| {
+                (
+                    f["upload_bytes"].clone(),
+                    f["draw_calls"].clone(),
+                    f["objects_drawn"].clone(),
+                    f["lights"].clone(),
+                    f["accuracy"].clone(),
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(run("determinism_a"), run("determinism_b"));
+}
+
+#[test]
+fn a_broken_script_is_refused_with_its_file_and_field() {
+    let dir = out_dir("broken");
+    let cases = [
+        ("frames: 0", "`frames`"),
+        ("frames: 2, frame_time: -1.0", "`frame_time`"),
+        (
+            "frames: 2, camera: [(frame: 0, position: [0.0, 1.0], look_at: [0.0, 0.0, 0.0])]",
+            "expected [x, y, z]",
+        ),
+        (
+            "frames: 2, events: [(frame: 0, action: Toggle(light: \"no_such_lamp\"))]",
+            "no light named `no_such_lamp`",
+        ),
+        (
+            "frames: 2, accuracy: Some((every: 0, scale: 0.5))",
+            "`accuracy`",
+        ),
+        ("frames: 2, colour: 3", "colour"),
+    ];
+    for (k, (fields, expected)) in cases.iter().enumerate() {
+        let path = dir.join(format!("broken_{k}.ron"));
+        let scene = root().join("assets/scenes/corridor.ron");
+        std::fs::write(
+            &path,
+            format!(
+                "Script(scene: {:?}, size: (64, 64), {fields})",
+                scene.display().to_string()
+            ),
+        )
+        .expect("write script");
+        let out = bench(&[
+            "run",
+            &path.display().to_string(),
+            "--out-dir",
+            &dir.display().to_string(),
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{fields}: accepted");
+        assert!(
+            err.contains(&path.display().to_string()) && err.contains(expected),
+            "{fields}: the error does not name the file and `{expected}`:\n{err}"
+        );
+        assert!(!err.contains("panicked"), "{fields}: panicked:\n{err}");
+    }
+}
