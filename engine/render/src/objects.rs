@@ -14,7 +14,7 @@
 //! `prepare_gpu`); it goes to the forward pass as the draw list's objects.
 //! Meshes, textures and lightmap groups are shared through their managers.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::HashMap;
 use std::num::NonZeroU64;
 
 use bevy_ecs::entity::{EntityHashMap, EntityHashSet};
@@ -126,8 +126,10 @@ pub(crate) struct Objects {
     /// Slots never used yet start at `next`; freed ones are reused first.
     next: u32,
     free: Vec<u32>,
-    /// Slots whose bytes changed since the last flush, and their bytes.
-    dirty: BTreeMap<u32, ObjectTransform>,
+    /// Slots whose bytes changed since the last flush, and their bytes,
+    /// in the order they were prepared (a slot freed since is skipped, a
+    /// slot written twice keeps its last bytes).
+    dirty: Vec<(u32, ObjectTransform)>,
     /// The buffer it replaced (grown) this frame, copied into it at the
     /// next flush.
     grown_from: Option<(wgpu::Buffer, u64)>,
@@ -268,7 +270,7 @@ impl Objects {
             capacity: FIRST_CAPACITY,
             next: 0,
             free: Vec::new(),
-            dirty: BTreeMap::new(),
+            dirty: Vec::new(),
             grown_from: None,
             materials: Materials {
                 buffer: material_buffer(device, FIRST_MATERIALS),
@@ -423,7 +425,6 @@ impl Objects {
             .expect("an indexed slot is live");
         self.removed.push(entity);
         self.free.push(slot);
-        self.dirty.remove(&slot);
         self.release(o.textures);
         self.release_material(o.material);
         true
@@ -537,8 +538,21 @@ impl Objects {
             encoder.copy_buffer_to_buffer(&old, 0, &self.buffer, 0, bytes);
             ctx.queue.submit([encoder.finish()]);
         }
-        let dirty = std::mem::take(&mut self.dirty);
-        let mut slots = dirty.into_iter().peekable();
+        let mut dirty = std::mem::take(&mut self.dirty);
+        // In slot order (usually already: objects are prepared in storage
+        // order), the last write of a slot kept, freed slots dropped.
+        dirty.sort_by_key(|(slot, _)| *slot);
+        let mut kept: Vec<(u32, ObjectTransform)> = Vec::with_capacity(dirty.len());
+        for (slot, data) in dirty {
+            if self.slots[slot as usize].is_none() {
+                continue;
+            }
+            match kept.last_mut() {
+                Some(last) if last.0 == slot => last.1 = data,
+                _ => kept.push((slot, data)),
+            }
+        }
+        let mut slots = kept.into_iter().peekable();
         let mut bytes = Vec::new();
         while let Some((first, data)) = slots.next() {
             bytes.clear();
@@ -730,10 +744,10 @@ impl Objects {
         // the origin moved, or the object is new.
         if write_transform || existing.is_none() {
             let normal_from_local = ObjectTransform::pack_normal_matrix(global);
-            self.dirty.insert(
+            self.dirty.push((
                 slot,
                 ObjectTransform::new(global, origin, normal_from_local),
-            );
+            ));
         }
         let (c, r) = meshes.get(mesh_id).sphere;
         let center = global.0.transform_point3(DVec3::from(c.map(f64::from))) - origin;
