@@ -47,6 +47,7 @@ use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
 use phong_engine::lightmap::Lightmaps;
 use serde_json::{Value, json};
 
+mod charts;
 mod demo;
 mod fill;
 mod objects;
@@ -104,6 +105,10 @@ enum Cmd {
     /// queue time, uploads, draws, lights, accuracy on sampled frames
     /// (JSON and CSV under `--out-dir`).
     Run(script::RunArgs),
+    /// Charts (PNG and SVG) from the reports of `run`: error against
+    /// frame time per method and tessellation, frame time against light
+    /// count.
+    Chart(charts::ChartArgs),
     /// Everything, written to `--out` and the chart.
     All {
         /// Bakes to time.
@@ -202,6 +207,7 @@ fn main() -> Result<()> {
                 write_report(&r, args.out.as_deref())?;
             }
         }
+        Cmd::Chart(args) => charts::run(&args)?,
         Cmd::Run(args) => {
             for path in &args.scripts {
                 script::run_script(&ctx, &machine, path, &args)?;

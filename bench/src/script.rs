@@ -182,6 +182,53 @@ pub enum Action {
     },
     /// Shades every object with one method from here on.
     Method(Method),
+    /// Gives a named object another mesh (a tessellation sweep).
+    Mesh {
+        /// The object's name.
+        object: String,
+        /// The new mesh.
+        mesh: MeshSpec,
+    },
+    /// Adds `count` dynamic point lights (i_d = i_s = 0.6, kc 1, kl 0,
+    /// kq 0.5) at positions drawn from `seed` inside the box `centre +-
+    /// extent`, with a hard range when `range` is set (a light-count sweep).
+    AddPointLights {
+        /// How many.
+        count: usize,
+        /// The box's centre.
+        centre: Triple,
+        /// The box's half sizes.
+        extent: Triple,
+        /// Hard range, metres.
+        #[serde(default)]
+        range: Option<f32>,
+        /// Seed of the positions (same seed, same lights).
+        seed: u64,
+    },
+    /// Removes every light an `AddPointLights` added.
+    ClearAddedLights,
+    /// Labels the frames from here on (reports and charts group frames by
+    /// label: one stretch of a sweep).
+    Label(String),
+}
+
+/// A mesh in a script.
+#[derive(Clone, Debug, Deserialize)]
+pub enum MeshSpec {
+    /// A UV sphere.
+    Sphere {
+        /// Radius, metres.
+        radius: f32,
+        /// Segments around.
+        segments: u32,
+        /// Rings from pole to pole.
+        rings: u32,
+    },
+    /// A cube.
+    Cube {
+        /// Edge, metres.
+        size: f32,
+    },
 }
 
 /// A light layer's weight in a script.
@@ -325,6 +372,33 @@ pub fn load(path: &Path) -> Result<Script> {
                     || diffuse.0.iter().chain(&specular.0).any(|v| *v < 0.0)
             }
             Action::Layer { weight, .. } => weight.layer_weight().validate().is_err(),
+            Action::Mesh { mesh, .. } => match mesh {
+                MeshSpec::Sphere {
+                    radius,
+                    segments,
+                    rings,
+                } => {
+                    !(radius.is_finite()
+                        && *radius > 0.0
+                        && (3..=1024).contains(segments)
+                        && (2..=512).contains(rings))
+                }
+                MeshSpec::Cube { size } => !(size.is_finite() && *size > 0.0),
+            },
+            Action::AddPointLights {
+                count,
+                centre,
+                extent,
+                range,
+                ..
+            } => {
+                *count == 0
+                    || *count > 4096
+                    || !centre.finite()
+                    || !extent.finite()
+                    || extent.0.iter().any(|v| *v < 0.0)
+                    || range.is_some_and(|r| !(r.is_finite() && r > 0.0))
+            }
             _ => false,
         };
         if bad {
@@ -393,6 +467,11 @@ struct Run {
     target: OffscreenTarget,
     camera: Entity,
     lights: std::collections::HashMap<String, Entity>,
+    objects: std::collections::HashMap<String, Entity>,
+    /// Lights the script added.
+    added: Vec<Entity>,
+    /// The current label.
+    label: Option<String>,
 }
 
 impl Run {
@@ -458,6 +537,11 @@ impl Run {
             .iter(&world)
             .map(|(e, n)| (n.as_str().to_string(), e))
             .collect();
+        let objects = world
+            .query_filtered::<(Entity, &Name), With<phong_engine::components::Mesh>>()
+            .iter(&world)
+            .map(|(e, n)| (n.as_str().to_string(), e))
+            .collect();
         schedule.run(&mut world);
         if script.bake {
             let cancel = std::sync::atomic::AtomicBool::new(false);
@@ -476,6 +560,9 @@ impl Run {
             target,
             camera,
             lights,
+            objects,
+            added: Vec::new(),
+            label: None,
         })
     }
 
@@ -534,6 +621,63 @@ impl Run {
                     self.world.resource_mut::<RenderSettings>().shading_override =
                         Some((*m).into());
                 }
+                Action::Mesh { object, mesh } => {
+                    let e = self.objects.get(object).copied().ok_or_else(|| {
+                        let mut known: Vec<&str> =
+                            self.objects.keys().map(String::as_str).collect();
+                        known.sort_unstable();
+                        anyhow!(
+                            "events[{k}]: no object named `{object}` in the scene (its objects: {known:?})"
+                        )
+                    })?;
+                    let data = match mesh {
+                        MeshSpec::Sphere {
+                            radius,
+                            segments,
+                            rings,
+                        } => phong_engine::mesh::uv_sphere(*radius, *segments, *rings),
+                        MeshSpec::Cube { size } => phong_engine::mesh::cube(*size),
+                    };
+                    self.world
+                        .entity_mut(e)
+                        .insert(phong_engine::components::Mesh::new(data));
+                }
+                Action::AddPointLights {
+                    count,
+                    centre,
+                    extent,
+                    range,
+                    seed,
+                } => {
+                    let mut rng = SplitMix(*seed);
+                    for _ in 0..*count {
+                        let u = DVec3::new(rng.unit(), rng.unit(), rng.unit()) * 2.0 - 1.0;
+                        let at = centre.dvec3() + u * extent.dvec3();
+                        let mut light = Light::point();
+                        light.diffuse = Vec3::splat(0.6);
+                        light.specular = Vec3::splat(0.6);
+                        light.attenuation = phong_engine::components::Attenuation {
+                            constant: 1.0,
+                            linear: 0.0,
+                            quadratic: 0.5,
+                        };
+                        light.range = range.map(|r| phong_engine::components::LightRange {
+                            radius: r,
+                            window: phong_engine::components::RangeWindow::Hard,
+                        });
+                        let e = self
+                            .world
+                            .spawn((light, Transform::from_translation(at)))
+                            .id();
+                        self.added.push(e);
+                    }
+                }
+                Action::ClearAddedLights => {
+                    for e in self.added.drain(..) {
+                        self.world.despawn(e);
+                    }
+                }
+                Action::Label(text) => self.label = Some(text.clone()),
             }
         }
         if let Some(t) = camera_at(&script.camera, f) {
@@ -648,6 +792,21 @@ impl Run {
     }
 }
 
+/// SplitMix64: deterministic positions from a seed.
+struct SplitMix(u64);
+
+impl SplitMix {
+    /// In [0, 1).
+    fn unit(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 /// The field of view of the scene's camera, radians (60 degrees when it
 /// is orthographic).
 fn loaded_fov(loaded: &phong_engine::scene::LoadedScene) -> f64 {
@@ -703,6 +862,7 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
         };
         let mut row = json!({
             "frame": f,
+            "label": run.label,
             "transforms_ms": transforms,
             "gather_ms": gather,
             "prepare_upload_ms": prepare,

@@ -95,6 +95,29 @@ fn every_shipped_script_runs_and_reports() {
         let csv = std::fs::read_to_string(dir.join(format!("{name}.csv"))).expect("CSV report");
         assert_eq!(csv.lines().count(), 4, "{name}: header and 3 rows");
     }
+    // The charts draw from these reports (one stretch each at 3 frames).
+    let charts = dir.join("charts");
+    let out = bench(&[
+        "chart",
+        "--reports",
+        &dir.display().to_string(),
+        "--out",
+        &charts.display().to_string(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for stem in ["accuracy-vs-time", "lights-vs-time"] {
+        let png = image::open(charts.join(format!("{stem}.png"))).expect("a PNG chart");
+        assert_eq!((png.width(), png.height()), (1100, 620), "{stem}");
+        let svg = std::fs::read_to_string(charts.join(format!("{stem}.svg"))).expect("SVG");
+        assert!(
+            svg.starts_with("<svg") && svg.contains("<text"),
+            "{stem}.svg has no text"
+        );
+    }
 }
 
 #[test]

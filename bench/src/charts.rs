@@ -1,0 +1,395 @@
+//! `phong-bench chart`: charts from the scene scripts' reports.
+//!
+//! Reads the JSON reports `phong-bench run` wrote (default `target/bench/`)
+//! and draws, as PNG and SVG (default into `docs/bench/`):
+//! - `accuracy-vs-time`: from `tessellation.json`, each stretch of the sweep
+//!   (a shading method at one tessellation) as a point, its median frame
+//!   time against its error from per-fragment Phong (FLIP mean), one series
+//!   per method, the Pareto front (no other point both faster and more
+//!   accurate) drawn through the points on it;
+//! - `lights-vs-time`: from `many_lights.json`, the median frame time against
+//!   the number of lights, without ranges (every light per fragment) and with
+//!   them (culled per screen cluster).
+//!
+//! Captions name the adapter, driver and date of the reports.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde_json::Value;
+
+/// The command line of `chart`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ChartArgs {
+    /// Where the reports of `phong-bench run` are.
+    #[arg(long, default_value = "target/bench")]
+    pub reports: PathBuf,
+    /// Where the charts go.
+    #[arg(long, default_value = "docs/bench")]
+    pub out: PathBuf,
+}
+
+/// One labelled stretch of a report: its frames' median time and the
+/// accuracy of its sampled frame.
+#[derive(Clone, Debug)]
+struct Stretch {
+    label: String,
+    median_ms: f64,
+    flip: Option<f64>,
+}
+
+fn read(path: &Path) -> Result<Value> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}: not a report", path.display()))
+}
+
+/// The labelled stretches of a report, in order of first appearance.
+fn stretches(report: &Value) -> Vec<Stretch> {
+    let mut order = Vec::new();
+    let mut times: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    let mut acc: BTreeMap<String, f64> = BTreeMap::new();
+    for f in report["per_frame"].as_array().into_iter().flatten() {
+        let Some(label) = f["label"].as_str() else {
+            continue;
+        };
+        if !times.contains_key(label) {
+            order.push(label.to_string());
+        }
+        times
+            .entry(label.into())
+            .or_default()
+            .push(f["frame_ms"].as_f64().unwrap_or(0.0));
+        if let Some(flip) = f["accuracy"]["flip_mean"].as_f64() {
+            acc.entry(label.into()).or_insert(flip);
+        }
+    }
+    order
+        .into_iter()
+        .map(|label| {
+            let mut t = times.remove(&label).unwrap_or_default();
+            t.sort_by(f64::total_cmp);
+            let median_ms = t.get(t.len() / 2).copied().unwrap_or(0.0);
+            let flip = acc.get(&label).copied();
+            Stretch {
+                label,
+                median_ms,
+                flip,
+            }
+        })
+        .collect()
+}
+
+/// "adapter (driver), CPU, date" for captions.
+fn provenance(report: &Value, path: &Path) -> String {
+    let date = std::fs::metadata(path)
+        .and_then(|m| m.modified())
+        .ok()
+        .map(|t| {
+            let days = t
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs() / 86_400) as i64;
+            civil_date(days)
+        })
+        .unwrap_or_default();
+    let m = &report["machine"];
+    let adapter = m["adapter"].as_str().unwrap_or("unknown adapter");
+    // The driver without the adapter's name and a repeated compiler note:
+    // "llvmpipe Mesa 25.0.7 (LLVM 15.0.6)" -> "Mesa 25.0.7".
+    let driver = m["driver"].as_str().unwrap_or_default();
+    let first = adapter.split_whitespace().next().unwrap_or_default();
+    let driver = driver
+        .strip_prefix(first)
+        .unwrap_or(driver)
+        .split(" (")
+        .next()
+        .unwrap_or_default()
+        .trim();
+    format!(
+        "{adapter}, {driver}, {}, {} threads, {date}",
+        m["cpu"].as_str().unwrap_or("unknown CPU"),
+        m["threads"]
+    )
+}
+
+/// Days since 1970-01-01 as YYYY-MM-DD (proleptic Gregorian).
+fn civil_date(days: i64) -> String {
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02}")
+}
+
+/// The points no other point beats on both time and error, by time.
+fn pareto(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let mut sorted: Vec<(f64, f64)> = points.to_vec();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let mut front: Vec<(f64, f64)> = Vec::new();
+    for p in sorted {
+        if front.last().is_none_or(|l| p.1 < l.1) {
+            front.push(p);
+        }
+    }
+    front
+}
+
+/// Draws `body` into a PNG and an SVG of `size` at `stem`.png/.svg.
+fn both(
+    stem: &Path,
+    size: (u32, u32),
+    body: &dyn Fn(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<()>,
+    svg_body: &dyn Fn(&DrawingArea<SVGBackend<'_>, Shift>) -> Result<()>,
+) -> Result<()> {
+    if let Some(dir) = stem.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let mut pixels = vec![0u8; (size.0 * size.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        body(&root)?;
+        root.present()?;
+    }
+    let png = image::RgbImage::from_raw(size.0, size.1, pixels).context("chart buffer size")?;
+    let mut bytes = Vec::new();
+    png.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )?;
+    let png_path = stem.with_extension("png");
+    phong_engine::files::write_atomic(&png_path, &bytes)
+        .with_context(|| format!("writing {}", png_path.display()))?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        svg_body(&root)?;
+        root.present()?;
+    }
+    let svg_path = stem.with_extension("svg");
+    phong_engine::files::write_atomic(&svg_path, svg.as_bytes())
+        .with_context(|| format!("writing {}", svg_path.display()))?;
+    eprintln!("wrote {} and {}", png_path.display(), svg_path.display());
+    Ok(())
+}
+
+const METHODS: [(&str, &str, RGBColor); 3] = [
+    ("flat", "flat", RGBColor(200, 120, 0)),
+    ("gouraud", "Gouraud", RGBColor(0, 130, 60)),
+    ("phong", "Phong (per fragment)", RGBColor(30, 70, 200)),
+];
+
+/// Chart 1: error against frame time per method and tessellation.
+fn accuracy_chart<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    stretches: &[Stretch],
+    caption: &str,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let points: Vec<(String, f64, f64)> = stretches
+        .iter()
+        .filter_map(|s| Some((s.label.clone(), s.median_ms, s.flip?)))
+        .collect();
+    let x_max = points.iter().map(|p| p.1).fold(1.0, f64::max) * 1.1;
+    let y_max = points.iter().map(|p| p.2).fold(1e-3, f64::max) * 1.15;
+    let mut c = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", 15))
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x_max, 0.0..y_max)
+        .map_err(|e| anyhow!("{e}"))?;
+    c.configure_mesh()
+        .x_desc("median frame time (ms)")
+        .y_desc("error vs per-fragment Phong (FLIP mean)")
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    let front = pareto(&points.iter().map(|p| (p.1, p.2)).collect::<Vec<_>>());
+    c.draw_series(LineSeries::new(
+        front.clone(),
+        ShapeStyle::from(&BLACK.mix(0.6)).stroke_width(1),
+    ))
+    .map_err(|e| anyhow!("{e}"))?
+    .label("Pareto front (nothing both faster and more accurate)")
+    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK.mix(0.6)));
+    for (key, name, color) in METHODS {
+        let mine: Vec<&(String, f64, f64)> = points
+            .iter()
+            .filter(|p| p.0.split_whitespace().next() == Some(key))
+            .collect();
+        c.draw_series(
+            mine.iter()
+                .map(|p| Circle::new((p.1, p.2), 4, color.filled())),
+        )
+        .map_err(|e| anyhow!("{e}"))?
+        .label(name)
+        .legend(move |(x, y)| Circle::new((x + 8, y), 4, color.filled()));
+        // Each point's tessellation (segments) beside it.
+        c.draw_series(mine.iter().map(|p| {
+            EmptyElement::at((p.1, p.2))
+                + Text::new(
+                    p.0.split_whitespace().nth(1).unwrap_or("").to_string(),
+                    (7, -14),
+                    ("sans-serif", 12).into_font().color(&color),
+                )
+        }))
+        .map_err(|e| anyhow!("{e}"))?;
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// Chart 2: frame time against the number of lights, log2 light axis.
+fn lights_chart<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    stretches: &[Stretch],
+    extra_lights: usize,
+    caption: &str,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let series = [
+        ("unranged", "no range: every light per fragment", RED),
+        (
+            "ranged",
+            "1.5 m hard range: culled per screen cluster",
+            BLUE,
+        ),
+    ];
+    let parse = |s: &Stretch| -> Option<(String, f64, f64)> {
+        let mut w = s.label.split_whitespace();
+        let kind = w.next()?.to_string();
+        let n: f64 = w.next()?.parse().ok()?;
+        Some((kind, (n + extra_lights as f64).log2(), s.median_ms))
+    };
+    let points: Vec<(String, f64, f64)> = stretches.iter().filter_map(parse).collect();
+    let x_max = points.iter().map(|p| p.1).fold(1.0, f64::max) + 0.5;
+    let y_max = points.iter().map(|p| p.2).fold(1.0, f64::max) * 1.1;
+    let mut c = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", 15))
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(1.5..x_max, 0.0..y_max)
+        .map_err(|e| anyhow!("{e}"))?;
+    c.configure_mesh()
+        .x_desc("lights in the scene (log scale)")
+        .y_desc("median frame time (ms)")
+        .x_label_formatter(&|v| format!("{:.0}", 2f64.powf(*v)))
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    for (key, name, color) in series {
+        let mine: Vec<(f64, f64)> = points
+            .iter()
+            .filter(|p| p.0 == key)
+            .map(|p| (p.1, p.2))
+            .collect();
+        c.draw_series(LineSeries::new(mine.clone(), color.stroke_width(2)))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(name)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
+            });
+        c.draw_series(mine.iter().map(|&p| Circle::new(p, 3, color.filled())))
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// Draws every chart whose report is there; an absent report is named and
+/// skipped, a broken one is an error.
+pub fn run(args: &ChartArgs) -> Result<()> {
+    use plotters::style::{FontStyle, register_font};
+    register_font(
+        "sans-serif",
+        FontStyle::Normal,
+        epaint_default_fonts::UBUNTU_LIGHT,
+    )
+    .map_err(|_| anyhow!("the chart font does not load"))?;
+    let mut drawn = 0;
+    let tess = args.reports.join("tessellation.json");
+    if tess.exists() {
+        let report = read(&tess)?;
+        let s = stretches(&report);
+        let caption = format!(
+            "Sphere at 8 to 256 segments (labels): error against frame time per method. {}",
+            provenance(&report, &tess)
+        );
+        both(
+            &args.out.join("accuracy-vs-time"),
+            (1100, 620),
+            &|root| accuracy_chart(root, &s, &caption),
+            &|root| accuracy_chart(root, &s, &caption),
+        )?;
+        drawn += 1;
+    } else {
+        eprintln!(
+            "{}: not there (phong-bench run assets/bench/tessellation.ron)",
+            tess.display()
+        );
+    }
+    let lights = args.reports.join("many_lights.json");
+    if lights.exists() {
+        let report = read(&lights)?;
+        let s = stretches(&report);
+        // The scene's own lights beside the ones the script adds.
+        let scene_lights = report["per_frame"][0]["lights"]
+            .as_object()
+            .map_or(0, |m| {
+                m.values().filter_map(Value::as_u64).sum::<u64>() as usize
+            })
+            .saturating_sub(1);
+        let caption = format!(
+            "Point lights at {}x{}: frame time against light count. {}",
+            report["size"][0],
+            report["size"][1],
+            provenance(&report, &lights)
+        );
+        both(
+            &args.out.join("lights-vs-time"),
+            (1100, 620),
+            &|root| lights_chart(root, &s, scene_lights, &caption),
+            &|root| lights_chart(root, &s, scene_lights, &caption),
+        )?;
+        drawn += 1;
+    } else {
+        eprintln!(
+            "{}: not there (phong-bench run assets/bench/many_lights.ron)",
+            lights.display()
+        );
+    }
+    if drawn == 0 {
+        return Err(anyhow!(
+            "no report to chart in {} (run `phong-bench run assets/bench/*.ron` first)",
+            args.reports.display()
+        ));
+    }
+    Ok(())
+}
