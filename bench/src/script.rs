@@ -770,6 +770,25 @@ impl Run {
         }))
     }
 
+    /// What the frame's light block holds and what gathering left out.
+    fn light_block(&self) -> Value {
+        let Some(g) = self
+            .world
+            .get_resource::<phong_engine::prelude::GatheredLights>()
+        else {
+            return Value::Null;
+        };
+        let h = &g.header;
+        json!({
+            "in_block": h.count,
+            "live": h.dynamic_count,
+            "static": h.static_count,
+            "mixed": h.mixed_count,
+            "culled_by_range": g.culled,
+            "dropped_for_capacity": g.dropped,
+        })
+    }
+
     /// Enabled lights by kind and mobility.
     fn lights_by_kind(&mut self) -> Value {
         let mut counts = std::collections::BTreeMap::<String, usize>::new();
@@ -875,6 +894,7 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
             "objects_drawn": drawn,
             "objects_culled": culled,
             "lights": run.lights_by_kind(),
+            "light_block": run.light_block(),
         });
         if let Some(s) = &script.accuracy
             && f % s.every == 0
@@ -901,6 +921,7 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
     ] {
         summary.insert(format!("median_{k}"), json!(median(col(k))));
     }
+    summary.insert("audit".into(), audit(&mut run, &rows));
     let sampled: Vec<&Value> = rows.iter().filter_map(|r| r.get("accuracy")).collect();
     if !sampled.is_empty() {
         let worst = |k: &str| {
@@ -952,6 +973,65 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
         csv_path.display()
     );
     Ok(report)
+}
+
+/// What the engine skipped over the run, and what that saved where it can
+/// be counted: objects culled (and the draws batching saved), lights the
+/// view's culling left out of the block, lights the bake took out of the
+/// per-fragment loop, the light lists clusters kept short, the pipelines
+/// built (the permutations a scene does not need are never built), and the
+/// bytes uploaded against writing every object and light every frame.
+fn audit(run: &mut Run, rows: &[Value]) -> Value {
+    let sum = |k: &str| rows.iter().filter_map(|r| r[k].as_f64()).sum::<f64>();
+    let drawn = sum("objects_drawn");
+    let culled = sum("objects_culled");
+    let calls = sum("draw_calls");
+    let block = |k: &str| {
+        rows.iter()
+            .filter_map(|r| r["light_block"][k].as_f64())
+            .sum::<f64>()
+    };
+    let frames = rows.len().max(1) as f64;
+    // Writing every object's transform and every light each frame instead
+    // of what changed.
+    let object_bytes = std::mem::size_of::<phong_engine::gpu_data::ObjectTransform>() as f64;
+    let light_bytes = std::mem::size_of::<phong_engine::gather::GpuLight>() as f64;
+    let full = (drawn + culled) * object_bytes + block("in_block") * light_bytes;
+    let uploaded = sum("upload_bytes");
+    let baked = run
+        .world
+        .get_resource::<phong_engine::lightmap::Lightmaps>()
+        .is_some();
+    let static_lights = run
+        .world
+        .query::<&Light>()
+        .iter(&run.world)
+        .filter(|l| l.enabled && matches!(l.mobility, Mobility::Static { .. }))
+        .count();
+    let r = run.world.resource::<Renderer>();
+    let clusters = r.light_cluster_stats().map(|c| {
+        json!({
+            "clusters": c.clusters,
+            "longest_list": c.live_max,
+            "mean_list": c.entries as f64 / c.clusters.max(1) as f64,
+        })
+    });
+    json!({
+        "objects_culled_fraction": culled / (drawn + culled).max(1.0),
+        "objects_per_draw_call": drawn / calls.max(1.0),
+        "lights_culled_by_range_per_frame": block("culled_by_range") / frames,
+        "lights_dropped_for_capacity_per_frame": block("dropped_for_capacity") / frames,
+        "static_lights_baked_out_of_the_fragment_loop": if baked {
+            static_lights.saturating_sub((block("mixed") / frames).round() as usize)
+        } else {
+            0
+        },
+        "light_clusters_last_frame": clusters,
+        "pipelines_built": r.pipeline_count(),
+        "upload_bytes": uploaded,
+        "upload_bytes_if_everything_were_rewritten_each_frame": full,
+        "uploads_avoided_fraction": if full > 0.0 { 1.0 - uploaded / full } else { 0.0 },
+    })
 }
 
 /// One CSV row per frame; accuracy columns empty where not sampled.
