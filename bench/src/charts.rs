@@ -9,7 +9,11 @@
 //!   accurate) drawn through the points on it;
 //! - `lights-vs-time`: from `many_lights.json`, the median frame time against
 //!   the number of lights, without ranges (every light per fragment) and with
-//!   them (culled per screen cluster).
+//!   them (culled per screen cluster);
+//! - `objects`: from `phong-bench objects`' report, the CPU time of a frame
+//!   (schedule and record/submit) idle, with the camera moving and with
+//!   every object moving, and the peak memory (the process's, and the
+//!   program's own heap), against the object count, all objects in view.
 //!
 //! Captions name the adapter, driver and date of the reports.
 
@@ -30,6 +34,10 @@ pub struct ChartArgs {
     /// Where the charts go.
     #[arg(long, default_value = "docs/bench")]
     pub out: PathBuf,
+    /// The report of `phong-bench objects` (frame time and memory against
+    /// object count).
+    #[arg(long, default_value = "docs/bench/objects.json")]
+    pub objects: PathBuf,
 }
 
 /// One labelled stretch of a report: its frames' median time and the
@@ -323,6 +331,147 @@ where
     Ok(())
 }
 
+/// Chart 6: CPU time and memory against object count (log axes).
+fn objects_chart<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    report: &Value,
+    caption: &str,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let runs: Vec<&Value> = report["objects"]["runs"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter(|r| r["sees"] == "all" && r["failed"].is_null())
+        .collect();
+    let count = |r: &Value| r["count"].as_f64().unwrap_or(1.0);
+    let x_range = (
+        runs.iter().map(|r| count(r)).fold(f64::MAX, f64::min) * 0.7,
+        runs.iter().map(|r| count(r)).fold(1.0, f64::max) * 1.4,
+    );
+    let (top, rest) = root.split_vertically(30);
+    top.draw(&Text::new(
+        caption.to_string(),
+        (10, 8),
+        ("sans-serif", 15).into_font(),
+    ))
+    .map_err(|e| anyhow!("{e}"))?;
+    let panels = rest.split_evenly((1, 2));
+    // CPU time: schedule + record/submit, per kind of frame.
+    let kinds = [
+        ("idle", "nothing changes", BLUE),
+        ("camera_moves", "the camera moves", RGBColor(0, 130, 60)),
+        ("every_object_moves", "every object moves", RED),
+    ];
+    let ms = |r: &Value, k: &str| {
+        r["frames"][k]["schedule_ms"].as_f64().unwrap_or(0.0)
+            + r["frames"][k]["record_submit_ms"].as_f64().unwrap_or(0.0)
+    };
+    let y_max = runs
+        .iter()
+        .flat_map(|r| kinds.iter().map(move |k| ms(r, k.0)))
+        .fold(1.0, f64::max)
+        * 2.0;
+    let mut c = ChartBuilder::on(&panels[0])
+        .caption(
+            "CPU time of a frame (schedule + record and submit)",
+            ("sans-serif", 14),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(
+            (x_range.0..x_range.1).log_scale(),
+            (0.01..y_max).log_scale(),
+        )
+        .map_err(|e| anyhow!("{e}"))?;
+    c.configure_mesh()
+        .x_desc("objects (log scale)")
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_desc("CPU ms per frame (log scale)")
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    for (key, name, color) in kinds {
+        let data: Vec<(f64, f64)> = runs
+            .iter()
+            .map(|r| (count(r), ms(r, key).max(0.01)))
+            .collect();
+        c.draw_series(LineSeries::new(data.clone(), color.stroke_width(2)))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(name)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
+            });
+        c.draw_series(data.iter().map(|&p| Circle::new(p, 3, color.filled())))
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    // Memory: the process's peak and the program's own heap.
+    let mib = |r: &Value, k: &str| r[k].as_f64().unwrap_or(0.0) / 1_048_576.0;
+    let y_max = runs
+        .iter()
+        .map(|r| mib(r, "peak_resident_bytes"))
+        .fold(1.0, f64::max)
+        * 2.0;
+    let mut c = ChartBuilder::on(&panels[1])
+        .caption("peak memory", ("sans-serif", 14))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d((x_range.0..x_range.1).log_scale(), (0.5..y_max).log_scale())
+        .map_err(|e| anyhow!("{e}"))?;
+    c.configure_mesh()
+        .x_desc("objects (log scale)")
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_desc("MiB (log scale)")
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    for (key, name, color) in [
+        (
+            "peak_resident_bytes",
+            "resident, the whole process (the driver included)",
+            BLACK,
+        ),
+        (
+            "peak_rust_heap_bytes",
+            "the program's own heap (ECS and engine)",
+            RGBColor(200, 120, 0),
+        ),
+    ] {
+        let data: Vec<(f64, f64)> = runs
+            .iter()
+            .filter(|r| !r[key].is_null())
+            .map(|r| (count(r), mib(r, key).max(0.5)))
+            .collect();
+        c.draw_series(LineSeries::new(data.clone(), color.stroke_width(2)))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(name)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
+            });
+        c.draw_series(data.iter().map(|&p| Circle::new(p, 3, color.filled())))
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
 /// Draws every chart whose report is there; an absent report is named and
 /// skipped, a broken one is an error.
 pub fn run(args: &ChartArgs) -> Result<()> {
@@ -383,6 +532,26 @@ pub fn run(args: &ChartArgs) -> Result<()> {
         eprintln!(
             "{}: not there (phong-bench run assets/bench/many_lights.ron)",
             lights.display()
+        );
+    }
+    if args.objects.exists() {
+        let report = read(&args.objects)?;
+        let caption = format!(
+            "Many objects (one mesh, ten materials, 320x240, all in view). {}",
+            provenance(&report, &args.objects)
+        );
+        both(
+            &args.out.join("objects"),
+            (1200, 520),
+            &|root| objects_chart(root, &report, &caption),
+            &|root| objects_chart(root, &report, &caption),
+        )?;
+        drawn += 1;
+    } else {
+        eprintln!(
+            "{}: not there (phong-bench objects --out {})",
+            args.objects.display(),
+            args.objects.display()
         );
     }
     if drawn == 0 {

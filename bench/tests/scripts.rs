@@ -60,6 +60,18 @@ fn every_shipped_script_runs_and_reports() {
             report["machine"]["adapter"].is_string(),
             "{name}: no adapter"
         );
+        let audit = &report["summary"]["audit"];
+        assert!(
+            audit["pipelines_built"].as_u64().unwrap_or(0) > 0,
+            "{name}: audit {audit}"
+        );
+        let avoided = audit["uploads_avoided_fraction"]
+            .as_f64()
+            .unwrap_or(f64::NAN);
+        assert!(
+            avoided.is_finite() && avoided <= 1.0,
+            "{name}: audit {audit}"
+        );
         let frames = report["per_frame"].as_array().expect("per_frame");
         assert_eq!(frames.len(), 3, "{name}");
         for (k, f) in frames.iter().enumerate() {
@@ -103,15 +115,21 @@ fn every_shipped_script_runs_and_reports() {
         &dir.display().to_string(),
         "--out",
         &charts.display().to_string(),
+        "--objects",
+        &root().join("docs/bench/objects.json").display().to_string(),
     ]);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    for stem in ["accuracy-vs-time", "lights-vs-time"] {
+    for (stem, size) in [
+        ("accuracy-vs-time", (1100, 620)),
+        ("lights-vs-time", (1100, 620)),
+        ("objects", (1200, 520)),
+    ] {
         let png = image::open(charts.join(format!("{stem}.png"))).expect("a PNG chart");
-        assert_eq!((png.width(), png.height()), (1100, 620), "{stem}");
+        assert_eq!((png.width(), png.height()), size, "{stem}");
         let svg = std::fs::read_to_string(charts.join(format!("{stem}.svg"))).expect("SVG");
         assert!(
             svg.starts_with("<svg") && svg.contains("<text"),
