@@ -210,6 +210,40 @@ pub enum Action {
     /// Labels the frames from here on (reports and charts group frames by
     /// label: one stretch of a sweep).
     Label(String),
+    /// Drops a `Method` override: objects are shaded by their own or the
+    /// automatic choice again.
+    ClearMethod,
+    /// Turns the automatic shading choice on with a budget, or off (`None`).
+    AutoShading(Option<Budget>),
+}
+
+/// The automatic shading choice's budget in a script (see
+/// `phong_engine::auto_shading::AutoShading`).
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Budget {
+    /// Largest predicted error, 8-bit codes.
+    #[serde(default = "default_budget")]
+    pub max_error_codes: f64,
+    /// Fraction of the budget and of the pixels under which an object
+    /// switches to Gouraud.
+    #[serde(default = "default_enter")]
+    pub enter: f64,
+    /// Fragments one vertex's lighting costs.
+    #[serde(default = "default_vertex_cost")]
+    pub vertex_cost: f64,
+}
+
+fn default_budget() -> f64 {
+    8.0
+}
+
+fn default_enter() -> f64 {
+    0.7
+}
+
+fn default_vertex_cost() -> f64 {
+    4.0
 }
 
 /// A mesh in a script.
@@ -385,6 +419,14 @@ pub fn load(path: &Path) -> Result<Script> {
                 }
                 MeshSpec::Cube { size } => !(size.is_finite() && *size > 0.0),
             },
+            Action::AutoShading(Some(b)) => {
+                !(b.max_error_codes.is_finite()
+                    && b.max_error_codes > 0.0
+                    && b.enter > 0.0
+                    && b.enter <= 1.0
+                    && b.vertex_cost.is_finite()
+                    && b.vertex_cost >= 0.0)
+            }
             Action::AddPointLights {
                 count,
                 centre,
@@ -678,6 +720,21 @@ impl Run {
                     }
                 }
                 Action::Label(text) => self.label = Some(text.clone()),
+                Action::ClearMethod => {
+                    self.world.resource_mut::<RenderSettings>().shading_override = None;
+                }
+                Action::AutoShading(Some(b)) => {
+                    self.world
+                        .insert_resource(phong_engine::auto_shading::AutoShading {
+                            max_error_codes: b.max_error_codes,
+                            enter: b.enter,
+                            vertex_cost: b.vertex_cost,
+                        });
+                }
+                Action::AutoShading(None) => {
+                    self.world
+                        .remove_resource::<phong_engine::auto_shading::AutoShading>();
+                }
             }
         }
         if let Some(t) = camera_at(&script.camera, f) {
@@ -755,6 +812,14 @@ impl Run {
             phong_tools::compare::compare_rgba8(size, &r.to_srgb8(), &gpu, Some(&r.mask))
         };
         let (a, b) = (diff(&phong), diff(&same));
+        // What the methods themselves give up (both on the CPU, so neither
+        // the GPU nor a bake enters).
+        let m = phong_tools::compare::compare_rgba8(
+            size,
+            &phong.to_srgb8(),
+            &same.to_srgb8(),
+            Some(&phong.mask),
+        );
         Ok(json!({
             "size": [size.0, size.1],
             "mean_abs_255": a.mean_abs,
@@ -767,7 +832,37 @@ impl Run {
                 "flip_mean": b.flip_mean,
                 "compared_pixels": b.compared,
             },
+            "methods_vs_phong": {
+                "mean_abs_255": m.mean_abs,
+                "max_abs_255": m.max_abs,
+                "flip_mean": m.flip_mean,
+            },
         }))
+    }
+
+    /// Under the automatic choice: the objects on each method and the
+    /// fraction of the pixels they cover (bounding spheres in the view, an
+    /// estimate) shaded with the cheaper one.
+    fn auto_shading(&mut self) -> Value {
+        use phong_engine::auto_shading::{AutoShaded, AutoShading};
+        if self.world.get_resource::<AutoShading>().is_none() {
+            return Value::Null;
+        }
+        let (mut cheap, mut all, mut gouraud, mut phong) = (0.0, 0.0, 0, 0);
+        for a in self.world.query::<&AutoShaded>().iter(&self.world) {
+            all += a.pixels;
+            if a.method == ShadingMethod::Gouraud {
+                cheap += a.pixels;
+                gouraud += 1;
+            } else {
+                phong += 1;
+            }
+        }
+        json!({
+            "gouraud_objects": gouraud,
+            "phong_objects": phong,
+            "cheaper_pixel_fraction": if all > 0.0 { cheap / all } else { 0.0 },
+        })
     }
 
     /// What the frame's light block holds and what gathering left out.
@@ -895,6 +990,7 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
             "objects_culled": culled,
             "lights": run.lights_by_kind(),
             "light_block": run.light_block(),
+            "auto_shading": run.auto_shading(),
         });
         if let Some(s) = &script.accuracy
             && f % s.every == 0

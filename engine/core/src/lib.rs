@@ -12,6 +12,7 @@
 
 #![deny(missing_docs)]
 
+pub mod auto_shading;
 pub mod components;
 pub mod files;
 pub mod gather;

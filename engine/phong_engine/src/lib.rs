@@ -17,7 +17,7 @@
 //!
 //! | module here | crate | job |
 //! |---|---|---|
-//! | [`components`], [`transform`], [`view`], [`mesh`], [`texture`], [`files`], [`gather`], [`gpu_data`], [`light_model`], [`lightmap`], [`validate`] | `phong_core` | the data and its rules, no GPU |
+//! | [`auto_shading`], [`components`], [`transform`], [`view`], [`mesh`], [`texture`], [`files`], [`gather`], [`gpu_data`], [`light_model`], [`lightmap`], [`validate`] | `phong_core` | the data and its rules, no GPU |
 //! | [`gpu`] (with [`shader`], [`driver`]) | `phong_render` | wgpu: uploads, managers, pipelines, the forward pass |
 //! | [`reference`] | `phong_reference` | the f64 CPU renderer |
 //! | [`scene`], [`gltf`] | `phong_io` | the RON scene format and glTF, producing components |
@@ -40,8 +40,8 @@
 
 pub use phong_bake as bake;
 pub use phong_core::{
-    components, files, gather, gpu_data, light_model, lightmap, mesh, pick, texture, transform,
-    validate, view,
+    auto_shading, components, files, gather, gpu_data, light_model, lightmap, mesh, pick, texture,
+    transform, validate, view,
 };
 pub use phong_io::{gltf, scene};
 pub use phong_reference as reference;

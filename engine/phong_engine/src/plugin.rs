@@ -37,8 +37,10 @@
 //!   [`EngineSet::Transforms`] (change-detected transform propagation,
 //!   counted in [`PropagationStats`], unless
 //!   [`PhongPlugin::without_transform_propagation`]: the host then runs its
-//!   own there), [`EngineSet::Gather`] (active view, layer weights, bake
-//!   staleness, light gathering; CPU only) and [`EngineSet::Prepare`] (GPU
+//!   own there), [`EngineSet::Gather`] (active view, the automatic shading
+//!   choice when the host inserted an
+//!   [`AutoShading`](phong_core::auto_shading::AutoShading), layer weights,
+//!   bake staleness, light gathering; CPU only) and [`EngineSet::Prepare`] (GPU
 //!   uploads and the draw list). A host orders its own systems against
 //!   these sets, e.g. moving the camera `.before(EngineSet::Transforms)`.
 //! - **Light capacity**: what the device's uniform binding holds (a
@@ -180,6 +182,7 @@ impl PhongPlugin {
         schedule.add_systems(
             (
                 update_active_view,
+                phong_core::auto_shading::choose_shading,
                 resolve_layer_weights,
                 notice_static_changes,
                 check_bake_staleness,

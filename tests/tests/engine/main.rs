@@ -6,6 +6,7 @@
 //! measure the process's resident memory, which tests running beside them
 //! in one process would disturb.
 
+mod auto_shading;
 mod batching;
 mod change_detection;
 mod culling;

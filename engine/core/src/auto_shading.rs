@@ -1,0 +1,564 @@
+//! Automatic shading choice: per object, Gouraud where it is both cheaper
+//! than per-fragment Phong and predicted to stay within an error budget,
+//! Phong elsewhere.
+//!
+//! Data comes from each drawable entity's [`Mesh`], [`PhongMaterial`] and
+//! [`GlobalTransform`], the enabled [`Light`]s and the [`ActiveView`]; it
+//! goes to the entity as a [`Shading`] component with an [`AutoShaded`]
+//! marker (the renderer and the CPU reference read `Shading` as they read a
+//! host's own). An entity that carries a `Shading` without the marker is the
+//! host's choice and is never touched. The system runs only when an
+//! [`AutoShading`] resource exists; removing the resource hands every
+//! marked entity back to the default method.
+//!
+//! **The prediction.** Gouraud evaluates the lights at the vertices and
+//! interpolates; per-fragment Phong evaluates them at every fragment. The
+//! error of linear interpolation across an edge of length `e` is at most
+//! `e^2 / 8` times the second derivative of what is interpolated. Per light
+//! reaching the object's bounding sphere (nearest distance `d`, attenuation
+//! there `a`):
+//! - diffuse, relative to its own value: `theta^2 / 8` from the normals
+//!   turning by `theta` across an edge, plus `c e^2 / (8 d^2)` from the
+//!   light's direction and fall-off changing along it (`c` from 1, `N.L`
+//!   alone, to 6 for an inverse-square fall-off: the second derivative of
+//!   `1/d^2` is `6/d^4`; weighted by the attenuation's terms at `d`); in 8-bit sRGB a relative
+//!   error `r` of a value `v <= 1` moves the code by at most
+//!   `255 * 0.44 * r * v^(1/2.4)` (the slope of the sRGB curve times `v`);
+//! - specular: the highlight `(R.V)^n` has curvature `n` at its peak, and
+//!   `R` turns by up to `2 theta + e / d` across an edge, so the error is the
+//!   peak `c_s i_s a` times `min(1, n (2 theta + e/d)^2 / 8)`, in sRGB on
+//!   top of the least the pixel holds, its ambient term `c_a A` (the curve
+//!   is steepest on black);
+//! - at the terminator `max(N.L, 0)` has a kink (slope 1 per radian of
+//!   turn) that no second derivative bounds: interpolating across it misses
+//!   by up to a quarter of the turn across an edge, `c_d i_d a (theta +
+//!   e/d) / 4`, on the dark side, in sRGB on top of the pixel's ambient term
+//!   (counted only where the object's normals, within their spread of
+//!   their mean, can face both towards and away from the light: never on a
+//!   floor under a lamp);
+//! - a spot light's cone edge is a fall-off of its own: the diffuse term
+//!   adds `(e / d)^2 / (8 w^2)` for a cone edge `w` radians wide (smooth
+//!   cones: outer minus inner; exponent cones: `1 / sqrt(exponent)`).
+//!
+//! The errors of the lights add up. `theta` and `e` are the mesh's largest
+//! normal turn and edge over its edges (computed once per mesh), `e` scaled
+//! by the transform's largest axis.
+//!
+//! **The cost.** Gouraud's lights cost per vertex, Phong's per covered
+//! pixel: Gouraud is chosen only where the mesh's vertices, times
+//! [`AutoShading::vertex_cost`], are fewer than the pixels the object's
+//! bounding sphere covers in the active view.
+//!
+//! **Hysteresis.** An object switches to Gouraud when its predicted error
+//! is under [`AutoShading::enter`] times the budget and its vertex cost
+//! under the same fraction of its pixels, and back to Phong only when the
+//! error passes the budget or the cost its pixels: a flashlight sweeping
+//! past does not make it flip at every step.
+//!
+//! Flat shading is not chosen: this engine evaluates it per fragment (at
+//! the triangle's first vertex, with the face normal, which needs the
+//! triangle), so it costs what Phong costs with more error.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Weak};
+
+use bevy_ecs::prelude::*;
+use glam::DVec3;
+
+use crate::components::{
+    GlobalTransform, Light, LightKind, Mesh, MeshData, PhongMaterial, Projection, Shading,
+    ShadingMethod, SpotCone,
+};
+use crate::gather::ActiveView;
+
+/// Turns the automatic choice on (a resource the host inserts), with its
+/// budget.
+#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+pub struct AutoShading {
+    /// The largest predicted error allowed, in 8-bit sRGB codes.
+    pub max_error_codes: f64,
+    /// The fraction of the budget (and of the pixels, for the cost) under
+    /// which an object switches to the cheaper method.
+    pub enter: f64,
+    /// How many fragments' lighting one vertex's costs (measured on
+    /// lavapipe: a 256-segment sphere costs the same shaded either way when
+    /// its vertices are about a quarter of its pixels).
+    pub vertex_cost: f64,
+}
+
+impl Default for AutoShading {
+    fn default() -> Self {
+        Self {
+            max_error_codes: 8.0,
+            enter: 0.7,
+            vertex_cost: 4.0,
+        }
+    }
+}
+
+/// Marks a [`Shading`] the system chose, with what it predicted.
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct AutoShaded {
+    /// The method chosen.
+    pub method: ShadingMethod,
+    /// Predicted largest error of Gouraud shading, 8-bit sRGB codes.
+    pub gouraud_error_codes: f64,
+    /// Pixels the object's bounding sphere covers in the active view.
+    pub pixels: f64,
+    /// The mesh's vertices.
+    pub vertices: usize,
+}
+
+/// What the prediction needs of a mesh.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeshShape {
+    /// Largest angle between the normals at the ends of an edge, radians.
+    pub normal_turn: f64,
+    /// Longest edge, local units.
+    pub edge: f64,
+    /// Centre and radius of the bounding sphere, local units.
+    pub centre: DVec3,
+    /// Radius.
+    pub radius: f64,
+    /// The bounding box, local units (the nearest distance of a light).
+    pub min: DVec3,
+    /// Its far corner.
+    pub max: DVec3,
+    /// The normals' mean direction (zero when they cancel out) and the
+    /// largest angle, radians, of any normal from it: a flat floor's is 0,
+    /// a sphere's pi.
+    pub normal_axis: DVec3,
+    /// That angle.
+    pub normal_spread: f64,
+}
+
+impl MeshShape {
+    /// Measures `mesh` (its triangles' edges; the sphere about its bounding
+    /// box's centre through its farthest vertex).
+    pub fn of(mesh: &MeshData) -> Self {
+        let p = |i: u32| DVec3::from(mesh.positions[i as usize].map(f64::from));
+        let n = |i: u32| DVec3::from(mesh.normals[i as usize].map(f64::from));
+        let mut turn = 0.0f64;
+        let mut edge = 0.0f64;
+        for t in mesh.indices.chunks_exact(3) {
+            for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+                edge = edge.max(p(a).distance(p(b)));
+                let (na, nb) = (n(a), n(b));
+                let len = na.length() * nb.length();
+                // A zero normal falls back to the face normal per fragment:
+                // no vertex value to interpolate, treated as a full turn.
+                let cos = if len > 0.0 { na.dot(nb) / len } else { -1.0 };
+                turn = turn.max(cos.clamp(-1.0, 1.0).acos());
+            }
+        }
+        let (lo, hi) = mesh.positions.iter().fold(
+            (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)),
+            |(lo, hi), q| {
+                let q = DVec3::from(q.map(f64::from));
+                (lo.min(q), hi.max(q))
+            },
+        );
+        let centre = if mesh.positions.is_empty() {
+            DVec3::ZERO
+        } else {
+            (lo + hi) / 2.0
+        };
+        let radius = mesh.positions.iter().fold(0.0f64, |r, q| {
+            r.max(DVec3::from(q.map(f64::from)).distance(centre))
+        });
+        let sum: DVec3 = mesh
+            .normals
+            .iter()
+            .map(|q| DVec3::from(q.map(f64::from)).normalize_or_zero())
+            .sum();
+        let axis = sum.normalize_or_zero();
+        let spread = if axis == DVec3::ZERO {
+            std::f64::consts::PI
+        } else {
+            mesh.normals.iter().fold(0.0f64, |a, q| {
+                let q = DVec3::from(q.map(f64::from)).normalize_or_zero();
+                a.max(q.dot(axis).clamp(-1.0, 1.0).acos())
+            })
+        };
+        let (min, max) = if mesh.positions.is_empty() {
+            (DVec3::ZERO, DVec3::ZERO)
+        } else {
+            (lo, hi)
+        };
+        Self {
+            normal_turn: turn,
+            edge,
+            centre,
+            radius,
+            min,
+            max,
+            normal_axis: axis,
+            normal_spread: spread,
+        }
+    }
+}
+
+/// `shape` in world space under `world_from_local` (largest axis scale
+/// `scale`): the box around the transformed corners, the normal axis by the
+/// inverse transpose (the spread kept: an estimate under shear).
+fn world_shape(shape: &MeshShape, world_from_local: &glam::DAffine3, scale: f64) -> MeshShape {
+    let (lo, hi) = (shape.min, shape.max);
+    let mut min = DVec3::splat(f64::MAX);
+    let mut max = DVec3::splat(f64::MIN);
+    for k in 0..8 {
+        let corner = DVec3::new(
+            if k & 1 == 0 { lo.x } else { hi.x },
+            if k & 2 == 0 { lo.y } else { hi.y },
+            if k & 4 == 0 { lo.z } else { hi.z },
+        );
+        let p = world_from_local.transform_point3(corner);
+        min = min.min(p);
+        max = max.max(p);
+    }
+    let normal_from_local = world_from_local.matrix3.inverse().transpose();
+    MeshShape {
+        normal_turn: shape.normal_turn,
+        edge: shape.edge * scale,
+        centre: world_from_local.transform_point3(shape.centre),
+        radius: shape.radius * scale,
+        min,
+        max,
+        normal_axis: (normal_from_local * shape.normal_axis).normalize_or_zero(),
+        normal_spread: shape.normal_spread,
+    }
+}
+
+/// The sRGB encoding of a linear value in [0, 1].
+fn srgb(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    if x <= 0.003_130_8 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// The predicted largest error of Gouraud shading against per-fragment
+/// Phong, in 8-bit sRGB codes, for an object of `shape` (edge already in
+/// world units, `centre` and `radius` in world space) with `material` under
+/// `lights` (each with its world position) and the ambient light `ambient`
+/// (`A`, the largest channel).
+pub fn gouraud_error_codes(
+    shape: &MeshShape,
+    material: &PhongMaterial,
+    lights: &[(Light, DVec3)],
+    ambient: f64,
+) -> f64 {
+    let max3 = |v: glam::Vec3| v.max_element().max(0.0) as f64;
+    let (c_d, c_s) = (max3(material.diffuse), max3(material.specular));
+    let n = (material.shininess as f64).max(1.0);
+    let theta = shape.normal_turn;
+    let e = shape.edge;
+    let mut diffuse_value = 0.0;
+    let mut diffuse_codes = 0.0;
+    let mut specular = 0.0;
+    let mut kink = 0.0;
+    for (light, at) in lights {
+        if !light.enabled {
+            continue;
+        }
+        // `curvature`: the second derivative of the light's fall-off along
+        // the surface, relative, times d^2: 1 from N.L alone, up to 6 from
+        // the inverse square.
+        let (d, att, curvature) = match light.kind {
+            LightKind::Directional { .. } => (f64::INFINITY, 1.0, 0.0),
+            _ => {
+                // The nearest point of the bounding box (world axes).
+                let d = (*at - at.clamp(shape.min, shape.max)).length().max(1e-3);
+                if let Some(r) = light.range
+                    && d > r.radius as f64
+                {
+                    continue;
+                }
+                let k = light.attenuation;
+                let (kc, kl, kq) = (k.constant as f64, k.linear as f64, k.quadratic as f64);
+                let denominator = (kc + kl * d + kq * d * d).max(1e-4);
+                let curvature = 1.0 + (2.0 * kl * d + 6.0 * kq * d * d) / denominator;
+                (d, (1.0 / denominator).min(1e4), curvature)
+            }
+        };
+        let step = if d.is_finite() { e / d } else { 0.0 };
+        let mut relative = theta * theta / 8.0 + curvature * step * step / 8.0;
+        if let LightKind::Spot { cone, .. } = light.kind {
+            let width = match cone {
+                SpotCone::Smooth { inner, outer } => (outer - inner).max(1e-3) as f64,
+                SpotCone::Exponent { exponent, .. } => 1.0 / (exponent as f64).max(1.0).sqrt(),
+            };
+            relative += step * step / (8.0 * width * width);
+        }
+        let value = c_d * max3(light.diffuse) * att;
+        diffuse_value += value;
+        diffuse_codes += relative * value;
+        // The kink only where some normal can face away from the light and
+        // some towards it: every normal lies within the spread of the
+        // normals' axis, so none can unless the directions to the light
+        // from the object (from its bounding box's corners) come within the
+        // spread of the axis's great circle.
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        let angles: Vec<f64> = if d.is_finite() {
+            (0..8)
+                .map(|k| {
+                    let corner = DVec3::new(
+                        if k & 1 == 0 { shape.min.x } else { shape.max.x },
+                        if k & 2 == 0 { shape.min.y } else { shape.max.y },
+                        if k & 4 == 0 { shape.min.z } else { shape.max.z },
+                    );
+                    let to = (*at - corner).normalize_or_zero();
+                    to.dot(shape.normal_axis).clamp(-1.0, 1.0).acos()
+                })
+                .collect()
+        } else if let LightKind::Directional { direction } = light.kind {
+            let to = -direction.as_dvec3().normalize_or_zero();
+            vec![to.dot(shape.normal_axis).clamp(-1.0, 1.0).acos()]
+        } else {
+            vec![half_pi]
+        };
+        let spread = shape.normal_spread;
+        let all_facing = angles.iter().all(|&a| a < half_pi - spread);
+        let all_away = angles.iter().all(|&a| a > half_pi + spread);
+        let crosses = shape.normal_axis == DVec3::ZERO || !(all_facing || all_away);
+        if crosses {
+            kink += value * (theta + step) / 4.0;
+        }
+        let turn = 2.0 * theta + step;
+        specular += c_s * max3(light.specular) * att * (n * turn * turn / 8.0).min(1.0);
+    }
+    // Relative diffuse error r of a value v: 255 * 0.44 * r * v^(1/2.4) at
+    // most; the lights' errors add up (as relative errors of their sum).
+    let v = diffuse_value.min(1.0);
+    let relative = if diffuse_value > 0.0 {
+        diffuse_codes / diffuse_value
+    } else {
+        0.0
+    };
+    let floor = (max3(material.ambient) * ambient).min(1.0);
+    let on_floor = |x: f64| 255.0 * (srgb(floor + x) - srgb(floor));
+    (255.0 * 0.44 * relative * v.powf(1.0 / 2.4) + on_floor(specular)).max(on_floor(kink))
+}
+
+/// Pixels the sphere `(centre, radius)` covers in `view` (the whole target
+/// at most).
+fn pixels(view: &crate::view::View, centre: DVec3, radius: f64) -> f64 {
+    let (w, h) = (view.size.0 as f64, view.size.1 as f64);
+    let relative = centre - view.camera_position;
+    let depth = relative.dot(view.forward);
+    let screen = w * h;
+    let r_px = match view.projection.projection {
+        Projection::Perspective { fov_y, .. } => {
+            if depth <= radius {
+                return screen;
+            }
+            radius * (h / 2.0) / (depth * (fov_y / 2.0).tan())
+        }
+        Projection::Orthographic { height, .. } => radius * h / height,
+    };
+    (std::f64::consts::PI * r_px * r_px).min(screen)
+}
+
+/// Chooses each object's method (see the module docs). Re-evaluates every
+/// object when a light or the view changed, otherwise only the objects
+/// whose mesh, material or transform changed.
+#[allow(clippy::type_complexity, clippy::too_many_arguments)]
+pub fn choose_shading(
+    mut commands: Commands,
+    auto: Option<Res<AutoShading>>,
+    view: Option<Res<ActiveView>>,
+    scene: Option<Res<crate::components::SceneSettings>>,
+    lights: Query<(Ref<Light>, Ref<GlobalTransform>)>,
+    removed_lights: RemovedComponents<Light>,
+    objects: Query<(
+        Entity,
+        Ref<Mesh>,
+        Ref<PhongMaterial>,
+        Ref<GlobalTransform>,
+        Option<&Shading>,
+        Option<&AutoShaded>,
+    )>,
+    marked: Query<Entity, With<AutoShaded>>,
+    mut shapes: Local<HashMap<usize, (Weak<MeshData>, MeshShape)>>,
+) {
+    let Some(auto) = auto else {
+        // Off: hand every chosen method back.
+        for e in &marked {
+            commands.entity(e).remove::<(Shading, AutoShaded)>();
+        }
+        return;
+    };
+    let everything = auto.is_changed()
+        || view.as_ref().is_some_and(|v| v.is_changed())
+        || !removed_lights.is_empty()
+        || lights.iter().any(|(l, g)| l.is_changed() || g.is_changed());
+    let Some(view) = view.as_ref().and_then(|v| v.0.as_ref()) else {
+        return;
+    };
+    let all_lights: Vec<(Light, DVec3)> = lights
+        .iter()
+        .filter(|(l, _)| l.enabled)
+        .map(|(l, g)| (Light::clone(&l), g.0.translation))
+        .collect();
+    let budget = auto.max_error_codes;
+    // A = scene ambient + every enabled light's i_a.
+    let ambient = scene
+        .as_ref()
+        .map_or(0.0, |s| s.ambient.max_element() as f64)
+        + all_lights
+            .iter()
+            .map(|(l, _)| l.ambient.max_element() as f64)
+            .sum::<f64>();
+    shapes.retain(|_, (w, _)| w.strong_count() > 0);
+    for (e, mesh, material, global, shading, chosen) in &objects {
+        if shading.is_some() && chosen.is_none() {
+            continue; // the host's own choice
+        }
+        let stale = everything
+            || chosen.is_none()
+            || mesh.is_changed()
+            || material.is_changed()
+            || global.is_changed();
+        if !stale {
+            continue;
+        }
+        let key = Arc::as_ptr(&mesh.0) as usize;
+        let shape = shapes
+            .entry(key)
+            .or_insert_with(|| (Arc::downgrade(&mesh.0), MeshShape::of(&mesh.0)))
+            .1;
+        let m = global.0.matrix3;
+        let scale = m
+            .x_axis
+            .length()
+            .max(m.y_axis.length())
+            .max(m.z_axis.length());
+        let world = world_shape(&shape, &global.0, scale);
+        let error = gouraud_error_codes(&world, &material, &all_lights, ambient);
+        let covered = pixels(view, world.centre, world.radius);
+        let vertices = mesh.0.positions.len();
+        let cost = vertices as f64 * auto.vertex_cost;
+        let now = chosen.map_or(ShadingMethod::Phong, |c| c.method);
+        let method = if now == ShadingMethod::Gouraud {
+            if error > budget || cost > covered {
+                ShadingMethod::Phong
+            } else {
+                ShadingMethod::Gouraud
+            }
+        } else if error <= auto.enter * budget && cost <= auto.enter * covered {
+            ShadingMethod::Gouraud
+        } else {
+            ShadingMethod::Phong
+        };
+        let record = AutoShaded {
+            method,
+            gouraud_error_codes: error,
+            pixels: covered,
+            vertices,
+        };
+        if chosen != Some(&record) {
+            commands.entity(e).insert((Shading(method), record));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh;
+
+    fn material(specular: f32, shininess: f32) -> PhongMaterial {
+        PhongMaterial {
+            diffuse: glam::Vec3::splat(0.7),
+            specular: glam::Vec3::splat(specular),
+            shininess,
+            ..Default::default()
+        }
+    }
+
+    fn at_distance(shape: MeshShape, d: f64) -> (MeshShape, Vec<(Light, DVec3)>) {
+        let light = Light::point();
+        (
+            shape,
+            vec![(light, shape.centre + DVec3::Y * (shape.radius + d))],
+        )
+    }
+
+    #[test]
+    fn a_sphere_s_shape_is_its_tessellation() {
+        let coarse = MeshShape::of(&mesh::uv_sphere(1.0, 8, 4));
+        let fine = MeshShape::of(&mesh::uv_sphere(1.0, 64, 32));
+        // 8 segments, 4 rings: 45 degrees between neighbouring normals
+        // around and along, more across a quad's diagonal; 64 x 32: about
+        // 5.6 degrees, 8 across the diagonal.
+        assert!((0.78..1.1).contains(&coarse.normal_turn), "{coarse:?}");
+        assert!(
+            (0.09..0.16).contains(&fine.normal_turn) && fine.edge < 0.15,
+            "{fine:?}"
+        );
+        assert!((coarse.radius - 1.0).abs() < 1e-6, "{coarse:?}");
+        // A cube's faces are flat: no turn across an edge of one face.
+        assert_eq!(MeshShape::of(&mesh::cube(1.0)).normal_turn, 0.0);
+    }
+
+    #[test]
+    fn the_error_falls_with_tessellation_and_distance_and_rises_with_gloss() {
+        let err = |segments: u32, d: f64, spec: f32, n: f32| {
+            let (s, l) = at_distance(
+                MeshShape::of(&mesh::uv_sphere(0.5, segments, segments / 2)),
+                d,
+            );
+            gouraud_error_codes(&s, &material(spec, n), &l, 0.0)
+        };
+        assert!(err(64, 2.0, 0.1, 8.0) < err(16, 2.0, 0.1, 8.0));
+        assert!(err(64, 8.0, 0.1, 8.0) < err(64, 1.0, 0.1, 8.0));
+        assert!(err(64, 2.0, 0.9, 128.0) > err(64, 2.0, 0.1, 8.0));
+        // A dense matte sphere under a distant light in a lit room: within
+        // 8 codes (on black its terminator is not); a coarse glossy one
+        // under a near light: far outside.
+        let lit_room = |segments: u32, d: f64| {
+            let (s, l) = at_distance(
+                MeshShape::of(&mesh::uv_sphere(0.5, segments, segments / 2)),
+                d,
+            );
+            gouraud_error_codes(&s, &material(0.05, 8.0), &l, 0.1)
+        };
+        assert!(lit_room(128, 4.0) < 8.0, "{}", lit_room(128, 4.0));
+        assert!(err(128, 4.0, 0.05, 8.0) > lit_room(128, 4.0));
+        assert!(err(8, 0.5, 0.9, 64.0) > 40.0, "{}", err(8, 0.5, 0.9, 64.0));
+    }
+
+    #[test]
+    fn a_floor_under_a_lamp_has_no_terminator_and_a_sphere_has_one() {
+        let floor = MeshShape::of(&mesh::plane(4.0, 8));
+        assert_eq!(floor.normal_spread, 0.0);
+        let above = vec![(Light::point(), DVec3::new(0.0, 2.0, 0.0))];
+        let m = material(0.0, 8.0);
+        let flat = gouraud_error_codes(&floor, &m, &above, 0.1);
+        // Distance 2 m above the floor (not 0 from its bounding sphere):
+        // the fall-off term alone, a code or two.
+        assert!(flat < 3.0, "{flat}");
+        let ball = MeshShape::of(&mesh::uv_sphere(2.0, 8, 4));
+        assert!(ball.normal_spread > 3.0);
+        assert!(gouraud_error_codes(&ball, &m, &above, 0.1) > flat);
+    }
+
+    #[test]
+    fn lights_out_of_range_or_disabled_add_nothing() {
+        let shape = MeshShape::of(&mesh::uv_sphere(0.5, 8, 4));
+        let mut far = Light::point();
+        far.range = Some(crate::components::LightRange {
+            radius: 1.0,
+            window: crate::components::RangeWindow::Hard,
+        });
+        let mut off = Light::point();
+        off.enabled = false;
+        let m = material(0.9, 64.0);
+        let lights = vec![
+            (far, DVec3::new(0.0, 5.0, 0.0)),
+            (off, DVec3::new(0.0, 1.0, 0.0)),
+        ];
+        assert_eq!(gouraud_error_codes(&shape, &m, &lights, 0.02), 0.0);
+    }
+}
