@@ -849,7 +849,19 @@ impl Run {
             return Value::Null;
         }
         let (mut cheap, mut all, mut gouraud, mut phong) = (0.0, 0.0, 0, 0);
-        for a in self.world.query::<&AutoShaded>().iter(&self.world) {
+        let mut objects = Vec::new();
+        for (a, name) in self
+            .world
+            .query::<(&AutoShaded, Option<&Name>)>()
+            .iter(&self.world)
+        {
+            objects.push(json!({
+                "name": name.map(|n| n.as_str().to_string()),
+                "method": format!("{:?}", a.method),
+                "predicted_gouraud_error_codes": a.gouraud_error_codes,
+                "pixels": a.pixels,
+                "vertices": a.vertices,
+            }));
             all += a.pixels;
             if a.method == ShadingMethod::Gouraud {
                 cheap += a.pixels;
@@ -862,6 +874,7 @@ impl Run {
             "gouraud_objects": gouraud,
             "phong_objects": phong,
             "cheaper_pixel_fraction": if all > 0.0 { cheap / all } else { 0.0 },
+            "objects": objects,
         })
     }
 
@@ -1076,7 +1089,8 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
 /// view's culling left out of the block, lights the bake took out of the
 /// per-fragment loop, the light lists clusters kept short, the pipelines
 /// built (the permutations a scene does not need are never built), and the
-/// bytes uploaded against writing every object and light every frame.
+/// bytes uploaded beside what rewriting every object and light each frame
+/// would write.
 fn audit(run: &mut Run, rows: &[Value]) -> Value {
     let sum = |k: &str| rows.iter().filter_map(|r| r[k].as_f64()).sum::<f64>();
     let drawn = sum("objects_drawn");
@@ -1124,9 +1138,11 @@ fn audit(run: &mut Run, rows: &[Value]) -> Value {
         },
         "light_clusters_last_frame": clusters,
         "pipelines_built": r.pipeline_count(),
+        // Everything the engine wrote (light clusters, view data, composites
+        // included) beside what writing every object's transform and the
+        // whole light block each frame alone would have been.
         "upload_bytes": uploaded,
-        "upload_bytes_if_everything_were_rewritten_each_frame": full,
-        "uploads_avoided_fraction": if full > 0.0 { 1.0 - uploaded / full } else { 0.0 },
+        "object_and_light_bytes_if_rewritten_each_frame": full,
     })
 }
 

@@ -65,13 +65,10 @@ fn every_shipped_script_runs_and_reports() {
             audit["pipelines_built"].as_u64().unwrap_or(0) > 0,
             "{name}: audit {audit}"
         );
-        let avoided = audit["uploads_avoided_fraction"]
+        let full = audit["object_and_light_bytes_if_rewritten_each_frame"]
             .as_f64()
             .unwrap_or(f64::NAN);
-        assert!(
-            avoided.is_finite() && avoided <= 1.0,
-            "{name}: audit {audit}"
-        );
+        assert!(full.is_finite() && full > 0.0, "{name}: audit {audit}");
         let frames = report["per_frame"].as_array().expect("per_frame");
         assert_eq!(frames.len(), 3, "{name}");
         for (k, f) in frames.iter().enumerate() {

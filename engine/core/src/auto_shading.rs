@@ -40,7 +40,9 @@
 //!   adds `(e / d)^2 / (8 w^2)` for a cone edge `w` radians wide (smooth
 //!   cones: outer minus inner; exponent cones: `1 / sqrt(exponent)`).
 //!
-//! The errors of the lights add up. `theta` and `e` are the mesh's largest
+//! The diffuse errors of the lights add up (as relative errors of their
+//! sum); a highlight and a terminator are each one light's, at places of
+//! their own on the object: the largest counts. `theta` and `e` are the mesh's largest
 //! normal turn and edge over its edges (computed once per mesh), `e` scaled
 //! by the transform's largest axis.
 //!
@@ -136,8 +138,19 @@ impl MeshShape {
     /// Measures `mesh` (its triangles' edges; the sphere about its bounding
     /// box's centre through its farthest vertex).
     pub fn of(mesh: &MeshData) -> Self {
-        let p = |i: u32| DVec3::from(mesh.positions[i as usize].map(f64::from));
-        let n = |i: u32| DVec3::from(mesh.normals[i as usize].map(f64::from));
+        Self::transformed(mesh, &glam::DAffine3::IDENTITY)
+    }
+
+    /// Measures `mesh` as `world_from_local` places it: edges and normals
+    /// transformed (normals by the inverse transpose), so a stretched mesh
+    /// has the edges and the normal turns it shows.
+    pub fn transformed(mesh: &MeshData, world_from_local: &glam::DAffine3) -> Self {
+        let normal_from_local = world_from_local.matrix3.inverse().transpose();
+        let p = |i: u32| {
+            world_from_local
+                .transform_point3(DVec3::from(mesh.positions[i as usize].map(f64::from)))
+        };
+        let n = |i: u32| normal_from_local * DVec3::from(mesh.normals[i as usize].map(f64::from));
         let mut turn = 0.0f64;
         let mut edge = 0.0f64;
         for t in mesh.indices.chunks_exact(3) {
@@ -151,33 +164,26 @@ impl MeshShape {
                 turn = turn.max(cos.clamp(-1.0, 1.0).acos());
             }
         }
-        let (lo, hi) = mesh.positions.iter().fold(
+        let (lo, hi) = (0..mesh.positions.len() as u32).fold(
             (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)),
-            |(lo, hi), q| {
-                let q = DVec3::from(q.map(f64::from));
-                (lo.min(q), hi.max(q))
-            },
+            |(lo, hi), i| (lo.min(p(i)), hi.max(p(i))),
         );
         let centre = if mesh.positions.is_empty() {
             DVec3::ZERO
         } else {
             (lo + hi) / 2.0
         };
-        let radius = mesh.positions.iter().fold(0.0f64, |r, q| {
-            r.max(DVec3::from(q.map(f64::from)).distance(centre))
-        });
-        let sum: DVec3 = mesh
-            .normals
-            .iter()
-            .map(|q| DVec3::from(q.map(f64::from)).normalize_or_zero())
+        let radius =
+            (0..mesh.positions.len() as u32).fold(0.0f64, |r, i| r.max(p(i).distance(centre)));
+        let sum: DVec3 = (0..mesh.normals.len() as u32)
+            .map(|i| n(i).normalize_or_zero())
             .sum();
         let axis = sum.normalize_or_zero();
         let spread = if axis == DVec3::ZERO {
             std::f64::consts::PI
         } else {
-            mesh.normals.iter().fold(0.0f64, |a, q| {
-                let q = DVec3::from(q.map(f64::from)).normalize_or_zero();
-                a.max(q.dot(axis).clamp(-1.0, 1.0).acos())
+            (0..mesh.normals.len() as u32).fold(0.0f64, |a, i| {
+                a.max(n(i).normalize_or_zero().dot(axis).clamp(-1.0, 1.0).acos())
             })
         };
         let (min, max) = if mesh.positions.is_empty() {
@@ -323,10 +329,13 @@ pub fn gouraud_error_codes(
         let all_away = angles.iter().all(|&a| a > half_pi + spread);
         let crosses = shape.normal_axis == DVec3::ZERO || !(all_facing || all_away);
         if crosses {
-            kink += value * (theta + step) / 4.0;
+            kink = f64::max(kink, value * (theta + step) / 4.0);
         }
         let turn = 2.0 * theta + step;
-        specular += c_s * max3(light.specular) * att * (n * turn * turn / 8.0).min(1.0);
+        specular = f64::max(
+            specular,
+            c_s * max3(light.specular) * att * (n * turn * turn / 8.0).min(1.0),
+        );
     }
     // Relative diffuse error r of a value v: 255 * 0.44 * r * v^(1/2.4) at
     // most; the lights' errors add up (as relative errors of their sum).
@@ -434,7 +443,18 @@ pub fn choose_shading(
             .length()
             .max(m.y_axis.length())
             .max(m.z_axis.length());
-        let world = world_shape(&shape, &global.0, scale);
+        let least = m
+            .x_axis
+            .length()
+            .min(m.y_axis.length())
+            .min(m.z_axis.length());
+        // A uniform scale keeps the mesh's angles: its measured shape
+        // scaled; a stretched one is measured as placed.
+        let world = if scale - least <= 1e-6 * scale {
+            world_shape(&shape, &global.0, scale)
+        } else {
+            MeshShape::transformed(&mesh.0, &global.0)
+        };
         let error = gouraud_error_codes(&world, &material, &all_lights, ambient);
         let covered = pixels(view, world.centre, world.radius);
         let vertices = mesh.0.positions.len();
