@@ -359,6 +359,9 @@ fn pixels(view: &crate::view::View, centre: DVec3, radius: f64) -> f64 {
     let screen = w * h;
     let r_px = match view.projection.projection {
         Projection::Perspective { fov_y, .. } => {
+            if depth < -radius {
+                return 0.0; // wholly behind the camera
+            }
             if depth <= radius {
                 return screen;
             }

@@ -252,3 +252,99 @@ fn an_idle_frame_evaluates_nothing_again() {
         tick
     );
 }
+
+#[test]
+// Along the corridor walk's camera path (assets/bench/corridor_walk.ron),
+// the methods the choice makes against per-fragment Phong, both on the CPU
+// (so neither the GPU nor a bake enters): within the budget at every pose,
+// with the default budget (8 codes: the corridor's walls, one mesh facing
+// every way under lamps 1.25 m apart, stay Phong) and with a loose one
+// (32 codes) under which an object does go Gouraud (a small one, about 1%
+// of the object pixels at two poses; measured 24 codes).
+fn the_budget_holds_along_the_corridor_walk() {
+    for budget in [8.0, 32.0] {
+        let fractions = corridor_walk(budget);
+        eprintln!(
+            "auto shading along the corridor, budget {budget}: object pixels on Gouraud {fractions:?}"
+        );
+        if budget > 8.0 {
+            assert!(
+                fractions.iter().any(|&f| f > 0.005),
+                "nothing went Gouraud: {fractions:?}"
+            );
+        }
+    }
+}
+
+/// The corridor walk's poses under `budget`: asserts it at each, returns
+/// the fraction of object pixels on Gouraud at each.
+fn corridor_walk(budget: f64) -> Vec<f64> {
+    let path =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/corridor.ron");
+    let loaded = phong_engine::scene::load_scene(&path).unwrap_or_else(|e| panic!("{e}"));
+    let (w, h) = (320, 240);
+    let mut s = Scene::new(w, h);
+    loaded.spawn(&mut s.world);
+    for mut c in s.world.query::<&mut Camera>().iter_mut(&mut s.world) {
+        c.active = false;
+    }
+    let camera = s
+        .world
+        .spawn((
+            Camera::perspective(60f64.to_radians(), 0.05, 200.0),
+            Transform::IDENTITY,
+        ))
+        .id();
+    s.world.insert_resource(AutoShading {
+        max_error_codes: budget,
+        ..AutoShading::default()
+    });
+    // The walk's keys: entrance, before the first corner, the far hall,
+    // after the second corner.
+    let poses = [
+        ([0.0, 1.6, -1.0], [0.0, 1.3, -8.0]),
+        ([0.0, 1.6, -18.0], [4.0, 1.3, -20.0]),
+        ([3.0, 1.6, -20.0], [10.0, 1.3, -20.0]),
+        ([10.0, 1.6, -7.0], [10.0, 1.3, 0.0]),
+    ];
+    let mut fractions = Vec::new();
+    for (eye, at) in poses {
+        *s.world.get_mut::<Transform>(camera).unwrap() =
+            Transform::from_translation(DVec3::from(eye)).looking_at(DVec3::from(at), DVec3::Y);
+        s.update();
+        let (mut on_gouraud, mut all) = (0.0, 0.0);
+        for a in s.world.query::<&AutoShaded>().iter(&s.world) {
+            all += a.pixels;
+            if a.method == ShadingMethod::Gouraud {
+                on_gouraud += a.pixels;
+            }
+        }
+        fractions.push(on_gouraud / all.max(1.0));
+        let chosen =
+            phong_engine::reference::render_reference(&mut s.world, w, h).expect("reference");
+        let phong = phong_engine::reference::render_reference_with(
+            &mut s.world,
+            w,
+            h,
+            Some(ShadingMethod::Phong),
+        )
+        .expect("reference");
+        let diff = phong_tools::compare::compare_rgba8(
+            (w, h),
+            &phong.to_srgb8(),
+            &chosen.to_srgb8(),
+            Some(&phong.mask),
+        );
+        eprintln!(
+            "auto shading along the corridor, budget {budget}, at {eye:?}: {:.0}% of object pixels on Gouraud, max {} codes, FLIP {:.4}",
+            100.0 * on_gouraud / all.max(1.0),
+            diff.max_abs,
+            diff.flip_mean
+        );
+        assert!(diff.max_abs as f64 <= budget, "at {eye:?}: {diff:?}");
+        if budget <= 8.0 {
+            assert!(diff.flip_mean <= 0.01, "at {eye:?}: {diff:?}");
+        }
+    }
+    fractions
+}
