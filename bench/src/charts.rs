@@ -150,6 +150,29 @@ fn pareto(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
     front
 }
 
+/// Registers the charts' font (plotters draws no text without one).
+pub fn register_font() -> Result<()> {
+    use plotters::style::FontStyle;
+    plotters::style::register_font(
+        "sans-serif",
+        FontStyle::Normal,
+        epaint_default_fonts::UBUNTU_LIGHT,
+    )
+    .map_err(|_| anyhow!("the chart font does not load"))
+}
+
+/// Writes RGB8 `pixels` of `size` as a PNG at `path`, atomically.
+pub fn write_png(path: &Path, size: (u32, u32), pixels: Vec<u8>) -> Result<()> {
+    let png = image::RgbImage::from_raw(size.0, size.1, pixels).context("chart buffer size")?;
+    let mut bytes = Vec::new();
+    png.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )?;
+    phong_engine::files::write_atomic(path, &bytes)
+        .with_context(|| format!("writing {}", path.display()))
+}
+
 /// Draws `body` into a PNG and an SVG of `size` at `stem`.png/.svg.
 fn both(
     stem: &Path,
@@ -167,15 +190,8 @@ fn both(
         body(&root)?;
         root.present()?;
     }
-    let png = image::RgbImage::from_raw(size.0, size.1, pixels).context("chart buffer size")?;
-    let mut bytes = Vec::new();
-    png.write_to(
-        &mut std::io::Cursor::new(&mut bytes),
-        image::ImageFormat::Png,
-    )?;
     let png_path = stem.with_extension("png");
-    phong_engine::files::write_atomic(&png_path, &bytes)
-        .with_context(|| format!("writing {}", png_path.display()))?;
+    write_png(&png_path, size, pixels)?;
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
@@ -475,13 +491,7 @@ where
 /// Draws every chart whose report is there; an absent report is named and
 /// skipped, a broken one is an error.
 pub fn run(args: &ChartArgs) -> Result<()> {
-    use plotters::style::{FontStyle, register_font};
-    register_font(
-        "sans-serif",
-        FontStyle::Normal,
-        epaint_default_fonts::UBUNTU_LIGHT,
-    )
-    .map_err(|_| anyhow!("the chart font does not load"))?;
+    register_font()?;
     let mut drawn = 0;
     let tess = args.reports.join("tessellation.json");
     if tess.exists() {

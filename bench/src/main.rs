@@ -1086,13 +1086,7 @@ fn draw_chart(
     ) -> Result<()>,
 ) -> Result<()> {
     use plotters::prelude::*;
-    use plotters::style::{FontStyle, register_font};
-    register_font(
-        "sans-serif",
-        FontStyle::Normal,
-        epaint_default_fonts::UBUNTU_LIGHT,
-    )
-    .map_err(|_| anyhow::anyhow!("the chart font does not load"))?;
+    charts::register_font()?;
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)?;
     }
@@ -1109,14 +1103,7 @@ fn draw_chart(
         body(&rest)?;
         root.present()?;
     }
-    let png = image::RgbImage::from_raw(size.0, size.1, pixels).context("chart buffer size")?;
-    let mut bytes = Vec::new();
-    png.write_to(
-        &mut std::io::Cursor::new(&mut bytes),
-        image::ImageFormat::Png,
-    )?;
-    phong_engine::files::write_atomic(path, &bytes)
-        .with_context(|| format!("writing {}", path.display()))
+    charts::write_png(path, size, pixels)
 }
 
 /// One chart panel: a caption, linear axes from 0 to the maxima, the mesh

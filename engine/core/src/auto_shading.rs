@@ -440,17 +440,7 @@ pub fn choose_shading(
             .entry(key)
             .or_insert_with(|| (Arc::downgrade(&mesh.0), MeshShape::of(&mesh.0)))
             .1;
-        let m = global.0.matrix3;
-        let scale = m
-            .x_axis
-            .length()
-            .max(m.y_axis.length())
-            .max(m.z_axis.length());
-        let least = m
-            .x_axis
-            .length()
-            .min(m.y_axis.length())
-            .min(m.z_axis.length());
+        let (scale, least) = global.axis_scales();
         // A uniform scale keeps the mesh's angles: its measured shape
         // scaled; a stretched one is measured as placed.
         let world = if scale - least <= 1e-6 * scale {

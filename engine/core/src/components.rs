@@ -92,6 +92,15 @@ impl GlobalTransform {
     pub fn translation(&self) -> DVec3 {
         self.0.translation
     }
+
+    /// The largest and the smallest length of the transformed unit axes:
+    /// how much the transform stretches local space at most and at least
+    /// (a bounding sphere's radius scales by the first; equal: uniform).
+    pub fn axis_scales(&self) -> (f64, f64) {
+        let m = self.0.matrix3;
+        let l = [m.x_axis.length(), m.y_axis.length(), m.z_axis.length()];
+        (l[0].max(l[1]).max(l[2]), l[0].min(l[1]).min(l[2]))
+    }
 }
 
 /// Projection of a [`Camera`].

@@ -751,13 +751,7 @@ impl Objects {
         }
         let (c, r) = meshes.get(mesh_id).sphere;
         let center = global.0.transform_point3(DVec3::from(c.map(f64::from))) - origin;
-        let m = global.0.matrix3;
-        let scale = m
-            .x_axis
-            .length()
-            .max(m.y_axis.length())
-            .max(m.z_axis.length());
-        let sphere = (center, r as f64 * scale);
+        let sphere = (center, r as f64 * global.axis_scales().0);
         let style = (
             key,
             mirrored,
