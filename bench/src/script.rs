@@ -207,6 +207,24 @@ pub enum Action {
     },
     /// Removes every light an `AddPointLights` added.
     ClearAddedLights,
+    /// Adds `count` objects of one mesh in a square grid `spacing` apart on
+    /// the plane y = `centre.y`, centred on `centre`, object k with the
+    /// k % `materials`-th of `materials` grey levels (a many-objects
+    /// sweep: they share the mesh, and one material per level).
+    AddObjects {
+        /// How many.
+        count: usize,
+        /// Their mesh.
+        mesh: MeshSpec,
+        /// The grid's centre.
+        centre: Triple,
+        /// Metres between neighbours.
+        spacing: f64,
+        /// Distinct materials.
+        materials: usize,
+    },
+    /// Removes every object an `AddObjects` added.
+    ClearAddedObjects,
     /// Labels the frames from here on (reports and charts group frames by
     /// label: one stretch of a sweep).
     Label(String),
@@ -244,6 +262,36 @@ fn default_enter() -> f64 {
 
 fn default_vertex_cost() -> f64 {
     4.0
+}
+
+impl MeshSpec {
+    /// Positive finite sizes, 3 to 1024 segments, 2 to 512 rings.
+    fn valid(&self) -> bool {
+        match self {
+            MeshSpec::Sphere {
+                radius,
+                segments,
+                rings,
+            } => {
+                radius.is_finite()
+                    && *radius > 0.0
+                    && (3..=1024).contains(segments)
+                    && (2..=512).contains(rings)
+            }
+            MeshSpec::Cube { size } => size.is_finite() && *size > 0.0,
+        }
+    }
+
+    fn data(&self) -> phong_engine::components::MeshData {
+        match self {
+            MeshSpec::Sphere {
+                radius,
+                segments,
+                rings,
+            } => phong_engine::mesh::uv_sphere(*radius, *segments, *rings),
+            MeshSpec::Cube { size } => phong_engine::mesh::cube(*size),
+        }
+    }
 }
 
 /// A mesh in a script.
@@ -406,19 +454,7 @@ pub fn load(path: &Path) -> Result<Script> {
                     || diffuse.0.iter().chain(&specular.0).any(|v| *v < 0.0)
             }
             Action::Layer { weight, .. } => weight.layer_weight().validate().is_err(),
-            Action::Mesh { mesh, .. } => match mesh {
-                MeshSpec::Sphere {
-                    radius,
-                    segments,
-                    rings,
-                } => {
-                    !(radius.is_finite()
-                        && *radius > 0.0
-                        && (3..=1024).contains(segments)
-                        && (2..=512).contains(rings))
-                }
-                MeshSpec::Cube { size } => !(size.is_finite() && *size > 0.0),
-            },
+            Action::Mesh { mesh, .. } => !mesh.valid(),
             Action::AutoShading(Some(b)) => {
                 !(b.max_error_codes.is_finite()
                     && b.max_error_codes > 0.0
@@ -426,6 +462,20 @@ pub fn load(path: &Path) -> Result<Script> {
                     && b.enter <= 1.0
                     && b.vertex_cost.is_finite()
                     && b.vertex_cost >= 0.0)
+            }
+            Action::AddObjects {
+                count,
+                mesh,
+                centre,
+                spacing,
+                materials,
+            } => {
+                *count == 0
+                    || *count > 200_000
+                    || *materials == 0
+                    || !centre.finite()
+                    || !(spacing.is_finite() && *spacing > 0.0)
+                    || !mesh.valid()
             }
             Action::AddPointLights {
                 count,
@@ -512,6 +562,8 @@ struct Run {
     objects: std::collections::HashMap<String, Entity>,
     /// Lights the script added.
     added: Vec<Entity>,
+    /// Objects the script added.
+    added_objects: Vec<Entity>,
     /// The current label.
     label: Option<String>,
 }
@@ -604,6 +656,7 @@ impl Run {
             lights,
             objects,
             added: Vec::new(),
+            added_objects: Vec::new(),
             label: None,
         })
     }
@@ -672,17 +725,50 @@ impl Run {
                             "events[{k}]: no object named `{object}` in the scene (its objects: {known:?})"
                         )
                     })?;
-                    let data = match mesh {
-                        MeshSpec::Sphere {
-                            radius,
-                            segments,
-                            rings,
-                        } => phong_engine::mesh::uv_sphere(*radius, *segments, *rings),
-                        MeshSpec::Cube { size } => phong_engine::mesh::cube(*size),
-                    };
                     self.world
                         .entity_mut(e)
-                        .insert(phong_engine::components::Mesh::new(data));
+                        .insert(phong_engine::components::Mesh::new(mesh.data()));
+                }
+                Action::AddObjects {
+                    count,
+                    mesh,
+                    centre,
+                    spacing,
+                    materials,
+                } => {
+                    let shared = phong_engine::components::Mesh::new(mesh.data());
+                    let side = (*count as f64).sqrt().ceil() as usize;
+                    let half = (side as f64 - 1.0) * spacing / 2.0;
+                    let levels: Vec<phong_engine::components::PhongMaterial> = (0..*materials)
+                        .map(|m| phong_engine::components::PhongMaterial {
+                            diffuse: Vec3::splat(0.2 + 0.6 * m as f32 / *materials as f32),
+                            specular: Vec3::splat(0.3),
+                            shininess: 24.0,
+                            ..Default::default()
+                        })
+                        .collect();
+                    for i in 0..*count {
+                        let at = centre.dvec3()
+                            + DVec3::new(
+                                (i % side) as f64 * spacing - half,
+                                0.0,
+                                (i / side) as f64 * spacing - half,
+                            );
+                        let e = self
+                            .world
+                            .spawn((
+                                shared.clone(),
+                                levels[i % levels.len()].clone(),
+                                Transform::from_translation(at),
+                            ))
+                            .id();
+                        self.added_objects.push(e);
+                    }
+                }
+                Action::ClearAddedObjects => {
+                    for e in self.added_objects.drain(..) {
+                        self.world.despawn(e);
+                    }
                 }
                 Action::AddPointLights {
                     count,
