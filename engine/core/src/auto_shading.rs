@@ -234,6 +234,22 @@ fn world_shape(shape: &MeshShape, world_from_local: &glam::DAffine3, scale: f64)
     }
 }
 
+/// Shapes of stretched objects as placed, without their translation, per
+/// entity: (mesh, linear part's bits, shape).
+type StretchedShapes = bevy_ecs::entity::EntityHashMap<(usize, [u64; 9], MeshShape)>;
+
+impl MeshShape {
+    /// The same shape moved by `offset`.
+    fn moved_by(self, offset: DVec3) -> Self {
+        Self {
+            centre: self.centre + offset,
+            min: self.min + offset,
+            max: self.max + offset,
+            ..self
+        }
+    }
+}
+
 /// The sRGB encoding of a linear value in [0, 1].
 fn srgb(x: f64) -> f64 {
     let x = x.clamp(0.0, 1.0);
@@ -393,6 +409,7 @@ pub fn choose_shading(
     )>,
     marked: Query<Entity, With<AutoShaded>>,
     mut shapes: Local<HashMap<usize, (Weak<MeshData>, MeshShape)>>,
+    mut stretched: Local<StretchedShapes>,
 ) {
     let Some(auto) = auto else {
         // Off: hand every chosen method back.
@@ -423,6 +440,7 @@ pub fn choose_shading(
             .map(|(l, _)| l.ambient.max_element() as f64)
             .sum::<f64>();
     shapes.retain(|_, (w, _)| w.strong_count() > 0);
+    stretched.retain(|e, _| objects.contains(*e));
     for (e, mesh, material, global, shading, chosen) in &objects {
         if shading.is_some() && chosen.is_none() {
             continue; // the host's own choice
@@ -443,10 +461,23 @@ pub fn choose_shading(
         let (scale, least) = global.axis_scales();
         // A uniform scale keeps the mesh's angles: its measured shape
         // scaled; a stretched one is measured as placed.
+        // (Measured once per mesh and linear part: a moving light or view
+        // re-evaluates it without walking its edges again.)
         let world = if scale - least <= 1e-6 * scale {
             world_shape(&shape, &global.0, scale)
         } else {
-            MeshShape::transformed(&mesh.0, &global.0)
+            let linear = global.0.matrix3.to_cols_array().map(f64::to_bits);
+            let cached = stretched
+                .get(&e)
+                .filter(|c| c.0 == key && c.1 == linear)
+                .map(|c| c.2);
+            let placed = cached.unwrap_or_else(|| {
+                let m = glam::DAffine3::from_mat3(global.0.matrix3);
+                let measured = MeshShape::transformed(&mesh.0, &m);
+                stretched.insert(e, (key, linear, measured));
+                measured
+            });
+            placed.moved_by(global.0.translation)
         };
         let error = gouraud_error_codes(&world, &material, &all_lights, ambient);
         let covered = pixels(view, world.centre, world.radius);
