@@ -10,6 +10,9 @@
 //! - `lights-vs-time`: from `many_lights.json`, the median frame time against
 //!   the number of lights, without ranges (every light per fragment) and with
 //!   them (culled per screen cluster);
+//! - `distance-skip`: from `distance_skip.json`, each threshold of the
+//!   distance skip as a point: the frame time it saves beside no skip
+//!   against the error it costs (largest, and FLIP mean);
 //! - `objects`: from `phong-bench objects`' report, the CPU time of a frame
 //!   (schedule and record/submit) idle, with the camera moving and with
 //!   every object moving, and the peak memory (the process's, and the
@@ -47,6 +50,8 @@ struct Stretch {
     label: String,
     median_ms: f64,
     flip: Option<f64>,
+    /// Largest absolute error of the sampled frame, codes of 255.
+    max_abs: Option<f64>,
 }
 
 fn read(path: &Path) -> Result<Value> {
@@ -59,7 +64,7 @@ fn read(path: &Path) -> Result<Value> {
 fn stretches(report: &Value) -> Vec<Stretch> {
     let mut order = Vec::new();
     let mut times: BTreeMap<String, Vec<f64>> = BTreeMap::new();
-    let mut acc: BTreeMap<String, f64> = BTreeMap::new();
+    let mut acc: BTreeMap<String, (f64, f64)> = BTreeMap::new();
     for f in report["per_frame"].as_array().into_iter().flatten() {
         let Some(label) = f["label"].as_str() else {
             continue;
@@ -71,8 +76,9 @@ fn stretches(report: &Value) -> Vec<Stretch> {
             .entry(label.into())
             .or_default()
             .push(f["frame_ms"].as_f64().unwrap_or(0.0));
-        if let Some(flip) = f["accuracy"]["flip_mean"].as_f64() {
-            acc.entry(label.into()).or_insert(flip);
+        let a = &f["accuracy"];
+        if let (Some(flip), Some(max)) = (a["flip_mean"].as_f64(), a["max_abs_255"].as_f64()) {
+            acc.entry(label.into()).or_insert((flip, max));
         }
     }
     order
@@ -81,11 +87,12 @@ fn stretches(report: &Value) -> Vec<Stretch> {
             let mut t = times.remove(&label).unwrap_or_default();
             t.sort_by(f64::total_cmp);
             let median_ms = t.get(t.len() / 2).copied().unwrap_or(0.0);
-            let flip = acc.get(&label).copied();
+            let a = acc.get(&label).copied();
             Stretch {
                 label,
                 median_ms,
-                flip,
+                flip: a.map(|a| a.0),
+                max_abs: a.map(|a| a.1),
             }
         })
         .collect()
@@ -212,6 +219,49 @@ const METHODS: [(&str, &str, RGBColor); 3] = [
     ("phong", "Phong (per fragment)", RGBColor(30, 70, 200)),
 ];
 
+/// A series drawn as a line through its points, with a legend entry.
+fn line_with_points<DB, X, Y>(
+    c: &mut ChartContext<'_, DB, Cartesian2d<X, Y>>,
+    data: Vec<(f64, f64)>,
+    name: &str,
+    color: RGBColor,
+) -> Result<()>
+where
+    DB: DrawingBackend,
+    DB::ErrorType: 'static,
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    c.draw_series(LineSeries::new(data.clone(), color.stroke_width(2)))
+        .map_err(|e| anyhow!("{e}"))?
+        .label(name)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
+    c.draw_series(data.iter().map(|&p| Circle::new(p, 3, color.filled())))
+        .map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// The legend box, in a corner.
+fn legend<'a, DB, X, Y>(
+    c: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    at: SeriesLabelPosition,
+) -> Result<()>
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .position(at)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
 /// Chart 1: error against frame time per method and tessellation.
 fn accuracy_chart<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -271,13 +321,7 @@ where
         }))
         .map_err(|e| anyhow!("{e}"))?;
     }
-    c.configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+    legend(&mut c, SeriesLabelPosition::UpperRight)?;
     Ok(())
 }
 
@@ -328,22 +372,93 @@ where
             .filter(|p| p.0 == key)
             .map(|p| (p.1, p.2))
             .collect();
-        c.draw_series(LineSeries::new(mine.clone(), color.stroke_width(2)))
-            .map_err(|e| anyhow!("{e}"))?
-            .label(name)
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
-            });
-        c.draw_series(mine.iter().map(|&p| Circle::new(p, 3, color.filled())))
-            .map_err(|e| anyhow!("{e}"))?;
+        line_with_points(&mut c, mine, name, color)?;
     }
-    c.configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
+    legend(&mut c, SeriesLabelPosition::UpperLeft)?;
+    Ok(())
+}
+
+/// Chart 4: the distance skip's error against the frame time it saves
+/// (beside the stretch labelled "skip off"), a point per threshold, the
+/// largest error and the FLIP mean side by side.
+fn skip_chart<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    stretches: &[Stretch],
+    caption: &str,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let base = stretches
+        .iter()
+        .find(|s| s.label == "skip off")
+        .map(|s| s.median_ms)
+        .ok_or_else(|| anyhow!("the sweep has no stretch labelled `skip off`"))?;
+    // (threshold, time saved %, max error, FLIP mean)
+    let points: Vec<(String, f64, f64, f64)> = stretches
+        .iter()
+        .filter(|s| s.label != "skip off")
+        .filter_map(|s| {
+            let t = s.label.strip_prefix("skip ")?.to_string();
+            Some((t, 100.0 * (1.0 - s.median_ms / base), s.max_abs?, s.flip?))
+        })
+        .collect();
+    let x_lo = points.iter().map(|p| p.1).fold(0.0, f64::min) - 5.0;
+    let x_hi = points.iter().map(|p| p.1).fold(10.0, f64::max) + 8.0;
+    let (top, rest) = root.split_vertically(30);
+    top.draw(&Text::new(
+        caption.to_string(),
+        (10, 8),
+        ("sans-serif", 15).into_font(),
+    ))
+    .map_err(|e| anyhow!("{e}"))?;
+    let panels = rest.split_evenly((1, 2));
+    let sides = [
+        (
+            "largest error (codes of 255)",
+            "largest |GPU - reference| over the frame",
+            RED,
+        ),
+        (
+            "FLIP mean",
+            "mean perceptual error (FLIP)",
+            RGBColor(30, 70, 200),
+        ),
+    ];
+    for (i, (y_desc, name, color)) in sides.into_iter().enumerate() {
+        let y = |p: &(String, f64, f64, f64)| if i == 0 { p.2 } else { p.3 };
+        let y_max = points.iter().map(y).fold(1e-3, f64::max) * 1.15;
+        let mut c = ChartBuilder::on(&panels[i])
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x_lo..x_hi, 0.0..y_max)
+            .map_err(|e| anyhow!("{e}"))?;
+        c.configure_mesh()
+            .x_desc("frame time saved against no skip (%)")
+            .y_desc(y_desc)
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+        line_with_points(
+            &mut c,
+            points.iter().map(|p| (p.1, y(p))).collect(),
+            name,
+            color,
+        )?;
+        // Each point's threshold beside it.
+        c.draw_series(points.iter().enumerate().map(|(k, p)| {
+            // Alternately above and below: neighbours crowd at small t.
+            EmptyElement::at((p.1, y(p)))
+                + Text::new(
+                    format!("t = {}", p.0),
+                    (6, if k % 2 == 0 { -16 } else { 4 }),
+                    ("sans-serif", 11).into_font().color(&color),
+                )
+        }))
         .map_err(|e| anyhow!("{e}"))?;
+        legend(&mut c, SeriesLabelPosition::UpperLeft)?;
+    }
     Ok(())
 }
 
@@ -415,22 +530,9 @@ where
             .iter()
             .map(|r| (count(r), ms(r, key).max(0.01)))
             .collect();
-        c.draw_series(LineSeries::new(data.clone(), color.stroke_width(2)))
-            .map_err(|e| anyhow!("{e}"))?
-            .label(name)
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
-            });
-        c.draw_series(data.iter().map(|&p| Circle::new(p, 3, color.filled())))
-            .map_err(|e| anyhow!("{e}"))?;
+        line_with_points(&mut c, data, name, color)?;
     }
-    c.configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+    legend(&mut c, SeriesLabelPosition::UpperLeft)?;
     // Memory: the process's peak and the program's own heap.
     let mib = |r: &Value, k: &str| r[k].as_f64().unwrap_or(0.0) / 1_048_576.0;
     let y_max = runs
@@ -469,22 +571,9 @@ where
             .filter(|r| !r[key].is_null())
             .map(|r| (count(r), mib(r, key).max(0.5)))
             .collect();
-        c.draw_series(LineSeries::new(data.clone(), color.stroke_width(2)))
-            .map_err(|e| anyhow!("{e}"))?
-            .label(name)
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
-            });
-        c.draw_series(data.iter().map(|&p| Circle::new(p, 3, color.filled())))
-            .map_err(|e| anyhow!("{e}"))?;
+        line_with_points(&mut c, data, name, color)?;
     }
-    c.configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+    legend(&mut c, SeriesLabelPosition::UpperLeft)?;
     Ok(())
 }
 
@@ -542,6 +631,29 @@ pub fn run(args: &ChartArgs) -> Result<()> {
         eprintln!(
             "{}: not there (phong-bench run assets/bench/many_lights.ron)",
             lights.display()
+        );
+    }
+    let skip = args.reports.join("distance_skip.json");
+    if skip.exists() {
+        let report = read(&skip)?;
+        let s = stretches(&report);
+        let caption = format!(
+            "Distance skip at thresholds t (128 falling-off point lights, {}x{}): error against time saved. {}",
+            report["size"][0],
+            report["size"][1],
+            provenance(&report, &skip)
+        );
+        both(
+            &args.out.join("distance-skip"),
+            (1200, 520),
+            &|root| skip_chart(root, &s, &caption),
+            &|root| skip_chart(root, &s, &caption),
+        )?;
+        drawn += 1;
+    } else {
+        eprintln!(
+            "{}: not there (phong-bench run assets/bench/distance_skip.ron)",
+            skip.display()
         );
     }
     if args.objects.exists() {

@@ -692,8 +692,8 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
         .light_cluster_stats();
     if let Some(c) = cluster_stats {
         eprintln!(
-            "light clusters (baked, last frame): {} clusters, longest list {}, {} entries",
-            c.clusters, c.live_max, c.entries
+            "light clusters (baked, last frame): {} clusters, longest list {}, {} entries, used: {}",
+            c.clusters, c.live_max, c.entries, c.used
         );
     }
     let (baked_median, all_median, dyn_median) =

@@ -189,9 +189,10 @@ pub enum Action {
         /// The new mesh.
         mesh: MeshSpec,
     },
-    /// Adds `count` dynamic point lights (i_d = i_s = 0.6, kc 1, kl 0,
-    /// kq 0.5) at positions drawn from `seed` inside the box `centre +-
-    /// extent`, with a hard range when `range` is set (a light-count sweep).
+    /// Adds `count` dynamic point lights (i_d = i_s = `intensity`, default
+    /// 0.6; attenuation `[kc, kl, kq]`, default `[1, 0, 0.5]`) at positions
+    /// drawn from `seed` inside the box `centre +- extent`, with a hard
+    /// range when `range` is set (a light-count sweep).
     AddPointLights {
         /// How many.
         count: usize,
@@ -202,6 +203,12 @@ pub enum Action {
         /// Hard range, metres.
         #[serde(default)]
         range: Option<f32>,
+        /// i_d and i_s (grey).
+        #[serde(default)]
+        intensity: Option<f32>,
+        /// kc, kl, kq.
+        #[serde(default)]
+        attenuation: Option<Triple>,
         /// Seed of the positions (same seed, same lights).
         seed: u64,
     },
@@ -233,6 +240,10 @@ pub enum Action {
     ClearMethod,
     /// Turns the automatic shading choice on with a budget, or off (`None`).
     AutoShading(Option<Budget>),
+    /// Skips lights beyond where they contribute less than a threshold
+    /// (`phong_engine::gather::LightCutoff`, linear), or stops skipping
+    /// (`None`).
+    DistanceSkip(Option<f32>),
 }
 
 /// The automatic shading choice's budget in a script (see
@@ -482,6 +493,8 @@ pub fn load(path: &Path) -> Result<Script> {
                 centre,
                 extent,
                 range,
+                intensity,
+                attenuation,
                 ..
             } => {
                 *count == 0
@@ -490,7 +503,12 @@ pub fn load(path: &Path) -> Result<Script> {
                     || !extent.finite()
                     || extent.0.iter().any(|v| *v < 0.0)
                     || range.is_some_and(|r| !(r.is_finite() && r > 0.0))
+                    || intensity.is_some_and(|i| !(i.is_finite() && i >= 0.0))
+                    || attenuation.as_ref().is_some_and(|k| {
+                        !k.finite() || k.0.iter().any(|v| *v < 0.0) || k.0.iter().all(|v| *v == 0.0)
+                    })
             }
+            Action::DistanceSkip(Some(t)) => !(t.is_finite() && *t > 0.0),
             _ => false,
         };
         if bad {
@@ -775,19 +793,25 @@ impl Run {
                     centre,
                     extent,
                     range,
+                    intensity,
+                    attenuation,
                     seed,
                 } => {
                     let mut rng = SplitMix(*seed);
+                    let i = intensity.unwrap_or(0.6);
+                    let k = attenuation
+                        .as_ref()
+                        .map_or(Vec3::new(1.0, 0.0, 0.5), Triple::vec3);
                     for _ in 0..*count {
                         let u = DVec3::new(rng.unit(), rng.unit(), rng.unit()) * 2.0 - 1.0;
                         let at = centre.dvec3() + u * extent.dvec3();
                         let mut light = Light::point();
-                        light.diffuse = Vec3::splat(0.6);
-                        light.specular = Vec3::splat(0.6);
+                        light.diffuse = Vec3::splat(i);
+                        light.specular = Vec3::splat(i);
                         light.attenuation = phong_engine::components::Attenuation {
-                            constant: 1.0,
-                            linear: 0.0,
-                            quadratic: 0.5,
+                            constant: k.x,
+                            linear: k.y,
+                            quadratic: k.z,
                         };
                         light.range = range.map(|r| phong_engine::components::LightRange {
                             radius: r,
@@ -820,6 +844,16 @@ impl Run {
                 Action::AutoShading(None) => {
                     self.world
                         .remove_resource::<phong_engine::auto_shading::AutoShading>();
+                }
+                Action::DistanceSkip(Some(threshold)) => {
+                    self.world
+                        .insert_resource(phong_engine::gather::LightCutoff {
+                            threshold: *threshold,
+                        });
+                }
+                Action::DistanceSkip(None) => {
+                    self.world
+                        .remove_resource::<phong_engine::gather::LightCutoff>();
                 }
             }
         }
@@ -979,6 +1013,7 @@ impl Run {
             "static": h.static_count,
             "mixed": h.mixed_count,
             "culled_by_range": g.culled,
+            "cut_by_distance_skip": g.cut,
             "dropped_for_capacity": g.dropped,
         })
     }
@@ -1089,6 +1124,11 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
             "objects_culled": culled,
             "lights": run.lights_by_kind(),
             "light_block": run.light_block(),
+            "light_clusters": run.world.resource::<Renderer>().light_cluster_stats().map(|c| json!({
+                "used": c.used,
+                "mean_list_where_any": c.entries as f64 / c.occupied.max(1) as f64,
+                "longest_list": c.live_max,
+            })),
             "auto_shading": run.auto_shading(),
         });
         if let Some(s) = &script.accuracy
@@ -1208,6 +1248,7 @@ fn audit(run: &mut Run, rows: &[Value]) -> Value {
     let clusters = r.light_cluster_stats().map(|c| {
         json!({
             "clusters": c.clusters,
+            "used_by_the_fragments": c.used,
             "longest_list": c.live_max,
             "mean_list": c.entries as f64 / c.clusters.max(1) as f64,
         })
@@ -1217,6 +1258,7 @@ fn audit(run: &mut Run, rows: &[Value]) -> Value {
         "objects_per_draw_call": drawn / calls.max(1.0),
         "lights_culled_by_range_per_frame": block("culled_by_range") / frames,
         "lights_dropped_for_capacity_per_frame": block("dropped_for_capacity") / frames,
+        "lights_cut_by_distance_skip_per_frame": block("cut_by_distance_skip") / frames,
         "static_lights_baked_out_of_the_fragment_loop": if baked {
             static_lights.saturating_sub((block("mixed") / frames).round() as usize)
         } else {

@@ -25,7 +25,7 @@ use bytemuck::{Pod, Zeroable};
 use glam::{DVec3, Vec3};
 
 use crate::components::{
-    GlobalTransform, Light, LightKind, Mobility, RangeWindow, SceneSettings, SpotCone,
+    GlobalTransform, Light, LightKind, LightRange, Mobility, RangeWindow, SceneSettings, SpotCone,
 };
 use crate::lightmap::{LayerWeights, Lightmaps};
 use crate::view::View;
@@ -141,6 +141,81 @@ pub fn capacity_for_binding_size(max_uniform_buffer_binding_size: u64) -> u32 {
 #[derive(Resource, Clone, Copy, Debug, PartialEq, Eq)]
 pub struct LightCapacity(pub u32);
 
+/// The lecture's "source too far -> skip" as a setting (a resource; absent:
+/// off): a point or spot light reaches no farther than where its largest
+/// possible contribution, `max_channel(i_d + i_s) * w * att(d)` (layer weight
+/// w, spot factor and N.L bounded by 1), falls to `threshold`. Gathering
+/// gives such a light a hard range there (the shorter of that and its own
+/// hard range), so the view's culling, the screen clusters and the shader's
+/// range test skip it beyond; a light that never reaches the threshold is
+/// left out of the block (its ambient stays). Lights with a smooth window
+/// keep it (their contribution already ends at its radius) and directional
+/// lights are never cut.
+///
+/// The error it allows: at most `threshold` per light skipped at a pixel,
+/// times the material colour and the exposure (so `threshold = 1/255` with
+/// white materials and exposure 1 moves a pixel by at most one code per
+/// light skipped there, before sRGB encoding). The CPU reference never
+/// applies it: it renders the frame the cut approximates.
+#[derive(Resource, Clone, Copy, Debug, PartialEq)]
+pub struct LightCutoff {
+    /// The contribution below which a light is skipped (linear, > 0).
+    pub threshold: f32,
+}
+
+impl LightCutoff {
+    /// The distance at which `light`, scaled by `weight`, can contribute at
+    /// most the threshold: `Some(0.0)` when it never contributes more,
+    /// `None` when its attenuation never falls that far (kl = kq = 0) or
+    /// the cut does not apply (directional, smooth window, threshold not
+    /// positive and finite).
+    pub fn distance(&self, light: &Light, weight: f32) -> Option<f32> {
+        let t = self.threshold as f64;
+        if !(t > 0.0 && t.is_finite())
+            || matches!(light.kind, LightKind::Directional { .. })
+            || light.range.is_some_and(|r| r.window == RangeWindow::Smooth)
+        {
+            return None;
+        }
+        let peak =
+            (light.diffuse + light.specular).max_element().max(0.0) as f64 * weight.max(0.0) as f64;
+        let a = light.attenuation;
+        let (kc, kl, kq) = (a.constant as f64, a.linear as f64, a.quadratic as f64);
+        // att(d) = 1 / max(kc + kl d + kq d^2, 1e-4): solve for peak / t.
+        let target = peak / t;
+        if target <= kc.max(1e-4) {
+            return Some(0.0);
+        }
+        let c = kc - target;
+        let d = if kq > 0.0 {
+            (-kl + (kl * kl - 4.0 * kq * c).sqrt()) / (2.0 * kq)
+        } else if kl > 0.0 {
+            -c / kl
+        } else {
+            return None;
+        };
+        Some(d as f32)
+    }
+
+    /// `light` as gathering sees it: its range shortened to the cut, or
+    /// `None` when it never reaches the threshold.
+    pub fn apply(&self, light: &Light, weight: f32) -> Option<Light> {
+        let mut out = light.clone();
+        match self.distance(light, weight) {
+            None => {}
+            Some(d) if d <= 0.0 => return None,
+            Some(d) => {
+                let radius = light.range.map_or(d, |r| r.radius.min(d));
+                out.range = Some(LightRange {
+                    radius,
+                    window: RangeWindow::Hard,
+                });
+            }
+        }
+        Some(out)
+    }
+}
+
 /// The active view for this frame (a resource; `None` without a camera).
 /// Written by [`update_active_view`] only when it changes.
 #[derive(Resource, Clone, Copy, Debug, Default, PartialEq)]
@@ -205,8 +280,11 @@ pub struct GatheredLights {
     pub entities: Vec<Entity>,
     /// Bumped whenever header or lights change; the uploader compares it.
     pub version: u64,
-    /// Lights culled by range this rebuild.
+    /// Lights culled by range this rebuild (the [`LightCutoff`]'s ranges
+    /// included).
     pub culled: usize,
+    /// Lights the [`LightCutoff`] shortened or left out this rebuild.
+    pub cut: usize,
     /// Lights dropped for capacity this rebuild.
     pub dropped: usize,
     /// Full rebuilds run (for tests and benchmarks).
@@ -215,6 +293,7 @@ pub struct GatheredLights {
     /// of [`crate::validate::light`] (each warned about once).
     pub invalid: usize,
     kept: HashSet<Entity>,
+    cutoff: Option<LightCutoff>,
     warned_invalid: HashSet<Entity>,
     warned_over_capacity: bool,
     scratch: Vec<Candidate>,
@@ -377,8 +456,10 @@ pub fn gather_lights(
     mut out: ResMut<GatheredLights>,
     extras: Option<Res<ExtraViews>>,
     extra_out: Option<ResMut<ExtraViewLights>>,
+    cutoff: Option<Res<LightCutoff>>,
 ) {
     let any_removed = removed.read().count() > 0;
+    let cutoff = cutoff.map(|c| *c);
     let settings_changed = settings.as_ref().is_some_and(|s| s.is_changed());
     // What every view's block depends on besides its view.
     let scene_changed = any_removed
@@ -386,6 +467,7 @@ pub fn gather_lights(
         || capacity.is_changed()
         || weights.as_ref().is_some_and(|w| w.is_changed())
         || lightmaps.as_ref().is_some_and(|l| l.is_changed())
+        || out.cutoff != cutoff
         || lights
             .iter()
             .any(|(_, l, g)| l.is_changed() || g.is_changed());
@@ -403,6 +485,7 @@ pub fn gather_lights(
             &settings,
             capacity.0 as usize,
             &baked,
+            cutoff.as_ref(),
             out,
         );
     };
@@ -490,9 +573,12 @@ pub fn rebuild<'a>(
     settings: &SceneSettings,
     capacity: usize,
     baked: &BakedLights,
+    cutoff: Option<&LightCutoff>,
     out: &mut GatheredLights,
 ) {
     out.rebuilds += 1;
+    out.cutoff = cutoff.copied();
+    let mut cut = 0;
     let camera = view.map_or(DVec3::ZERO, |v| v.camera_position);
     // Importance is only needed when the lights may not fit.
     let may_overflow = lights.size_hint().1.is_none_or(|n| n > capacity);
@@ -516,6 +602,23 @@ pub fn rebuild<'a>(
         }
         let weight = baked.weight(light);
         ambient += light.ambient * weight;
+        // The cut light replaces the light from here on.
+        let shortened;
+        let light = match cutoff {
+            Some(c) => match c.apply(light, weight) {
+                None => {
+                    cut += 1;
+                    culled += 1;
+                    continue;
+                }
+                Some(l) => {
+                    cut += usize::from(l.range != light.range);
+                    shortened = l;
+                    &shortened
+                }
+            },
+            None => light,
+        };
         let rel = global.translation() - camera;
         if !reaches_view(light, rel, view) {
             culled += 1;
@@ -577,6 +680,7 @@ pub fn rebuild<'a>(
         out.version += 1;
     }
     out.culled = culled;
+    out.cut = cut;
     out.dropped = dropped;
     out.invalid = invalid;
     out.scratch = candidates;
@@ -671,6 +775,109 @@ mod tests {
         l.specular = Vec3::ZERO;
         l.attenuation = Attenuation::INVERSE_SQUARE;
         (l, Transform::from_translation(p))
+    }
+
+    /// The contribution bound `peak * att(d)` of a light at distance d.
+    fn bound_at(light: &Light, d: f64) -> f64 {
+        let a = light.attenuation;
+        let q = a.constant as f64 + a.linear as f64 * d + a.quadratic as f64 * d * d;
+        (light.diffuse + light.specular).max_element() as f64 / q.max(1e-4)
+    }
+
+    #[test]
+    fn cutoff_distance_is_where_the_bound_meets_the_threshold() {
+        let c = LightCutoff {
+            threshold: 1.0 / 255.0,
+        };
+        let mut l = Light::point();
+        l.diffuse = Vec3::new(0.6, 0.2, 0.1);
+        l.specular = Vec3::new(0.4, 0.1, 0.0);
+        for (kc, kl, kq) in [
+            (1.0, 0.7, 1.8),
+            (1.0, 0.0, 0.5),
+            (0.5, 0.3, 0.0),
+            (0.0, 0.0, 1.0),
+        ] {
+            l.attenuation = Attenuation {
+                constant: kc,
+                linear: kl,
+                quadratic: kq,
+            };
+            let d = c.distance(&l, 1.0).expect("attenuating") as f64;
+            let at = bound_at(&l, d);
+            assert!(
+                (at - 1.0 / 255.0).abs() < 1e-6,
+                "({kc}, {kl}, {kq}): bound {at} at the cut {d}"
+            );
+            assert!(bound_at(&l, d * 0.99) > 1.0 / 255.0);
+            // A layer weight scales the peak: a dimmer light stops sooner.
+            assert!(c.distance(&l, 0.5).unwrap() < d as f32);
+        }
+        // No fall-off: never cut. Below the threshold at its brightest:
+        // left out.
+        l.attenuation = Attenuation::NONE;
+        assert_eq!(c.distance(&l, 1.0), None);
+        l.attenuation = Attenuation {
+            constant: 1.0,
+            linear: 0.0,
+            quadratic: 1.0,
+        };
+        l.diffuse = Vec3::splat(0.001);
+        l.specular = Vec3::ZERO;
+        assert_eq!(c.distance(&l, 1.0), Some(0.0));
+        assert_eq!(c.apply(&l, 1.0), None);
+        assert_eq!(c.distance(&l, 0.0), Some(0.0), "a layer switched off");
+        // Directional lights and smooth windows are never cut; a hard range
+        // shorter than the cut is kept.
+        let d = Light::directional(Vec3::NEG_Y);
+        assert_eq!(c.apply(&d, 1.0), Some(d));
+        let mut smooth = Light::point();
+        smooth.attenuation = Attenuation::INVERSE_SQUARE;
+        smooth.range = Some(LightRange {
+            radius: 50.0,
+            window: RangeWindow::Smooth,
+        });
+        assert_eq!(c.apply(&smooth, 1.0), Some(smooth.clone()));
+        let mut hard = smooth.clone();
+        hard.range = Some(LightRange {
+            radius: 2.0,
+            window: RangeWindow::Hard,
+        });
+        assert_eq!(c.apply(&hard, 1.0), Some(hard.clone()));
+        hard.range.as_mut().unwrap().radius = 100.0;
+        let cut = c.apply(&hard, 1.0).unwrap().range.unwrap();
+        assert!((cut.radius - c.distance(&hard, 1.0).unwrap()).abs() < 1e-6);
+        for t in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+            assert_eq!(LightCutoff { threshold: t }.distance(&hard, 1.0), None);
+        }
+    }
+
+    #[test]
+    fn cutoff_culls_far_lights_ranges_near_ones_and_goes_away_with_its_resource() {
+        let (mut world, mut schedule, _) = world_with_camera(DVec3::ZERO);
+        // i = 1, inverse square: the bound falls to 1/100 at d = 10.
+        let near = world.spawn(point_at(DVec3::new(0.0, 0.0, -3.0), 1.0)).id();
+        let behind = world.spawn(point_at(DVec3::new(0.0, 0.0, 30.0), 1.0)).id();
+        let mut sun = Light::directional(Vec3::NEG_Y);
+        sun.ambient = Vec3::splat(0.1);
+        let sun = world.spawn((sun, Transform::default())).id();
+        schedule.run(&mut world);
+        assert_eq!(world.resource::<GatheredLights>().header.count, 3);
+        world.insert_resource(LightCutoff { threshold: 0.01 });
+        schedule.run(&mut world);
+        let g = world.resource::<GatheredLights>();
+        assert_eq!(g.entities, vec![sun, near], "the light 30 m behind is out");
+        assert_eq!((g.culled, g.cut), (1, 2));
+        assert_eq!(g.header.unranged_count, 1, "the near light became ranged");
+        let ranged = g.lights[1];
+        assert_eq!(ranged.range_mode, range_mode::HARD);
+        assert!((ranged.range - 10.0).abs() < 1e-4, "{}", ranged.range);
+        assert_eq!(g.header.ambient, [0.1; 3], "ambient is never cut");
+        world.remove_resource::<LightCutoff>();
+        schedule.run(&mut world);
+        let g = world.resource::<GatheredLights>();
+        assert_eq!(g.entities, vec![sun, near, behind]);
+        assert_eq!((g.cut, g.header.unranged_count), (0, 3));
     }
 
     #[test]

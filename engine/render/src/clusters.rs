@@ -208,6 +208,11 @@ pub struct ClusterStats {
     pub live_max: u32,
     /// Light indices over all lists.
     pub entries: u32,
+    /// Clusters whose list is not empty.
+    pub occupied: u32,
+    /// Whether the frame's fragments use these lists (under
+    /// `LightCulling::Auto`, only when they cut enough).
+    pub used: bool,
 }
 
 impl ClusterStats {
@@ -224,6 +229,7 @@ impl ClusterStats {
         for c in cells.chunks(CELL_WORDS) {
             s.live_max = s.live_max.max(c[1]);
             s.entries += c[1];
+            s.occupied += u32::from(c[1] > 0);
         }
         s
     }

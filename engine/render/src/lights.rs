@@ -27,6 +27,17 @@ use crate::upload::Uploader;
 /// culled against 26.4 unculled, 16 lights 29.8 against 47.8).
 pub(crate) const CULL_FROM: u32 = 8;
 
+/// Under [`LightCulling::Auto`], the clusters are used only when their
+/// lists hold at most this fraction of the ranged live lights on average
+/// (over the clusters that list any): a listed light costs a fragment about
+/// twice a looped one (its index and fields are fetched per fragment, where
+/// the full loop's are the same for every fragment), so clusters that cut
+/// little cost time. Measured on lavapipe with 130 ranged lights
+/// (`phong-bench run assets/bench/distance_skip.ron`, one run): lists at
+/// 0.47 of the lights took 248 ms against 187 for the full loop, at 0.27
+/// 172 ms.
+pub(crate) const CLUSTERS_PAY_BELOW: f64 = 0.4;
+
 /// When the renderer culls lights per screen cluster.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum LightCulling {
@@ -85,8 +96,11 @@ pub(crate) struct FrameUniforms {
     /// What the last cluster build holds (`None`: none built, or culling
     /// not in use this frame).
     pub(crate) cluster_stats: Option<crate::clusters::ClusterStats>,
+    /// Whether the fragments use the last build (it cut enough, or culling
+    /// is `Always`); its buffer is written only then.
+    clusters_used: bool,
     /// When to cull ranged live lights per cluster.
-    pub(crate) culling: LightCulling,
+    culling: LightCulling,
     /// How lightmapped fragments find their Mixed lights.
     pub(crate) mixed_lights: MixedLights,
     /// The light kinds the buffer holds (noted when it is written).
@@ -177,11 +191,26 @@ impl FrameUniforms {
             clusters_for: None,
             cluster_stats: None,
             culling: LightCulling::Auto,
+            clusters_used: false,
             mixed_lights: MixedLights::default(),
             block_features: LightFeatures::default(),
             features: LightFeatures::default(),
             debug: Default::default(),
         }
+    }
+
+    /// Sets when to cull per cluster; a change rebuilds the clusters at the
+    /// next frame (a build Auto declined was never written to the buffer).
+    pub(crate) fn set_culling(&mut self, culling: LightCulling) {
+        if self.culling != culling {
+            self.culling = culling;
+            self.clusters_for = None;
+        }
+    }
+
+    /// When it culls per cluster.
+    pub(crate) fn culling(&self) -> LightCulling {
+        self.culling
     }
 
     /// What the view buffer holds.
@@ -244,17 +273,19 @@ impl FrameUniforms {
                 LightCulling::Off => false,
             };
         self.features = LightFeatures {
-            clustered: cull,
+            clustered: false,
             mixed_by_texel: self.mixed_lights == MixedLights::PerTexel,
             ..self.block_features
         };
         let Some(view) = view.filter(|_| cull) else {
             self.cluster_stats = None;
             self.clusters_for = None;
+            self.clusters_used = false;
             return;
         };
         // Nothing to look at when neither the block nor the view moved.
         if !block_changed && self.clusters_for.as_ref().is_some_and(|(_, at)| at == view) {
+            self.features.clustered = self.clusters_used;
             return;
         }
         let mut inputs = vec![ranged_live.start, ranged_live.end];
@@ -271,6 +302,7 @@ impl FrameUniforms {
             .as_ref()
             .is_some_and(|(i, at)| *i == inputs && at == view)
         {
+            self.features.clustered = self.clusters_used;
             return;
         }
         let data = crate::clusters::build(
@@ -278,6 +310,17 @@ impl FrameUniforms {
             &gathered.lights,
             ranged_live.start as usize..ranged_live.end as usize,
         );
+        let mut stats = crate::clusters::ClusterStats::of(&data);
+        self.clusters_used = self.culling == LightCulling::Always
+            || stats.entries as f64
+                <= CLUSTERS_PAY_BELOW * stats.occupied as f64 * ranged_live.len() as f64;
+        stats.used = self.clusters_used;
+        self.cluster_stats = Some(stats);
+        self.clusters_for = Some((inputs, *view));
+        self.features.clustered = self.clusters_used;
+        if !self.clusters_used {
+            return;
+        }
         let bytes: &[u8] = bytemuck::cast_slice(&data);
         if bytes.len() as u64 > self.cluster_buffer.size() {
             let size = (bytes.len() as u64).next_power_of_two();
@@ -294,7 +337,5 @@ impl FrameUniforms {
             );
         }
         up.write_buffer(&ctx.queue, &self.cluster_buffer, 0, bytes);
-        self.cluster_stats = Some(crate::clusters::ClusterStats::of(&data));
-        self.clusters_for = Some((inputs, *view));
     }
 }

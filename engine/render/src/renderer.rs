@@ -268,7 +268,7 @@ impl Renderer {
     /// measurements; a host needs no call.
     pub fn set_light_culling(&mut self, culling: LightCulling) {
         for v in &mut self.views {
-            v.frame.culling = culling;
+            v.frame.set_culling(culling);
         }
     }
 
@@ -309,9 +309,9 @@ impl Renderer {
         }
     }
 
-    /// What the main view's light clusters hold this frame (`None` when no
-    /// light is culled per cluster: no ranged live or Mixed light, or
-    /// culling off).
+    /// What the main view's light clusters hold this frame (`None` when
+    /// none were built: too few ranged live lights, or culling off; built
+    /// but not used when they cut too little, [`ClusterStats::used`]).
     pub fn light_cluster_stats(&self) -> Option<ClusterStats> {
         self.views[0].frame.cluster_stats
     }
@@ -684,8 +684,8 @@ pub fn prepare_gpu(
                 None => {
                     let mut d = ViewData::new(&r.ctx, &r.frame_layout, r.capacity, Some(v.camera));
                     let main = &r.views[0].frame;
-                    (d.frame.culling, d.frame.mixed_lights, d.frame.debug) =
-                        (main.culling, main.mixed_lights, main.debug);
+                    d.frame.set_culling(main.culling());
+                    (d.frame.mixed_lights, d.frame.debug) = (main.mixed_lights, main.debug);
                     d
                 }
             };

@@ -121,7 +121,7 @@ fn culled_frames_equal_unculled_frames_and_the_reference() {
     let stats = s.world.resource::<Renderer>().light_cluster_stats();
     let stats = stats.expect("the lights were not culled per cluster");
     eprintln!("clusters: {stats:?}");
-    assert!(stats.live_max >= 1 && stats.entries > 0);
+    assert!(stats.used && stats.live_max >= 1 && stats.entries > 0);
     let features = s
         .world
         .resource::<phong_engine::gather::GatheredLights>()
@@ -174,7 +174,7 @@ fn a_range_touching_the_frustum_only_at_a_corner_still_lights_it() {
         s.world
             .resource::<Renderer>()
             .light_cluster_stats()
-            .is_some()
+            .is_some_and(|c| c.used)
     );
     let lit = culled.chunks(4).filter(|p| p[2] > 0).count();
     assert!(
@@ -186,4 +186,122 @@ fn a_range_touching_the_frustum_only_at_a_corner_still_lights_it() {
         .set_light_culling(LightCulling::Off);
     assert_eq!(s.gpu_srgb8(), culled, "culling changed the corner");
     s.compare("culling_corner").assert_core_tolerances();
+}
+
+/// A floor under a grid of unranged lights that fall off (kc 1, kl 0.7,
+/// kq 1.8), with or without the distance skip.
+fn cutoff_scene(lights: usize) -> Scene {
+    let mut s = Scene::new(W, H);
+    build::perspective(
+        &mut s.world,
+        DVec3::new(0.0, 6.0, 5.0),
+        DVec3::new(0.0, 0.0, -1.0),
+        60.0,
+    );
+    build::plane(&mut s.world, 24.0, 8, build::material(0.8, 0.5, 16.0));
+    let side = (lights as f64).sqrt().ceil() as usize;
+    for i in 0..lights {
+        let at = DVec3::new(
+            (i % side) as f64 * 2.0 - side as f64 + 1.0,
+            0.3,
+            (i / side) as f64 * 2.0 - side as f64 + 1.0,
+        );
+        let hue = Vec3::new(0.5, 0.3 + 0.1 * (i % 3) as f32, 0.2 + 0.1 * (i % 4) as f32);
+        build::point_light(
+            &mut s.world,
+            at,
+            Light {
+                diffuse: hue,
+                specular: hue * 0.5,
+                attenuation: Attenuation {
+                    constant: 1.0,
+                    linear: 0.7,
+                    quadratic: 1.8,
+                },
+                ..Light::point()
+            },
+        );
+    }
+    s
+}
+
+/// The lecture's distance skip: with a contribution threshold t, every
+/// light becomes ranged where its bound `peak * att(d)` meets t, the
+/// clusters cull it beyond, and the frame stays within t per light skipped
+/// (times the material colour, at most 0.8) of the reference, which never
+/// skips. Linear values, so sRGB's steep dark end does not blur the bound.
+#[test]
+fn the_distance_skip_stays_within_its_threshold_per_light_skipped() {
+    for (lights, threshold) in [(1usize, 1.0f32 / 64.0), (36, 1.0 / 32.0)] {
+        let mut s = cutoff_scene(lights);
+        let exact = s.max_linear_error();
+        assert!(exact < 2e-3, "{lights} lights without the skip: {exact}");
+        s.world
+            .insert_resource(phong_engine::gather::LightCutoff { threshold });
+        let err = s.max_linear_error();
+        let g = s.world.resource::<phong_engine::gather::GatheredLights>();
+        assert_eq!(g.cut, lights, "every light was given its cut range");
+        assert_eq!(g.header.unranged_count, 0);
+        // The shader skipped something the reference did not.
+        assert!(
+            err > 1e-4,
+            "{lights} lights: the skip changed nothing ({err})"
+        );
+        let bound = lights as f64 * threshold as f64 * 0.8 + 2e-3;
+        eprintln!(
+            "accuracy distance skip: {lights} lights at t = {threshold}: max linear error {err:.5} (bound {bound:.5}), {} lights in the block",
+            g.header.count
+        );
+        assert!(err <= bound, "{lights} lights: {err} over {bound}");
+        if lights > 1 {
+            // Culled per cluster: a fragment loops over a few lights, not 36.
+            let stats = s
+                .world
+                .resource::<Renderer>()
+                .light_cluster_stats()
+                .expect("the cut lights were not culled per cluster");
+            assert!(
+                stats.used && stats.entries < stats.clusters * lights as u32 / 2,
+                "clusters hold {stats:?}"
+            );
+        }
+        // Without the resource, the frame is exact again.
+        s.world
+            .remove_resource::<phong_engine::gather::LightCutoff>();
+        assert!(s.max_linear_error() < 2e-3);
+    }
+}
+
+/// Clusters that list every light in every cluster cut nothing and cost a
+/// fetch per listed light: the default (Auto) builds them, sees that, and
+/// keeps the full loop; the frame is the same either way.
+#[test]
+fn clusters_that_cut_nothing_are_not_used() {
+    let mut s = cutoff_scene(16);
+    // Cut ranges of about 24 m: every light reaches the whole view.
+    s.world
+        .insert_resource(phong_engine::gather::LightCutoff { threshold: 1e-3 });
+    let looped = s.gpu_srgb8();
+    let stats = s
+        .world
+        .resource::<Renderer>()
+        .light_cluster_stats()
+        .expect("16 ranged lights: clusters are built");
+    assert!(
+        !stats.used,
+        "clusters listing every light were used: {stats:?}"
+    );
+    assert!(stats.entries > stats.occupied * 15, "{stats:?}");
+    s.world
+        .resource_mut::<Renderer>()
+        .set_light_culling(LightCulling::Always);
+    let clustered = s.gpu_srgb8();
+    assert!(
+        s.world
+            .resource::<Renderer>()
+            .light_cluster_stats()
+            .is_some_and(|c| c.used)
+    );
+    let worst = compare_rgba8((W, H), &looped, &clustered, None).max_abs;
+    assert!(worst <= 1, "the two loops differ by {worst}/255");
 }
