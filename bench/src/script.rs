@@ -240,10 +240,44 @@ pub enum Action {
     ClearMethod,
     /// Turns the automatic shading choice on with a budget, or off (`None`).
     AutoShading(Option<Budget>),
+    /// How the light block is written from here on (the lecture's uniform
+    /// strategies: `Changed`, `WholeEveryFrame`, `PerLightEveryFrame`;
+    /// `phong_engine::gpu::LightUpload`).
+    LightUpload(Upload),
+    /// How switched-off lights reach the shader from here on: left out
+    /// (`EnabledOnly`, the default) or sent with an active flag the shader
+    /// tests (`ActiveFlag`; `phong_engine::gather::LightSwitching`).
+    LightSwitching(Switching),
+    /// Enables `fraction` of the lights `AddPointLights` added, spread
+    /// evenly through them (added light i is on when `floor((i + 1) f) >
+    /// floor(i f)`: halving the fraction switches off every other one that
+    /// was on), and disables the rest.
+    EnableAddedLights(f64),
     /// Skips lights beyond where they contribute less than a threshold
     /// (`phong_engine::gather::LightCutoff`, linear), or stops skipping
     /// (`None`).
     DistanceSkip(Option<f32>),
+}
+
+/// A light upload strategy in a script (`phong_engine::gpu::LightUpload`).
+#[derive(Clone, Copy, Debug, Deserialize)]
+pub enum Upload {
+    /// Only what changed (the default).
+    Changed,
+    /// The whole block every frame.
+    WholeEveryFrame,
+    /// Each light in a write of its own every frame.
+    PerLightEveryFrame,
+}
+
+/// How switched-off lights reach the shader, in a script
+/// (`phong_engine::gather::LightSwitching`).
+#[derive(Clone, Copy, Debug, Deserialize)]
+pub enum Switching {
+    /// Only enabled lights are sent.
+    EnabledOnly,
+    /// Every light is sent, the disabled ones flagged.
+    ActiveFlag,
 }
 
 /// The automatic shading choice's budget in a script (see
@@ -509,6 +543,7 @@ pub fn load(path: &Path) -> Result<Script> {
                     })
             }
             Action::DistanceSkip(Some(t)) => !(t.is_finite() && *t > 0.0),
+            Action::EnableAddedLights(f) => !(0.0..=1.0).contains(f),
             _ => false,
         };
         if bad {
@@ -549,8 +584,12 @@ fn camera_at(keys: &[CameraKey], f: usize) -> Option<Transform> {
     } else {
         0.0
     };
-    let p = a.position.dvec3().lerp(b.position.dvec3(), t);
-    let at = a.look_at.dvec3().lerp(b.look_at.dvec3(), t);
+    // a + (b - a) t, not glam's lerp (a (1 - t) + b t): a camera held
+    // between two equal keys stays bit for bit where it is, so a still
+    // view writes nothing.
+    let mix = |a: DVec3, b: DVec3| a + (b - a) * t;
+    let p = mix(a.position.dvec3(), b.position.dvec3());
+    let at = mix(a.look_at.dvec3(), b.look_at.dvec3());
     Some(Transform::from_translation(p).looking_at(at, DVec3::Y))
 }
 
@@ -844,6 +883,33 @@ impl Run {
                 Action::AutoShading(None) => {
                     self.world
                         .remove_resource::<phong_engine::auto_shading::AutoShading>();
+                }
+                Action::LightUpload(u) => {
+                    use phong_engine::gpu::LightUpload as L;
+                    self.world
+                        .resource_mut::<Renderer>()
+                        .set_light_upload(match u {
+                            Upload::Changed => L::Changed,
+                            Upload::WholeEveryFrame => L::WholeEveryFrame,
+                            Upload::PerLightEveryFrame => L::PerLightEveryFrame,
+                        });
+                }
+                Action::LightSwitching(sw) => {
+                    use phong_engine::gather::LightSwitching as L;
+                    self.world.insert_resource(match sw {
+                        Switching::EnabledOnly => L::EnabledOnly,
+                        Switching::ActiveFlag => L::ActiveFlag,
+                    });
+                }
+                Action::EnableAddedLights(fraction) => {
+                    for (i, &e) in self.added.iter().enumerate() {
+                        let on =
+                            ((i + 1) as f64 * fraction).floor() > (i as f64 * fraction).floor();
+                        let mut l = self.world.get_mut::<Light>(e).expect("a light");
+                        if l.enabled != on {
+                            l.enabled = on;
+                        }
+                    }
                 }
                 Action::DistanceSkip(Some(threshold)) => {
                     self.world

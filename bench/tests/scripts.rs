@@ -123,6 +123,9 @@ fn every_shipped_script_runs_and_reports() {
     for (stem, size) in [
         ("accuracy-vs-time", (1100, 620)),
         ("lights-vs-time", (1100, 620)),
+        ("distance-skip", (1200, 520)),
+        ("uniform-strategies", (1200, 520)),
+        ("light-switching", (1200, 520)),
         ("objects", (1200, 520)),
     ] {
         let png = image::open(charts.join(format!("{stem}.png"))).expect("a PNG chart");
@@ -219,5 +222,53 @@ fn a_broken_script_is_refused_with_its_file_and_field() {
             "{fields}: the error does not name the file and `{expected}`:\n{err}"
         );
         assert!(!err.contains("panicked"), "{fields}: panicked:\n{err}");
+    }
+}
+
+/// The uniform strategies' idle stretch (the camera held between two equal
+/// keys, nothing moving) writes nothing under the default strategy, and
+/// the whole block every frame under the other two.
+#[test]
+fn an_idle_stretch_writes_nothing_and_the_other_strategies_what_they_say() {
+    let dir = out_dir("uniforms");
+    let script = root().join("assets/bench/uniform_strategies.ron");
+    let out = bench(&[
+        "run",
+        &script.display().to_string(),
+        "--frames",
+        "90",
+        "--size",
+        "32x32",
+        "--out-dir",
+        &dir.display().to_string(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(dir.join("uniform_strategies.json")).expect("report");
+    let report: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    let frames = report["per_frame"].as_array().expect("frames");
+    let block = 160 + 64 * 96;
+    for f in frames {
+        let (label, k) = (
+            f["label"].as_str().unwrap_or(""),
+            f["frame"].as_u64().unwrap(),
+        );
+        // The first frame of a stretch carries its switch; the frame after
+        // a sampled one, none (the detour's settle frame ran before it).
+        if k % 10 == 0 {
+            continue;
+        }
+        let bytes = f["upload_bytes"].as_u64().unwrap();
+        let writes = f["upload_writes"].as_u64().unwrap();
+        match label {
+            "Changed idle" => assert_eq!((writes, bytes), (0, 0), "frame {k}"),
+            "Changed one_light" => assert_eq!((writes, bytes), (1, 96), "frame {k}"),
+            "WholeEveryFrame idle" => assert_eq!((writes, bytes), (1, block), "frame {k}"),
+            "PerLightEveryFrame idle" => assert_eq!((writes, bytes), (65, block), "frame {k}"),
+            _ => {}
+        }
     }
 }

@@ -93,8 +93,9 @@ pub struct GpuLight {
     /// Shadow-mask channel 0..=3 of a Mixed light (read in the mixed range
     /// only).
     pub mask_channel: u32,
-    /// Padding to the 16-byte stride.
-    pub _pad: f32,
+    /// 1 for a light to shade; 0 for a disabled light sent flagged
+    /// ([`LightSwitching::ActiveFlag`]).
+    pub switched_on: u32,
 }
 
 /// The header of the light block (WGSL `LightBlock` up to `lights`).
@@ -216,6 +217,33 @@ impl LightCutoff {
     }
 }
 
+/// The lecture's two ways to switch lights (a resource; absent:
+/// [`LightSwitching::EnabledOnly`]).
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LightSwitching {
+    /// Only enabled lights are sent: a switched-off light leaves the block
+    /// (the lights after it move up a slot) and costs the shader nothing.
+    #[default]
+    EnabledOnly,
+    /// Every live light is sent, a disabled one with [`GpuLight::switched_on`]
+    /// 0 (no ambient), and the shader tests the flag before evaluating a
+    /// light: a switch rewrites one light, every fragment pays the test and
+    /// the loop over the switched-off lights. Disabled static lights a bake
+    /// holds stay out of the block either way.
+    ActiveFlag,
+}
+
+/// The settings of a rebuild beside the lights, the view and the bake:
+/// the distance skip and the way switched-off lights are sent (from their
+/// resources).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GatherOptions {
+    /// The distance skip, if on.
+    pub cutoff: Option<LightCutoff>,
+    /// How switched-off lights are sent.
+    pub switching: LightSwitching,
+}
+
 /// The active view for this frame (a resource; `None` without a camera).
 /// Written by [`update_active_view`] only when it changes.
 #[derive(Resource, Clone, Copy, Debug, Default, PartialEq)]
@@ -293,7 +321,7 @@ pub struct GatheredLights {
     /// of [`crate::validate::light`] (each warned about once).
     pub invalid: usize,
     kept: HashSet<Entity>,
-    cutoff: Option<LightCutoff>,
+    options: GatherOptions,
     warned_invalid: HashSet<Entity>,
     warned_over_capacity: bool,
     scratch: Vec<Candidate>,
@@ -430,7 +458,7 @@ pub fn pack_light(
         cos_outer,
         cos_inner,
         mask_channel: 0,
-        _pad: 0.0,
+        switched_on: 1,
     }
 }
 
@@ -457,9 +485,13 @@ pub fn gather_lights(
     extras: Option<Res<ExtraViews>>,
     extra_out: Option<ResMut<ExtraViewLights>>,
     cutoff: Option<Res<LightCutoff>>,
+    switching: Option<Res<LightSwitching>>,
 ) {
     let any_removed = removed.read().count() > 0;
-    let cutoff = cutoff.map(|c| *c);
+    let options = GatherOptions {
+        cutoff: cutoff.map(|c| *c),
+        switching: switching.map(|s| *s).unwrap_or_default(),
+    };
     let settings_changed = settings.as_ref().is_some_and(|s| s.is_changed());
     // What every view's block depends on besides its view.
     let scene_changed = any_removed
@@ -467,7 +499,7 @@ pub fn gather_lights(
         || capacity.is_changed()
         || weights.as_ref().is_some_and(|w| w.is_changed())
         || lightmaps.as_ref().is_some_and(|l| l.is_changed())
-        || out.cutoff != cutoff
+        || out.options != options
         || lights
             .iter()
             .any(|(_, l, g)| l.is_changed() || g.is_changed());
@@ -485,7 +517,7 @@ pub fn gather_lights(
             &settings,
             capacity.0 as usize,
             &baked,
-            cutoff.as_ref(),
+            options,
             out,
         );
     };
@@ -573,11 +605,12 @@ pub fn rebuild<'a>(
     settings: &SceneSettings,
     capacity: usize,
     baked: &BakedLights,
-    cutoff: Option<&LightCutoff>,
+    options: GatherOptions,
     out: &mut GatheredLights,
 ) {
     out.rebuilds += 1;
-    out.cutoff = cutoff.copied();
+    out.options = options;
+    let GatherOptions { cutoff, switching } = options;
     let mut cut = 0;
     let camera = view.map_or(DVec3::ZERO, |v| v.camera_position);
     // Importance is only needed when the lights may not fit.
@@ -588,7 +621,12 @@ pub fn rebuild<'a>(
     let mut culled = 0;
     let mut invalid = 0;
     for (entity, light, global) in lights {
-        if !light.enabled {
+        // A disabled light is sent flagged only where the switching asks
+        // for it and it is live (not in the applied bake).
+        let flagged = !light.enabled
+            && switching == LightSwitching::ActiveFlag
+            && baked.partition(light, entity).0 == 0;
+        if !light.enabled && !flagged {
             continue;
         }
         // A light a loader made is valid already; one a host spawned may not
@@ -601,7 +639,9 @@ pub fn rebuild<'a>(
             continue;
         }
         let weight = baked.weight(light);
-        ambient += light.ambient * weight;
+        if !flagged {
+            ambient += light.ambient * weight;
+        }
         // The cut light replaces the light from here on.
         let shortened;
         let light = match cutoff {
@@ -627,10 +667,12 @@ pub fn rebuild<'a>(
         let (partition, channel) = baked.partition(light, entity);
         let mut packed = pack_light(light, global, camera, weight);
         packed.mask_channel = channel;
+        packed.switched_on = u32::from(!flagged);
         candidates.push(Candidate {
             entity,
             order: order_key(partition, light, entity),
-            importance: if may_overflow {
+            // Over capacity, a flagged light goes first.
+            importance: if may_overflow && !flagged {
                 importance(light, rel, view)
             } else {
                 0.0
@@ -878,6 +920,41 @@ mod tests {
         let g = world.resource::<GatheredLights>();
         assert_eq!(g.entities, vec![sun, near, behind]);
         assert_eq!((g.cut, g.header.unranged_count), (0, 3));
+    }
+
+    #[test]
+    fn active_flag_sends_disabled_live_lights_flagged_without_their_ambient() {
+        let (mut world, mut schedule, _) = world_with_camera(DVec3::ZERO);
+        let on = world.spawn(point_at(DVec3::new(0.0, 0.0, -2.0), 1.0)).id();
+        let (mut l, t) = point_at(DVec3::new(1.0, 0.0, -2.0), 1.0);
+        l.enabled = false;
+        l.ambient = Vec3::splat(0.5);
+        let off = world.spawn((l, t)).id();
+        schedule.run(&mut world);
+        assert_eq!(world.resource::<GatheredLights>().entities, vec![on]);
+        world.insert_resource(LightSwitching::ActiveFlag);
+        schedule.run(&mut world);
+        let g = world.resource::<GatheredLights>();
+        assert_eq!(g.entities, vec![on, off]);
+        assert_eq!(
+            g.lights.iter().map(|l| l.switched_on).collect::<Vec<_>>(),
+            vec![1, 0]
+        );
+        assert_eq!(
+            g.header.ambient, [0.0; 3],
+            "a disabled light adds no ambient"
+        );
+        // Switching it on changes its flag (and ambient) only.
+        let before = g.lights.clone();
+        world.get_mut::<Light>(off).unwrap().enabled = true;
+        schedule.run(&mut world);
+        let g = world.resource::<GatheredLights>();
+        assert_eq!(g.lights[0], before[0]);
+        assert_eq!((g.lights[1].switched_on, g.header.ambient), (1, [0.5; 3]));
+        world.remove_resource::<LightSwitching>();
+        world.get_mut::<Light>(off).unwrap().enabled = false;
+        schedule.run(&mut world);
+        assert_eq!(world.resource::<GatheredLights>().entities, vec![on]);
     }
 
     #[test]

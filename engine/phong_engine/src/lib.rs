@@ -56,7 +56,7 @@ pub mod prelude {
     pub use crate::plugin::{EngineSet, PhongPlugin};
     pub use phong_bake::world::{BakeReport, bake_world};
     pub use phong_core::components::*;
-    pub use phong_core::gather::{GatheredLights, LightCutoff};
+    pub use phong_core::gather::{GatheredLights, LightCutoff, LightSwitching};
     pub use phong_core::lightmap::{BakeSettings, LayerWeight, LightClock, LightLayers, Lightmaps};
     pub use phong_io::gltf::{GltfLoadOptions, SpawnOptions, load_gltf};
     pub use phong_io::scene::{LoadedScene, load_scene};

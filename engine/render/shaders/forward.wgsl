@@ -139,7 +139,7 @@ fn mixed_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, uv: ve
             let j = id - 1u;
             let slot = mixed_slots.slots[j / 4u][j % 4u];
             if slot < lights.count {
-                let t = light_terms(lights.lights[min(slot, MAX_LIGHTS - 1u)], p, n, v, shininess);
+                let t = light_terms_ranged(lights.lights[min(slot, MAX_LIGHTS - 1u)], p, n, v, shininess, false);
                 total.specular = total.specular + visible * t.specular;
             }
         }

@@ -18,7 +18,7 @@ struct Light {
     cos_outer: f32,          // cos(cutoff) or cos(outer)
     cos_inner: f32,          // cos(inner)
     mask_channel: u32,       // shadow-mask channel (Mixed lights)
-    _pad: f32,
+    switched_on: u32,        // 0: a disabled light sent flagged (LIGHTS_ACTIVE_FLAG)
 }
 
 // The light UBO (Rust: gather::LightHeader followed by `count` lights).
@@ -58,6 +58,23 @@ fn pow0(x: f32, n: f32) -> f32 {
 // the renderer's LightFeatures): a block of unranged point lights reads no
 // kind, range or cone field and takes no branch.
 fn light_terms(light: Light, p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32) -> LightTerms {
+    return light_terms_ranged(light, p, n, v, shininess, true);
+}
+
+// light_terms with the range applied either by an early return
+// (`early_out`: where the fragments of a region mostly agree, as in the
+// light loops, whose light is the same for every fragment) or by selects
+// (where the light differs from fragment to fragment and an early return
+// only splits the SIMD lanes: the Mixed lights a texel names). Callers pass
+// a constant, so each inlined copy keeps one of the two.
+fn light_terms_ranged(light: Light, p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, early_out: bool) -> LightTerms {
+#ifdef LIGHTS_ACTIVE_FLAG
+    // The lecture's first way to switch lights: every light is sent, the
+    // switched-off ones flagged, and the shader branches on the flag.
+    if light.switched_on == 0u {
+        return LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
+    }
+#endif
     var l = n;
     var att = 1.0;
 #ifdef LIGHTS_DIRECTIONAL
@@ -74,7 +91,7 @@ fn light_terms(light: Light, p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess
         // beyond a smooth one (where its window is exactly 0).
         let beyond_hard = light.range_mode == RANGE_HARD && d > light.range;
         let beyond_smooth = light.range_mode == RANGE_SMOOTH && d >= light.range;
-        if beyond_hard || beyond_smooth {
+        if early_out && (beyond_hard || beyond_smooth) {
             return LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
         }
 #endif
@@ -82,10 +99,16 @@ fn light_terms(light: Light, p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess
         let k = light.attenuation;
         att = 1.0 / max(k.x + k.y * d + k.z * d * d, 1e-4);
 #ifdef LIGHTS_RANGED
-        if light.range_mode == RANGE_SMOOTH {
+        if early_out {
+            if light.range_mode == RANGE_SMOOTH {
+                let q = d / light.range;
+                let w = clamp(1.0 - q * q * q * q, 0.0, 1.0);
+                att = att * w * w;
+            }
+        } else {
             let q = d / light.range;
             let w = clamp(1.0 - q * q * q * q, 0.0, 1.0);
-            att = att * w * w;
+            att = att * select(select(1.0, 0.0, beyond_hard), w * w, light.range_mode == RANGE_SMOOTH);
         }
 #endif
 #ifdef LIGHTS_DIRECTIONAL

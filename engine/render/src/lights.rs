@@ -13,7 +13,7 @@
 //! the view change, and only while the block holds enough ranged live
 //! lights for culling to pay ([`CULL_FROM`]).
 
-use phong_core::gather::{GatheredLights, LIGHT_HEADER_SIZE, LIGHT_STRIDE};
+use phong_core::gather::{GatheredLights, GpuLight, LIGHT_HEADER_SIZE, LIGHT_STRIDE, LightHeader};
 use phong_core::gpu_data::ViewUniform;
 use phong_core::view::View;
 
@@ -67,6 +67,29 @@ pub enum MixedLights {
     Loop,
 }
 
+/// How the light block reaches its uniform buffer: the lecture's uniform
+/// strategies, kept so they can be measured against each other (`phong-bench
+/// run assets/bench/uniform_strategies.ron`). All three leave the same bytes
+/// in the buffer.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LightUpload {
+    /// Only what changed since the last write: the header when it
+    /// differs, and each run of lights whose bytes differ (runs fewer than
+    /// [`MERGE_GAP`] lights apart are written as one). An idle frame writes
+    /// nothing. The default.
+    #[default]
+    Changed,
+    /// The header and every light in one write, every frame.
+    WholeEveryFrame,
+    /// The header, then each light in a write of its own, every frame (the
+    /// per-light uniform updates of a classic renderer).
+    PerLightEveryFrame,
+}
+
+/// Under [`LightUpload::Changed`], changed runs of lights closer than this
+/// are written as one (a write has a fixed cost: staging and a copy).
+pub const MERGE_GAP: usize = 4;
+
 /// Initial size of the cluster buffer, bytes (it grows by doubling).
 const INITIAL_CLUSTER_BYTES: u64 = 64 * 1024;
 
@@ -89,6 +112,11 @@ pub(crate) struct FrameUniforms {
     view: Option<ViewUniform>,
     /// The [`GatheredLights::version`] the light buffer holds.
     light_version: u64,
+    /// How the light block is written.
+    upload: LightUpload,
+    /// What the light buffer holds (header, lights), for
+    /// [`LightUpload::Changed`]; `None` when unknown.
+    written: Option<(LightHeader, Vec<GpuLight>)>,
     /// What the clusters were built from: the culled lights' spheres (and
     /// which ranges they came from) and the view. An intensity change (a
     /// layer weight, a colour) leaves them as they are.
@@ -188,6 +216,8 @@ impl FrameUniforms {
             bind_group,
             view: None,
             light_version: 0,
+            upload: LightUpload::default(),
+            written: None,
             clusters_for: None,
             cluster_stats: None,
             culling: LightCulling::Auto,
@@ -211,6 +241,72 @@ impl FrameUniforms {
     /// When it culls per cluster.
     pub(crate) fn culling(&self) -> LightCulling {
         self.culling
+    }
+
+    /// Sets how the light block is written (the next write starts from
+    /// nothing known).
+    pub(crate) fn set_light_upload(&mut self, upload: LightUpload) {
+        self.upload = upload;
+        self.written = None;
+    }
+
+    /// How the light block is written.
+    pub(crate) fn light_upload(&self) -> LightUpload {
+        self.upload
+    }
+
+    /// Writes the light block by the chosen strategy.
+    fn upload_lights(&mut self, ctx: &GpuContext, up: &mut Uploader, gathered: &GatheredLights) {
+        let (queue, buffer) = (&ctx.queue, &self.light_buffer);
+        let light_offset = |i: usize| (LIGHT_HEADER_SIZE + i * LIGHT_STRIDE) as u64;
+        match self.upload {
+            LightUpload::WholeEveryFrame => up.write_buffer(queue, buffer, 0, &gathered.bytes()),
+            LightUpload::PerLightEveryFrame => {
+                up.write_buffer(queue, buffer, 0, bytemuck::bytes_of(&gathered.header));
+                for (i, l) in gathered.lights.iter().enumerate() {
+                    up.write_buffer(queue, buffer, light_offset(i), bytemuck::bytes_of(l));
+                }
+            }
+            LightUpload::Changed => {
+                let Some((header, lights)) = &mut self.written else {
+                    up.write_buffer(queue, buffer, 0, &gathered.bytes());
+                    self.written = Some((gathered.header, gathered.lights.clone()));
+                    return;
+                };
+                if *header != gathered.header {
+                    up.write_buffer(queue, buffer, 0, bytemuck::bytes_of(&gathered.header));
+                    *header = gathered.header;
+                }
+                let new = &gathered.lights;
+                let differs = |i: usize| lights.get(i) != Some(&new[i]);
+                let mut i = 0;
+                while i < new.len() {
+                    if !differs(i) {
+                        i += 1;
+                        continue;
+                    }
+                    // A run of changed lights, gaps under MERGE_GAP included.
+                    let start = i;
+                    let mut end = i + 1;
+                    let mut k = end;
+                    while k < new.len() && k < end + MERGE_GAP {
+                        if differs(k) {
+                            end = k + 1;
+                        }
+                        k += 1;
+                    }
+                    up.write_buffer(
+                        queue,
+                        buffer,
+                        light_offset(start),
+                        bytemuck::cast_slice(&new[start..end]),
+                    );
+                    i = end;
+                }
+                lights.clear();
+                lights.extend_from_slice(new);
+            }
+        }
     }
 
     /// What the view buffer holds.
@@ -257,8 +353,10 @@ impl FrameUniforms {
         view: Option<&View>,
     ) {
         let block_changed = gathered.version != self.light_version;
+        if block_changed || self.upload != LightUpload::Changed {
+            self.upload_lights(ctx, up, gathered);
+        }
         if block_changed {
-            up.write_buffer(&ctx.queue, &self.light_buffer, 0, &gathered.bytes());
             self.light_version = gathered.version;
             self.block_features = LightFeatures::of(&gathered.lights, gathered.header.mixed_count);
         }

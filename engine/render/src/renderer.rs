@@ -35,7 +35,7 @@ use phong_core::lightmap::{Lightmapped, Lightmaps};
 use crate::clusters::ClusterStats;
 use crate::context::{GpuContext, GpuError};
 use crate::lightmaps::{CompositePass, Lightmaps as GpuLightmaps, NO_SLOT};
-use crate::lights::{FrameUniforms, LightCulling, MixedLights};
+use crate::lights::{FrameUniforms, LightCulling, LightUpload, MixedLights};
 use crate::meshes::Meshes;
 use crate::objects::{DrawSlots, Objects, Stores};
 use crate::pass::{DrawList, ForwardPass, OpaqueOrder, PassInputs, Viewport};
@@ -306,6 +306,16 @@ impl Renderer {
     pub fn set_mixed_lights(&mut self, mode: MixedLights) {
         for v in &mut self.views {
             v.frame.mixed_lights = mode;
+        }
+    }
+
+    /// How the light block is written ([`LightUpload::Changed`], the
+    /// default: only what changed; or the whole block, or each light
+    /// apart, every frame). For measuring the strategies; a host needs no
+    /// call.
+    pub fn set_light_upload(&mut self, upload: LightUpload) {
+        for v in &mut self.views {
+            v.frame.set_light_upload(upload);
         }
     }
 
@@ -685,6 +695,7 @@ pub fn prepare_gpu(
                     let mut d = ViewData::new(&r.ctx, &r.frame_layout, r.capacity, Some(v.camera));
                     let main = &r.views[0].frame;
                     d.frame.set_culling(main.culling());
+                    d.frame.set_light_upload(main.light_upload());
                     (d.frame.mixed_lights, d.frame.debug) = (main.mixed_lights, main.debug);
                     d
                 }

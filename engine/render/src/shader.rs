@@ -48,6 +48,10 @@ pub struct LightFeatures {
     /// lights and its cluster's list ([`crate::clusters`]). Set by the
     /// renderer, not by [`Self::of`].
     pub clustered: bool,
+    /// The block holds disabled lights flagged inactive
+    /// (`LIGHTS_ACTIVE_FLAG`: every evaluation tests the flag first;
+    /// `phong_core::gather::LightSwitching::ActiveFlag`).
+    pub active_flag: bool,
 }
 
 impl LightFeatures {
@@ -60,6 +64,7 @@ impl LightFeatures {
         mixed: true,
         mixed_by_texel: true,
         clustered: true,
+        active_flag: true,
     };
 
     /// What a light block of these lights needs, `mixed_count` of them
@@ -74,13 +79,14 @@ impl LightFeatures {
             f.positional |= l.kind != kind::DIRECTIONAL;
             f.spot |= l.kind == kind::SPOT;
             f.ranged |= l.kind != kind::DIRECTIONAL && l.range_mode != range_mode::NONE;
+            f.active_flag |= l.switched_on == 0;
         }
         f
     }
 
-    /// Every combination (128).
+    /// Every combination (256).
     pub fn every() -> impl Iterator<Item = Self> {
-        (0u8..128).map(|b| Self {
+        (0u16..256).map(|b| Self {
             directional: b & 1 != 0,
             positional: b & 2 != 0,
             spot: b & 4 != 0,
@@ -88,6 +94,7 @@ impl LightFeatures {
             mixed: b & 16 != 0,
             clustered: b & 32 != 0,
             mixed_by_texel: b & 64 != 0,
+            active_flag: b & 128 != 0,
         })
     }
 
@@ -100,6 +107,7 @@ impl LightFeatures {
             (self.mixed, "LIGHTS_MIXED"),
             (self.mixed && self.mixed_by_texel, "LIGHTS_MIXED_BY_TEXEL"),
             (self.clustered, "LIGHTS_CLUSTERED"),
+            (self.active_flag, "LIGHTS_ACTIVE_FLAG"),
         ]
         .into_iter()
         .filter_map(|(on, name)| on.then_some(name))
@@ -580,6 +588,11 @@ mod tests {
                             "{key:?}"
                         );
                         assert_eq!(src.contains("clusters.data["), lights.clustered, "{key:?}");
+                        assert_eq!(
+                            src.contains("light.switched_on"),
+                            lights.active_flag,
+                            "{key:?}"
+                        );
                     }
                 }
             }
@@ -591,6 +604,7 @@ mod tests {
         let light = |k, r| GpuLight {
             kind: k,
             range_mode: r,
+            switched_on: 1,
             ..bytemuck::Zeroable::zeroed()
         };
         assert_eq!(LightFeatures::of(&[], 0), LightFeatures::default());
@@ -610,15 +624,21 @@ mod tests {
             1,
         );
         // Clustering and the Mixed lookup are the renderer's choice, never
-        // the block's.
+        // the block's; the flag test only with a light switched off.
         assert_eq!(
             f,
             LightFeatures {
                 clustered: false,
                 mixed_by_texel: false,
+                active_flag: false,
                 ..LightFeatures::ALL
             }
         );
+        let off = GpuLight {
+            switched_on: 0,
+            ..light(kind::POINT, range_mode::NONE)
+        };
+        assert!(LightFeatures::of(&[off], 0).active_flag);
         // A directional light's range mode is never read.
         let f = LightFeatures::of(&[light(kind::DIRECTIONAL, range_mode::HARD)], 0);
         assert_eq!(
@@ -725,7 +745,7 @@ mod tests {
                 cos_outer,
                 cos_inner,
                 mask_channel,
-                _pad
+                switched_on
             )
         );
         assert_eq!(span as usize, LIGHT_STRIDE);

@@ -1,6 +1,7 @@
 //! Every GPU write goes through the counting uploader: an unchanged frame
-//! writes nothing, a light change writes header + count * stride bytes (not
-//! the whole capacity), moving one of many objects writes that object's
+//! writes nothing, a light change writes that light's bytes (not the block,
+//! not the capacity; the other upload strategies write what they say),
+//! moving one of many objects writes that object's
 //! bytes only, a despawn writes only what it must, objects outside the
 //! frustum are not drawn, objects share one bind group per texture set, and
 //! wgpu errors come back typed.
@@ -55,14 +56,14 @@ fn unchanged_frames_write_nothing() {
 }
 
 #[test]
-fn a_light_change_uploads_count_times_stride_not_the_capacity() {
+fn a_light_change_uploads_that_light_not_the_block_or_the_capacity() {
     let (mut s, lights, _) = scene();
     s.gpu_srgb8();
     let before = stats(&s);
     s.world.get_mut::<Light>(lights[1]).unwrap().diffuse = Vec3::new(0.5, 0.2, 0.1);
     s.update();
     let d = delta(before, stats(&s));
-    assert_eq!(d, (1, (LIGHT_HEADER_SIZE + 3 * LIGHT_STRIDE) as u64));
+    assert_eq!(d, (1, LIGHT_STRIDE as u64));
     let capacity = s.world.resource::<Renderer>().light_capacity() as usize;
     assert!(
         capacity > 3 * 10,
@@ -77,9 +78,10 @@ fn despawning_a_light_rewrites_the_block_once_then_nothing() {
     let before = stats(&s);
     s.world.despawn(lights[0]);
     s.update();
+    // The header (the count) and the two lights that moved up a slot.
     assert_eq!(
         delta(before, stats(&s)),
-        (1, (LIGHT_HEADER_SIZE + 2 * LIGHT_STRIDE) as u64)
+        (2, (LIGHT_HEADER_SIZE + 2 * LIGHT_STRIDE) as u64)
     );
     let mid = stats(&s);
     s.update();
@@ -121,7 +123,7 @@ fn moving_the_camera_rewrites_the_view_and_the_lights_not_the_objects() {
     // the light block (camera-relative); the objects are relative to an
     // origin that stays put.
     let view = std::mem::size_of::<phong_engine::gpu_data::ViewUniform>() as u64;
-    let lights = (LIGHT_HEADER_SIZE + 3 * LIGHT_STRIDE) as u64;
+    let lights = (3 * LIGHT_STRIDE) as u64;
     assert_eq!(delta(before, stats(&s)), (2, view + lights));
     s.world.get_mut::<Transform>(cam).unwrap().rotation *= glam::DQuat::from_rotation_y(0.1);
     let mid = stats(&s);
@@ -144,11 +146,11 @@ fn a_camera_gone_far_moves_the_origin_and_rewrites_every_object_once() {
     s.world.get_mut::<Transform>(cam).unwrap().translation.x += far;
     let before = stats(&s);
     s.update();
-    // The two objects (adjacent slots: one write) and the lights; the
-    // view uniform is as it was (the origin is the camera again, the
-    // camera only moved).
+    // The two objects (adjacent slots: one write) and the lights (the
+    // header is as it was); the view uniform is as it was (the origin is
+    // the camera again, the camera only moved).
     let object = std::mem::size_of::<phong_engine::gpu_data::ObjectTransform>() as u64;
-    let lights = (LIGHT_HEADER_SIZE + 3 * LIGHT_STRIDE) as u64;
+    let lights = (3 * LIGHT_STRIDE) as u64;
     assert_eq!(delta(before, stats(&s)), (2, 2 * object + lights));
     // Back where it was (another rebase), the frame is the reference's.
     s.world.get_mut::<Transform>(cam).unwrap().translation.x -= far;
@@ -436,4 +438,107 @@ fn moving_one_of_10000_objects_writes_its_bytes_only_and_an_idle_frame_nothing()
     s.update();
     let object = std::mem::size_of::<phong_engine::gpu_data::ObjectTransform>() as u64;
     assert_eq!(delta(before, stats(&s)), (1, object));
+}
+
+/// The lecture's uniform strategies leave the same bytes in the light
+/// buffer, so the same frame; what each writes: only the changed light
+/// (default), the whole block every frame, or each light in a write of its
+/// own every frame.
+#[test]
+fn the_light_upload_strategies_render_the_same_frame_and_write_what_they_say() {
+    use phong_engine::gpu::LightUpload;
+    let (mut s, mut lights, _) = scene();
+    for i in 0..13 {
+        let mut l = Light::point();
+        l.diffuse = Vec3::splat(0.05);
+        l.specular = Vec3::splat(0.05);
+        let at = DVec3::new(i as f64 * 0.3 - 2.0, 0.8, -1.0);
+        lights.push(build::point_light(&mut s.world, at, l));
+    }
+    let n = lights.len() as u64;
+    let whole = LIGHT_HEADER_SIZE as u64 + n * LIGHT_STRIDE as u64;
+    let mut frames = Vec::new();
+    for (mode, moved, idle) in [
+        (LightUpload::Changed, (1, LIGHT_STRIDE as u64), (0, 0)),
+        (LightUpload::WholeEveryFrame, (1, whole), (1, whole)),
+        (
+            LightUpload::PerLightEveryFrame,
+            (1 + n, whole),
+            (1 + n, whole),
+        ),
+    ] {
+        s.world.resource_mut::<Renderer>().set_light_upload(mode);
+        s.gpu_srgb8();
+        // One light moves (the same place for every strategy), then a
+        // frame where nothing does.
+        s.world
+            .get_mut::<Transform>(lights[7])
+            .unwrap()
+            .translation
+            .x = 0.9;
+        let before = stats(&s);
+        frames.push(s.gpu_srgb8());
+        assert_eq!(delta(before, stats(&s)), moved, "{mode:?}: a light moved");
+        let before = stats(&s);
+        s.update();
+        assert_eq!(delta(before, stats(&s)), idle, "{mode:?}: idle");
+        s.world
+            .get_mut::<Transform>(lights[7])
+            .unwrap()
+            .translation
+            .x = 0.5;
+        s.gpu_srgb8();
+        frames.push(s.gpu_srgb8());
+    }
+    // Each strategy's frame with the light moved, and with it back, is
+    // the same as the others'.
+    for k in [2, 4] {
+        assert_eq!(frames[k], frames[0], "moved frame {k}");
+        assert_eq!(
+            frames[k + 1],
+            frames[1],
+            "frame {} with the light back",
+            k + 1
+        );
+    }
+    assert_ne!(frames[0], frames[1], "the light's move shows");
+    s.compare("light_upload_per_light").assert_core_tolerances();
+}
+
+/// The lecture's two ways to switch lights render the same frame: sending
+/// every light with an active flag the shader tests, or sending the enabled
+/// ones only. A switch under the flag rewrites that one light; with enabled
+/// lights only, the count changes and the lights after it move up a slot.
+#[test]
+fn switching_lights_by_flag_or_by_leaving_the_block_renders_the_same_frame() {
+    use phong_engine::gather::LightSwitching;
+    let (mut s, lights, _) = scene();
+    s.world.get_mut::<Light>(lights[0]).unwrap().enabled = false;
+    let enabled_only = s.gpu_srgb8();
+    s.world.insert_resource(LightSwitching::ActiveFlag);
+    let flagged = s.gpu_srgb8();
+    assert_eq!(
+        s.world
+            .resource::<phong_engine::gather::GatheredLights>()
+            .header
+            .count,
+        3,
+        "the disabled light is sent"
+    );
+    assert_eq!(flagged, enabled_only, "a flagged light changed the frame");
+    s.compare("active_flag").assert_core_tolerances();
+    let before = stats(&s);
+    s.world.get_mut::<Light>(lights[0]).unwrap().enabled = true;
+    s.update();
+    assert_eq!(delta(before, stats(&s)), (1, LIGHT_STRIDE as u64));
+    s.world.remove_resource::<LightSwitching>();
+    s.update();
+    let before = stats(&s);
+    s.world.get_mut::<Light>(lights[0]).unwrap().enabled = false;
+    s.update();
+    assert_eq!(
+        delta(before, stats(&s)),
+        (2, (LIGHT_HEADER_SIZE + 2 * LIGHT_STRIDE) as u64)
+    );
+    assert_eq!(s.gpu_srgb8(), enabled_only);
 }

@@ -878,16 +878,25 @@ fn a_weight_change_writes_the_light_block_and_the_composite_weights_only() {
     s.gpu_srgb8();
     let after = renderer(&s);
     let gathered = s.world.resource::<phong_engine::gather::GatheredLights>();
-    let block = (phong_engine::gather::LIGHT_HEADER_SIZE
-        + gathered.lights.len() * phong_engine::gather::LIGHT_STRIDE) as u64;
-    assert_eq!(
-        after.0.writes - before.0.writes,
-        1 + atlases,
-        "only the light block and each atlas's weights are written"
+    let (header, stride) = (
+        phong_engine::gather::LIGHT_HEADER_SIZE as u64,
+        phong_engine::gather::LIGHT_STRIDE as u64,
     );
-    assert_eq!(
-        after.0.bytes - before.0.bytes,
-        block + atlases * COMPOSITE_WEIGHTS_BYTES
+    let lights = gathered.lights.len() as u64;
+    // The light block's header (the layer weights) and the lights of the
+    // dimmed layer (their intensities, in one or more runs), and each
+    // atlas's weights: nothing else.
+    let light_writes = after.0.writes - before.0.writes - atlases;
+    let light_bytes = after.0.bytes - before.0.bytes - atlases * COMPOSITE_WEIGHTS_BYTES;
+    assert!(
+        (2..=1 + lights).contains(&light_writes),
+        "{light_writes} light block writes"
+    );
+    assert!(
+        light_bytes > header
+            && light_bytes <= header + lights * stride
+            && (light_bytes - header).is_multiple_of(stride),
+        "{light_bytes} light block bytes"
     );
     assert_eq!(after.1 - before.1, atlases, "one composite pass per atlas");
     // And the next idle frame neither writes nor composites.
