@@ -6,7 +6,8 @@
 //!   (a shading method at one tessellation) as a point, its median frame
 //!   time against its error from per-fragment Phong (FLIP mean), one series
 //!   per method, the Pareto front (no other point both faster and more
-//!   accurate) drawn through the points on it;
+//!   accurate) drawn through the points on it, the automatic shading
+//!   choice's stretches ("auto segments") marked apart;
 //! - `lights-vs-time`: from `many_lights.json`, the median frame time against
 //!   the number of lights, without ranges (every light per fragment) and with
 //!   them (culled per screen cluster);
@@ -314,7 +315,16 @@ where
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
-    let front = pareto(&points.iter().map(|p| (p.1, p.2)).collect::<Vec<_>>());
+    // The methods' points make the front; the automatic choice (a chooser
+    // among them, not a method) is marked beside it.
+    let is_auto = |p: &(String, f64, f64)| p.0.split_whitespace().next() == Some("auto");
+    let front = pareto(
+        &points
+            .iter()
+            .filter(|p| !is_auto(p))
+            .map(|p| (p.1, p.2))
+            .collect::<Vec<_>>(),
+    );
     c.draw_series(LineSeries::new(
         front.clone(),
         ShapeStyle::from(&BLACK.mix(0.6)).stroke_width(1),
@@ -341,6 +351,27 @@ where
                     p.0.split_whitespace().nth(1).unwrap_or("").to_string(),
                     (7, -14),
                     ("sans-serif", 12).into_font().color(&color),
+                )
+        }))
+        .map_err(|e| anyhow!("{e}"))?;
+    }
+    let auto: Vec<&(String, f64, f64)> = points.iter().filter(|p| is_auto(p)).collect();
+    if !auto.is_empty() {
+        let purple = RGBColor(140, 40, 160);
+        c.draw_series(auto.iter().map(|p| {
+            TriangleMarker::new((p.1, p.2), 7, ShapeStyle::from(&purple).stroke_width(2))
+        }))
+        .map_err(|e| anyhow!("{e}"))?
+        .label("automatic choice per object (budget 8/255)")
+        .legend(move |(x, y)| {
+            TriangleMarker::new((x + 8, y), 6, ShapeStyle::from(&purple).stroke_width(2))
+        });
+        c.draw_series(auto.iter().map(|p| {
+            EmptyElement::at((p.1, p.2))
+                + Text::new(
+                    p.0.split_whitespace().nth(1).unwrap_or("").to_string(),
+                    (7, 4),
+                    ("sans-serif", 12).into_font().color(&purple),
                 )
         }))
         .map_err(|e| anyhow!("{e}"))?;
