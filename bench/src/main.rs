@@ -143,7 +143,7 @@ struct DensityArgs {
     #[arg(long, value_delimiter = ',', default_value = "2,4,8,12,16,24,32")]
     densities: Vec<f64>,
     /// Chart output.
-    #[arg(long, default_value = "docs/images/lightmap-density.png")]
+    #[arg(long, default_value = "docs/bench/lightmap-density.png")]
     chart: PathBuf,
 }
 
@@ -858,67 +858,12 @@ fn bench_density(ctx: &GpuContext, scene: &Path, args: &DensityArgs) -> Result<V
         p["shipped"] = json!(d == shipped);
         points.push(p);
     }
-    chart(&points, &args.chart, &machine(ctx))?;
-    eprintln!("wrote {}", args.chart.display());
-    Ok(json!({ "view": [320, 240], "points": points, "chart": args.chart.display().to_string() }))
-}
-
-/// A chart panel: caption, (JSON key, colour) per line, scale of the values.
-type Panel<'a> = (&'a str, Vec<(&'a str, plotters::style::RGBColor)>, f64);
-
-/// Three panels against texel density: error (mean and 99th percentile,
-/// 8-bit codes), bake time, memory.
-fn chart(points: &[Value], path: &Path, machine: &Value) -> Result<()> {
-    use plotters::prelude::*;
-    let get = |p: &Value, k: &str| p[k].as_f64().unwrap_or(0.0);
-    let xs: Vec<f64> = points.iter().map(|p| get(p, "texels_per_metre")).collect();
-    let x_max = xs.iter().copied().fold(1.0, f64::max) * 1.05;
-    let title = format!(
-        "Corridor lightmaps: texel density vs error, bake time, memory ({})",
-        machine["summary"].as_str().unwrap_or_default()
+    let caption = format!(
+        "Corridor lightmaps (320x240): texel density against error, bake time, memory. {}",
+        machine(ctx)["summary"].as_str().unwrap_or_default()
     );
-    draw_chart(path, (1200, 420), &title, |body| {
-        let panels = body.split_evenly((1, 3));
-        let series: [Panel; 3] = [
-            (
-                "error vs per-fragment (8-bit codes)",
-                vec![("error_mean", BLUE), ("error_p99", RED)],
-                1.0,
-            ),
-            ("bake time (s)", vec![("bake_seconds", BLACK)], 1.0),
-            (
-                "memory (MiB)",
-                vec![("memory_bytes", GREEN)],
-                1.0 / (1 << 20) as f64,
-            ),
-        ];
-        for (panel, (caption, lines, scale)) in panels.iter().zip(series) {
-            let y_max = lines
-                .iter()
-                .flat_map(|(k, _)| points.iter().map(move |p| get(p, k) * scale))
-                .fold(1e-9, f64::max)
-                * 1.15;
-            let mut c = chart_panel(panel, caption, "texels per metre", x_max, y_max)?;
-            for (k, color) in lines {
-                let data: Vec<(f64, f64)> = points
-                    .iter()
-                    .map(|p| (get(p, "texels_per_metre"), get(p, k) * scale))
-                    .collect();
-                c.draw_series(LineSeries::new(data.clone(), color.stroke_width(2)))?
-                    .label(k)
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
-                    });
-                c.draw_series(data.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
-            }
-            c.configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 12))
-                .draw()?;
-        }
-        Ok(())
-    })
+    charts::density(&points, &args.chart.with_extension(""), &caption)?;
+    Ok(json!({ "view": [320, 240], "points": points, "chart": args.chart.display().to_string() }))
 }
 
 /// `soak`: the corridor baked, its `hall_b` lamps flickering (the scene's

@@ -244,6 +244,20 @@ pub enum Action {
     /// strategies: `Changed`, `WholeEveryFrame`, `PerLightEveryFrame`;
     /// `phong_engine::gpu::LightUpload`).
     LightUpload(Upload),
+    /// Bakes the static lights again at a texel density (the scene's other
+    /// bake settings kept), timed, and reports the bake's time and memory
+    /// in that frame's row. With `force_visible`, the bake is then redone
+    /// with every shadow ray counted as reaching (the time and memory stay
+    /// the real bake's) and sampled frames also measure the lightmap
+    /// against the same lights per fragment (`accuracy.lightmap_error`): a
+    /// texel-density sweep.
+    Rebake {
+        /// Texels per metre.
+        texels_per_metre: f64,
+        /// Visibility forced to 1 in the applied bake.
+        #[serde(default)]
+        force_visible: bool,
+    },
     /// How switched-off lights reach the shader from here on: left out
     /// (`EnabledOnly`, the default) or sent with an active flag the shader
     /// tests (`ActiveFlag`; `phong_engine::gather::LightSwitching`).
@@ -544,6 +558,9 @@ pub fn load(path: &Path) -> Result<Script> {
             }
             Action::DistanceSkip(Some(t)) => !(t.is_finite() && *t > 0.0),
             Action::EnableAddedLights(f) => !(0.0..=1.0).contains(f),
+            Action::Rebake {
+                texels_per_metre, ..
+            } => !(texels_per_metre.is_finite() && (0.5..=256.0).contains(texels_per_metre)),
             _ => false,
         };
         if bad {
@@ -623,6 +640,13 @@ struct Run {
     added_objects: Vec<Entity>,
     /// The current label.
     label: Option<String>,
+    /// The scene's bake settings (a `Rebake` changes the density only).
+    bake: phong_engine::lightmap::BakeSettings,
+    /// The last `Rebake`'s report, until its frame's row takes it.
+    rebaked: Option<serde_json::Value>,
+    /// A `Rebake` with visibility forced to 1 is applied: sampled frames
+    /// also measure the lightmap against the same lights per fragment.
+    lightmap_error: bool,
 }
 
 impl Run {
@@ -715,6 +739,9 @@ impl Run {
             added: Vec::new(),
             added_objects: Vec::new(),
             label: None,
+            bake: loaded.bake.clone(),
+            rebaked: None,
+            lightmap_error: false,
         })
     }
 
@@ -894,6 +921,53 @@ impl Run {
                             Upload::PerLightEveryFrame => L::PerLightEveryFrame,
                         });
                 }
+                Action::Rebake {
+                    texels_per_metre,
+                    force_visible,
+                } => {
+                    let settings = phong_engine::lightmap::BakeSettings {
+                        texels_per_metre: *texels_per_metre,
+                        ..self.bake.clone()
+                    };
+                    let cancel = std::sync::atomic::AtomicBool::new(false);
+                    let start = Instant::now();
+                    let report = phong_engine::bake::world::bake_world(
+                        &mut self.world,
+                        &settings,
+                        None,
+                        &|_, _| {},
+                        &cancel,
+                    )
+                    .with_context(|| format!("events[{k}]: baking"))?;
+                    let seconds = start.elapsed().as_secs_f64();
+                    let lm = self.world.resource::<phong_engine::lightmap::Lightmaps>();
+                    let memory: u64 = lm.memory_per_layer().iter().map(|(_, b)| b).sum();
+                    let atlases: Vec<[u32; 2]> = lm.output.atlases.iter().map(|a| a.size).collect();
+                    self.rebaked = Some(json!({
+                        "texels_per_metre": texels_per_metre,
+                        "seconds": seconds,
+                        "memory_bytes": memory,
+                        "atlases": atlases,
+                        "texels": report.stats.texels,
+                        "shadow_rays": report.stats.shadow_rays,
+                        "force_visible": force_visible,
+                    }));
+                    if *force_visible {
+                        let visible = phong_engine::lightmap::BakeSettings {
+                            force_visible: true,
+                            ..settings
+                        };
+                        phong_engine::bake::world::bake_world(
+                            &mut self.world,
+                            &visible,
+                            None,
+                            &|_, _| {},
+                            &cancel,
+                        )
+                        .with_context(|| format!("events[{k}]: baking"))?;
+                    }
+                    self.lightmap_error = *force_visible;
+                }
                 Action::LightSwitching(sw) => {
                     use phong_engine::gather::LightSwitching as L;
                     self.world.insert_resource(match sw {
@@ -992,6 +1066,11 @@ impl Run {
             Some(ShadingMethod::Phong),
         )?;
         let same = phong_engine::reference::render_reference(&mut self.world, size.0, size.1)?;
+        let lightmap_error = if self.lightmap_error {
+            self.lightmap_error(&gpu, size)?
+        } else {
+            Value::Null
+        };
         set_size(&mut self.world, full);
         self.frame(ctx)?;
         let diff = |r: &phong_engine::reference::ReferenceImage| {
@@ -1023,7 +1102,43 @@ impl Run {
                 "max_abs_255": m.max_abs,
                 "flip_mean": m.flip_mean,
             },
+            "lightmap_error": lightmap_error,
         }))
+    }
+
+    /// Under a bake with visibility forced to 1: the lightmapped frame
+    /// against the reference of the same lights per fragment with the
+    /// Baked lights' specular removed (a bake keeps no specular), on the
+    /// lit interior (`phong_tools::compare::lit_interior_error`), in codes
+    /// of 255. What is left is the lightmap's sampling: its texel density.
+    fn lightmap_error(&mut self, gpu: &[u8], size: (u32, u32)) -> Result<Value> {
+        use phong_engine::components::BakeMode;
+        let mut kept = Vec::new();
+        for (e, mut l) in self
+            .world
+            .query::<(Entity, &mut Light)>()
+            .iter_mut(&mut self.world)
+        {
+            if matches!(
+                l.mobility,
+                Mobility::Static {
+                    mode: BakeMode::Baked,
+                    ..
+                }
+            ) {
+                kept.push((e, l.specular));
+                l.specular = Vec3::ZERO;
+            }
+        }
+        let reference = phong_engine::reference::render_reference(&mut self.world, size.0, size.1);
+        for (e, specular) in kept {
+            self.world.get_mut::<Light>(e).expect("a light").specular = specular;
+        }
+        let e = phong_tools::compare::lit_interior_error(gpu, &reference?);
+        Ok(e.map_or(
+            Value::Null,
+            |e| json!({ "mean": e.mean, "p99": e.p99, "max": e.max, "pixels": e.pixels }),
+        ))
     }
 
     /// Under the automatic choice: the objects on each method and the
@@ -1196,6 +1311,7 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
                 "longest_list": c.live_max,
             })),
             "auto_shading": run.auto_shading(),
+            "bake": run.rebaked.take(),
         });
         if let Some(s) = &script.accuracy
             && f % s.every == 0
