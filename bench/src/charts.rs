@@ -15,6 +15,9 @@
 //!   baked at (an event of the script), the lightmapped frame's error
 //!   against the per-fragment evaluation of the same lights (visibility
 //!   forced to 1), the bake's time and the lightmaps' memory;
+//! - `light-layout`: from `light_layout.json`, the median frame time
+//!   against the light count with the light block as an array of structs
+//!   and as a structure of arrays;
 //! - `distance-skip`: from `distance_skip.json`, each threshold of the
 //!   distance skip as a point: the frame time it saves beside no skip
 //!   against the error it costs (largest, and FLIP mean);
@@ -385,23 +388,38 @@ where
 }
 
 /// Chart 2: frame time against the number of lights, log2 light axis.
+/// The many-lights sweep's series: (label key, legend, colour).
+const LIGHT_SERIES: [(&str, &str, RGBColor); 2] = [
+    ("unranged", "no range: every light per fragment", RED),
+    (
+        "ranged",
+        "1.5 m hard range: culled per screen cluster",
+        BLUE,
+    ),
+];
+
+/// The light layout script's series.
+const LAYOUT_SERIES: [(&str, &str, RGBColor); 2] = [
+    (
+        "ArrayOfStructs",
+        "array of structs (default)",
+        RGBColor(30, 70, 200),
+    ),
+    ("StructOfArrays", "structure of arrays", RED),
+];
+
+/// Frame time against the number of lights (log2 axis), a series per
+/// label key ("key N" labels; `extra_lights` the scene's own, added to N).
 fn lights_chart<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     stretches: &[Stretch],
     extra_lights: usize,
+    series: &[(&str, &str, RGBColor)],
     caption: &str,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
-    let series = [
-        ("unranged", "no range: every light per fragment", RED),
-        (
-            "ranged",
-            "1.5 m hard range: culled per screen cluster",
-            BLUE,
-        ),
-    ];
     let parse = |s: &Stretch| -> Option<(String, f64, f64)> {
         let mut w = s.label.split_whitespace();
         let kind = w.next()?.to_string();
@@ -425,7 +443,7 @@ where
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
-    for (key, name, color) in series {
+    for &(key, name, color) in series {
         let mine: Vec<(f64, f64)> = points
             .iter()
             .filter(|p| p.0 == key)
@@ -996,14 +1014,37 @@ pub fn run(args: &ChartArgs) -> Result<()> {
         both(
             &args.out.join("lights-vs-time"),
             (1100, 620),
-            &|root| lights_chart(root, &s, scene_lights, &caption),
-            &|root| lights_chart(root, &s, scene_lights, &caption),
+            &|root| lights_chart(root, &s, scene_lights, &LIGHT_SERIES, &caption),
+            &|root| lights_chart(root, &s, scene_lights, &LIGHT_SERIES, &caption),
         )?;
         drawn += 1;
     } else {
         eprintln!(
             "{}: not there (phong-bench run assets/bench/many_lights.ron)",
             lights.display()
+        );
+    }
+    let layout = args.reports.join("light_layout.json");
+    if layout.exists() {
+        let report = read(&layout)?;
+        let s = stretches(&report);
+        let caption = format!(
+            "The light block as an array of structs or a structure of arrays ({}x{}, point lights, no range). {}",
+            report["size"][0],
+            report["size"][1],
+            provenance(&report, &layout)
+        );
+        both(
+            &args.out.join("light-layout"),
+            (1100, 620),
+            &|root| lights_chart(root, &s, 3, &LAYOUT_SERIES, &caption),
+            &|root| lights_chart(root, &s, 3, &LAYOUT_SERIES, &caption),
+        )?;
+        drawn += 1;
+    } else {
+        eprintln!(
+            "{}: not there (phong-bench run assets/bench/light_layout.ron)",
+            layout.display()
         );
     }
     let density_report = args.reports.join("texel_density.json");

@@ -258,6 +258,9 @@ pub enum Action {
         #[serde(default)]
         force_visible: bool,
     },
+    /// How the light block is laid out from here on (`ArrayOfStructs`, the
+    /// default, or `StructOfArrays`; `phong_engine::gpu::LightLayout`).
+    LightLayout(Layout),
     /// How switched-off lights reach the shader from here on: left out
     /// (`EnabledOnly`, the default) or sent with an active flag the shader
     /// tests (`ActiveFlag`; `phong_engine::gather::LightSwitching`).
@@ -282,6 +285,15 @@ pub enum Upload {
     WholeEveryFrame,
     /// Each light in a write of its own every frame.
     PerLightEveryFrame,
+}
+
+/// The light block's layout in a script (`phong_engine::gpu::LightLayout`).
+#[derive(Clone, Copy, Debug, Deserialize)]
+pub enum Layout {
+    /// One struct per light.
+    ArrayOfStructs,
+    /// An array per 16-byte row of the lights.
+    StructOfArrays,
 }
 
 /// How switched-off lights reach the shader, in a script
@@ -967,6 +979,15 @@ impl Run {
                         .with_context(|| format!("events[{k}]: baking"))?;
                     }
                     self.lightmap_error = *force_visible;
+                }
+                Action::LightLayout(l) => {
+                    use phong_engine::gpu::LightLayout as L;
+                    self.world
+                        .resource_mut::<Renderer>()
+                        .set_light_layout(match l {
+                            Layout::ArrayOfStructs => L::ArrayOfStructs,
+                            Layout::StructOfArrays => L::StructOfArrays,
+                        });
                 }
                 Action::LightSwitching(sw) => {
                     use phong_engine::gather::LightSwitching as L;

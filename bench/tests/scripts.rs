@@ -125,6 +125,7 @@ fn every_shipped_script_runs_and_reports() {
         ("lights-vs-time", (1100, 620)),
         ("distance-skip", (1200, 520)),
         ("texel-density", (1200, 440)),
+        ("light-layout", (1100, 620)),
         ("uniform-strategies", (1200, 520)),
         ("light-switching", (1200, 520)),
         ("objects", (1200, 520)),

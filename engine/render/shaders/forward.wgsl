@@ -139,7 +139,7 @@ fn mixed_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, uv: ve
             let j = id - 1u;
             let slot = mixed_slots.slots[j / 4u][j % 4u];
             if slot < lights.count {
-                let t = light_terms_ranged(lights.lights[min(slot, MAX_LIGHTS - 1u)], p, n, v, shininess, false);
+                let t = light_terms_ranged(light_at(min(slot, MAX_LIGHTS - 1u)), p, n, v, shininess, false);
                 total.specular = total.specular + visible * t.specular;
             }
         }
@@ -149,10 +149,10 @@ fn mixed_lights(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, uv: ve
     // light loads are uniform; the per-texel ones gather).
     let mixed_end = loop_bound(lights.dynamic_count + lights.mixed_count);
     for (var i = lights.dynamic_count; i < mixed_end; i = i + 1u) {
-        let channel = lights.lights[i].mask_channel;
+        let channel = light_at(i).mask_channel;
         let visible = select(select(mask.x, mask.y, channel == 1u), select(mask.z, mask.w, channel == 3u), channel >= 2u);
         if visible > 0.0 {
-            let t = light_terms(lights.lights[i], p, n, v, shininess);
+            let t = light_terms(light_at(i), p, n, v, shininess);
             total.specular = total.specular + visible * t.specular;
         }
     }
@@ -318,7 +318,7 @@ fn debug_color(in: VertexOut, p: vec3<f32>, n_face: vec3<f32>, terms: LightTerms
     var count = 0u;
     let live_end = loop_bound(lights.dynamic_count);
     for (var i = 0u; i < live_end; i = i + 1u) {
-        let l = lights.lights[i];
+        let l = light_at(i);
         let d = length(l.position - p);
         let reaches = l.kind == LIGHT_DIRECTIONAL || l.range_mode == RANGE_NONE || d <= l.range;
         count = count + u32(reaches);

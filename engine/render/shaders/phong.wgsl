@@ -22,6 +22,25 @@ struct Light {
 }
 
 // The light UBO (Rust: gather::LightHeader followed by `count` lights).
+// LIGHTS_SOA: the same 96 bytes per light, transposed: each of a light's
+// six 16-byte rows in an array of its own (Rust: lights::soa_bytes).
+#ifdef LIGHTS_SOA
+struct LightBlock {
+    ambient: vec3<f32>,
+    count: u32,
+    dynamic_count: u32,
+    static_count: u32,
+    mixed_count: u32,
+    unranged_count: u32,
+    layer_weights: array<vec4<f32>, 8>,
+    position_kind: array<vec4<f32>, MAX_LIGHTS>,
+    direction_range: array<vec4<f32>, MAX_LIGHTS>,
+    diffuse_range_mode: array<vec4<f32>, MAX_LIGHTS>,
+    specular_cone_mode: array<vec4<f32>, MAX_LIGHTS>,
+    attenuation_exponent: array<vec4<f32>, MAX_LIGHTS>,
+    cone_mask_switch: array<vec4<f32>, MAX_LIGHTS>,
+}
+#else
 struct LightBlock {
     ambient: vec3<f32>,      // A = scene ambient + sum of enabled i_a
     count: u32,
@@ -34,10 +53,33 @@ struct LightBlock {
     layer_weights: array<vec4<f32>, 8>,
     lights: array<Light, MAX_LIGHTS>,
 }
+#endif
 
 // The light block is part of the shared lighting module: every entry point
 // that lights reads it here.
 @group(0) @binding(1) var<uniform> lights: LightBlock;
+
+// Light i of the block, whichever its layout.
+fn light_at(i: u32) -> Light {
+#ifdef LIGHTS_SOA
+    let a = lights.position_kind[i];
+    let b = lights.direction_range[i];
+    let c = lights.diffuse_range_mode[i];
+    let d = lights.specular_cone_mode[i];
+    let e = lights.attenuation_exponent[i];
+    let f = lights.cone_mask_switch[i];
+    return Light(
+        a.xyz, bitcast<u32>(a.w),
+        b.xyz, b.w,
+        c.xyz, bitcast<u32>(c.w),
+        d.xyz, bitcast<u32>(d.w),
+        e.xyz, e.w,
+        f.x, f.y, bitcast<u32>(f.z), bitcast<u32>(f.w),
+    );
+#else
+    return lights.lights[i];
+#endif
+}
 
 // Light-only sums D = sum D_m and S = sum S_m.
 struct LightTerms {
@@ -160,7 +202,7 @@ fn sum_range(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f32, start: u3
     var total = LightTerms(vec3<f32>(0.0), vec3<f32>(0.0));
     let stop = loop_bound(end);
     for (var i = start; i < stop; i = i + 1u) {
-        let t = light_terms(lights.lights[i], p, n, v, shininess);
+        let t = light_terms(light_at(i), p, n, v, shininess);
         total.diffuse = total.diffuse + t.diffuse;
         total.specular = total.specular + t.specular;
     }
@@ -222,7 +264,7 @@ fn live_lights_clustered(p: vec3<f32>, n: vec3<f32>, v: vec3<f32>, shininess: f3
     let start = clusters.data[cell];
     let stop = start + loop_bound(clusters.data[cell + 1u]);
     for (var j = start; j < stop; j = j + 1u) {
-        let t = light_terms(lights.lights[min(clusters.data[j], MAX_LIGHTS - 1u)], p, n, v, shininess);
+        let t = light_terms(light_at(min(clusters.data[j], MAX_LIGHTS - 1u)), p, n, v, shininess);
         total.diffuse = total.diffuse + t.diffuse;
         total.specular = total.specular + t.specular;
     }

@@ -86,6 +86,38 @@ pub enum LightUpload {
     PerLightEveryFrame,
 }
 
+/// How the light block is laid out in its uniform buffer: the lecture's
+/// array of structs, or a structure of arrays (a permutation kept for the
+/// experiment: `phong-bench run assets/bench/light_layout.ron`). Both hold
+/// the same bytes per light and shade the same frame (tested).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LightLayout {
+    /// One 96-byte struct per light (WGSL `array<Light, N>`). The default.
+    #[default]
+    ArrayOfStructs,
+    /// Each of a light's six 16-byte rows in an array of its own, so a
+    /// field of consecutive lights is contiguous ([`soa_bytes`]). Written
+    /// whole when the block changes, whatever the [`LightUpload`].
+    StructOfArrays,
+}
+
+/// The structure-of-arrays image of a light block for a buffer of
+/// `capacity` lights: the header, then for each of the six 16-byte rows of
+/// [`GpuLight`] an array of `capacity` rows, the first `count` written
+/// (`(offset, bytes)` pairs, one per array, after the header at 0).
+pub fn soa_bytes(gathered: &GatheredLights, capacity: usize) -> Vec<(u64, Vec<u8>)> {
+    const ROW: usize = 16;
+    let mut out = vec![(0, bytemuck::bytes_of(&gathered.header).to_vec())];
+    for r in 0..LIGHT_STRIDE / ROW {
+        let mut bytes = Vec::with_capacity(gathered.lights.len() * ROW);
+        for l in &gathered.lights {
+            bytes.extend_from_slice(&bytemuck::bytes_of(l)[r * ROW..(r + 1) * ROW]);
+        }
+        out.push(((LIGHT_HEADER_SIZE + r * capacity * ROW) as u64, bytes));
+    }
+    out
+}
+
 /// Under [`LightUpload::Changed`], changed runs of lights closer than this
 /// are written as one (a write has a fixed cost: staging and a copy).
 pub const MERGE_GAP: usize = 4;
@@ -114,6 +146,10 @@ pub(crate) struct FrameUniforms {
     light_version: u64,
     /// How the light block is written.
     upload: LightUpload,
+    /// How the light block is laid out.
+    light_layout: LightLayout,
+    /// Lights the light buffer holds room for.
+    capacity: usize,
     /// What the light buffer holds (header, lights), for
     /// [`LightUpload::Changed`]; `None` when unknown.
     written: Option<(LightHeader, Vec<GpuLight>)>,
@@ -217,6 +253,8 @@ impl FrameUniforms {
             view: None,
             light_version: 0,
             upload: LightUpload::default(),
+            light_layout: LightLayout::default(),
+            capacity: capacity as usize,
             written: None,
             clusters_for: None,
             cluster_stats: None,
@@ -255,10 +293,32 @@ impl FrameUniforms {
         self.upload
     }
 
+    /// Sets how the light block is laid out (the next frame writes it
+    /// whole in that layout).
+    pub(crate) fn set_light_layout(&mut self, layout: LightLayout) {
+        if self.light_layout != layout {
+            self.light_layout = layout;
+            self.written = None;
+            // No gathered version matches: the next frame writes.
+            self.light_version = u64::MAX;
+        }
+    }
+
+    /// How the light block is laid out.
+    pub(crate) fn light_layout(&self) -> LightLayout {
+        self.light_layout
+    }
+
     /// Writes the light block by the chosen strategy.
     fn upload_lights(&mut self, ctx: &GpuContext, up: &mut Uploader, gathered: &GatheredLights) {
         let (queue, buffer) = (&ctx.queue, &self.light_buffer);
         let light_offset = |i: usize| (LIGHT_HEADER_SIZE + i * LIGHT_STRIDE) as u64;
+        if self.light_layout == LightLayout::StructOfArrays {
+            for (offset, bytes) in soa_bytes(gathered, self.capacity) {
+                up.write_buffer(queue, buffer, offset, &bytes);
+            }
+            return;
+        }
         match self.upload {
             LightUpload::WholeEveryFrame => up.write_buffer(queue, buffer, 0, &gathered.bytes()),
             LightUpload::PerLightEveryFrame => {
@@ -353,7 +413,9 @@ impl FrameUniforms {
         view: Option<&View>,
     ) {
         let block_changed = gathered.version != self.light_version;
-        if block_changed || self.upload != LightUpload::Changed {
+        let every_frame =
+            self.upload != LightUpload::Changed && self.light_layout == LightLayout::ArrayOfStructs;
+        if block_changed || every_frame {
             self.upload_lights(ctx, up, gathered);
         }
         if block_changed {
@@ -373,6 +435,7 @@ impl FrameUniforms {
         self.features = LightFeatures {
             clustered: false,
             mixed_by_texel: self.mixed_lights == MixedLights::PerTexel,
+            soa: self.light_layout == LightLayout::StructOfArrays,
             ..self.block_features
         };
         let Some(view) = view.filter(|_| cull) else {

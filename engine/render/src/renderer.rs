@@ -35,7 +35,7 @@ use phong_core::lightmap::{Lightmapped, Lightmaps};
 use crate::clusters::ClusterStats;
 use crate::context::{GpuContext, GpuError};
 use crate::lightmaps::{CompositePass, Lightmaps as GpuLightmaps, NO_SLOT};
-use crate::lights::{FrameUniforms, LightCulling, LightUpload, MixedLights};
+use crate::lights::{FrameUniforms, LightCulling, LightLayout, LightUpload, MixedLights};
 use crate::meshes::Meshes;
 use crate::objects::{DrawSlots, Objects, Stores};
 use crate::pass::{DrawList, ForwardPass, OpaqueOrder, PassInputs, Viewport};
@@ -316,6 +316,15 @@ impl Renderer {
     pub fn set_light_upload(&mut self, upload: LightUpload) {
         for v in &mut self.views {
             v.frame.set_light_upload(upload);
+        }
+    }
+
+    /// How the light block is laid out ([`LightLayout::ArrayOfStructs`],
+    /// the default, or a structure of arrays). For measuring the two; a
+    /// host needs no call.
+    pub fn set_light_layout(&mut self, layout: LightLayout) {
+        for v in &mut self.views {
+            v.frame.set_light_layout(layout);
         }
     }
 
@@ -696,6 +705,7 @@ pub fn prepare_gpu(
                     let main = &r.views[0].frame;
                     d.frame.set_culling(main.culling());
                     d.frame.set_light_upload(main.light_upload());
+                    d.frame.set_light_layout(main.light_layout());
                     (d.frame.mixed_lights, d.frame.debug) = (main.mixed_lights, main.debug);
                     d
                 }

@@ -52,6 +52,10 @@ pub struct LightFeatures {
     /// (`LIGHTS_ACTIVE_FLAG`: every evaluation tests the flag first;
     /// `phong_core::gather::LightSwitching::ActiveFlag`).
     pub active_flag: bool,
+    /// The light block laid out as a structure of arrays (`LIGHTS_SOA`,
+    /// [`crate::LightLayout::StructOfArrays`]): set by the renderer, never
+    /// by [`Self::of`]; not in [`Self::every`] (its own test covers it).
+    pub soa: bool,
 }
 
 impl LightFeatures {
@@ -65,6 +69,7 @@ impl LightFeatures {
         mixed_by_texel: true,
         clustered: true,
         active_flag: true,
+        soa: false,
     };
 
     /// What a light block of these lights needs, `mixed_count` of them
@@ -95,6 +100,7 @@ impl LightFeatures {
             clustered: b & 32 != 0,
             mixed_by_texel: b & 64 != 0,
             active_flag: b & 128 != 0,
+            soa: false,
         })
     }
 
@@ -108,6 +114,7 @@ impl LightFeatures {
             (self.mixed && self.mixed_by_texel, "LIGHTS_MIXED_BY_TEXEL"),
             (self.clustered, "LIGHTS_CLUSTERED"),
             (self.active_flag, "LIGHTS_ACTIVE_FLAG"),
+            (self.soa, "LIGHTS_SOA"),
         ]
         .into_iter()
         .filter_map(|(on, name)| on.then_some(name))
@@ -583,7 +590,7 @@ mod tests {
                             "{key:?}"
                         );
                         assert_eq!(
-                            src.contains("].mask_channel"),
+                            src.contains("light_at(i).mask_channel"),
                             mixed && !lights.mixed_by_texel,
                             "{key:?}"
                         );
@@ -593,6 +600,43 @@ mod tests {
                             lights.active_flag,
                             "{key:?}"
                         );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_struct_of_arrays_block_validates_and_reads_no_array_of_structs() {
+        let bases = [
+            LightFeatures::ALL,
+            LightFeatures {
+                positional: true,
+                ..Default::default()
+            },
+            LightFeatures {
+                mixed_by_texel: false,
+                clustered: false,
+                active_flag: false,
+                ..LightFeatures::ALL
+            },
+        ];
+        for base in bases {
+            let lights = LightFeatures { soa: true, ..base };
+            for method in ShadingMethod::ALL {
+                for lightmap in [false, true] {
+                    for debug in [DebugView::Off, DebugView::LightRanges] {
+                        let key = ShaderKey {
+                            method,
+                            lightmap,
+                            lights,
+                            debug,
+                            ..Default::default()
+                        };
+                        let src = compose_forward(&key, 64).unwrap();
+                        validate(&src, &format!("{key:?}")).unwrap_or_else(|e| panic!("{e}"));
+                        assert!(!src.contains("lights.lights["), "{key:?}");
+                        assert!(src.contains("lights.position_kind[i]"), "{key:?}");
                     }
                 }
             }

@@ -305,3 +305,49 @@ fn clusters_that_cut_nothing_are_not_used() {
     let worst = compare_rgba8((W, H), &looped, &clustered, None).max_abs;
     assert!(worst <= 1, "the two loops differ by {worst}/255");
 }
+
+/// The light block laid out as a structure of arrays (the experiment's
+/// permutation) shades the same frame as the array of structs, per
+/// fragment with clusters and per vertex, and follows a light that moves.
+#[test]
+fn the_struct_of_arrays_layout_shades_the_same_frame() {
+    use phong_engine::gpu::LightLayout;
+    let (mut s, corner) = scene();
+    build::point_light(
+        &mut s.world,
+        DVec3::new(1.0, 2.0, -1.0),
+        Light {
+            diffuse: Vec3::new(0.3, 0.2, 0.1),
+            ..Light::spot(Vec3::NEG_Y, 0.5, 8.0)
+        },
+    );
+    s.world.spawn((
+        Light {
+            diffuse: Vec3::splat(0.1),
+            specular: Vec3::splat(0.05),
+            ..Light::directional(Vec3::new(0.3, -1.0, -0.2))
+        },
+        Transform::default(),
+    ));
+    for method in [ShadingMethod::Phong, ShadingMethod::Gouraud] {
+        s.world.resource_mut::<RenderSettings>().shading_override = Some(method);
+        let set = |s: &mut Scene, l| s.world.resource_mut::<Renderer>().set_light_layout(l);
+        set(&mut s, LightLayout::ArrayOfStructs);
+        let aos = s.gpu_srgb8();
+        set(&mut s, LightLayout::StructOfArrays);
+        let soa = s.gpu_srgb8();
+        assert_eq!(aos, soa, "{method:?}: the layouts differ");
+        // A light moves under the structure of arrays: rewritten, the
+        // frame is the array of structs' frame of the same lights.
+        s.world.get_mut::<Transform>(corner).unwrap().translation.x += 0.4;
+        let moved = s.gpu_srgb8();
+        set(&mut s, LightLayout::ArrayOfStructs);
+        assert_eq!(s.gpu_srgb8(), moved, "{method:?}: after the move");
+        s.world.get_mut::<Transform>(corner).unwrap().translation.x -= 0.4;
+    }
+    s.world.resource_mut::<RenderSettings>().shading_override = None;
+    s.world
+        .resource_mut::<Renderer>()
+        .set_light_layout(LightLayout::StructOfArrays);
+    s.compare("light_layout_soa").assert_core_tolerances();
+}
