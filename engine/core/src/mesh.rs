@@ -253,6 +253,66 @@ pub fn uv_sphere(radius: f32, segments: u32, rings: u32) -> MeshData {
     m
 }
 
+/// A capped cylinder of `radius` and `height` along the Y axis, centred on
+/// the origin: `segments` around (>= 3) and `rings` bands along the height
+/// (>= 1) on the side, whose normals point straight out (smooth around,
+/// the seam at u = 0/1 duplicated), and a flat disc at each end with its
+/// own vertices (normals +Y and -Y: the rims stay sharp). Side UVs: u
+/// around, v from the top down; cap UVs: the disc mapped onto the unit
+/// square.
+pub fn cylinder(radius: f32, height: f32, segments: u32, rings: u32) -> MeshData {
+    let segments = segments.max(3);
+    let rings = rings.max(1);
+    let h = height * 0.5;
+    let mut m = MeshData::default();
+    let around = |s: u32| {
+        let u = s as f32 / segments as f32;
+        let phi = u * 2.0 * PI;
+        (u, phi.cos(), -phi.sin())
+    };
+    for r in 0..=rings {
+        let v = r as f32 / rings as f32;
+        let y = h - v * height;
+        for s in 0..=segments {
+            let (u, x, z) = around(s);
+            m.positions.push([x * radius, y, z * radius]);
+            m.normals.push([x, 0.0, z]);
+            m.uv0.push([u, v]);
+        }
+    }
+    let row = segments + 1;
+    for r in 0..rings {
+        for s in 0..segments {
+            let a = r * row + s;
+            let (b, c) = (a + 1, a + row);
+            m.indices.extend_from_slice(&[a, c, b, b, c, c + 1]);
+        }
+    }
+    // The caps: a centre and a rim each, fanned (counter-clockwise seen
+    // from outside).
+    for (y, ny) in [(h, 1.0f32), (-h, -1.0)] {
+        let centre = m.positions.len() as u32;
+        m.positions.push([0.0, y, 0.0]);
+        m.normals.push([0.0, ny, 0.0]);
+        m.uv0.push([0.5, 0.5]);
+        for s in 0..=segments {
+            let (_, x, z) = around(s);
+            m.positions.push([x * radius, y, z * radius]);
+            m.normals.push([0.0, ny, 0.0]);
+            m.uv0.push([0.5 + 0.5 * x, 0.5 + 0.5 * z * ny]);
+        }
+        for s in 0..segments {
+            let (a, b) = (centre + 1 + s, centre + 2 + s);
+            if ny > 0.0 {
+                m.indices.extend_from_slice(&[centre, a, b]);
+            } else {
+                m.indices.extend_from_slice(&[centre, b, a]);
+            }
+        }
+    }
+    m
+}
+
 // ---------------------------------------------------------------------------
 // Normal generation
 // ---------------------------------------------------------------------------
@@ -581,6 +641,51 @@ mod tests {
         assert_outward(&plane(2.0, 3));
         assert_outward(&cube(1.0));
         assert_outward(&uv_sphere(1.0, 16, 8));
+        assert_outward(&cylinder(0.5, 3.0, 12, 4));
+        assert_outward(&cylinder(2.0, 0.1, 3, 1));
+    }
+
+    #[test]
+    fn cylinder_is_closed_with_radial_sides_and_flat_caps() {
+        let (r, h, segments, rings) = (0.4f32, 3.0f32, 24u32, 5u32);
+        let m = cylinder(r, h, segments, rings);
+        let side = ((segments + 1) * (rings + 1)) as usize;
+        assert_eq!(m.positions.len(), side + 2 * (segments as usize + 2));
+        assert_eq!(
+            m.indices.len(),
+            3 * (2 * segments * rings + 2 * segments) as usize
+        );
+        for (k, (p, n)) in m.positions.iter().zip(&m.normals).enumerate() {
+            let (p, n) = (Vec3::from(*p), Vec3::from(*n));
+            assert!((n.length() - 1.0).abs() < 1e-6, "vertex {k}");
+            assert!(p.y.abs() <= h / 2.0 + 1e-6, "vertex {k} at {p}");
+            if k < side {
+                // On the side: at the radius, the normal straight out.
+                assert!((p.with_y(0.0).length() - r).abs() < 1e-5, "vertex {k}");
+                assert!((n - p.with_y(0.0) / r).length() < 1e-5, "vertex {k}");
+            } else {
+                assert_eq!(n.abs(), Vec3::Y, "cap vertex {k}");
+                assert!((p.y.abs() - h / 2.0).abs() < 1e-6, "cap vertex {k}");
+            }
+        }
+        // Closed: the side's area plus two discs, within the polygons'
+        // shortfall from the circle.
+        let area: f32 = m
+            .indices
+            .chunks(3)
+            .map(|t| {
+                let p: Vec<Vec3> = t
+                    .iter()
+                    .map(|&i| Vec3::from(m.positions[i as usize]))
+                    .collect();
+                0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length()
+            })
+            .sum();
+        let exact = 2.0 * PI * r * h + 2.0 * PI * r * r;
+        assert!(
+            area < exact && area > 0.98 * exact,
+            "{area} against {exact}"
+        );
     }
 
     #[test]

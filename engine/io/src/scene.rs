@@ -1068,6 +1068,14 @@ enum MeshDef {
         #[serde(default = "d_rings")]
         rings: u32,
     },
+    Cylinder {
+        radius: f32,
+        height: f32,
+        #[serde(default = "d_segments")]
+        segments: u32,
+        #[serde(default = "d_one_u32")]
+        rings: u32,
+    },
 }
 
 #[derive(Deserialize)]
@@ -1498,6 +1506,12 @@ enum MeshKey {
         segments: u32,
         rings: u32,
     },
+    Cylinder {
+        radius: u32,
+        height: u32,
+        segments: u32,
+        rings: u32,
+    },
 }
 
 /// A validated normals option, usable as a sharing key.
@@ -1535,6 +1549,17 @@ impl MeshKey {
                 segments,
                 rings,
             } => mesh::uv_sphere(f32::from_bits(radius), segments, rings),
+            MeshKey::Cylinder {
+                radius,
+                height,
+                segments,
+                rings,
+            } => mesh::cylinder(
+                f32::from_bits(radius),
+                f32::from_bits(height),
+                segments,
+                rings,
+            ),
         }
     }
 }
@@ -2298,6 +2323,17 @@ impl Builder<'_> {
                 radius: at.positive("mesh.radius", radius)?.to_bits(),
                 segments: count("mesh.segments", segments, 3, MAX_SPHERE_SEGMENTS)?,
                 rings: count("mesh.rings", rings, 2, MAX_SPHERE_RINGS)?,
+            },
+            MeshDef::Cylinder {
+                radius,
+                height,
+                segments,
+                rings,
+            } => MeshKey::Cylinder {
+                radius: at.positive("mesh.radius", radius)?.to_bits(),
+                height: at.positive("mesh.height", height)?.to_bits(),
+                segments: count("mesh.segments", segments, 3, MAX_SPHERE_SEGMENTS)?,
+                rings: count("mesh.rings", rings, 1, MAX_PLANE_SUBDIVISIONS)?,
             },
         })
     }
@@ -3350,6 +3386,32 @@ mod tests {
             OBJ,
             "mesh.rings",
         );
+    }
+
+    #[test]
+    fn a_cylinder_is_built_and_its_fields_checked() {
+        let s = parse(
+            "Scene(objects: [(name: \"pillar\", mesh: Cylinder(radius: 0.3, height: 4, segments: 16, rings: 6))])",
+        )
+        .unwrap();
+        let m = &*s.objects[0].mesh.0;
+        assert_eq!(m.positions.len(), 17 * 7 + 2 * 18);
+        let top = m.positions.iter().map(|p| p[1]).fold(f32::MIN, f32::max);
+        assert!((top - 2.0).abs() < 1e-6);
+        for (field, text) in [
+            ("mesh.radius", "mesh: Cylinder(radius: 0, height: 1)"),
+            ("mesh.height", "mesh: Cylinder(radius: 1, height: -1)"),
+            (
+                "mesh.segments",
+                "mesh: Cylinder(radius: 1, height: 1, segments: 2)",
+            ),
+            (
+                "mesh.rings",
+                "mesh: Cylinder(radius: 1, height: 1, rings: 0)",
+            ),
+        ] {
+            assert_invalid(&object(text), OBJ, field);
+        }
     }
 
     #[test]
