@@ -968,174 +968,140 @@ where
     Ok(())
 }
 
+/// A chart drawn from one script's report.
+#[derive(Clone, Copy)]
+enum ScriptChart {
+    Accuracy,
+    Lights,
+    Layout,
+    Density,
+    Skip,
+    Uniforms,
+    Switching,
+}
+
+/// A script chart: the script (its report is `<script>.json`), the chart's
+/// file stem and size, the chart, and its caption's own words (`{}` and
+/// `{}` take the report's width and height).
+type ScriptChartSpec = (
+    &'static str,
+    &'static str,
+    (u32, u32),
+    ScriptChart,
+    &'static str,
+);
+
+/// Every script chart.
+const SCRIPT_CHARTS: [ScriptChartSpec; 7] = [
+    (
+        "tessellation",
+        "accuracy-vs-time",
+        (1100, 620),
+        ScriptChart::Accuracy,
+        "Sphere at 8 to 256 segments (labels), {}x{}: error against frame time per method.",
+    ),
+    (
+        "many_lights",
+        "lights-vs-time",
+        (1100, 620),
+        ScriptChart::Lights,
+        "Point lights at {}x{}: frame time against light count.",
+    ),
+    (
+        "light_layout",
+        "light-layout",
+        (1100, 620),
+        ScriptChart::Layout,
+        "The light block as an array of structs or a structure of arrays ({}x{}, point lights, no range).",
+    ),
+    (
+        "texel_density",
+        "texel-density",
+        (1200, 440),
+        ScriptChart::Density,
+        "Corridor lightmaps ({}x{}): texel density against error, bake time, memory.",
+    ),
+    (
+        "distance_skip",
+        "distance-skip",
+        (1200, 520),
+        ScriptChart::Skip,
+        "Distance skip at thresholds t (128 falling-off point lights, {}x{}): error against time saved.",
+    ),
+    (
+        "uniform_strategies",
+        "uniform-strategies",
+        (1200, 520),
+        ScriptChart::Uniforms,
+        "Light upload strategies (64 lights, {}x{}).",
+    ),
+    (
+        "light_switching",
+        "light-switching",
+        (1200, 520),
+        ScriptChart::Switching,
+        "Switching lights: left out, or sent with an active flag ({}x{}).",
+    ),
+];
+
+impl ScriptChart {
+    fn draw<DB: DrawingBackend>(
+        self,
+        root: &DrawingArea<DB, Shift>,
+        report: &Value,
+        caption: &str,
+    ) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        match self {
+            Self::Accuracy => accuracy_chart(root, &stretches(report), caption),
+            Self::Lights => {
+                // The scene's own lights beside the ones the script adds.
+                let scene_lights = report["per_frame"][0]["lights"]
+                    .as_object()
+                    .map_or(0, |m| {
+                        m.values().filter_map(Value::as_u64).sum::<u64>() as usize
+                    })
+                    .saturating_sub(1);
+                let s = stretches(report);
+                lights_chart(root, &s, scene_lights, &LIGHT_SERIES, caption)
+            }
+            Self::Layout => lights_chart(root, &stretches(report), 3, &LAYOUT_SERIES, caption),
+            Self::Density => density_chart(root, &density_points(report), caption),
+            Self::Skip => skip_chart(root, &stretches(report), caption),
+            Self::Uniforms => uniform_chart(root, report, caption),
+            Self::Switching => switching_chart(root, report, caption),
+        }
+    }
+}
+
 /// Draws every chart whose report is there; an absent report is named and
 /// skipped, a broken one is an error.
 pub fn run(args: &ChartArgs) -> Result<()> {
     register_font()?;
     let mut drawn = 0;
-    let tess = args.reports.join("tessellation.json");
-    if tess.exists() {
-        let report = read(&tess)?;
-        let s = stretches(&report);
-        let caption = format!(
-            "Sphere at 8 to 256 segments (labels): error against frame time per method. {}",
-            provenance(&report, &tess)
-        );
+    for (script, stem, size, chart, words) in SCRIPT_CHARTS {
+        let path = args.reports.join(format!("{script}.json"));
+        if !path.exists() {
+            eprintln!(
+                "{}: not there (phong-bench run assets/bench/{script}.ron)",
+                path.display()
+            );
+            continue;
+        }
+        let report = read(&path)?;
+        let words = words
+            .replacen("{}", &report["size"][0].to_string(), 1)
+            .replacen("{}", &report["size"][1].to_string(), 1);
+        let caption = format!("{words} {}", provenance(&report, &path));
         both(
-            &args.out.join("accuracy-vs-time"),
-            (1100, 620),
-            &|root| accuracy_chart(root, &s, &caption),
-            &|root| accuracy_chart(root, &s, &caption),
+            &args.out.join(stem),
+            size,
+            &|root| chart.draw(root, &report, &caption),
+            &|root| chart.draw(root, &report, &caption),
         )?;
         drawn += 1;
-    } else {
-        eprintln!(
-            "{}: not there (phong-bench run assets/bench/tessellation.ron)",
-            tess.display()
-        );
-    }
-    let lights = args.reports.join("many_lights.json");
-    if lights.exists() {
-        let report = read(&lights)?;
-        let s = stretches(&report);
-        // The scene's own lights beside the ones the script adds.
-        let scene_lights = report["per_frame"][0]["lights"]
-            .as_object()
-            .map_or(0, |m| {
-                m.values().filter_map(Value::as_u64).sum::<u64>() as usize
-            })
-            .saturating_sub(1);
-        let caption = format!(
-            "Point lights at {}x{}: frame time against light count. {}",
-            report["size"][0],
-            report["size"][1],
-            provenance(&report, &lights)
-        );
-        both(
-            &args.out.join("lights-vs-time"),
-            (1100, 620),
-            &|root| lights_chart(root, &s, scene_lights, &LIGHT_SERIES, &caption),
-            &|root| lights_chart(root, &s, scene_lights, &LIGHT_SERIES, &caption),
-        )?;
-        drawn += 1;
-    } else {
-        eprintln!(
-            "{}: not there (phong-bench run assets/bench/many_lights.ron)",
-            lights.display()
-        );
-    }
-    let layout = args.reports.join("light_layout.json");
-    if layout.exists() {
-        let report = read(&layout)?;
-        let s = stretches(&report);
-        let caption = format!(
-            "The light block as an array of structs or a structure of arrays ({}x{}, point lights, no range). {}",
-            report["size"][0],
-            report["size"][1],
-            provenance(&report, &layout)
-        );
-        both(
-            &args.out.join("light-layout"),
-            (1100, 620),
-            &|root| lights_chart(root, &s, 3, &LAYOUT_SERIES, &caption),
-            &|root| lights_chart(root, &s, 3, &LAYOUT_SERIES, &caption),
-        )?;
-        drawn += 1;
-    } else {
-        eprintln!(
-            "{}: not there (phong-bench run assets/bench/light_layout.ron)",
-            layout.display()
-        );
-    }
-    let density_report = args.reports.join("texel_density.json");
-    if density_report.exists() {
-        let report = read(&density_report)?;
-        let points = density_points(&report);
-        let caption = format!(
-            "Corridor lightmaps ({}x{}): texel density against error, bake time, memory. {}",
-            report["size"][0],
-            report["size"][1],
-            provenance(&report, &density_report)
-        );
-        both(
-            &args.out.join("texel-density"),
-            (1200, 440),
-            &|root| density_chart(root, &points, &caption),
-            &|root| density_chart(root, &points, &caption),
-        )?;
-        drawn += 1;
-    } else {
-        eprintln!(
-            "{}: not there (phong-bench run assets/bench/texel_density.ron)",
-            density_report.display()
-        );
-    }
-    let skip = args.reports.join("distance_skip.json");
-    if skip.exists() {
-        let report = read(&skip)?;
-        let s = stretches(&report);
-        let caption = format!(
-            "Distance skip at thresholds t (128 falling-off point lights, {}x{}): error against time saved. {}",
-            report["size"][0],
-            report["size"][1],
-            provenance(&report, &skip)
-        );
-        both(
-            &args.out.join("distance-skip"),
-            (1200, 520),
-            &|root| skip_chart(root, &s, &caption),
-            &|root| skip_chart(root, &s, &caption),
-        )?;
-        drawn += 1;
-    } else {
-        eprintln!(
-            "{}: not there (phong-bench run assets/bench/distance_skip.ron)",
-            skip.display()
-        );
-    }
-    let uniforms = args.reports.join("uniform_strategies.json");
-    if uniforms.exists() {
-        let report = read(&uniforms)?;
-        let caption = format!(
-            "Light upload strategies (64 lights, {}x{}). {}",
-            report["size"][0],
-            report["size"][1],
-            provenance(&report, &uniforms)
-        );
-        both(
-            &args.out.join("uniform-strategies"),
-            (1200, 520),
-            &|root| uniform_chart(root, &report, &caption),
-            &|root| uniform_chart(root, &report, &caption),
-        )?;
-        drawn += 1;
-    } else {
-        eprintln!(
-            "{}: not there (phong-bench run assets/bench/uniform_strategies.ron)",
-            uniforms.display()
-        );
-    }
-    let switching = args.reports.join("light_switching.json");
-    if switching.exists() {
-        let report = read(&switching)?;
-        let caption = format!(
-            "Switching lights: left out, or sent with an active flag ({}x{}). {}",
-            report["size"][0],
-            report["size"][1],
-            provenance(&report, &switching)
-        );
-        both(
-            &args.out.join("light-switching"),
-            (1200, 520),
-            &|root| switching_chart(root, &report, &caption),
-            &|root| switching_chart(root, &report, &caption),
-        )?;
-        drawn += 1;
-    } else {
-        eprintln!(
-            "{}: not there (phong-bench run assets/bench/light_switching.ron)",
-            switching.display()
-        );
     }
     if args.objects.exists() {
         let report = read(&args.objects)?;

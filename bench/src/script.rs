@@ -178,10 +178,10 @@ pub enum Action {
         /// The layer's name.
         layer: String,
         /// Its new weight.
-        weight: Weight,
+        weight: LayerWeight,
     },
     /// Shades every object with one method from here on.
-    Method(Method),
+    Method(ShadingMethod),
     /// Gives a named object another mesh (a tessellation sweep).
     Mesh {
         /// The object's name.
@@ -243,7 +243,7 @@ pub enum Action {
     /// How the light block is written from here on (the lecture's uniform
     /// strategies: `Changed`, `WholeEveryFrame`, `PerLightEveryFrame`;
     /// `phong_engine::gpu::LightUpload`).
-    LightUpload(Upload),
+    LightUpload(phong_engine::gpu::LightUpload),
     /// Bakes the static lights again at a texel density (the scene's other
     /// bake settings kept), timed, and reports the bake's time and memory
     /// in that frame's row. With `force_visible`, the bake is then redone
@@ -260,11 +260,11 @@ pub enum Action {
     },
     /// How the light block is laid out from here on (`ArrayOfStructs`, the
     /// default, or `StructOfArrays`; `phong_engine::gpu::LightLayout`).
-    LightLayout(Layout),
+    LightLayout(phong_engine::gpu::LightLayout),
     /// How switched-off lights reach the shader from here on: left out
     /// (`EnabledOnly`, the default) or sent with an active flag the shader
     /// tests (`ActiveFlag`; `phong_engine::gather::LightSwitching`).
-    LightSwitching(Switching),
+    LightSwitching(phong_engine::gather::LightSwitching),
     /// Enables `fraction` of the lights `AddPointLights` added, spread
     /// evenly through them (added light i is on when `floor((i + 1) f) >
     /// floor(i f)`: halving the fraction switches off every other one that
@@ -274,36 +274,6 @@ pub enum Action {
     /// (`phong_engine::gather::LightCutoff`, linear), or stops skipping
     /// (`None`).
     DistanceSkip(Option<f32>),
-}
-
-/// A light upload strategy in a script (`phong_engine::gpu::LightUpload`).
-#[derive(Clone, Copy, Debug, Deserialize)]
-pub enum Upload {
-    /// Only what changed (the default).
-    Changed,
-    /// The whole block every frame.
-    WholeEveryFrame,
-    /// Each light in a write of its own every frame.
-    PerLightEveryFrame,
-}
-
-/// The light block's layout in a script (`phong_engine::gpu::LightLayout`).
-#[derive(Clone, Copy, Debug, Deserialize)]
-pub enum Layout {
-    /// One struct per light.
-    ArrayOfStructs,
-    /// An array per 16-byte row of the lights.
-    StructOfArrays,
-}
-
-/// How switched-off lights reach the shader, in a script
-/// (`phong_engine::gather::LightSwitching`).
-#[derive(Clone, Copy, Debug, Deserialize)]
-pub enum Switching {
-    /// Only enabled lights are sent.
-    EnabledOnly,
-    /// Every light is sent, the disabled ones flagged.
-    ActiveFlag,
 }
 
 /// The automatic shading choice's budget in a script (see
@@ -382,59 +352,6 @@ pub enum MeshSpec {
         /// Edge, metres.
         size: f32,
     },
-}
-
-/// A light layer's weight in a script.
-#[derive(Clone, Debug, Deserialize)]
-pub enum Weight {
-    /// 1.
-    On,
-    /// 0.
-    Off,
-    /// A constant weight.
-    Dimmed(f32),
-    /// A Quake light style: letters `a` (0) to `z`, `m` = 1.
-    Flicker {
-        /// The letters.
-        pattern: String,
-        /// Steps per second of the light clock.
-        rate_hz: f32,
-    },
-}
-
-impl Weight {
-    fn layer_weight(&self) -> LayerWeight {
-        match self {
-            Weight::On => LayerWeight::On,
-            Weight::Off => LayerWeight::Off,
-            Weight::Dimmed(w) => LayerWeight::Dimmed(*w),
-            Weight::Flicker { pattern, rate_hz } => LayerWeight::Flicker {
-                pattern: pattern.clone(),
-                rate_hz: *rate_hz,
-            },
-        }
-    }
-}
-
-/// A shading method in a script.
-#[derive(Clone, Copy, Debug, Deserialize)]
-pub enum Method {
-    /// One value per triangle.
-    Flat,
-    /// Per vertex, interpolated.
-    Gouraud,
-    /// Per fragment.
-    Phong,
-}
-
-impl From<Method> for ShadingMethod {
-    fn from(m: Method) -> Self {
-        match m {
-            Method::Flat => ShadingMethod::Flat,
-            Method::Gouraud => ShadingMethod::Gouraud,
-            Method::Phong => ShadingMethod::Phong,
-        }
-    }
 }
 
 /// Which frames are compared against the CPU reference, and at what size.
@@ -524,7 +441,7 @@ pub fn load(path: &Path) -> Result<Script> {
                 !(diffuse.finite() && specular.finite())
                     || diffuse.0.iter().chain(&specular.0).any(|v| *v < 0.0)
             }
-            Action::Layer { weight, .. } => weight.layer_weight().validate().is_err(),
+            Action::Layer { weight, .. } => weight.validate().is_err(),
             Action::Mesh { mesh, .. } => !mesh.valid(),
             Action::AutoShading(Some(b)) => {
                 !(b.max_error_codes.is_finite()
@@ -803,14 +720,13 @@ impl Run {
                 Action::Layer { layer, weight } => {
                     let mut layers = self.world.resource_mut::<LightLayers>();
                     if layer == "base" {
-                        layers.base = weight.layer_weight();
+                        layers.base = weight.clone();
                     } else {
-                        layers.groups.insert(layer.clone(), weight.layer_weight());
+                        layers.groups.insert(layer.clone(), weight.clone());
                     }
                 }
                 Action::Method(m) => {
-                    self.world.resource_mut::<RenderSettings>().shading_override =
-                        Some((*m).into());
+                    self.world.resource_mut::<RenderSettings>().shading_override = Some(*m);
                 }
                 Action::Mesh { object, mesh } => {
                     let e = self.objects.get(object).copied().ok_or_else(|| {
@@ -924,14 +840,7 @@ impl Run {
                         .remove_resource::<phong_engine::auto_shading::AutoShading>();
                 }
                 Action::LightUpload(u) => {
-                    use phong_engine::gpu::LightUpload as L;
-                    self.world
-                        .resource_mut::<Renderer>()
-                        .set_light_upload(match u {
-                            Upload::Changed => L::Changed,
-                            Upload::WholeEveryFrame => L::WholeEveryFrame,
-                            Upload::PerLightEveryFrame => L::PerLightEveryFrame,
-                        });
+                    self.world.resource_mut::<Renderer>().set_light_upload(*u);
                 }
                 Action::Rebake {
                     texels_per_metre,
@@ -981,20 +890,10 @@ impl Run {
                     self.lightmap_error = *force_visible;
                 }
                 Action::LightLayout(l) => {
-                    use phong_engine::gpu::LightLayout as L;
-                    self.world
-                        .resource_mut::<Renderer>()
-                        .set_light_layout(match l {
-                            Layout::ArrayOfStructs => L::ArrayOfStructs,
-                            Layout::StructOfArrays => L::StructOfArrays,
-                        });
+                    self.world.resource_mut::<Renderer>().set_light_layout(*l);
                 }
                 Action::LightSwitching(sw) => {
-                    use phong_engine::gather::LightSwitching as L;
-                    self.world.insert_resource(match sw {
-                        Switching::EnabledOnly => L::EnabledOnly,
-                        Switching::ActiveFlag => L::ActiveFlag,
-                    });
+                    self.world.insert_resource(*sw);
                 }
                 Action::EnableAddedLights(fraction) => {
                     for (i, &e) in self.added.iter().enumerate() {

@@ -657,6 +657,7 @@ impl Default for SceneSettings {
 /// How lighting is evaluated over a triangle (`docs/lighting-model.md`,
 /// "Shading methods"). The maps are sampled per fragment in every method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default, PartialOrd, Ord)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize, serde::Serialize))]
 pub enum ShadingMethod {
     /// One lighting value per triangle, evaluated at its provoking vertex
     /// (WebGPU: the FIRST vertex) with the triangle's face normal.

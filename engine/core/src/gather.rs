@@ -220,6 +220,7 @@ impl LightCutoff {
 /// The lecture's two ways to switch lights (a resource; absent:
 /// [`LightSwitching::EnabledOnly`]).
 #[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize, serde::Serialize))]
 pub enum LightSwitching {
     /// Only enabled lights are sent: a switched-off light leaves the block
     /// (the lights after it move up a slot) and costs the shader nothing.

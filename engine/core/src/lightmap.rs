@@ -32,6 +32,7 @@ use crate::components::{
 
 /// A layer's run-time weight `w_g`.
 #[derive(Clone, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize, serde::Serialize))]
 pub enum LayerWeight {
     /// 1: as baked.
     #[default]

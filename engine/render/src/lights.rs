@@ -72,6 +72,7 @@ pub enum MixedLights {
 /// run assets/bench/uniform_strategies.ron`). All three leave the same bytes
 /// in the buffer.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize, serde::Serialize))]
 pub enum LightUpload {
     /// Only what changed since the last write: the header when it
     /// differs, and each run of lights whose bytes differ (runs fewer than
@@ -91,6 +92,7 @@ pub enum LightUpload {
 /// experiment: `phong-bench run assets/bench/light_layout.ron`). Both hold
 /// the same bytes per light and shade the same frame (tested).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Deserialize, serde::Serialize))]
 pub enum LightLayout {
     /// One 96-byte struct per light (WGSL `array<Light, N>`). The default.
     #[default]
