@@ -26,6 +26,30 @@ fn bench(args: &[&str]) -> std::process::Output {
         .expect("running phong-bench")
 }
 
+/// Runs one shipped script for `frames` frames at `size` into the test
+/// output folder `dir` and returns its JSON report.
+fn run_script(name: &str, frames: &str, size: &str, dir: &str) -> serde_json::Value {
+    let dir = out_dir(dir);
+    let script = root().join(format!("assets/bench/{name}.ron"));
+    let out = bench(&[
+        "run",
+        &script.display().to_string(),
+        "--frames",
+        frames,
+        "--size",
+        size,
+        "--out-dir",
+        &dir.display().to_string(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(dir.join(format!("{name}.json"))).expect("report");
+    serde_json::from_str(&text).expect("JSON")
+}
+
 fn scripts() -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("assets/bench"))
         .expect("assets/bench")
@@ -142,26 +166,8 @@ fn every_shipped_script_runs_and_reports() {
 
 #[test]
 fn two_runs_of_a_script_do_the_same_work() {
-    let script = root().join("assets/bench/corridor_walk.ron");
     let run = |dir: &str| {
-        let dir = out_dir(dir);
-        let out = bench(&[
-            "run",
-            &script.display().to_string(),
-            "--frames",
-            "4",
-            "--size",
-            "64x64",
-            "--out-dir",
-            &dir.display().to_string(),
-        ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let text = std::fs::read_to_string(dir.join("corridor_walk.json")).expect("report");
-        let v: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+        let v = run_script("corridor_walk", "4", "64x64", dir);
         v["per_frame"]
             .as_array()
             .expect("frames")
@@ -232,25 +238,7 @@ fn a_broken_script_is_refused_with_its_file_and_field() {
 /// the whole block every frame under the other two.
 #[test]
 fn an_idle_stretch_writes_nothing_and_the_other_strategies_what_they_say() {
-    let dir = out_dir("uniforms");
-    let script = root().join("assets/bench/uniform_strategies.ron");
-    let out = bench(&[
-        "run",
-        &script.display().to_string(),
-        "--frames",
-        "90",
-        "--size",
-        "32x32",
-        "--out-dir",
-        &dir.display().to_string(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = std::fs::read_to_string(dir.join("uniform_strategies.json")).expect("report");
-    let report: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    let report = run_script("uniform_strategies", "90", "32x32", "uniforms");
     let frames = report["per_frame"].as_array().expect("frames");
     let block = 160 + 64 * 96;
     for f in frames {
