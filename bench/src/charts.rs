@@ -41,6 +41,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow};
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use serde_json::Value;
 
@@ -250,6 +251,34 @@ const METHODS: [(&str, &str, RGBColor); 3] = [
     ("gouraud", "Gouraud", RGBColor(0, 130, 60)),
     ("phong", "Phong (per fragment)", RGBColor(30, 70, 200)),
 ];
+
+/// A panel with linear axes over `x` and `y`, its mesh drawn with the
+/// axis descriptions (the side-by-side panels of charts 3, 4 and 5).
+fn linear_panel<'a, DB>(
+    area: &'a DrawingArea<DB, Shift>,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    x_desc: &str,
+    y_desc: &str,
+) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>>
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+{
+    let mut c = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x, y)
+        .map_err(|e| anyhow!("{e}"))?;
+    c.configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    Ok(c)
+}
 
 /// A series drawn as a line through its points, with a legend entry.
 fn line_with_points<DB, X, Y>(
@@ -505,18 +534,13 @@ where
     for (i, (y_desc, name, color)) in sides.into_iter().enumerate() {
         let y = |p: &(String, f64, f64, f64)| if i == 0 { p.2 } else { p.3 };
         let y_max = points.iter().map(y).fold(1e-3, f64::max) * 1.15;
-        let mut c = ChartBuilder::on(&panels[i])
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x_lo..x_hi, 0.0..y_max)
-            .map_err(|e| anyhow!("{e}"))?;
-        c.configure_mesh()
-            .x_desc("frame time saved against no skip (%)")
-            .y_desc(y_desc)
-            .label_style(("sans-serif", 12))
-            .draw()
-            .map_err(|e| anyhow!("{e}"))?;
+        let mut c = linear_panel(
+            &panels[i],
+            x_lo..x_hi,
+            0.0..y_max,
+            "frame time saved against no skip (%)",
+            y_desc,
+        )?;
         line_with_points(
             &mut c,
             points.iter().map(|p| (p.1, y(p))).collect(),
@@ -715,18 +739,13 @@ where
             })
             .collect();
         let y_max = all.iter().flatten().map(|p| p.1).fold(0.01, f64::max) * 1.2;
-        let mut c = ChartBuilder::on(&panels[i])
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..1.05, 0.0..y_max)
-            .map_err(|e| anyhow!("{e}"))?;
-        c.configure_mesh()
-            .x_desc("fraction of the 64 added lights switched on")
-            .y_desc(y_desc)
-            .label_style(("sans-serif", 12))
-            .draw()
-            .map_err(|e| anyhow!("{e}"))?;
+        let mut c = linear_panel(
+            &panels[i],
+            0.0..1.05,
+            0.0..y_max,
+            "fraction of the 64 added lights switched on",
+            y_desc,
+        )?;
         for ((_, name, color), data) in SWITCHING.into_iter().zip(all) {
             line_with_points(&mut c, data, name, color)?;
         }
@@ -793,18 +812,7 @@ where
             .flat_map(|(k, _, _)| points.iter().map(move |p| get(p, k) * scale))
             .fold(1e-9, f64::max)
             * 1.2;
-        let mut c = ChartBuilder::on(panel)
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0.0..x_max, 0.0..y_max)
-            .map_err(|e| anyhow!("{e}"))?;
-        c.configure_mesh()
-            .x_desc("texels per metre")
-            .y_desc(y_desc)
-            .label_style(("sans-serif", 12))
-            .draw()
-            .map_err(|e| anyhow!("{e}"))?;
+        let mut c = linear_panel(panel, 0.0..x_max, 0.0..y_max, "texels per metre", y_desc)?;
         for (k, name, color) in lines {
             let data = points
                 .iter()
