@@ -252,6 +252,23 @@ const METHODS: [(&str, &str, RGBColor); 3] = [
     ("phong", "Phong (per fragment)", RGBColor(30, 70, 200)),
 ];
 
+/// Writes `caption` in a 30-pixel strip at the top of `root` and returns
+/// the area below it (the charts with side-by-side panels).
+fn captioned<DB>(root: &DrawingArea<DB, Shift>, caption: &str) -> Result<DrawingArea<DB, Shift>>
+where
+    DB: DrawingBackend,
+    DB::ErrorType: 'static,
+{
+    let (top, rest) = root.split_vertically(30);
+    top.draw(&Text::new(
+        caption.to_string(),
+        (10, 8),
+        ("sans-serif", 15).into_font(),
+    ))
+    .map_err(|e| anyhow!("{e}"))?;
+    Ok(rest)
+}
+
 /// A panel with linear axes over `x` and `y`, its mesh drawn with the
 /// axis descriptions (the side-by-side panels of charts 3, 4 and 5).
 fn linear_panel<'a, DB>(
@@ -511,13 +528,7 @@ where
         .collect();
     let x_lo = points.iter().map(|p| p.1).fold(0.0, f64::min) - 5.0;
     let x_hi = points.iter().map(|p| p.1).fold(10.0, f64::max) + 8.0;
-    let (top, rest) = root.split_vertically(30);
-    top.draw(&Text::new(
-        caption.to_string(),
-        (10, 8),
-        ("sans-serif", 15).into_font(),
-    ))
-    .map_err(|e| anyhow!("{e}"))?;
+    let rest = captioned(root, caption)?;
     let panels = rest.split_evenly((1, 2));
     let sides = [
         (
@@ -602,13 +613,7 @@ where
     let bytes = stretch_medians(report, "upload_bytes");
     let prepare = stretch_medians(report, "prepare_upload_ms");
     let record = stretch_medians(report, "record_submit_ms");
-    let (top, rest) = root.split_vertically(30);
-    top.draw(&Text::new(
-        caption.to_string(),
-        (10, 8),
-        ("sans-serif", 15).into_font(),
-    ))
-    .map_err(|e| anyhow!("{e}"))?;
+    let rest = captioned(root, caption)?;
     let panels = rest.split_evenly((1, 2));
     let value = |panel: usize, label: &str| -> f64 {
         if panel == 0 {
@@ -711,13 +716,7 @@ where
         v.sort_by(|a, b| a.0.total_cmp(&b.0));
         v
     };
-    let (top, rest) = root.split_vertically(30);
-    top.draw(&Text::new(
-        caption.to_string(),
-        (10, 8),
-        ("sans-serif", 15).into_font(),
-    ))
-    .map_err(|e| anyhow!("{e}"))?;
+    let rest = captioned(root, caption)?;
     let panels = rest.split_evenly((1, 2));
     let panel_data = [
         (&times, "median frame time (ms)", false, 1.0),
@@ -773,13 +772,7 @@ where
         .map(|p| get(p, "texels_per_metre"))
         .fold(1.0, f64::max)
         * 1.05;
-    let (top, rest) = root.split_vertically(30);
-    top.draw(&Text::new(
-        caption.to_string(),
-        (10, 8),
-        ("sans-serif", 15).into_font(),
-    ))
-    .map_err(|e| anyhow!("{e}"))?;
+    let rest = captioned(root, caption)?;
     let panels = rest.split_evenly((1, 3));
     type Lines = Vec<(&'static str, &'static str, RGBColor)>;
     let sides: [(&str, Lines, f64); 3] = [
@@ -881,13 +874,7 @@ where
         runs.iter().map(|r| count(r)).fold(f64::MAX, f64::min) * 0.7,
         runs.iter().map(|r| count(r)).fold(1.0, f64::max) * 1.4,
     );
-    let (top, rest) = root.split_vertically(30);
-    top.draw(&Text::new(
-        caption.to_string(),
-        (10, 8),
-        ("sans-serif", 15).into_font(),
-    ))
-    .map_err(|e| anyhow!("{e}"))?;
+    let rest = captioned(root, caption)?;
     let panels = rest.split_evenly((1, 2));
     // CPU time: schedule + record/submit, per kind of frame.
     let kinds = [
