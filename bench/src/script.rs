@@ -1091,10 +1091,18 @@ impl Run {
                 phong += 1;
             }
         }
+        // A script's `Method` forces one method over the choice (the
+        // choice still runs, and is reported, but the frame used that one).
+        let forced = self
+            .world
+            .resource::<RenderSettings>()
+            .shading_override
+            .map(|m| format!("{m:?}"));
         json!({
             "gouraud_objects": gouraud,
             "phong_objects": phong,
             "cheaper_pixel_fraction": if all > 0.0 { cheap / all } else { 0.0 },
+            "forced_method": forced,
             "objects": objects,
         })
     }
@@ -1259,6 +1267,40 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
         summary.insert(format!("median_{k}"), json!(median(col(k))));
     }
     summary.insert("audit".into(), audit(&mut run, &rows));
+    // Per label (a script's stretches, such as Phong against the
+    // automatic choice): frames and the median frame, in the order the
+    // labels first appear.
+    let mut labels: Vec<&str> = Vec::new();
+    for r in &rows {
+        if let Some(l) = r["label"].as_str()
+            && !labels.contains(&l)
+        {
+            labels.push(l);
+        }
+    }
+    if !labels.is_empty() {
+        let by_label: serde_json::Map<String, Value> = labels
+            .iter()
+            .map(|&l| {
+                let of = |k: &str| -> Vec<f64> {
+                    rows.iter()
+                        .filter(|r| r["label"].as_str() == Some(l))
+                        .filter_map(|r| r[k].as_f64())
+                        .collect()
+                };
+                let frames = of("frame_ms");
+                (
+                    l.to_string(),
+                    json!({
+                        "frames": frames.len(),
+                        "median_frame_ms": median(frames),
+                        "median_queue_wait_ms": median(of("queue_wait_ms")),
+                    }),
+                )
+            })
+            .collect();
+        summary.insert("by_label".into(), Value::Object(by_label));
+    }
     let sampled: Vec<&Value> = rows.iter().filter_map(|r| r.get("accuracy")).collect();
     if !sampled.is_empty() {
         let worst = |k: &str| {

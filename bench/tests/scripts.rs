@@ -262,3 +262,33 @@ fn an_idle_stretch_writes_nothing_and_the_other_strategies_what_they_say() {
         }
     }
 }
+
+#[test]
+fn the_props_script_alternates_phong_and_the_choice_and_reports_each() {
+    // Frames 0-4 Phong forced over the choice, 5-9 the chosen methods,
+    // 10-11 Phong again.
+    let report = run_script("props", "12", "64x64", "props");
+    let by_label = &report["summary"]["by_label"];
+    assert_eq!(by_label["phong"]["frames"], 7, "{by_label}");
+    assert_eq!(by_label["auto"]["frames"], 5, "{by_label}");
+    for label in ["phong", "auto"] {
+        let ms = by_label[label]["median_frame_ms"].as_f64().unwrap_or(-1.0);
+        assert!(ms.is_finite() && ms > 0.0, "{label}: {ms}");
+    }
+    for f in report["per_frame"].as_array().expect("per_frame") {
+        let k = f["frame"].as_u64().unwrap();
+        let forced = &f["auto_shading"]["forced_method"];
+        if (5..10).contains(&k) {
+            assert_eq!(f["label"], "auto");
+            assert!(forced.is_null(), "frame {k}: {forced}");
+        } else {
+            assert_eq!(f["label"], "phong");
+            assert_eq!(forced, "Phong", "frame {k}");
+        }
+        assert_eq!(
+            f["auto_shading"]["objects"].as_array().map(Vec::len),
+            Some(21),
+            "frame {k}: every object chosen"
+        );
+    }
+}

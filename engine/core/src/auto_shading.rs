@@ -29,20 +29,37 @@
 //!   peak `c_s i_s a` times `min(1, n (2 theta + e/d)^2 / 8)`, in sRGB on
 //!   top of the least the pixel holds, its ambient term `c_a A` (the curve
 //!   is steepest on black);
-//! - at the terminator `max(N.L, 0)` has a kink (slope 1 per radian of
-//!   turn) that no second derivative bounds: interpolating across it misses
-//!   by up to a quarter of the turn across an edge, `c_d i_d a (theta +
-//!   e/d) / 4`, on the dark side, in sRGB on top of the pixel's ambient term
-//!   (counted only where the object's normals, within their spread of
-//!   their mean, can face both towards and away from the light: never on a
-//!   floor under a lamp);
+//! - at the terminator `max(N.L, 0)` has a kink that no second derivative
+//!   bounds: interpolating across it misses by up to a quarter of the
+//!   change of `N.L` across an edge, times `c_d i_d a`, on the dark side, in
+//!   sRGB on top of the pixel's ambient term. Along an edge `N.L` changes by
+//!   the normals' turn plus `N.dL`, and `dL = -(dp - (dp.L) L) / dist`: on
+//!   an edge where `N.L` changes sign, `|N.L|` is at most that change, so
+//!   the change is at most `(theta_k + tilt / d) / (1 - e_k / d)` (and never
+//!   more than `theta_k + e_k / d`), over the edges along which `N.L` can
+//!   change sign at all: those whose normals turn or tilt out of the edge's
+//!   plane (`tilt`, the largest `|N.(b - a)|`; about `e theta / 2` on a
+//!   smooth curved surface). A flat face with its face normal has none: its
+//!   `N.L` keeps the sign of the light's height above it. Counted only
+//!   where the object's normals, within their spread of their mean, can
+//!   face both towards and away from the light: never on a floor under a
+//!   lamp;
+//! - a hard range cuts a light off at `r`: a triangle across that sphere
+//!   interpolates from a vertex inside (at least `r - e` away) to one
+//!   outside and misses by up to the light's whole value there, `(c_d i_d
+//!   N.L + c_s i_s) a(r - e)`, with `N.L` bounded from the normals' axis and
+//!   spread, in sRGB on top of the ambient term (counted where the sphere
+//!   crosses the bounding box). The smooth window `(1 - (s/r)^4)^2` adds
+//!   `2 a' w' + a w''` to the fall-off's second derivative (largest at the
+//!   range, `32 a / r^2`): its largest over the reach, times `e^2 / 8`, to
+//!   the diffuse error;
 //! - a spot light's cone edge is a fall-off of its own: the diffuse term
 //!   adds `(e / d)^2 / (8 w^2)` for a cone edge `w` radians wide (smooth
 //!   cones: outer minus inner; exponent cones: `1 / sqrt(exponent)`).
 //!
 //! The diffuse errors of the lights add up (as relative errors of their
-//! sum); a highlight and a terminator are each one light's, at places of
-//! their own on the object: the largest counts. `theta` and `e` are the mesh's largest
+//! sum); a highlight, a terminator and a hard range's cut are each one
+//! light's, at places of their own on the object: the largest counts. `theta` and `e` are the mesh's largest
 //! normal turn and edge over its edges (computed once per mesh), `e` scaled
 //! by the transform's largest axis.
 //!
@@ -68,8 +85,8 @@ use bevy_ecs::prelude::*;
 use glam::DVec3;
 
 use crate::components::{
-    GlobalTransform, Light, LightKind, Mesh, MeshData, PhongMaterial, Projection, Shading,
-    ShadingMethod, SpotCone,
+    GlobalTransform, Light, LightKind, Mesh, MeshData, PhongMaterial, Projection, RangeWindow,
+    Shading, ShadingMethod, SpotCone,
 };
 use crate::gather::ActiveView;
 
@@ -132,6 +149,18 @@ pub struct MeshShape {
     pub normal_axis: DVec3,
     /// That angle.
     pub normal_spread: f64,
+    /// Over the edges along which `N.L` can change sign (those whose
+    /// normals turn, or tilt out of the plane the edge lies in; never an
+    /// edge of a flat face with its face normal): the largest normal turn,
+    /// radians.
+    pub kink_turn: f64,
+    /// Over the same edges: the largest `|N . (b - a)|` of an end's unit
+    /// normal `N` and the edge `b - a`, local units (how far the edge
+    /// leaves the plane its normals face; about `e theta / 2` on a smooth
+    /// curved surface).
+    pub kink_tilt: f64,
+    /// Over the same edges: the longest, local units (0: no such edge).
+    pub kink_edge: f64,
 }
 
 impl MeshShape {
@@ -153,15 +182,31 @@ impl MeshShape {
         let n = |i: u32| normal_from_local * DVec3::from(mesh.normals[i as usize].map(f64::from));
         let mut turn = 0.0f64;
         let mut edge = 0.0f64;
+        let (mut kink_turn, mut kink_tilt, mut kink_edge) = (0.0f64, 0.0f64, 0.0f64);
         for t in mesh.indices.chunks_exact(3) {
             for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
-                edge = edge.max(p(a).distance(p(b)));
+                let along = p(b) - p(a);
+                let length = along.length();
+                edge = edge.max(length);
                 let (na, nb) = (n(a), n(b));
                 let len = na.length() * nb.length();
                 // A zero normal falls back to the face normal per fragment:
                 // no vertex value to interpolate, treated as a full turn.
                 let cos = if len > 0.0 { na.dot(nb) / len } else { -1.0 };
-                turn = turn.max(cos.clamp(-1.0, 1.0).acos());
+                let this_turn = cos.clamp(-1.0, 1.0).acos();
+                turn = turn.max(this_turn);
+                let tilt = na
+                    .normalize_or_zero()
+                    .dot(along)
+                    .abs()
+                    .max(nb.normalize_or_zero().dot(along).abs());
+                // Rounding of a flat face's positions and normals: below
+                // 1e-6 of the edge, no tilt.
+                if this_turn > 1e-6 || tilt > 1e-6 * length {
+                    kink_turn = kink_turn.max(this_turn);
+                    kink_tilt = kink_tilt.max(tilt);
+                    kink_edge = kink_edge.max(length);
+                }
             }
         }
         let (lo, hi) = (0..mesh.positions.len() as u32).fold(
@@ -200,6 +245,9 @@ impl MeshShape {
             max,
             normal_axis: axis,
             normal_spread: spread,
+            kink_turn,
+            kink_tilt,
+            kink_edge,
         }
     }
 }
@@ -231,6 +279,9 @@ fn world_shape(shape: &MeshShape, world_from_local: &glam::DAffine3, scale: f64)
         max,
         normal_axis: (normal_from_local * shape.normal_axis).normalize_or_zero(),
         normal_spread: shape.normal_spread,
+        kink_turn: shape.kink_turn,
+        kink_tilt: shape.kink_tilt * scale,
+        kink_edge: shape.kink_edge * scale,
     }
 }
 
@@ -276,14 +327,28 @@ pub fn gouraud_error_codes(
     let n = (material.shininess as f64).max(1.0);
     let theta = shape.normal_turn;
     let e = shape.edge;
+    let corners: [DVec3; 8] = std::array::from_fn(|k| {
+        DVec3::new(
+            if k & 1 == 0 { shape.min.x } else { shape.max.x },
+            if k & 2 == 0 { shape.min.y } else { shape.max.y },
+            if k & 4 == 0 { shape.min.z } else { shape.max.z },
+        )
+    });
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    let spread = shape.normal_spread;
     let mut diffuse_value = 0.0;
     let mut diffuse_codes = 0.0;
     let mut specular = 0.0;
-    let mut kink = 0.0;
+    // One light's error at a place of its own on the object: the largest
+    // of a terminator's kink and a hard range's step.
+    let mut local = 0.0f64;
     for (light, at) in lights {
         if !light.enabled {
             continue;
         }
+        let k = light.attenuation;
+        let (kc, kl, kq) = (k.constant as f64, k.linear as f64, k.quadratic as f64);
+        let attenuation_at = |d: f64| (1.0 / (kc + kl * d + kq * d * d).max(1e-4)).min(1e4);
         // `curvature`: the second derivative of the light's fall-off along
         // the surface, relative, times d^2: 1 from N.L alone, up to 6 from
         // the inverse square.
@@ -297,11 +362,9 @@ pub fn gouraud_error_codes(
                 {
                     continue;
                 }
-                let k = light.attenuation;
-                let (kc, kl, kq) = (k.constant as f64, k.linear as f64, k.quadratic as f64);
                 let denominator = (kc + kl * d + kq * d * d).max(1e-4);
                 let curvature = 1.0 + (2.0 * kl * d + 6.0 * kq * d * d) / denominator;
-                (d, (1.0 / denominator).min(1e4), curvature)
+                (d, attenuation_at(d), curvature)
             }
         };
         let step = if d.is_finite() { e / d } else { 0.0 };
@@ -316,21 +379,13 @@ pub fn gouraud_error_codes(
         let value = c_d * max3(light.diffuse) * att;
         diffuse_value += value;
         diffuse_codes += relative * value;
-        // The kink only where some normal can face away from the light and
-        // some towards it: every normal lies within the spread of the
-        // normals' axis, so none can unless the directions to the light
-        // from the object (from its bounding box's corners) come within the
-        // spread of the axis's great circle.
-        let half_pi = std::f64::consts::FRAC_PI_2;
+        // The directions to the light from the object (from its bounding
+        // box's corners), as angles from the normals' axis.
         let angles: Vec<f64> = if d.is_finite() {
-            (0..8)
-                .map(|k| {
-                    let corner = DVec3::new(
-                        if k & 1 == 0 { shape.min.x } else { shape.max.x },
-                        if k & 2 == 0 { shape.min.y } else { shape.max.y },
-                        if k & 4 == 0 { shape.min.z } else { shape.max.z },
-                    );
-                    let to = (*at - corner).normalize_or_zero();
+            corners
+                .iter()
+                .map(|c| {
+                    let to = (*at - *c).normalize_or_zero();
                     to.dot(shape.normal_axis).clamp(-1.0, 1.0).acos()
                 })
                 .collect()
@@ -340,12 +395,82 @@ pub fn gouraud_error_codes(
         } else {
             vec![half_pi]
         };
-        let spread = shape.normal_spread;
+        if let Some(range) = light.range
+            && d.is_finite()
+        {
+            let r = range.radius as f64;
+            match range.window {
+                // The window `w = (1 - (s/r)^4)^2` adds `2 a' w' + a w''`
+                // to the second derivative of the fall-off `a w` at
+                // distance `s`: its largest over the reach from `d` to
+                // `r` (64 samples of a smooth function), times `e^2 / 8`.
+                RangeWindow::Smooth => {
+                    let bend = (0..=64).fold(0.0f64, |b, i| {
+                        let s = d + (r - d).max(0.0) * i as f64 / 64.0;
+                        let x = s / r;
+                        let w1 = -8.0 * x.powi(3) * (1.0 - x.powi(4)) / r;
+                        let w2 = (-24.0 * x * x + 56.0 * x.powi(6)) / (r * r);
+                        let a = attenuation_at(s);
+                        let a1 = (kl + 2.0 * kq * s) * a * a;
+                        b.max(2.0 * a1 * w1.abs() + a * w2.abs())
+                    });
+                    diffuse_codes += c_d * max3(light.diffuse) * bend * e * e / 8.0;
+                }
+                // A hard range cuts the light off at r: a triangle across
+                // that sphere interpolates from a vertex inside (at least
+                // r - e away) to one outside, missing by up to the light's
+                // whole value there.
+                RangeWindow::Hard => {
+                    let far = corners.iter().fold(0.0f64, |f, c| f.max(at.distance(*c)));
+                    if far > r {
+                        let reach = d.max(r - e);
+                        let n_dot_l = if shape.normal_axis == DVec3::ZERO {
+                            1.0
+                        } else {
+                            // Over the object, N.L <= cos(angle to the axis
+                            // minus the spread), and the cosine of the angle
+                            // to the axis at distance `reach` is at most the
+                            // light's height above the object along the axis
+                            // over `reach`.
+                            let height = corners
+                                .iter()
+                                .fold(f64::MIN, |h, c| h.max(shape.normal_axis.dot(*at - *c)));
+                            let angle = (height / reach).clamp(-1.0, 1.0).acos();
+                            (angle - spread).max(0.0).cos().max(0.0)
+                        };
+                        let lit = if n_dot_l > 0.0 { 1.0 } else { 0.0 };
+                        let cut = (c_d * max3(light.diffuse) * n_dot_l
+                            + c_s * max3(light.specular) * lit)
+                            * attenuation_at(reach);
+                        local = local.max(cut);
+                    }
+                }
+            }
+        }
+        // The kink only where some normal can face away from the light and
+        // some towards it: every normal lies within the spread of the
+        // normals' axis, so none can unless the directions to the light
+        // come within the spread of the axis's great circle.
         let all_facing = angles.iter().all(|&a| a < half_pi - spread);
         let all_away = angles.iter().all(|&a| a > half_pi + spread);
         let crosses = shape.normal_axis == DVec3::ZERO || !(all_facing || all_away);
-        if crosses {
-            kink = f64::max(kink, value * (theta + step) / 4.0);
+        if crosses && shape.kink_edge > 0.0 {
+            // Across an edge, N.L changes by the normal's turn plus N.dL,
+            // and dL = -(dp - (dp.L) L) / dist: N.dL is at most
+            // (|N.dp| + |dp| |N.L|) / d, where |N.dp| is the edge's tilt
+            // (over cos(turn / 2) for the interpolated normal) and |N.L|,
+            // on an edge where N.L changes sign, at most its change. So
+            // the change is at most (turn + tilt / d) / (1 - e / d), and
+            // never more than turn + e / d.
+            let turn = shape.kink_turn;
+            let edge = shape.kink_edge;
+            let mut change = turn + if d.is_finite() { edge / d } else { 0.0 };
+            if edge < d && turn < std::f64::consts::PI {
+                let tilt = shape.kink_tilt / (turn / 2.0).cos();
+                let tilt_step = if d.is_finite() { tilt / d } else { 0.0 };
+                change = change.min((turn + tilt_step) / (1.0 - edge / d));
+            }
+            local = local.max(value * change.min(2.0) / 4.0);
         }
         let turn = 2.0 * theta + step;
         specular = f64::max(
@@ -363,7 +488,7 @@ pub fn gouraud_error_codes(
     };
     let floor = (max3(material.ambient) * ambient).min(1.0);
     let on_floor = |x: f64| 255.0 * (srgb(floor + x) - srgb(floor));
-    (255.0 * 0.44 * relative * v.powf(1.0 / 2.4) + on_floor(specular)).max(on_floor(kink))
+    (255.0 * 0.44 * relative * v.powf(1.0 / 2.4) + on_floor(specular)).max(on_floor(local))
 }
 
 /// Pixels the sphere `(centre, radius)` covers in `view` (the whole target
@@ -586,6 +711,63 @@ mod tests {
         let ball = MeshShape::of(&mesh::uv_sphere(2.0, 8, 4));
         assert!(ball.normal_spread > 3.0);
         assert!(gouraud_error_codes(&ball, &m, &above, 0.1) > flat);
+    }
+
+    #[test]
+    fn only_curved_edges_can_carry_a_terminator() {
+        // A cube's faces are flat with their face normals: no edge along
+        // which N.L can change sign.
+        let cube = MeshShape::of(&mesh::cube(0.8));
+        assert_eq!(
+            (cube.kink_turn, cube.kink_tilt, cube.kink_edge),
+            (0.0, 0.0, 0.0)
+        );
+        assert_eq!(MeshShape::of(&mesh::plane(12.0, 24)).kink_edge, 0.0);
+        // A pillar: the side's edges (its quads' diagonal, 0.254 m), not
+        // the caps' flat fans (0.35 m from rim to centre).
+        let pillar = MeshShape::of(&mesh::cylinder(0.35, 4.0, 48, 16));
+        let side =
+            (0.25f64.powi(2) + (2.0 * 0.35 * (std::f64::consts::PI / 48.0).sin()).powi(2)).sqrt();
+        assert!((pillar.edge - 0.35).abs() < 1e-6, "{pillar:?}");
+        assert!((pillar.kink_edge - side).abs() < 1e-6, "{pillar:?}");
+        assert!((pillar.kink_turn - std::f64::consts::TAU / 48.0).abs() < 1e-6);
+        // On a circle of radius R an edge of length e leaves its normals'
+        // plane by e sin(turn / 2): the around edge, 0.046 m x 0.065.
+        let around = 2.0 * 0.35 * (std::f64::consts::PI / 48.0).sin();
+        let tilt = around * (std::f64::consts::PI / 48.0).sin();
+        assert!((pillar.kink_tilt - tilt).abs() < 1e-6, "{pillar:?} {tilt}");
+    }
+
+    #[test]
+    fn a_flat_box_has_no_terminator_term_and_a_hard_range_has_a_cut() {
+        // One lamp beside a crate: its faces face both ways, but flat
+        // faces carry no kink, so the error is the fall-off's alone.
+        let crate_ = MeshShape::of(&mesh::cube(0.8));
+        let m = material(0.0, 8.0);
+        let lamp = |range: Option<(f32, crate::components::RangeWindow)>| {
+            let mut l = Light::point();
+            l.range =
+                range.map(|(radius, window)| crate::components::LightRange { radius, window });
+            vec![(l, DVec3::new(2.0, 0.0, 0.0))]
+        };
+        let plain = gouraud_error_codes(&crate_, &m, &lamp(None), 0.1);
+        let mut sphere_like = crate_;
+        sphere_like.kink_turn = 0.3;
+        sphere_like.kink_edge = crate_.edge;
+        assert!(
+            gouraud_error_codes(&sphere_like, &m, &lamp(None), 0.1) > plain,
+            "the kink counts only with curved edges"
+        );
+        // A hard range through the box (1.6 to 2.4 m away): the cut, far
+        // over the fall-off's error; wholly inside (r = 10) or a smooth
+        // window: no cut.
+        use crate::components::RangeWindow::{Hard, Smooth};
+        let cut = gouraud_error_codes(&crate_, &m, &lamp(Some((2.0, Hard))), 0.1);
+        assert!(cut > plain + 10.0, "{cut} vs {plain}");
+        let inside = gouraud_error_codes(&crate_, &m, &lamp(Some((10.0, Hard))), 0.1);
+        assert!((inside - plain).abs() < 1e-9, "{inside} vs {plain}");
+        let smooth = gouraud_error_codes(&crate_, &m, &lamp(Some((2.0, Smooth))), 0.1);
+        assert!(smooth > plain && smooth < cut, "{plain} {smooth} {cut}");
     }
 
     #[test]

@@ -121,7 +121,7 @@ fn the_dense_matte_sphere_goes_gouraud_within_the_budget_against_phong() {
 #[test]
 // Measured Gouraud against per-fragment Phong on the dense sphere's scene
 // (max error, 8-bit codes) beside the prediction: 32 segments 11 (predicted
-// 16.5), 64: 6 (8.7), 96: 4 (5.9), 128: 3 (4.5). The prediction bounds the
+// 15.0), 64: 6 (7.4), 96: 4 (4.9), 128: 3 (3.7). The prediction bounds the
 // error at every density.
 fn the_prediction_bounds_the_measured_error() {
     for segments in [32u32, 64, 96, 128] {
@@ -347,4 +347,288 @@ fn corridor_walk(budget: f64) -> Vec<f64> {
         }
     }
     fractions
+}
+
+/// Gouraud's largest error against per-fragment Phong on the CPU, in 8-bit
+/// codes, of `object` alone (every other object on Phong), beside what the
+/// choice predicted for it (under a budget that accepts anything).
+fn measured_and_predicted(
+    s: &mut Scene,
+    object: bevy_ecs::entity::Entity,
+    others: &[bevy_ecs::entity::Entity],
+    phong: &phong_engine::reference::ReferenceImage,
+) -> (u8, f64) {
+    let (w, h) = s.size;
+    for &o in others {
+        s.world.entity_mut(o).insert(Shading(ShadingMethod::Phong));
+    }
+    s.world.insert_resource(AutoShading {
+        max_error_codes: 1e9,
+        enter: 1.0,
+        vertex_cost: 0.0,
+    });
+    s.update();
+    let predicted = chosen(s, object).expect("chosen").gouraud_error_codes;
+    assert_eq!(chosen(s, object).unwrap().method, ShadingMethod::Gouraud);
+    let gouraud = phong_engine::reference::render_reference(&mut s.world, w, h).expect("reference");
+    s.world.remove_resource::<AutoShading>();
+    for &o in others {
+        s.world.entity_mut(o).remove::<Shading>();
+    }
+    s.update();
+    let diff = phong_tools::compare::compare_rgba8(
+        (w, h),
+        &phong.to_srgb8(),
+        &gouraud.to_srgb8(),
+        Some(&phong.mask),
+    );
+    (diff.max_abs, predicted)
+}
+
+#[test]
+// A hard range ends a light in a step that vertices cannot interpolate:
+// a floor under a lamp whose range sphere crosses it, on the CPU (Gouraud
+// against per-fragment Phong). Measured: 6, 11, 22 and 9 codes (the last
+// on a fine floor the fall-off alone would put at 1.7); predicted 8.9,
+// 20.3, 81.6, 15.8. A smooth window over the same reach: 1 code or less.
+fn a_hard_range_s_cut_is_predicted_and_a_smooth_window_is_not_a_cut() {
+    for (subdivisions, height, radius, window) in [
+        (24u32, 2.6, 6.0f32, RangeWindow::Hard),
+        (24, 1.0, 3.0, RangeWindow::Hard),
+        (12, 0.5, 3.0, RangeWindow::Hard),
+        (48, 1.0, 3.0, RangeWindow::Hard),
+        (24, 2.6, 6.0, RangeWindow::Smooth),
+        (48, 1.0, 3.0, RangeWindow::Smooth),
+    ] {
+        let mut s = Scene::new(320, 240);
+        build::top_down(&mut s.world, 10.0, 12.0);
+        let stone = PhongMaterial {
+            ambient: glam::Vec3::ONE,
+            ..build::material(0.55, 0.0, 8.0)
+        };
+        let floor = build::plane(&mut s.world, 12.0, subdivisions, stone);
+        s.world.resource_mut::<SceneSettings>().ambient = glam::Vec3::splat(0.08);
+        let mut lamp = Light::point();
+        lamp.diffuse = glam::Vec3::splat(0.45);
+        lamp.specular = glam::Vec3::ZERO;
+        lamp.attenuation = Attenuation {
+            constant: 1.0,
+            linear: 0.2,
+            quadratic: 0.15,
+        };
+        lamp.range = Some(LightRange { radius, window });
+        build::point_light(&mut s.world, DVec3::new(0.3, height, 0.2), lamp);
+        s.update();
+        let phong = phong_engine::reference::render_reference_with(
+            &mut s.world,
+            320,
+            240,
+            Some(ShadingMethod::Phong),
+        )
+        .expect("reference");
+        let (measured, predicted) = measured_and_predicted(&mut s, floor, &[], &phong);
+        eprintln!(
+            "auto shading, range {radius} m ({window:?}) over a floor of {subdivisions} bands, lamp {height} m up: measured {measured} codes, predicted {predicted:.2}"
+        );
+        assert!(
+            measured as f64 <= predicted + 1.0,
+            "{window:?} range {radius}, {subdivisions} bands: measured {measured}, predicted {predicted:.2}"
+        );
+        if window == RangeWindow::Hard {
+            // The cut is a real failure of Gouraud: over the default budget
+            // where it measures over 8 codes, and predicted so.
+            assert!(predicted > 8.0, "predicted {predicted:.2}");
+        } else {
+            assert!(measured <= 1, "smooth window: {measured} codes");
+        }
+    }
+}
+
+/// The props scene (assets/scenes/props.ron) at 320x240 from the camera
+/// `eye` looking at `at`; returns it and its objects by name.
+fn props(
+    window: RangeWindow,
+) -> (
+    Scene,
+    bevy_ecs::entity::Entity,
+    Vec<(String, bevy_ecs::entity::Entity)>,
+) {
+    let path =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/props.ron");
+    let loaded = phong_engine::scene::load_scene(&path).unwrap_or_else(|e| panic!("{e}"));
+    let mut s = Scene::new(320, 240);
+    loaded.spawn(&mut s.world);
+    for mut c in s.world.query::<&mut Camera>().iter_mut(&mut s.world) {
+        c.active = false;
+    }
+    for mut l in s.world.query::<&mut Light>().iter_mut(&mut s.world) {
+        if let Some(r) = &mut l.range {
+            r.window = window;
+        }
+    }
+    let camera = s
+        .world
+        .spawn((
+            Camera::perspective(55f64.to_radians(), 0.1, 60.0),
+            Transform::IDENTITY,
+        ))
+        .id();
+    let mut objects: Vec<(String, bevy_ecs::entity::Entity)> = s
+        .world
+        .query_filtered::<(bevy_ecs::entity::Entity, &bevy_ecs::name::Name), With<Mesh>>()
+        .iter(&s.world)
+        .map(|(e, n)| (n.as_str().to_string(), e))
+        .collect();
+    objects.sort();
+    (s, camera, objects)
+}
+
+/// The props script's camera path (assets/bench/props.ron): its two keys
+/// and the pose half way.
+const PROPS_POSES: [([f64; 3], [f64; 3]); 3] = [
+    ([0.0, 3.2, 8.5], [0.0, 0.8, 0.0]),
+    ([3.25, 2.9, 7.0], [0.0, 0.85, 0.0]),
+    ([6.5, 2.6, 5.5], [0.0, 0.9, 0.0]),
+];
+
+use bevy_ecs::query::With;
+
+#[test]
+// Each object of the props scene alone on Gouraud against per-fragment
+// Phong (CPU), at three poses of the script's path: the prediction bounds
+// the measured error of every one (measured at most 2 codes: pillars 3.9
+// and 5.1 predicted, statues 3.6 and 5.1, crates 16 to 18, the floor 6.4).
+// Under the default budget the pillars (the objects with the most pixels
+// after the floor) go Gouraud and the frame of the chosen methods stays
+// within the budget against Phong everywhere. With hard ranges instead,
+// every object is crossed by some lamp's range and stays Phong.
+fn on_the_props_scene_the_prediction_bounds_each_object_and_the_choice_holds() {
+    let (mut s, camera, objects) = props(RangeWindow::Smooth);
+    let (w, h) = s.size;
+    for (eye, at) in PROPS_POSES {
+        *s.world.get_mut::<Transform>(camera).unwrap() =
+            Transform::from_translation(DVec3::from(eye)).looking_at(DVec3::from(at), DVec3::Y);
+        s.update();
+        let phong = phong_engine::reference::render_reference_with(
+            &mut s.world,
+            w,
+            h,
+            Some(ShadingMethod::Phong),
+        )
+        .expect("reference");
+        for (name, e) in &objects {
+            let others: Vec<_> = objects.iter().map(|o| o.1).filter(|o| o != e).collect();
+            let (measured, predicted) = measured_and_predicted(&mut s, *e, &others, &phong);
+            eprintln!(
+                "auto shading, props at {eye:?}: {name} measured {measured} codes, predicted {predicted:.2}"
+            );
+            assert!(
+                measured as f64 <= predicted + 1.0,
+                "{name} at {eye:?}: measured {measured}, predicted {predicted:.2}"
+            );
+        }
+        // The default budget's choice, and its frame against Phong.
+        s.world.insert_resource(AutoShading::default());
+        s.update();
+        for (name, e) in &objects {
+            let c = chosen(&s, *e).expect("chosen");
+            // Every pillar is within the error a switch needs (0.7 of the
+            // budget); those whose pixels outweigh their vertices' cost
+            // (at this small size the far ones do not) go Gouraud.
+            if name.starts_with("pillar") {
+                let auto = AutoShading::default();
+                assert!(
+                    c.gouraud_error_codes <= auto.enter * auto.max_error_codes,
+                    "{name} at {eye:?}: {c:?}"
+                );
+                if c.pixels * auto.enter >= 2.0 * c.vertices as f64 * auto.vertex_cost {
+                    assert_eq!(c.method, ShadingMethod::Gouraud, "{name} at {eye:?}: {c:?}");
+                }
+            }
+        }
+        let mixed =
+            phong_engine::reference::render_reference(&mut s.world, w, h).expect("reference");
+        let diff = phong_tools::compare::compare_rgba8(
+            (w, h),
+            &phong.to_srgb8(),
+            &mixed.to_srgb8(),
+            Some(&phong.mask),
+        );
+        eprintln!(
+            "auto shading, props at {eye:?}: the chosen methods against Phong max {} codes, FLIP {:.4}",
+            diff.max_abs, diff.flip_mean
+        );
+        assert!(diff.max_abs <= 8 && diff.flip_mean <= 0.01, "{diff:?}");
+        s.world.remove_resource::<AutoShading>();
+        s.update();
+    }
+    let (mut hard, camera, objects) = props(RangeWindow::Hard);
+    let (eye, at) = PROPS_POSES[0];
+    *hard.world.get_mut::<Transform>(camera).unwrap() =
+        Transform::from_translation(DVec3::from(eye)).looking_at(DVec3::from(at), DVec3::Y);
+    hard.world.insert_resource(AutoShading::default());
+    hard.update();
+    for (name, e) in &objects {
+        let c = chosen(&hard, *e).expect("chosen");
+        assert_eq!(
+            c.method,
+            ShadingMethod::Phong,
+            "{name} under hard ranges: {c:?}"
+        );
+        assert!(
+            c.gouraud_error_codes > 8.0,
+            "{name} under hard ranges: {c:?}"
+        );
+    }
+}
+
+#[test]
+// A pillar's terminator: a cylinder beside one lamp (1.2 m from its axis),
+// a dim room (ambient 0.05), seen side on so the shadow line runs down the
+// middle; each density alone on Gouraud against per-fragment Phong (CPU).
+// The terminator term counts only the side's edges: measured 21, 18, 11
+// and 3 codes at 12, 24, 48 and 96 segments, predicted 58, 32, 21, 15.
+fn a_pillar_s_terminator_is_bounded_at_every_density() {
+    for segments in [12u32, 24, 48, 96] {
+        let mut s = Scene::new(320, 240);
+        build::perspective(
+            &mut s.world,
+            DVec3::new(2.6, 1.0, 1.6),
+            DVec3::new(0.0, 1.0, 0.0),
+            50.0,
+        );
+        let plaster = PhongMaterial {
+            ambient: glam::Vec3::ONE,
+            ..build::material(0.8, 0.1, 12.0)
+        };
+        let pillar = s
+            .world
+            .spawn((
+                Mesh::new(mesh::cylinder(0.35, 2.0, segments, 8)),
+                plaster,
+                Transform::from_translation(DVec3::new(0.0, 1.0, 0.0)),
+            ))
+            .id();
+        s.world.resource_mut::<SceneSettings>().ambient = glam::Vec3::splat(0.05);
+        let mut lamp = Light::point();
+        lamp.diffuse = glam::Vec3::splat(0.8);
+        lamp.specular = glam::Vec3::splat(0.5);
+        build::point_light(&mut s.world, DVec3::new(1.2, 1.3, -0.4), lamp);
+        s.update();
+        let phong = phong_engine::reference::render_reference_with(
+            &mut s.world,
+            320,
+            240,
+            Some(ShadingMethod::Phong),
+        )
+        .expect("reference");
+        let (measured, predicted) = measured_and_predicted(&mut s, pillar, &[], &phong);
+        eprintln!(
+            "auto shading, a pillar of {segments} segments beside a lamp: measured {measured} codes, predicted {predicted:.2}"
+        );
+        assert!(
+            measured as f64 <= predicted + 1.0,
+            "{segments} segments: measured {measured}, predicted {predicted:.2}"
+        );
+    }
 }
