@@ -576,6 +576,8 @@ struct Run {
     /// A `Rebake` with visibility forced to 1 is applied: sampled frames
     /// also measure the lightmap against the same lights per fragment.
     lightmap_error: bool,
+    /// The renderer times the forward pass with timestamp queries.
+    gpu_timed: bool,
 }
 
 impl Run {
@@ -589,6 +591,9 @@ impl Run {
             Some(ctx),
             wgpu::TextureFormat::Rgba8UnormSrgb,
         )?;
+        // The forward pass's GPU time where the device has timestamp
+        // queries (else the report says the queue wait stands in for it).
+        let gpu_timed = world.resource_mut::<Renderer>().set_gpu_timing(true);
         world.init_resource::<Stamps>();
         schedule.add_systems((
             stamp::<0>.before(EngineSet::Transforms),
@@ -671,6 +676,7 @@ impl Run {
             bake: loaded.bake.clone(),
             rebaked: None,
             lightmap_error: false,
+            gpu_timed,
         })
     }
 
@@ -929,7 +935,7 @@ impl Run {
 
     /// One frame: (transforms, gather, prepare, record + submit, queue
     /// wait) in ms.
-    fn frame(&mut self, ctx: &GpuContext) -> Result<[f64; 5]> {
+    fn frame(&mut self, ctx: &GpuContext) -> Result<([f64; 5], Option<f64>)> {
         let start = Instant::now();
         self.schedule.run(&mut self.world);
         let scheduled = Instant::now();
@@ -949,13 +955,17 @@ impl Run {
         let transforms = between(s, 0, 1);
         let gather = between(s, 1, 2);
         let total = (scheduled - start).as_secs_f64() * 1e3;
-        Ok([
-            transforms,
-            gather,
-            (total - transforms - gather).max(0.0),
-            (submitted - scheduled).as_secs_f64() * 1e3,
-            (done - submitted).as_secs_f64() * 1e3,
-        ])
+        let gpu = self.world.resource_mut::<Renderer>().read_gpu_time_ms();
+        Ok((
+            [
+                transforms,
+                gather,
+                (total - transforms - gather).max(0.0),
+                (submitted - scheduled).as_secs_f64() * 1e3,
+                (done - submitted).as_secs_f64() * 1e3,
+            ],
+            gpu,
+        ))
     }
 
     /// The frame as it stands against the CPU reference at `size`: the
@@ -1210,7 +1220,7 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
                 .with_context(|| path.display().to_string())?;
         }
         let before = run.world.resource::<Renderer>().upload_stats();
-        let [transforms, gather, prepare, record, wait] = run.frame(ctx)?;
+        let ([transforms, gather, prepare, record, wait], gpu) = run.frame(ctx)?;
         let after = run.world.resource::<Renderer>().upload_stats();
         let (draw_calls, drawn, culled) = {
             let r = run.world.resource::<Renderer>();
@@ -1225,6 +1235,7 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
             "prepare_upload_ms": prepare,
             "record_submit_ms": record,
             "queue_wait_ms": wait,
+            "gpu_ms": gpu,
             "frame_ms": transforms + gather + prepare + record + wait,
             "upload_bytes": after.bytes - before.bytes,
             "upload_writes": after.writes - before.writes,
@@ -1260,11 +1271,16 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
         "prepare_upload_ms",
         "record_submit_ms",
         "queue_wait_ms",
+        "gpu_ms",
         "frame_ms",
         "upload_bytes",
         "draw_calls",
     ] {
-        summary.insert(format!("median_{k}"), json!(median(col(k))));
+        let values = col(k);
+        // No GPU time without timestamp queries: left out, not 0.
+        if !values.is_empty() || k != "gpu_ms" {
+            summary.insert(format!("median_{k}"), json!(median(values)));
+        }
     }
     summary.insert("audit".into(), audit(&mut run, &rows));
     // Per label (a script's stretches, such as Phong against the
@@ -1295,6 +1311,7 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
                         "frames": frames.len(),
                         "median_frame_ms": median(frames),
                         "median_queue_wait_ms": median(of("queue_wait_ms")),
+                        "median_gpu_ms": Some(of("gpu_ms")).filter(|v| !v.is_empty()).map(median),
                     }),
                 )
             })
@@ -1325,7 +1342,11 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
         "frames": script.frames,
         "warmup": script.warmup,
         "frame_time_s": ft,
-        "gpu_time": "not read (no timestamp queries): queue_wait_ms is the time from submit to the queue's completion",
+        "gpu_time": if run.gpu_timed {
+            "gpu_ms: timestamp queries at the beginning and end of the main view's forward pass (lightmap composites, their own passes, not included); queue_wait_ms: the time from submit to the queue's completion"
+        } else {
+            "not read (the device has no timestamp queries): gpu_ms is null, queue_wait_ms (the time from submit to the queue's completion) stands in for it"
+        },
         "accuracy_reference": "accuracy: the GPU frame against the CPU reference of per-fragment Phong with every light per fragment and no shadows (a cheaper method's error, and baked shadows, count as differences); accuracy.same_method: against the reference of the methods the frame used",
         "summary": summary,
         "per_frame": rows,
@@ -1427,6 +1448,7 @@ fn csv(report: &Value) -> String {
         "prepare_upload_ms",
         "record_submit_ms",
         "queue_wait_ms",
+        "gpu_ms",
         "frame_ms",
         "upload_bytes",
         "upload_writes",
@@ -1437,7 +1459,13 @@ fn csv(report: &Value) -> String {
     let mut out = columns.join(",");
     out.push_str(",lights,mean_abs_255,max_abs_255,flip_mean\n");
     for r in report["per_frame"].as_array().into_iter().flatten() {
-        let cells: Vec<String> = columns.iter().map(|c| r[*c].to_string()).collect();
+        let cells: Vec<String> = columns
+            .iter()
+            .map(|c| match &r[*c] {
+                Value::Null => String::new(),
+                v => v.to_string(),
+            })
+            .collect();
         out.push_str(&cells.join(","));
         let lights: Vec<String> = r["lights"]
             .as_object()

@@ -95,6 +95,26 @@ fn every_shipped_script_runs_and_reports() {
         assert!(full.is_finite() && full > 0.0, "{name}: audit {audit}");
         let frames = report["per_frame"].as_array().expect("per_frame");
         assert_eq!(frames.len(), 3, "{name}");
+        // GPU time from timestamp queries where the device has them (on
+        // lavapipe it does), else null and said so.
+        let timed = report["gpu_time"]
+            .as_str()
+            .is_some_and(|t| t.starts_with("gpu_ms: timestamp queries"));
+        if report["machine"]["adapter"]
+            .as_str()
+            .is_some_and(|a| a.contains("llvmpipe"))
+        {
+            assert!(timed, "{name}: {}", report["gpu_time"]);
+        }
+        for f in frames {
+            let gpu = &f["gpu_ms"];
+            if timed {
+                let ms = gpu.as_f64().unwrap_or(-1.0);
+                assert!(ms.is_finite() && ms >= 0.0, "{name}: gpu_ms {gpu}");
+            } else {
+                assert!(gpu.is_null(), "{name}: gpu_ms {gpu}");
+            }
+        }
         for (k, f) in frames.iter().enumerate() {
             assert_eq!(f["frame"], k, "{name}");
             for key in [

@@ -88,7 +88,8 @@ impl GpuContext {
 
     /// Creates a device with no window (for the command line and tests).
     /// Limits are the adapter's own, so the light UBO gets the full uniform
-    /// binding size.
+    /// binding size; timestamp queries are enabled where the adapter has
+    /// them.
     pub fn headless() -> Result<Self, GpuError> {
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
             backends: wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY),
@@ -102,9 +103,12 @@ impl GpuContext {
         }))
         .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
         let adapter_info = adapter.get_info();
+        // Timestamp queries where the adapter has them: benchmarks read the
+        // forward pass's GPU time (`Renderer::set_gpu_timing`).
+        let timestamps = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("phong_engine"),
-            required_features: wgpu::Features::empty(),
+            required_features: timestamps,
             required_limits: adapter.limits(),
             ..Default::default()
         }))

@@ -35,6 +35,7 @@ pub mod shader;
 mod spatial;
 mod target;
 mod textures;
+mod timing;
 mod upload;
 
 pub use clusters::ClusterStats;

@@ -248,6 +248,8 @@ pub(crate) struct PassInputs<'a> {
     pub(crate) runs: &'a [Run],
     /// The view's draw-list slots.
     pub(crate) slots: &'a DrawSlots,
+    /// The pass's beginning and end written to a query set (GPU timing).
+    pub(crate) timestamps: Option<wgpu::RenderPassTimestampWrites<'a>>,
 }
 
 type TargetKey = ((u32, u32), u32, wgpu::TextureFormat);
@@ -393,7 +395,7 @@ impl ForwardPass {
                 }),
                 stencil_ops: None,
             }),
-            timestamp_writes: None,
+            timestamp_writes: inputs.timestamps.clone(),
             occlusion_query_set: None,
             multiview_mask: None,
         });

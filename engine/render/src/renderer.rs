@@ -121,6 +121,8 @@ pub struct Renderer {
     draws_dirty: bool,
     uploader: Uploader,
     error: Option<GpuError>,
+    /// Timestamps around the main view's forward pass, when asked for.
+    timer: Option<crate::timing::GpuTimer>,
 }
 
 impl Renderer {
@@ -169,6 +171,7 @@ impl Renderer {
                 draws_dirty: false,
                 uploader: Uploader::default(),
                 error: None,
+                timer: None,
                 ctx: c.clone(),
             }
         })
@@ -452,6 +455,7 @@ impl Renderer {
         self.set_viewport_origin(index, viewport);
         self.lightmaps.record_composites(encoder, &composites);
         let v = &self.views[index];
+        let timer = self.timer.as_mut().filter(|_| index == 0);
         self.pass.record(
             encoder,
             target,
@@ -466,8 +470,12 @@ impl Renderer {
                 lightmaps: &self.lightmaps,
                 runs: v.runs.as_deref().unwrap_or(&[]),
                 slots: &v.slots,
+                timestamps: timer.as_ref().map(|t| t.writes()),
             },
         );
+        if let Some(t) = timer {
+            t.resolve(encoder);
+        }
         Ok(())
     }
 
@@ -482,6 +490,35 @@ impl Renderer {
                     .write_view(&self.ctx, &mut self.uploader, uniform);
             }
         }
+    }
+
+    /// Times the main view's forward pass on the GPU from now on (`true`)
+    /// or stops (`false`), with timestamp queries written at the pass's
+    /// beginning and end. Returns whether the timer runs: only where the
+    /// device has `wgpu::Features::TIMESTAMP_QUERY` (a host asks for it
+    /// when it creates the device; [`GpuContext::headless`] does where the
+    /// adapter has it). Read each frame's time with
+    /// [`Self::read_gpu_time_ms`].
+    pub fn set_gpu_timing(&mut self, on: bool) -> bool {
+        self.timer = if on {
+            self.timer
+                .take()
+                .or_else(|| crate::timing::GpuTimer::new(&self.ctx))
+        } else {
+            None
+        };
+        self.timer.is_some()
+    }
+
+    /// The GPU time of the main view's forward pass last recorded, in
+    /// milliseconds, once the host has submitted it: waits for the queue,
+    /// then reads the timestamps back. None without the timer
+    /// ([`Self::set_gpu_timing`]) or when no pass was recorded since the
+    /// last read. The lightmap composites (their own passes, when a layer
+    /// weight changed) are not in it.
+    pub fn read_gpu_time_ms(&mut self) -> Option<f64> {
+        let ctx = self.ctx.clone();
+        self.timer.as_mut()?.read_ms(&ctx)
     }
 
     /// Renders the prepared main view into `target` with an encoder of its

@@ -240,3 +240,41 @@ fn a_host_may_run_its_own_transform_propagation() {
     let g = world.get::<GlobalTransform>(child).unwrap();
     assert_eq!(g.translation(), DVec3::ZERO);
 }
+
+#[test]
+fn the_forward_pass_is_timed_where_the_device_has_timestamps_and_only_there() {
+    let ctx = gpu();
+    let (mut world, mut schedule) = host_world(&ctx, Vec3::ONE);
+    let untimed = frame(&ctx, &mut world, &mut schedule, |_, _| {});
+    assert_eq!(world.resource_mut::<Renderer>().read_gpu_time_ms(), None);
+    let has = ctx
+        .device
+        .features()
+        .contains(wgpu::Features::TIMESTAMP_QUERY);
+    // lavapipe has timestamp queries, and the headless device asks for them.
+    if ctx.adapter_info.name.contains("llvmpipe") {
+        assert!(has, "the headless device on lavapipe has no timestamps");
+    }
+    assert_eq!(world.resource_mut::<Renderer>().set_gpu_timing(true), has);
+    let timed = frame(&ctx, &mut world, &mut schedule, |_, _| {});
+    assert_eq!(timed, untimed, "timing changes the frame");
+    let ms = world.resource_mut::<Renderer>().read_gpu_time_ms();
+    if has {
+        let ms = ms.expect("a time for the recorded pass");
+        assert!(ms.is_finite() && ms > 0.0 && ms < 60_000.0, "{ms} ms");
+        eprintln!("forward pass GPU time at {SIZE:?}: {ms:.3} ms");
+    } else {
+        assert_eq!(ms, None);
+    }
+    // Read once per recorded pass; off again, nothing.
+    assert_eq!(world.resource_mut::<Renderer>().read_gpu_time_ms(), None);
+    assert!(!world.resource_mut::<Renderer>().set_gpu_timing(false));
+    frame(&ctx, &mut world, &mut schedule, |_, _| {});
+    assert_eq!(world.resource_mut::<Renderer>().read_gpu_time_ms(), None);
+    // A host's device without the feature: no timer, frames as before.
+    let plain = downlevel_device();
+    let (mut world, mut schedule) = host_world(&plain, Vec3::ONE);
+    assert!(!world.resource_mut::<Renderer>().set_gpu_timing(true));
+    frame(&plain, &mut world, &mut schedule, |_, _| {});
+    assert_eq!(world.resource_mut::<Renderer>().read_gpu_time_ms(), None);
+}
