@@ -1108,9 +1108,16 @@ impl Run {
             .resource::<RenderSettings>()
             .shading_override
             .map(|m| format!("{m:?}"));
+        let work = self
+            .world
+            .get_resource::<phong_engine::auto_shading::AutoShadingWork>()
+            .copied()
+            .unwrap_or_default();
         json!({
             "gouraud_objects": gouraud,
             "phong_objects": phong,
+            "predicted_again": work.predicted,
+            "costed_again": work.costed,
             "cheaper_pixel_fraction": if all > 0.0 { cheap / all } else { 0.0 },
             "forced_method": forced,
             "objects": objects,

@@ -74,6 +74,11 @@
 //! error passes the budget or the cost its pixels: a flashlight sweeping
 //! past does not make it flip at every step.
 //!
+//! **When.** The error is predicted again only when a light, the scene's
+//! ambient light or the budget changed, or the object's own mesh, material
+//! or transform; a view move weighs the cost against the new pixels with
+//! the error the object has ([`AutoShadingWork`] counts both).
+//!
 //! Flat shading is not chosen: this engine evaluates it per fragment (at
 //! the triangle's first vertex, with the face normal, which needs the
 //! triangle), so it costs what Phong costs with more error.
@@ -513,12 +518,28 @@ fn pixels(view: &crate::view::View, centre: DVec3, radius: f64) -> f64 {
     (std::f64::consts::PI * r_px * r_px).min(screen)
 }
 
-/// Chooses each object's method (see the module docs). Re-evaluates every
-/// object when a light or the view changed, otherwise only the objects
-/// whose mesh, material or transform changed.
+/// What the last run of [`choose_shading`] did (a resource it keeps; the
+/// benchmarks report it).
+#[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct AutoShadingWork {
+    /// Objects whose Gouraud error was predicted again (a light, the
+    /// scene's ambient light or the budget changed, or the object's mesh,
+    /// material or transform).
+    pub predicted: usize,
+    /// Objects whose cost was weighed again against their pixels without
+    /// predicting the error again (only the view changed).
+    pub costed: usize,
+}
+
+/// Chooses each object's method (see the module docs). Predicts every
+/// object's error again when a light, the scene's ambient light or the
+/// budget changed, and only the objects whose mesh, material or transform
+/// changed otherwise; when only the view changed, weighs each object's
+/// cost against its pixels again with the error it has.
 #[allow(clippy::type_complexity, clippy::too_many_arguments)]
 pub fn choose_shading(
     mut commands: Commands,
+    work: Option<ResMut<AutoShadingWork>>,
     auto: Option<Res<AutoShading>>,
     view: Option<Res<ActiveView>>,
     scene: Option<Res<crate::components::SceneSettings>>,
@@ -543,13 +564,15 @@ pub fn choose_shading(
         }
         return;
     };
-    let everything = auto.is_changed()
-        || view.as_ref().is_some_and(|v| v.is_changed())
+    let lighting_changed = auto.is_changed()
+        || scene.as_ref().is_some_and(|s| s.is_changed())
         || !removed_lights.is_empty()
         || lights.iter().any(|(l, g)| l.is_changed() || g.is_changed());
+    let view_changed = view.as_ref().is_some_and(|v| v.is_changed());
     let Some(view) = view.as_ref().and_then(|v| v.0.as_ref()) else {
         return;
     };
+    let mut done = AutoShadingWork::default();
     let all_lights: Vec<(Light, DVec3)> = lights
         .iter()
         .filter(|(l, _)| l.enabled)
@@ -570,12 +593,12 @@ pub fn choose_shading(
         if shading.is_some() && chosen.is_none() {
             continue; // the host's own choice
         }
-        let stale = everything
+        let predict = lighting_changed
             || chosen.is_none()
             || mesh.is_changed()
             || material.is_changed()
             || global.is_changed();
-        if !stale {
+        if !predict && !view_changed {
             continue;
         }
         let key = Arc::as_ptr(&mesh.0) as usize;
@@ -604,7 +627,16 @@ pub fn choose_shading(
             });
             placed.moved_by(global.0.translation)
         };
-        let error = gouraud_error_codes(&world, &material, &all_lights, ambient);
+        let error = match chosen {
+            Some(c) if !predict => {
+                done.costed += 1;
+                c.gouraud_error_codes
+            }
+            _ => {
+                done.predicted += 1;
+                gouraud_error_codes(&world, &material, &all_lights, ambient)
+            }
+        };
         let covered = pixels(view, world.centre, world.radius);
         let vertices = mesh.0.positions.len();
         let cost = vertices as f64 * auto.vertex_cost;
@@ -629,6 +661,11 @@ pub fn choose_shading(
         if chosen != Some(&record) {
             commands.entity(e).insert((Shading(method), record));
         }
+    }
+    if let Some(mut w) = work {
+        w.set_if_neq(done);
+    } else {
+        commands.insert_resource(done);
     }
 }
 

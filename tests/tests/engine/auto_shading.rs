@@ -231,6 +231,54 @@ fn the_host_s_own_method_stays_and_turning_it_off_hands_objects_back() {
 }
 
 #[test]
+fn a_view_move_weighs_the_cost_again_and_predicts_nothing_again() {
+    use phong_engine::auto_shading::AutoShadingWork;
+    let (mut s, dense, coarse, light) = two_spheres();
+    s.world.insert_resource(gpu_costs());
+    s.update();
+    let work = |s: &Scene| *s.world.resource::<AutoShadingWork>();
+    assert_eq!(work(&s).predicted, 2, "{:?}", work(&s));
+    let before = (chosen(&s, dense).unwrap(), chosen(&s, coarse).unwrap());
+    // The camera backs away: both objects cover fewer pixels, their
+    // errors are what they were, nothing is predicted again.
+    let camera = s
+        .world
+        .query_filtered::<bevy_ecs::entity::Entity, bevy_ecs::query::With<Camera>>()
+        .single(&s.world)
+        .unwrap();
+    s.world.get_mut::<Transform>(camera).unwrap().translation.z += 2.0;
+    s.update();
+    assert_eq!(
+        work(&s),
+        AutoShadingWork {
+            predicted: 0,
+            costed: 2
+        }
+    );
+    let after = (chosen(&s, dense).unwrap(), chosen(&s, coarse).unwrap());
+    assert!(after.0.pixels < before.0.pixels && after.1.pixels < before.1.pixels);
+    assert_eq!(
+        (after.0.gouraud_error_codes, after.1.gouraud_error_codes),
+        (before.0.gouraud_error_codes, before.1.gouraud_error_codes)
+    );
+    // The light moves: both predicted again; the room's ambient light
+    // changes: again.
+    s.world.get_mut::<Transform>(light).unwrap().translation.x += 0.5;
+    s.update();
+    assert_eq!(work(&s).predicted, 2, "{:?}", work(&s));
+    s.world.resource_mut::<SceneSettings>().ambient = glam::Vec3::splat(0.2);
+    s.update();
+    assert_eq!(work(&s).predicted, 2, "{:?}", work(&s));
+    assert_ne!(
+        chosen(&s, dense).unwrap().gouraud_error_codes,
+        after.0.gouraud_error_codes
+    );
+    // Idle: nothing.
+    s.update();
+    assert_eq!(work(&s), AutoShadingWork::default());
+}
+
+#[test]
 fn an_idle_frame_evaluates_nothing_again() {
     let (mut s, dense, _, _) = two_spheres();
     s.world.insert_resource(AutoShading::default());
