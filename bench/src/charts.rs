@@ -435,12 +435,17 @@ where
 
 /// Chart 2: frame time against the number of lights, log2 light axis.
 /// The many-lights sweep's series: (label key, legend, colour).
-const LIGHT_SERIES: [(&str, &str, RGBColor); 2] = [
+const LIGHT_SERIES: [(&str, &str, RGBColor); 3] = [
     ("unranged", "no range: every light per fragment", RED),
     (
         "ranged",
         "1.5 m hard range: culled per screen cluster",
         BLUE,
+    ),
+    (
+        "baked",
+        "static, baked: one lightmap sample (the scene's 3 per fragment)",
+        RGBColor(20, 140, 60),
     ),
 ];
 

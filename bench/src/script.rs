@@ -189,10 +189,12 @@ pub enum Action {
         /// The new mesh.
         mesh: MeshSpec,
     },
-    /// Adds `count` dynamic point lights (i_d = i_s = `intensity`, default
-    /// 0.6; attenuation `[kc, kl, kq]`, default `[1, 0, 0.5]`) at positions
+    /// Adds `count` point lights (i_d = i_s = `intensity`, default 0.6;
+    /// attenuation `[kc, kl, kq]`, default `[1, 0, 0.5]`) at positions
     /// drawn from `seed` inside the box `centre +- extent`, with a hard
-    /// range when `range` is set (a light-count sweep).
+    /// range when `range` is set (a light-count sweep); dynamic, or static
+    /// and baked into the base layer with `baked: true` (lightmapped at
+    /// the next `Rebake`).
     AddPointLights {
         /// How many.
         count: usize,
@@ -211,7 +213,13 @@ pub enum Action {
         attenuation: Option<Triple>,
         /// Seed of the positions (same seed, same lights).
         seed: u64,
+        /// Static lights baked into the base layer (default: dynamic).
+        #[serde(default)]
+        baked: bool,
     },
+    /// Makes the named scene object static geometry (lightmapped and
+    /// casting baked shadows from the next `Rebake` on).
+    Static(String),
     /// Removes every light an `AddPointLights` added.
     ClearAddedLights,
     /// Adds `count` objects of one mesh in a square grid `spacing` apart on
@@ -735,14 +743,7 @@ impl Run {
                     self.world.resource_mut::<RenderSettings>().shading_override = Some(*m);
                 }
                 Action::Mesh { object, mesh } => {
-                    let e = self.objects.get(object).copied().ok_or_else(|| {
-                        let mut known: Vec<&str> =
-                            self.objects.keys().map(String::as_str).collect();
-                        known.sort_unstable();
-                        anyhow!(
-                            "events[{k}]: no object named `{object}` in the scene (its objects: {known:?})"
-                        )
-                    })?;
+                    let e = self.object(k, object)?;
                     self.world
                         .entity_mut(e)
                         .insert(phong_engine::components::Mesh::new(mesh.data()));
@@ -796,6 +797,7 @@ impl Run {
                     intensity,
                     attenuation,
                     seed,
+                    baked,
                 } => {
                     let mut rng = SplitMix(*seed);
                     let i = intensity.unwrap_or(0.6);
@@ -817,12 +819,24 @@ impl Run {
                             radius: r,
                             window: phong_engine::components::RangeWindow::Hard,
                         });
+                        if *baked {
+                            light.mobility = Mobility::Static {
+                                mode: phong_engine::components::BakeMode::Baked,
+                                layer: phong_engine::components::LightLayer::Base,
+                            };
+                        }
                         let e = self
                             .world
                             .spawn((light, Transform::from_translation(at)))
                             .id();
                         self.added.push(e);
                     }
+                }
+                Action::Static(object) => {
+                    let e = self.object(k, object)?;
+                    self.world
+                        .entity_mut(e)
+                        .insert(phong_engine::components::StaticGeometry);
                 }
                 Action::ClearAddedLights => {
                     for e in self.added.drain(..) {
@@ -856,6 +870,13 @@ impl Run {
                         texels_per_metre: *texels_per_metre,
                         ..self.bake.clone()
                     };
+                    // Lights or objects this frame's events added have no
+                    // GlobalTransform yet: place them before the bake reads
+                    // them (the schedule runs after the events).
+                    use bevy_ecs::system::RunSystemOnce;
+                    self.world
+                        .run_system_once(phong_engine::transform::propagate_transforms)
+                        .map_err(|e| anyhow!("events[{k}]: propagating transforms: {e}"))?;
                     let cancel = std::sync::atomic::AtomicBool::new(false);
                     let start = Instant::now();
                     let report = phong_engine::bake::world::bake_world(
@@ -935,6 +956,15 @@ impl Run {
 
     /// One frame: (transforms, gather, prepare, record + submit, queue
     /// wait) in ms.
+    /// The scene object `name` that event `k` names.
+    fn object(&self, k: usize, name: &str) -> Result<Entity> {
+        self.objects.get(name).copied().ok_or_else(|| {
+            let mut known: Vec<&str> = self.objects.keys().map(String::as_str).collect();
+            known.sort_unstable();
+            anyhow!("events[{k}]: no object named `{name}` in the scene (its objects: {known:?})")
+        })
+    }
+
     fn frame(&mut self, ctx: &GpuContext) -> Result<([f64; 5], Option<f64>)> {
         let start = Instant::now();
         self.schedule.run(&mut self.world);

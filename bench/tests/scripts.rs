@@ -312,3 +312,54 @@ fn the_props_script_alternates_phong_and_the_choice_and_reports_each() {
         );
     }
 }
+
+#[test]
+fn lights_a_script_adds_are_baked_where_they_are() {
+    // Four baked lights added and baked in the same frame, the floor and
+    // the ball made static: out of the fragment loop, and the lightmap
+    // (visibility forced to 1) matches the same lights per fragment, which
+    // it would not if the bake saw them before they were placed (at the
+    // origin, under the floor).
+    let dir = out_dir("baked_lights");
+    let path = dir.join("baked.ron");
+    let scene = root().join("assets/scenes/tessellation.ron");
+    std::fs::write(
+        &path,
+        format!(
+            "Script(scene: {:?}, size: (96, 72), frames: 2, events: [\
+             (frame: 0, action: Static(\"floor\")), (frame: 0, action: Static(\"ball\")), \
+             (frame: 0, action: AddPointLights(count: 4, centre: [0.0, 1.5, 0.0], extent: [2.0, 0.5, 2.0], seed: 3, baked: true)), \
+             (frame: 0, action: Rebake(texels_per_metre: 8.0, force_visible: true))], \
+             accuracy: Some((every: 1, scale: 1.0)))",
+            scene.display().to_string()
+        ),
+    )
+    .expect("write script");
+    let out = bench(&[
+        "run",
+        &path.display().to_string(),
+        "--out-dir",
+        &dir.display().to_string(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("baked.json")).expect("report"))
+            .expect("JSON");
+    let f = &report["per_frame"][0];
+    assert_eq!(f["light_block"]["static"], 4, "{}", f["light_block"]);
+    assert_eq!(f["light_block"]["live"], 3, "{}", f["light_block"]);
+    assert_eq!(f["lights"]["point_static"], 4, "{}", f["lights"]);
+    let lm = &f["accuracy"]["lightmap_error"];
+    eprintln!("baked lights added by the script: lightmap error {lm}");
+    // Codes of 8-bit sRGB: measured mean 0.16, max 5 (8 texels/m); the
+    // lights baked before they were placed: mean 29, max 75.
+    let mean = lm["mean"].as_f64().expect("lightmap error");
+    assert!(
+        mean < 1.0 && lm["max"].as_f64().unwrap_or(255.0) <= 8.0,
+        "lightmap against the same lights: {lm}"
+    );
+}
