@@ -998,7 +998,7 @@ const SCRIPT_CHARTS: [ScriptChartSpec; 7] = [
         "accuracy-vs-time",
         (1100, 620),
         ScriptChart::Accuracy,
-        "Sphere at 8 to 256 segments (labels), {}x{}: error against frame time per method.",
+        "Sphere and pillar at 8 to 256 segments (labels), {}x{}: error against frame time per method.",
     ),
     (
         "many_lights",

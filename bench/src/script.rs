@@ -225,7 +225,9 @@ pub enum Action {
     /// Adds `count` objects of one mesh in a square grid `spacing` apart on
     /// the plane y = `centre.y`, centred on `centre`, object k with the
     /// k % `materials`-th of `materials` grey levels (a many-objects
-    /// sweep: they share the mesh, and one material per level).
+    /// sweep: they share the mesh, and one material per level); named
+    /// `name` (one object) or `name_k` when a name is given, so later
+    /// events (`Mesh`, `Static`) can name them.
     AddObjects {
         /// How many.
         count: usize,
@@ -237,6 +239,9 @@ pub enum Action {
         spacing: f64,
         /// Distinct materials.
         materials: usize,
+        /// Their name (default: unnamed).
+        #[serde(default)]
+        name: Option<String>,
     },
     /// Removes every object an `AddObjects` added.
     ClearAddedObjects,
@@ -314,7 +319,8 @@ fn default_vertex_cost() -> f64 {
 }
 
 impl MeshSpec {
-    /// Positive finite sizes, 3 to 1024 segments, 2 to 512 rings.
+    /// Positive finite sizes, 3 to 1024 segments, 2 to 512 rings (a
+    /// cylinder's bands: 1 to 1024).
     fn valid(&self) -> bool {
         match self {
             MeshSpec::Sphere {
@@ -328,6 +334,16 @@ impl MeshSpec {
                     && (2..=512).contains(rings)
             }
             MeshSpec::Cube { size } => size.is_finite() && *size > 0.0,
+            MeshSpec::Cylinder {
+                radius,
+                height,
+                segments,
+                rings,
+            } => {
+                [radius, height].iter().all(|v| v.is_finite() && **v > 0.0)
+                    && (3..=1024).contains(segments)
+                    && (1..=1024).contains(rings)
+            }
         }
     }
 
@@ -339,6 +355,12 @@ impl MeshSpec {
                 rings,
             } => phong_engine::mesh::uv_sphere(*radius, *segments, *rings),
             MeshSpec::Cube { size } => phong_engine::mesh::cube(*size),
+            MeshSpec::Cylinder {
+                radius,
+                height,
+                segments,
+                rings,
+            } => phong_engine::mesh::cylinder(*radius, *height, *segments, *rings),
         }
     }
 }
@@ -359,6 +381,17 @@ pub enum MeshSpec {
     Cube {
         /// Edge, metres.
         size: f32,
+    },
+    /// A capped cylinder along Y (a pillar).
+    Cylinder {
+        /// Radius, metres.
+        radius: f32,
+        /// Height, metres.
+        height: f32,
+        /// Segments around.
+        segments: u32,
+        /// Bands along the height.
+        rings: u32,
     },
 }
 
@@ -465,6 +498,7 @@ pub fn load(path: &Path) -> Result<Script> {
                 centre,
                 spacing,
                 materials,
+                name,
             } => {
                 *count == 0
                     || *count > 200_000
@@ -472,6 +506,7 @@ pub fn load(path: &Path) -> Result<Script> {
                     || !centre.finite()
                     || !(spacing.is_finite() && *spacing > 0.0)
                     || !mesh.valid()
+                    || name.as_ref().is_some_and(|n| n.trim().is_empty())
             }
             Action::AddPointLights {
                 count,
@@ -754,6 +789,7 @@ impl Run {
                     centre,
                     spacing,
                     materials,
+                    name,
                 } => {
                     let shared = phong_engine::components::Mesh::new(mesh.data());
                     let side = (*count as f64).sqrt().ceil() as usize;
@@ -782,12 +818,26 @@ impl Run {
                             ))
                             .id();
                         self.added_objects.push(e);
+                        if let Some(n) = name {
+                            let n = if *count == 1 {
+                                n.clone()
+                            } else {
+                                format!("{n}_{i}")
+                            };
+                            if self.objects.contains_key(&n) {
+                                bail!("events[{k}]: an object named `{n}` is already there");
+                            }
+                            self.world.entity_mut(e).insert(Name::new(n.clone()));
+                            self.objects.insert(n, e);
+                        }
                     }
                 }
                 Action::ClearAddedObjects => {
                     for e in self.added_objects.drain(..) {
                         self.world.despawn(e);
                     }
+                    self.objects
+                        .retain(|_, e| self.world.get_entity(*e).is_ok());
                 }
                 Action::AddPointLights {
                     count,

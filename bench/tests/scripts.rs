@@ -225,6 +225,10 @@ fn a_broken_script_is_refused_with_its_file_and_field() {
             "`accuracy`",
         ),
         ("frames: 2, colour: 3", "colour"),
+        (
+            "frames: 2, events: [(frame: 0, action: AddObjects(count: 1, mesh: Cube(size: 1.0), centre: [0.0, 0.5, 0.0], spacing: 1.0, materials: 1, name: Some(\"crate\")))]",
+            "an object named `crate` is already there",
+        ),
     ];
     for (k, (fields, expected)) in cases.iter().enumerate() {
         let path = dir.join(format!("broken_{k}.ron"));
