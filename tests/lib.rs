@@ -69,6 +69,8 @@ impl Scene {
     /// Runs the schedule once (propagate, gather, prepare).
     pub fn update(&mut self) {
         self.schedule.run(&mut self.world);
+        // As a host does each frame (bevy's App does it).
+        self.world.clear_trackers();
     }
 
     fn render_into(&mut self, format: wgpu::TextureFormat) -> OffscreenTarget {

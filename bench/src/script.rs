@@ -1004,8 +1004,6 @@ impl Run {
         Ok(())
     }
 
-    /// One frame: (transforms, gather, prepare, record + submit, queue
-    /// wait) in ms.
     /// The scene object `name` that event `k` names.
     fn object(&self, k: usize, name: &str) -> Result<Entity> {
         self.objects.get(name).copied().ok_or_else(|| {
@@ -1015,6 +1013,10 @@ impl Run {
         })
     }
 
+    /// One frame: (transforms, gather, prepare, record + submit, queue
+    /// wait) in ms, and the forward pass's GPU time where it is timed. The
+    /// World's removal trackers are cleared after it, as bevy's App does
+    /// each frame.
     fn frame(&mut self, ctx: &GpuContext) -> Result<([f64; 5], Option<f64>)> {
         let start = Instant::now();
         self.schedule.run(&mut self.world);
@@ -1036,6 +1038,7 @@ impl Run {
         let gather = between(s, 1, 2);
         let total = (scheduled - start).as_secs_f64() * 1e3;
         let gpu = self.world.resource_mut::<Renderer>().read_gpu_time_ms();
+        self.world.clear_trackers();
         Ok((
             [
                 transforms,

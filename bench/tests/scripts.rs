@@ -110,7 +110,7 @@ fn every_shipped_script_runs_and_reports() {
             let gpu = &f["gpu_ms"];
             if timed {
                 let ms = gpu.as_f64().unwrap_or(-1.0);
-                assert!(ms.is_finite() && ms >= 0.0, "{name}: gpu_ms {gpu}");
+                assert!(ms.is_finite() && ms > 0.0, "{name}: gpu_ms {gpu}");
             } else {
                 assert!(gpu.is_null(), "{name}: gpu_ms {gpu}");
             }

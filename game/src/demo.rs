@@ -609,6 +609,9 @@ impl Demo {
         }
         self.place();
         self.schedule.run(&mut self.world);
+        // As bevy's App does each frame: removal events (a despawned light
+        // or mesh) are kept for one more frame, then dropped.
+        self.world.clear_trackers();
     }
 
     /// Puts the player at `player` and the clock at `seconds` (a scripted

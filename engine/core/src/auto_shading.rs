@@ -49,10 +49,12 @@
 //!   outside and misses by up to the light's whole value there, `(c_d i_d
 //!   N.L + c_s i_s) a(r - e)`, with `N.L` bounded from the normals' axis and
 //!   spread, in sRGB on top of the ambient term (counted where the sphere
-//!   crosses the bounding box). The smooth window `(1 - (s/r)^4)^2` adds
-//!   `2 a' w' + a w''` to the fall-off's second derivative (largest at the
-//!   range, `32 a / r^2`): its largest over the reach, times `e^2 / 8`, to
-//!   the diffuse error;
+//!   crosses the bounding box). The smooth window `w = (1 - (s/r)^4)^2`
+//!   adds `2 a' w' + a w'' + a w' / s` to the fall-off's second derivative
+//!   along the surface (largest at the range, `32 a / r^2`): its largest
+//!   over the distances the object spans, times `e^2 / 8`, summed over the
+//!   lights and added to the highlight's error in sRGB on top of the
+//!   ambient term (where a window ends the pixel may hold little else);
 //! - a spot light's cone edge is a fall-off of its own: the diffuse term
 //!   adds `(e / d)^2 / (8 w^2)` for a cone edge `w` radians wide (smooth
 //!   cones: outer minus inner; exponent cones: `1 / sqrt(exponent)`).
@@ -166,6 +168,66 @@ pub struct MeshShape {
     pub kink_tilt: f64,
     /// Over the same edges: the longest, local units (0: no such edge).
     pub kink_edge: f64,
+    /// The triangles grouped by the axis (+X, -X, +Y, -Y, +Z, -Z) their
+    /// vertex normals lean to most, then a group of triangles with a zero
+    /// normal: a light that no triangle of a group can face adds nothing
+    /// there in either method, so that group's edges do not count for it
+    /// (a pillar's caps, turned away from the lamps beside it).
+    pub facing: [FacingGroup; 7],
+}
+
+/// Triangles of a mesh that face roughly one way ([`MeshShape::facing`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FacingGroup {
+    /// Whether the group holds any triangle.
+    pub used: bool,
+    /// Its axis (unit; zero for the group of zero normals).
+    pub axis: DVec3,
+    /// The largest angle of any of its vertex normals from the axis.
+    pub spread: f64,
+    /// Its longest edge, local units.
+    pub edge: f64,
+    /// The bounding box of its triangles, local units.
+    pub min: DVec3,
+    /// Its far corner.
+    pub max: DVec3,
+}
+
+impl FacingGroup {
+    const EMPTY: Self = Self {
+        used: false,
+        axis: DVec3::ZERO,
+        spread: 0.0,
+        edge: 0.0,
+        min: DVec3::splat(f64::MAX),
+        max: DVec3::splat(f64::MIN),
+    };
+
+    /// Whether a light at `to` (the direction towards it for a directional
+    /// light, `at` none) can reach any of the group's triangles from the
+    /// front: unless every direction to it from the group's box corners
+    /// lies more than a right angle plus the spread from the axis.
+    fn can_face(&self, at: Option<DVec3>, to: DVec3) -> bool {
+        if !self.used {
+            return false;
+        }
+        if self.axis == DVec3::ZERO {
+            return true;
+        }
+        let limit = std::f64::consts::FRAC_PI_2 + self.spread;
+        let away = |d: DVec3| d.normalize_or_zero().dot(self.axis).clamp(-1.0, 1.0).acos() > limit;
+        match at {
+            None => !away(to),
+            Some(at) => !(0..8).all(|k| {
+                let corner = DVec3::new(
+                    if k & 1 == 0 { self.min.x } else { self.max.x },
+                    if k & 2 == 0 { self.min.y } else { self.max.y },
+                    if k & 4 == 0 { self.min.z } else { self.max.z },
+                );
+                away(at - corner)
+            }),
+        }
+    }
 }
 
 impl MeshShape {
@@ -188,7 +250,42 @@ impl MeshShape {
         let mut turn = 0.0f64;
         let mut edge = 0.0f64;
         let (mut kink_turn, mut kink_tilt, mut kink_edge) = (0.0f64, 0.0f64, 0.0f64);
+        let mut facing = [FacingGroup::EMPTY; 7];
+        const AXES: [DVec3; 6] = [
+            DVec3::X,
+            DVec3::NEG_X,
+            DVec3::Y,
+            DVec3::NEG_Y,
+            DVec3::Z,
+            DVec3::NEG_Z,
+        ];
         for t in mesh.indices.chunks_exact(3) {
+            let normals = [n(t[0]), n(t[1]), n(t[2])].map(|v| v.normalize_or_zero());
+            let lean = normals[0] + normals[1] + normals[2];
+            let group = if normals.contains(&DVec3::ZERO) || lean == DVec3::ZERO {
+                6
+            } else {
+                (0..6)
+                    .max_by(|&i, &j| lean.dot(AXES[i]).total_cmp(&lean.dot(AXES[j])))
+                    .expect("six axes")
+            };
+            let g = &mut facing[group];
+            g.used = true;
+            if group < 6 {
+                g.axis = AXES[group];
+                for v in normals {
+                    g.spread = g.spread.max(v.dot(g.axis).clamp(-1.0, 1.0).acos());
+                }
+            } else {
+                g.spread = std::f64::consts::PI;
+            }
+            for &i in t {
+                g.min = g.min.min(p(i));
+                g.max = g.max.max(p(i));
+            }
+            for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+                g.edge = g.edge.max(p(a).distance(p(b)));
+            }
             for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
                 let along = p(b) - p(a);
                 let length = along.length();
@@ -253,6 +350,7 @@ impl MeshShape {
             kink_turn,
             kink_tilt,
             kink_edge,
+            facing,
         }
     }
 }
@@ -275,7 +373,32 @@ fn world_shape(shape: &MeshShape, world_from_local: &glam::DAffine3, scale: f64)
         max = max.max(p);
     }
     let normal_from_local = world_from_local.matrix3.inverse().transpose();
+    let facing = shape.facing.map(|g| {
+        if !g.used {
+            return g;
+        }
+        let mut min = DVec3::splat(f64::MAX);
+        let mut max = DVec3::splat(f64::MIN);
+        for k in 0..8 {
+            let corner = DVec3::new(
+                if k & 1 == 0 { g.min.x } else { g.max.x },
+                if k & 2 == 0 { g.min.y } else { g.max.y },
+                if k & 4 == 0 { g.min.z } else { g.max.z },
+            );
+            let p = world_from_local.transform_point3(corner);
+            min = min.min(p);
+            max = max.max(p);
+        }
+        FacingGroup {
+            axis: (normal_from_local * g.axis).normalize_or_zero(),
+            edge: g.edge * scale,
+            min,
+            max,
+            ..g
+        }
+    });
     MeshShape {
+        facing,
         normal_turn: shape.normal_turn,
         edge: shape.edge * scale,
         centre: world_from_local.transform_point3(shape.centre),
@@ -301,6 +424,11 @@ impl MeshShape {
             centre: self.centre + offset,
             min: self.min + offset,
             max: self.max + offset,
+            facing: self.facing.map(|g| FacingGroup {
+                min: g.min + offset,
+                max: g.max + offset,
+                ..g
+            }),
             ..self
         }
     }
@@ -344,6 +472,8 @@ pub fn gouraud_error_codes(
     let mut diffuse_value = 0.0;
     let mut diffuse_codes = 0.0;
     let mut specular = 0.0;
+    // The smooth windows' bends, absolute (see below).
+    let mut window = 0.0;
     // One light's error at a place of its own on the object: the largest
     // of a terminator's kink and a hard range's step.
     let mut local = 0.0f64;
@@ -351,6 +481,28 @@ pub fn gouraud_error_codes(
         if !light.enabled {
             continue;
         }
+        // The longest edge among the triangles that can face this light
+        // (all of them under a two-sided material, which lights its back
+        // faces too); none can: the light adds nothing to the object in
+        // either method.
+        let e = if material.two_sided {
+            e
+        } else {
+            let (from, to) = match light.kind {
+                LightKind::Directional { direction } => (None, -direction.as_dvec3()),
+                _ => (Some(*at), DVec3::ZERO),
+            };
+            let facing = shape
+                .facing
+                .iter()
+                .filter(|g| g.can_face(from, to))
+                .map(|g| g.edge)
+                .reduce(f64::max);
+            match facing {
+                Some(edge) => edge,
+                None => continue,
+            }
+        };
         let k = light.attenuation;
         let (kc, kl, kq) = (k.constant as f64, k.linear as f64, k.quadratic as f64);
         let attenuation_at = |d: f64| (1.0 / (kc + kl * d + kq * d * d).max(1e-4)).min(1e4);
@@ -404,29 +556,35 @@ pub fn gouraud_error_codes(
             && d.is_finite()
         {
             let r = range.radius as f64;
+            // The farthest point of the bounding box.
+            let far = corners.iter().fold(0.0f64, |f, c| f.max(at.distance(*c)));
             match range.window {
-                // The window `w = (1 - (s/r)^4)^2` adds `2 a' w' + a w''`
-                // to the second derivative of the fall-off `a w` at
-                // distance `s`: its largest over the reach from `d` to
-                // `r` (64 samples of a smooth function), times `e^2 / 8`.
+                // The window `w = (1 - (s/r)^4)^2` adds `2 a' w' + a w''
+                // + a w' s''` to the second derivative of the fall-off
+                // `a w` along the surface (`s''`, the distance's own bend,
+                // at most `1 / s`): its largest over the distances the
+                // object spans, `d` to the nearer of its far corner and
+                // `r` (64 samples of a smooth function), times `e^2 / 8`,
+                // an absolute error that sits where the window ends and the
+                // pixel may hold no more than its ambient term.
                 RangeWindow::Smooth => {
+                    let end = far.min(r).max(d);
                     let bend = (0..=64).fold(0.0f64, |b, i| {
-                        let s = d + (r - d).max(0.0) * i as f64 / 64.0;
+                        let s = d + (end - d) * i as f64 / 64.0;
                         let x = s / r;
                         let w1 = -8.0 * x.powi(3) * (1.0 - x.powi(4)) / r;
                         let w2 = (-24.0 * x * x + 56.0 * x.powi(6)) / (r * r);
                         let a = attenuation_at(s);
                         let a1 = (kl + 2.0 * kq * s) * a * a;
-                        b.max(2.0 * a1 * w1.abs() + a * w2.abs())
+                        b.max(2.0 * a1 * w1.abs() + a * w2.abs() + a * w1.abs() / s)
                     });
-                    diffuse_codes += c_d * max3(light.diffuse) * bend * e * e / 8.0;
+                    window += c_d * max3(light.diffuse) * bend * e * e / 8.0;
                 }
                 // A hard range cuts the light off at r: a triangle across
                 // that sphere interpolates from a vertex inside (at least
                 // r - e away) to one outside, missing by up to the light's
                 // whole value there.
                 RangeWindow::Hard => {
-                    let far = corners.iter().fold(0.0f64, |f, c| f.max(at.distance(*c)));
                     if far > r {
                         let reach = d.max(r - e);
                         let n_dot_l = if shape.normal_axis == DVec3::ZERO {
@@ -434,13 +592,16 @@ pub fn gouraud_error_codes(
                         } else {
                             // Over the object, N.L <= cos(angle to the axis
                             // minus the spread), and the cosine of the angle
-                            // to the axis at distance `reach` is at most the
-                            // light's height above the object along the axis
-                            // over `reach`.
+                            // to the axis at a distance from `reach` to `r`
+                            // (where the cut is) is at most the light's
+                            // height above the object along the axis over
+                            // that distance: over `reach` for a light above,
+                            // over `r` for one below.
                             let height = corners
                                 .iter()
                                 .fold(f64::MIN, |h, c| h.max(shape.normal_axis.dot(*at - *c)));
-                            let angle = (height / reach).clamp(-1.0, 1.0).acos();
+                            let over = if height >= 0.0 { reach } else { r };
+                            let angle = (height / over).clamp(-1.0, 1.0).acos();
                             (angle - spread).max(0.0).cos().max(0.0)
                         };
                         let lit = if n_dot_l > 0.0 { 1.0 } else { 0.0 };
@@ -493,7 +654,7 @@ pub fn gouraud_error_codes(
     };
     let floor = (max3(material.ambient) * ambient).min(1.0);
     let on_floor = |x: f64| 255.0 * (srgb(floor + x) - srgb(floor));
-    (255.0 * 0.44 * relative * v.powf(1.0 / 2.4) + on_floor(specular)).max(on_floor(local))
+    (255.0 * 0.44 * relative * v.powf(1.0 / 2.4) + on_floor(specular + window)).max(on_floor(local))
 }
 
 /// Pixels the sphere `(centre, radius)` covers in `view` (the whole target
@@ -544,7 +705,7 @@ pub fn choose_shading(
     view: Option<Res<ActiveView>>,
     scene: Option<Res<crate::components::SceneSettings>>,
     lights: Query<(Ref<Light>, Ref<GlobalTransform>)>,
-    removed_lights: RemovedComponents<Light>,
+    mut removed_lights: RemovedComponents<Light>,
     objects: Query<(
         Entity,
         Ref<Mesh>,
@@ -556,30 +717,31 @@ pub fn choose_shading(
     marked: Query<Entity, With<AutoShaded>>,
     mut shapes: Local<HashMap<usize, (Weak<MeshData>, MeshShape)>>,
     mut stretched: Local<StretchedShapes>,
+    mut last_ambient: Local<Option<u64>>,
+    mut skipped: Local<bool>,
 ) {
+    let idle = |work: Option<ResMut<AutoShadingWork>>| {
+        if let Some(mut w) = work {
+            w.set_if_neq(AutoShadingWork::default());
+        }
+    };
     let Some(auto) = auto else {
         // Off: hand every chosen method back.
         for e in &marked {
             commands.entity(e).remove::<(Shading, AutoShaded)>();
         }
-        return;
+        *skipped = true;
+        return idle(work);
     };
-    let lighting_changed = auto.is_changed()
-        || scene.as_ref().is_some_and(|s| s.is_changed())
-        || !removed_lights.is_empty()
-        || lights.iter().any(|(l, g)| l.is_changed() || g.is_changed());
-    let view_changed = view.as_ref().is_some_and(|v| v.is_changed());
-    let Some(view) = view.as_ref().and_then(|v| v.0.as_ref()) else {
-        return;
-    };
-    let mut done = AutoShadingWork::default();
+    // Read, so that one removal counts once.
+    let removed = removed_lights.read().count() > 0;
     let all_lights: Vec<(Light, DVec3)> = lights
         .iter()
         .filter(|(l, _)| l.enabled)
         .map(|(l, g)| (Light::clone(&l), g.0.translation))
         .collect();
-    let budget = auto.max_error_codes;
-    // A = scene ambient + every enabled light's i_a.
+    // A = scene ambient + every enabled light's i_a (compared by value: a
+    // removed SceneSettings changes it too).
     let ambient = scene
         .as_ref()
         .map_or(0.0, |s| s.ambient.max_element() as f64)
@@ -587,6 +749,23 @@ pub fn choose_shading(
             .iter()
             .map(|(l, _)| l.ambient.max_element() as f64)
             .sum::<f64>();
+    let ambient_changed = last_ambient.replace(ambient.to_bits()) != Some(ambient.to_bits());
+    let lighting_changed = auto.is_changed()
+        || ambient_changed
+        || removed
+        || lights.iter().any(|(l, g)| l.is_changed() || g.is_changed());
+    let view_changed = view.as_ref().is_some_and(|v| v.is_changed());
+    let Some(view) = view.as_ref().and_then(|v| v.0.as_ref()) else {
+        // No view to cost against: whatever changed meanwhile is predicted
+        // when one comes back.
+        *skipped = true;
+        return idle(work);
+    };
+    // After a frame skipped (no view, or the choice off), every object is
+    // predicted again: the changes of that frame are not seen now.
+    let lighting_changed = lighting_changed || std::mem::take(&mut *skipped);
+    let mut done = AutoShadingWork::default();
+    let budget = auto.max_error_codes;
     shapes.retain(|_, (w, _)| w.strong_count() > 0);
     stretched.retain(|e, _| objects.contains(*e));
     for (e, mesh, material, global, shading, chosen) in &objects {
@@ -796,15 +975,18 @@ mod tests {
             "the kink counts only with curved edges"
         );
         // A hard range through the box (1.6 to 2.4 m away): the cut, far
-        // over the fall-off's error; wholly inside (r = 10) or a smooth
-        // window: no cut.
+        // over the fall-off's error; wholly inside (r = 10): no cut; a
+        // smooth window ending there bends the light as steeply as a cut
+        // across these 1.1 m faces (its error, on top of the ambient term,
+        // is no smaller: the floor test in tests/ has a window many edges
+        // wide).
         use crate::components::RangeWindow::{Hard, Smooth};
         let cut = gouraud_error_codes(&crate_, &m, &lamp(Some((2.0, Hard))), 0.1);
         assert!(cut > plain + 10.0, "{cut} vs {plain}");
         let inside = gouraud_error_codes(&crate_, &m, &lamp(Some((10.0, Hard))), 0.1);
         assert!((inside - plain).abs() < 1e-9, "{inside} vs {plain}");
         let smooth = gouraud_error_codes(&crate_, &m, &lamp(Some((2.0, Smooth))), 0.1);
-        assert!(smooth > plain && smooth < cut, "{plain} {smooth} {cut}");
+        assert!(smooth > plain + 10.0, "{plain} {smooth} {cut}");
     }
 
     #[test]

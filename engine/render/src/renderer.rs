@@ -511,8 +511,9 @@ impl Renderer {
     }
 
     /// The GPU time of the main view's forward pass last recorded, in
-    /// milliseconds, once the host has submitted it: waits for the queue,
-    /// then reads the timestamps back. None without the timer
+    /// milliseconds, once the host has submitted it (call it after the
+    /// submit: before, it reads the previous frame's stamps): waits for the
+    /// queue, then reads the timestamps back. None without the timer
     /// ([`Self::set_gpu_timing`]) or when no pass was recorded since the
     /// last read. The lightmap composites (their own passes, when a layer
     /// weight changed) are not in it.

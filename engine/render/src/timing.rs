@@ -82,9 +82,11 @@ impl GpuTimer {
         self.recorded = true;
     }
 
-    /// The last timed pass's GPU time, milliseconds: waits for the queue
-    /// (the host submitted the frame), maps the copy and reads it. None when
-    /// no timed pass was recorded since the last read, or the map failed.
+    /// The last timed pass's GPU time, milliseconds: waits for the queue,
+    /// maps the copy and reads it. The host must have submitted the frame
+    /// (read before the submit, it finds the previous frame's stamps). None
+    /// when no timed pass was recorded since the last read, or the map
+    /// failed.
     pub(crate) fn read_ms(&mut self, ctx: &GpuContext) -> Option<f64> {
         if !std::mem::take(&mut self.recorded) {
             return None;
@@ -94,8 +96,14 @@ impl GpuTimer {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = send.send(r);
         });
-        ctx.device.poll(wgpu::PollType::wait_indefinitely()).ok()?;
-        receive.recv().ok()?.ok()?;
+        // A failed wait or map leaves no mapping behind (the next frame's
+        // copy needs the buffer unmapped).
+        let mapped = ctx.device.poll(wgpu::PollType::wait_indefinitely()).is_ok()
+            && receive.recv().is_ok_and(|r| r.is_ok());
+        if !mapped {
+            self.readback.unmap();
+            return None;
+        }
         let ticks = {
             let Ok(bytes) = slice.get_mapped_range() else {
                 self.readback.unmap();

@@ -262,16 +262,36 @@ fn a_view_move_weighs_the_cost_again_and_predicts_nothing_again() {
         (before.0.gouraud_error_codes, before.1.gouraud_error_codes)
     );
     // The light moves: both predicted again; the room's ambient light
-    // changes: again.
+    // changes: again, and the error with it.
     s.world.get_mut::<Transform>(light).unwrap().translation.x += 0.5;
     s.update();
     assert_eq!(work(&s).predicted, 2, "{:?}", work(&s));
+    let moved = chosen(&s, dense).unwrap().gouraud_error_codes;
     s.world.resource_mut::<SceneSettings>().ambient = glam::Vec3::splat(0.2);
     s.update();
     assert_eq!(work(&s).predicted, 2, "{:?}", work(&s));
-    assert_ne!(
-        chosen(&s, dense).unwrap().gouraud_error_codes,
-        after.0.gouraud_error_codes
+    assert_ne!(chosen(&s, dense).unwrap().gouraud_error_codes, moved);
+    // A frame without an active view: the light moved then is predicted
+    // when the view comes back.
+    s.world.get_mut::<Camera>(camera).unwrap().active = false;
+    s.world.get_mut::<Transform>(light).unwrap().translation.x -= 0.5;
+    s.update();
+    assert_eq!(work(&s), AutoShadingWork::default());
+    s.world.get_mut::<Camera>(camera).unwrap().active = true;
+    s.update();
+    assert_eq!(work(&s).predicted, 2, "{:?}", work(&s));
+    // A light removed counts once.
+    s.world.despawn(light);
+    s.update();
+    assert_eq!(work(&s).predicted, 2, "{:?}", work(&s));
+    s.world.get_mut::<Transform>(camera).unwrap().translation.z += 0.5;
+    s.update();
+    assert_eq!(
+        work(&s),
+        AutoShadingWork {
+            predicted: 0,
+            costed: 2
+        }
     );
     // Idle: nothing.
     s.update();
@@ -487,7 +507,10 @@ fn a_hard_range_s_cut_is_predicted_and_a_smooth_window_is_not_a_cut() {
             // where it measures over 8 codes, and predicted so.
             assert!(predicted > 8.0, "predicted {predicted:.2}");
         } else {
+            // A window many edges wide is no cut: measured and predicted
+            // within the budget (predicted 2.4 and 3.9).
             assert!(measured <= 1, "smooth window: {measured} codes");
+            assert!(predicted < 5.6, "smooth window predicted {predicted:.2}");
         }
     }
 }
@@ -545,7 +568,8 @@ use bevy_ecs::query::With;
 // Each object of the props scene alone on Gouraud against per-fragment
 // Phong (CPU), at three poses of the script's path: the prediction bounds
 // the measured error of every one (measured at most 2 codes: pillars 3.9
-// and 5.1 predicted, statues 3.6 and 5.1, crates 16 to 18, the floor 6.4).
+// and 5.1 predicted, statues 3.6 and 5.1, crates 24 to 27, the floor 17:
+// the windows of its 16 lamps, each on top of its ambient term).
 // Under the default budget the pillars (the objects with the most pixels
 // after the floor) go Gouraud and the frame of the chosen methods stays
 // within the budget against Phong everywhere. With hard ranges instead,
@@ -594,6 +618,19 @@ fn on_the_props_scene_the_prediction_bounds_each_object_and_the_choice_holds() {
                 }
             }
         }
+        let on_gouraud: Vec<&str> = objects
+            .iter()
+            .filter(|(_, e)| chosen(&s, *e).unwrap().method == ShadingMethod::Gouraud)
+            .map(|(n, _)| n.as_str())
+            .collect();
+        assert!(
+            on_gouraud
+                .iter()
+                .filter(|n| n.starts_with("pillar"))
+                .count()
+                >= 2,
+            "at {eye:?}: {on_gouraud:?}"
+        );
         let mixed =
             phong_engine::reference::render_reference(&mut s.world, w, h).expect("reference");
         let diff = phong_tools::compare::compare_rgba8(
@@ -631,11 +668,11 @@ fn on_the_props_scene_the_prediction_bounds_each_object_and_the_choice_holds() {
 }
 
 #[test]
-// A pillar's terminator: a cylinder beside one lamp (1.2 m from its axis),
+// A pillar's terminator: a cylinder beside one lamp (1.26 m from its axis),
 // a dim room (ambient 0.05), seen side on so the shadow line runs down the
 // middle; each density alone on Gouraud against per-fragment Phong (CPU).
 // The terminator term counts only the side's edges: measured 21, 18, 11
-// and 3 codes at 12, 24, 48 and 96 segments, predicted 58, 32, 21, 15.
+// and 3 codes at 12, 24, 48 and 96 segments, predicted 58, 32, 17, 9.2.
 fn a_pillar_s_terminator_is_bounded_at_every_density() {
     for segments in [12u32, 24, 48, 96] {
         let mut s = Scene::new(320, 240);
