@@ -955,6 +955,42 @@ mod tests {
     }
 
     #[test]
+    fn a_light_counts_only_the_triangles_that_can_face_it() {
+        // A pillar 4 m tall: its top cap (+Y, the 0.35 m fan edges) cannot
+        // face a lamp beside it below the top, nor the bottom cap (-Y); the
+        // side's groups (+-X, +-Z) can, with their 0.254 m edges.
+        let pillar = MeshShape::of(&mesh::cylinder(0.35, 4.0, 48, 16));
+        let at = DVec3::new(1.5, 0.6, 0.0);
+        let beside = Some(at);
+        let [px, nx, py, ny, pz, nz, zero] = pillar.facing;
+        assert!(!zero.used);
+        assert!((py.edge - 0.35).abs() < 1e-6 && py.spread < 1e-6, "{py:?}");
+        assert!(!py.can_face(beside, DVec3::ZERO) && !ny.can_face(beside, DVec3::ZERO));
+        assert!(py.can_face(Some(DVec3::new(0.0, 3.0, 0.0)), DVec3::ZERO));
+        for side in [px, nx, pz, nz] {
+            assert!(
+                side.edge < 0.26 && side.can_face(beside, DVec3::ZERO),
+                "{side:?}"
+            );
+        }
+        // The prediction with the lamp beside uses the side's edges; a
+        // two-sided material lights the caps' back faces, so their longer
+        // edges count and the error is larger.
+        let m = material(0.1, 12.0);
+        let lamp = vec![(Light::point(), at)];
+        let one_sided = gouraud_error_codes(&pillar, &m, &lamp, 0.05);
+        let two_sided = PhongMaterial {
+            two_sided: true,
+            ..m.clone()
+        };
+        let both = gouraud_error_codes(&pillar, &two_sided, &lamp, 0.05);
+        assert!(both > one_sided, "{both} vs {one_sided}");
+        // A directional light from below faces only the bottom cap and
+        // the sides.
+        assert!(ny.can_face(None, DVec3::NEG_Y) && !py.can_face(None, DVec3::NEG_Y));
+    }
+
+    #[test]
     fn a_flat_box_has_no_terminator_term_and_a_hard_range_has_a_cut() {
         // One lamp beside a crate: its faces face both ways, but flat
         // faces carry no kink, so the error is the fall-off's alone.
