@@ -50,6 +50,16 @@ fn run_script(name: &str, frames: &str, size: &str, dir: &str) -> serde_json::Va
     serde_json::from_str(&text).expect("JSON")
 }
 
+/// Runs the script file `path`, its report into `dir`.
+fn run_file(path: &Path, dir: &Path) -> std::process::Output {
+    bench(&[
+        "run",
+        &path.display().to_string(),
+        "--out-dir",
+        &dir.display().to_string(),
+    ])
+}
+
 fn scripts() -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("assets/bench"))
         .expect("assets/bench")
@@ -241,12 +251,7 @@ fn a_broken_script_is_refused_with_its_file_and_field() {
             ),
         )
         .expect("write script");
-        let out = bench(&[
-            "run",
-            &path.display().to_string(),
-            "--out-dir",
-            &dir.display().to_string(),
-        ]);
+        let out = run_file(&path, &dir);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success(), "{fields}: accepted");
         assert!(
@@ -339,12 +344,7 @@ fn lights_a_script_adds_are_baked_where_they_are() {
         ),
     )
     .expect("write script");
-    let out = bench(&[
-        "run",
-        &path.display().to_string(),
-        "--out-dir",
-        &dir.display().to_string(),
-    ]);
+    let out = run_file(&path, &dir);
     assert!(
         out.status.success(),
         "{}",

@@ -453,6 +453,29 @@ fn measured_and_predicted(
     (diff.max_abs, predicted)
 }
 
+/// [`measured_and_predicted`] for the scene's one object `object` against
+/// its own per-fragment Phong reference, asserting that the prediction
+/// bounds the measurement (to a code: the reference rounds to 8 bits);
+/// prints both under `what`.
+fn prediction_bounds(s: &mut Scene, object: bevy_ecs::entity::Entity, what: &str) -> (u8, f64) {
+    let (w, h) = s.size;
+    s.update();
+    let phong = phong_engine::reference::render_reference_with(
+        &mut s.world,
+        w,
+        h,
+        Some(ShadingMethod::Phong),
+    )
+    .expect("reference");
+    let (measured, predicted) = measured_and_predicted(s, object, &[], &phong);
+    eprintln!("auto shading, {what}: measured {measured} codes, predicted {predicted:.2}");
+    assert!(
+        measured as f64 <= predicted + 1.0,
+        "{what}: measured {measured}, predicted {predicted:.2}"
+    );
+    (measured, predicted)
+}
+
 #[test]
 // A hard range ends a light in a step that vertices cannot interpolate:
 // a floor under a lamp whose range sphere crosses it, on the CPU (Gouraud
@@ -486,21 +509,12 @@ fn a_hard_range_s_cut_is_predicted_and_a_smooth_window_is_not_a_cut() {
         };
         lamp.range = Some(LightRange { radius, window });
         build::point_light(&mut s.world, DVec3::new(0.3, height, 0.2), lamp);
-        s.update();
-        let phong = phong_engine::reference::render_reference_with(
-            &mut s.world,
-            320,
-            240,
-            Some(ShadingMethod::Phong),
-        )
-        .expect("reference");
-        let (measured, predicted) = measured_and_predicted(&mut s, floor, &[], &phong);
-        eprintln!(
-            "auto shading, range {radius} m ({window:?}) over a floor of {subdivisions} bands, lamp {height} m up: measured {measured} codes, predicted {predicted:.2}"
-        );
-        assert!(
-            measured as f64 <= predicted + 1.0,
-            "{window:?} range {radius}, {subdivisions} bands: measured {measured}, predicted {predicted:.2}"
+        let (measured, predicted) = prediction_bounds(
+            &mut s,
+            floor,
+            &format!(
+                "range {radius} m ({window:?}) over a floor of {subdivisions} bands, lamp {height} m up"
+            ),
         );
         if window == RangeWindow::Hard {
             // The cut is a real failure of Gouraud: over the default budget
@@ -699,21 +713,10 @@ fn a_pillar_s_terminator_is_bounded_at_every_density() {
         lamp.diffuse = glam::Vec3::splat(0.8);
         lamp.specular = glam::Vec3::splat(0.5);
         build::point_light(&mut s.world, DVec3::new(1.2, 1.3, -0.4), lamp);
-        s.update();
-        let phong = phong_engine::reference::render_reference_with(
-            &mut s.world,
-            320,
-            240,
-            Some(ShadingMethod::Phong),
-        )
-        .expect("reference");
-        let (measured, predicted) = measured_and_predicted(&mut s, pillar, &[], &phong);
-        eprintln!(
-            "auto shading, a pillar of {segments} segments beside a lamp: measured {measured} codes, predicted {predicted:.2}"
-        );
-        assert!(
-            measured as f64 <= predicted + 1.0,
-            "{segments} segments: measured {measured}, predicted {predicted:.2}"
+        prediction_bounds(
+            &mut s,
+            pillar,
+            &format!("a pillar of {segments} segments beside a lamp"),
         );
     }
 }
