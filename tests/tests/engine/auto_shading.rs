@@ -344,14 +344,19 @@ fn the_budget_holds_along_the_corridor_walk() {
     }
 }
 
-/// The corridor walk's poses under `budget`: asserts it at each, returns
-/// the fraction of object pixels on Gouraud at each.
-fn corridor_walk(budget: f64) -> Vec<f64> {
-    let path =
-        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/corridor.ron");
+/// The shipped scene `assets/scenes/<name>.ron` at 320x240, its own
+/// cameras off, and a camera of the test's (`fov_deg`, `near`, `far`)
+/// placed by [`look`].
+fn shipped_scene(
+    name: &str,
+    fov_deg: f64,
+    near: f64,
+    far: f64,
+) -> (Scene, bevy_ecs::entity::Entity) {
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join(format!("../assets/scenes/{name}.ron"));
     let loaded = phong_engine::scene::load_scene(&path).unwrap_or_else(|e| panic!("{e}"));
-    let (w, h) = (320, 240);
-    let mut s = Scene::new(w, h);
+    let mut s = Scene::new(320, 240);
     loaded.spawn(&mut s.world);
     for mut c in s.world.query::<&mut Camera>().iter_mut(&mut s.world) {
         c.active = false;
@@ -359,10 +364,24 @@ fn corridor_walk(budget: f64) -> Vec<f64> {
     let camera = s
         .world
         .spawn((
-            Camera::perspective(60f64.to_radians(), 0.05, 200.0),
+            Camera::perspective(fov_deg.to_radians(), near, far),
             Transform::IDENTITY,
         ))
         .id();
+    (s, camera)
+}
+
+/// Puts `camera` at `eye` looking at `at`.
+fn look(s: &mut Scene, camera: bevy_ecs::entity::Entity, eye: [f64; 3], at: [f64; 3]) {
+    *s.world.get_mut::<Transform>(camera).unwrap() =
+        Transform::from_translation(DVec3::from(eye)).looking_at(DVec3::from(at), DVec3::Y);
+}
+
+/// The corridor walk's poses under `budget`: asserts it at each, returns
+/// the fraction of object pixels on Gouraud at each.
+fn corridor_walk(budget: f64) -> Vec<f64> {
+    let (mut s, camera) = shipped_scene("corridor", 60.0, 0.05, 200.0);
+    let (w, h) = s.size;
     s.world.insert_resource(AutoShading {
         max_error_codes: budget,
         ..AutoShading::default()
@@ -377,8 +396,7 @@ fn corridor_walk(budget: f64) -> Vec<f64> {
     ];
     let mut fractions = Vec::new();
     for (eye, at) in poses {
-        *s.world.get_mut::<Transform>(camera).unwrap() =
-            Transform::from_translation(DVec3::from(eye)).looking_at(DVec3::from(at), DVec3::Y);
+        look(&mut s, camera, eye, at);
         s.update();
         let (mut on_gouraud, mut all) = (0.0, 0.0);
         for a in s.world.query::<&AutoShaded>().iter(&s.world) {
@@ -529,8 +547,9 @@ fn a_hard_range_s_cut_is_predicted_and_a_smooth_window_is_not_a_cut() {
     }
 }
 
-/// The props scene (assets/scenes/props.ron) at 320x240 from the camera
-/// `eye` looking at `at`; returns it and its objects by name.
+/// The props scene (assets/scenes/props.ron) at 320x240, its lamps'
+/// ranges ending in `window`: the scene, its camera (placed by [`look`])
+/// and its objects by name.
 fn props(
     window: RangeWindow,
 ) -> (
@@ -538,26 +557,12 @@ fn props(
     bevy_ecs::entity::Entity,
     Vec<(String, bevy_ecs::entity::Entity)>,
 ) {
-    let path =
-        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/props.ron");
-    let loaded = phong_engine::scene::load_scene(&path).unwrap_or_else(|e| panic!("{e}"));
-    let mut s = Scene::new(320, 240);
-    loaded.spawn(&mut s.world);
-    for mut c in s.world.query::<&mut Camera>().iter_mut(&mut s.world) {
-        c.active = false;
-    }
+    let (mut s, camera) = shipped_scene("props", 55.0, 0.1, 60.0);
     for mut l in s.world.query::<&mut Light>().iter_mut(&mut s.world) {
         if let Some(r) = &mut l.range {
             r.window = window;
         }
     }
-    let camera = s
-        .world
-        .spawn((
-            Camera::perspective(55f64.to_radians(), 0.1, 60.0),
-            Transform::IDENTITY,
-        ))
-        .id();
     let mut objects: Vec<(String, bevy_ecs::entity::Entity)> = s
         .world
         .query_filtered::<(bevy_ecs::entity::Entity, &bevy_ecs::name::Name), With<Mesh>>()
@@ -592,8 +597,7 @@ fn on_the_props_scene_the_prediction_bounds_each_object_and_the_choice_holds() {
     let (mut s, camera, objects) = props(RangeWindow::Smooth);
     let (w, h) = s.size;
     for (eye, at) in PROPS_POSES {
-        *s.world.get_mut::<Transform>(camera).unwrap() =
-            Transform::from_translation(DVec3::from(eye)).looking_at(DVec3::from(at), DVec3::Y);
+        look(&mut s, camera, eye, at);
         s.update();
         let phong = phong_engine::reference::render_reference_with(
             &mut s.world,
@@ -663,8 +667,7 @@ fn on_the_props_scene_the_prediction_bounds_each_object_and_the_choice_holds() {
     }
     let (mut hard, camera, objects) = props(RangeWindow::Hard);
     let (eye, at) = PROPS_POSES[0];
-    *hard.world.get_mut::<Transform>(camera).unwrap() =
-        Transform::from_translation(DVec3::from(eye)).looking_at(DVec3::from(at), DVec3::Y);
+    look(&mut hard, camera, eye, at);
     hard.world.insert_resource(AutoShading::default());
     hard.update();
     for (name, e) in &objects {
