@@ -406,8 +406,6 @@ fn corridor_walk(budget: f64) -> Vec<f64> {
             }
         }
         fractions.push(on_gouraud / all.max(1.0));
-        let chosen =
-            phong_engine::reference::render_reference(&mut s.world, w, h).expect("reference");
         let phong = phong_engine::reference::render_reference_with(
             &mut s.world,
             w,
@@ -415,12 +413,7 @@ fn corridor_walk(budget: f64) -> Vec<f64> {
             Some(ShadingMethod::Phong),
         )
         .expect("reference");
-        let diff = phong_tools::compare::compare_rgba8(
-            (w, h),
-            &phong.to_srgb8(),
-            &chosen.to_srgb8(),
-            Some(&phong.mask),
-        );
+        let diff = chosen_against(&mut s, &phong);
         eprintln!(
             "auto shading along the corridor, budget {budget}, at {eye:?}: {:.0}% of object pixels on Gouraud, max {} codes, FLIP {:.4}",
             100.0 * on_gouraud / all.max(1.0),
@@ -435,6 +428,23 @@ fn corridor_walk(budget: f64) -> Vec<f64> {
     fractions
 }
 
+/// The CPU reference of the methods the objects have now against `phong`
+/// (the per-fragment Phong reference of the same frame), on the pixels its
+/// mask keeps.
+fn chosen_against(
+    s: &mut Scene,
+    phong: &phong_engine::reference::ReferenceImage,
+) -> phong_tools::compare::ImageDiff {
+    let (w, h) = s.size;
+    let chosen = phong_engine::reference::render_reference(&mut s.world, w, h).expect("reference");
+    phong_tools::compare::compare_rgba8(
+        (w, h),
+        &phong.to_srgb8(),
+        &chosen.to_srgb8(),
+        Some(&phong.mask),
+    )
+}
+
 /// Gouraud's largest error against per-fragment Phong on the CPU, in 8-bit
 /// codes, of `object` alone (every other object on Phong), beside what the
 /// choice predicted for it (under a budget that accepts anything).
@@ -444,7 +454,6 @@ fn measured_and_predicted(
     others: &[bevy_ecs::entity::Entity],
     phong: &phong_engine::reference::ReferenceImage,
 ) -> (u8, f64) {
-    let (w, h) = s.size;
     for &o in others {
         s.world.entity_mut(o).insert(Shading(ShadingMethod::Phong));
     }
@@ -456,18 +465,12 @@ fn measured_and_predicted(
     s.update();
     let predicted = chosen(s, object).expect("chosen").gouraud_error_codes;
     assert_eq!(chosen(s, object).unwrap().method, ShadingMethod::Gouraud);
-    let gouraud = phong_engine::reference::render_reference(&mut s.world, w, h).expect("reference");
+    let diff = chosen_against(s, phong);
     s.world.remove_resource::<AutoShading>();
     for &o in others {
         s.world.entity_mut(o).remove::<Shading>();
     }
     s.update();
-    let diff = phong_tools::compare::compare_rgba8(
-        (w, h),
-        &phong.to_srgb8(),
-        &gouraud.to_srgb8(),
-        Some(&phong.mask),
-    );
     (diff.max_abs, predicted)
 }
 
@@ -649,14 +652,7 @@ fn on_the_props_scene_the_prediction_bounds_each_object_and_the_choice_holds() {
                 >= 2,
             "at {eye:?}: {on_gouraud:?}"
         );
-        let mixed =
-            phong_engine::reference::render_reference(&mut s.world, w, h).expect("reference");
-        let diff = phong_tools::compare::compare_rgba8(
-            (w, h),
-            &phong.to_srgb8(),
-            &mixed.to_srgb8(),
-            Some(&phong.mask),
-        );
+        let diff = chosen_against(&mut s, &phong);
         eprintln!(
             "auto shading, props at {eye:?}: the chosen methods against Phong max {} codes, FLIP {:.4}",
             diff.max_abs, diff.flip_mean
