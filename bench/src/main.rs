@@ -299,8 +299,9 @@ fn machine(ctx: &GpuContext) -> Value {
     })
 }
 
-/// The scene in a fresh World; `gpu` installs the renderer.
-fn load(
+/// The scene spawned into a fresh World at `size` (MSAA off), the engine
+/// installed (the renderer with `ctx`); the schedule has not run yet.
+pub(crate) fn open(
     scene: &Path,
     ctx: Option<&GpuContext>,
     size: (u32, u32),
@@ -317,13 +318,17 @@ fn load(
     loaded.spawn(&mut world);
     {
         let mut s = world.resource_mut::<RenderSettings>();
-        s.width = size.0;
-        s.height = size.1;
+        (s.width, s.height) = size;
         s.msaa = 1;
     }
+    Ok((world, schedule, loaded))
+}
+
+/// An error naming the scene when it has nothing to bake.
+pub(crate) fn require_static_geometry(world: &mut World, scene: &Path) -> Result<()> {
     let statics = world
         .query_filtered::<Entity, With<StaticGeometry>>()
-        .iter(&world)
+        .iter(world)
         .count();
     if statics == 0 {
         bail!(
@@ -331,6 +336,18 @@ fn load(
             scene.display()
         );
     }
+    Ok(())
+}
+
+/// [`open`] for a bake: the scene must have static geometry; the schedule
+/// has run once.
+fn load(
+    scene: &Path,
+    ctx: Option<&GpuContext>,
+    size: (u32, u32),
+) -> Result<(World, Schedule, phong_engine::scene::LoadedScene)> {
+    let (mut world, mut schedule, loaded) = open(scene, ctx, size)?;
+    require_static_geometry(&mut world, scene)?;
     schedule.run(&mut world);
     Ok((world, schedule, loaded))
 }

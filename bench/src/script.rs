@@ -625,15 +625,10 @@ struct Run {
 
 impl Run {
     fn new(ctx: &GpuContext, script: &Script, scene: &Path, size: (u32, u32)) -> Result<Self> {
-        let loaded = phong_engine::scene::load_scene(scene)?;
-        let mut world = World::new();
-        let mut schedule = Schedule::default();
-        phong_engine::plugin::install_gpu_or_cpu(
-            &mut world,
-            &mut schedule,
-            Some(ctx),
-            wgpu::TextureFormat::Rgba8UnormSrgb,
-        )?;
+        let (mut world, mut schedule, loaded) = crate::open(scene, Some(ctx), size)?;
+        if script.bake {
+            crate::require_static_geometry(&mut world, scene)?;
+        }
         // The forward pass's GPU time where the device has timestamp
         // queries (else the report says the queue wait stands in for it).
         let gpu_timed = world.resource_mut::<Renderer>().set_gpu_timing(true);
@@ -648,12 +643,6 @@ impl Run {
                 .before(EngineSet::Prepare),
             stamp::<3>.after(EngineSet::Prepare),
         ));
-        loaded.spawn(&mut world);
-        {
-            let mut s = world.resource_mut::<RenderSettings>();
-            (s.width, s.height) = size;
-            s.msaa = 1;
-        }
         if world.get_resource::<LightClock>().is_none() {
             world.insert_resource(LightClock::default());
         }

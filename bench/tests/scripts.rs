@@ -239,10 +239,19 @@ fn a_broken_script_is_refused_with_its_file_and_field() {
             "frames: 2, events: [(frame: 0, action: AddObjects(count: 1, mesh: Cube(size: 1.0), centre: [0.0, 0.5, 0.0], spacing: 1.0, materials: 1, name: Some(\"crate\")))]",
             "an object named `crate` is already there",
         ),
+        // A bake asked of a scene with nothing static (the sphere's).
+        (
+            "scene: \"tessellation\", frames: 2, bake: true",
+            "no static geometry to bake",
+        ),
     ];
     for (k, (fields, expected)) in cases.iter().enumerate() {
         let path = dir.join(format!("broken_{k}.ron"));
-        let scene = root().join("assets/scenes/corridor.ron");
+        let (name, fields) = match fields.strip_prefix("scene: \"") {
+            Some(rest) => rest.split_once("\", ").expect("scene, fields"),
+            None => ("corridor", *fields),
+        };
+        let scene = root().join(format!("assets/scenes/{name}.ron"));
         std::fs::write(
             &path,
             format!(
