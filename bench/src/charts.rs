@@ -252,20 +252,37 @@ const METHODS: [(&str, &str, RGBColor); 3] = [
     ("phong", "Phong (per fragment)", RGBColor(30, 70, 200)),
 ];
 
-/// Writes `caption` in a 30-pixel strip at the top of `root` and returns
-/// the area below it (the charts with side-by-side panels).
+/// Writes `caption` in a strip at the top of `root` (30 pixels a line,
+/// 18 more per extra line: words wrap where the line would pass the
+/// area's width) and returns the area below it. Every chart's caption.
 fn captioned<DB>(root: &DrawingArea<DB, Shift>, caption: &str) -> Result<DrawingArea<DB, Shift>>
 where
     DB: DrawingBackend,
     DB::ErrorType: 'static,
 {
-    let (top, rest) = root.split_vertically(30);
-    top.draw(&Text::new(
-        caption.to_string(),
-        (10, 8),
-        ("sans-serif", 15).into_font(),
-    ))
-    .map_err(|e| anyhow!("{e}"))?;
+    let font = ("sans-serif", 15).into_font();
+    let style = TextStyle::from(font.clone());
+    let room = root.dim_in_pixel().0.saturating_sub(20);
+    let mut lines: Vec<String> = Vec::new();
+    for word in caption.split(' ') {
+        let joined = match lines.last() {
+            Some(line) => format!("{line} {word}"),
+            None => word.to_string(),
+        };
+        let width = root
+            .estimate_text_size(&joined, &style)
+            .map_err(|e| anyhow!("{e}"))?
+            .0;
+        match lines.last_mut() {
+            Some(line) if width <= room => *line = joined,
+            _ => lines.push(word.to_string()),
+        }
+    }
+    let (top, rest) = root.split_vertically(12 + 18 * lines.len().max(1) as i32);
+    for (k, line) in lines.into_iter().enumerate() {
+        top.draw(&Text::new(line, (10, 8 + 18 * k as i32), font.clone()))
+            .map_err(|e| anyhow!("{e}"))?;
+    }
     Ok(rest)
 }
 
@@ -355,8 +372,8 @@ where
         .collect();
     let x_max = points.iter().map(|p| p.1).fold(1.0, f64::max) * 1.1;
     let y_max = points.iter().map(|p| p.2).fold(1e-3, f64::max) * 1.15;
-    let mut c = ChartBuilder::on(root)
-        .caption(caption, ("sans-serif", 15))
+    let rest = captioned(root, caption)?;
+    let mut c = ChartBuilder::on(&rest)
         .margin(14)
         .x_label_area_size(40)
         .y_label_area_size(60)
@@ -480,8 +497,8 @@ where
     let points: Vec<(String, f64, f64)> = stretches.iter().filter_map(parse).collect();
     let x_max = points.iter().map(|p| p.1).fold(1.0, f64::max) + 0.5;
     let y_max = points.iter().map(|p| p.2).fold(1.0, f64::max) * 1.1;
-    let mut c = ChartBuilder::on(root)
-        .caption(caption, ("sans-serif", 15))
+    let rest = captioned(root, caption)?;
+    let mut c = ChartBuilder::on(&rest)
         .margin(14)
         .x_label_area_size(40)
         .y_label_area_size(60)
@@ -1130,4 +1147,46 @@ pub fn run(args: &ChartArgs) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A caption wider than its chart wraps onto more lines, none of them
+    /// drawn past the right edge; a short one keeps the one-line strip.
+    #[test]
+    fn a_long_caption_wraps_inside_the_chart() {
+        register_font().expect("font");
+        let (w, h) = (320u32, 120u32);
+        let strip = |caption: &str| -> (i32, Vec<u8>) {
+            let mut pixels = vec![0u8; (w * h * 3) as usize];
+            let top;
+            {
+                let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
+                root.fill(&WHITE).expect("fill");
+                top = captioned(&root, caption)
+                    .expect("caption")
+                    .get_base_pixel()
+                    .1;
+                root.present().expect("present");
+            }
+            (top, pixels)
+        };
+        assert_eq!(strip("A short caption").0, 30);
+        let long = "Sphere and pillar at 8 to 256 segments (labels), 640x480: error against \
+                    frame time per method. llvmpipe (LLVM 15.0.6, 256 bits), 2026-12-18";
+        let (top, pixels) = strip(long);
+        assert!(
+            top >= 12 + 18 * 3,
+            "{top}: not wrapped onto three lines or more"
+        );
+        // The last 8 columns stay white: no line runs past the edge.
+        for y in 0..top as u32 {
+            for x in w - 8..w {
+                let i = ((y * w + x) * 3) as usize;
+                assert_eq!(&pixels[i..i + 3], &[255, 255, 255], "ink at ({x}, {y})");
+            }
+        }
+    }
 }
