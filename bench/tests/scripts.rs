@@ -184,8 +184,17 @@ fn every_shipped_script_runs_and_reports() {
         ("light-switching", (1200, 520)),
         ("objects", (1200, 520)),
     ] {
-        let png = image::open(charts.join(format!("{stem}.png"))).expect("a PNG chart");
+        let png = image::open(charts.join(format!("{stem}.png")))
+            .expect("a PNG chart")
+            .to_rgb8();
         assert_eq!((png.width(), png.height()), size, "{stem}");
+        // The caption (the adapter's name makes it long) stays inside the
+        // chart: its strip's outer 3 columns are white on both sides.
+        for y in 0..28 {
+            for x in (0..3).chain(size.0 - 3..size.0) {
+                assert_eq!(png.get_pixel(x, y).0, [255; 3], "{stem}: ink at ({x}, {y})");
+            }
+        }
         let svg = std::fs::read_to_string(charts.join(format!("{stem}.svg"))).expect("SVG");
         assert!(
             svg.starts_with("<svg") && svg.contains("<text"),
