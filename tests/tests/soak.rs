@@ -10,7 +10,6 @@
 //! The tests share the process, so they take a lock and run one at a time:
 //! another test's allocations would otherwise move the numbers.
 
-use std::path::PathBuf;
 use std::sync::Mutex;
 use std::sync::atomic::AtomicBool;
 
@@ -297,9 +296,13 @@ fn baking_fifty_times_holds_memory_flat() {
 }
 
 #[test]
+#[cfg_attr(
+    not(gltf_samples),
+    ignore = "needs the Khronos sample models: see README"
+)]
 fn loading_spawning_and_despawning_gltf_two_hundred_times_holds_memory_flat() {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/gltf-samples/TextureSettingsTest/glTF/TextureSettingsTest.gltf");
+    let path = phong_gltf_samples::Samples::at(env!("PHONG_GLTF_SAMPLES_DIR"))
+        .file("TextureSettingsTest/glTF/TextureSettingsTest.gltf");
     let (w, h) = (160, 120);
     let mut s = Scene::new(w, h);
     let target = OffscreenTarget::new(&s.ctx, s.size, SRGB);

@@ -2810,12 +2810,14 @@ mod tests {
     use phong_core::components::GlobalTransform;
     use serde_json::json;
 
-    fn samples() -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/gltf-samples")
+    /// The Khronos sample models (`phong_gltf_samples`: found by the build
+    /// script; the tests that read them are ignored without them).
+    fn samples() -> phong_gltf_samples::Samples {
+        phong_gltf_samples::Samples::at(env!("PHONG_GLTF_SAMPLES_DIR"))
     }
 
     fn sample(model: &str, variant: &str, file: &str) -> GltfScene {
-        let p = samples().join(model).join(variant).join(file);
+        let p = samples().model(model).join(variant).join(file);
         load_gltf(&p).unwrap_or_else(|e| panic!("{e}"))
     }
 
@@ -2886,22 +2888,18 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(
+        not(gltf_samples),
+        ignore = "needs the Khronos sample models: see README"
+    )]
     fn all_sample_models_load_and_spawn() {
         let mut models = 0;
         let mut files = 0;
         // The Khronos samples and, in wild/, published models (JPEG
         // textures, metals, photometric lamps).
-        let mut dirs: Vec<_> = [samples(), samples().join("wild")]
-            .iter()
-            .flat_map(|root| {
-                std::fs::read_dir(root)
-                    .unwrap_or_else(|e| panic!("{}: {e}", root.display()))
-                    .map(|e| e.unwrap().path())
-            })
-            .filter(|p| p.join("metadata.json").exists())
-            .collect();
-        dirs.sort();
+        let dirs = samples().all_models();
         for dir in dirs {
+            assert!(dir.join("metadata.json").exists(), "{}", dir.display());
             models += 1;
             for variant in ["glTF", "glTF-Binary", "glTF-Embedded"] {
                 let Ok(entries) = std::fs::read_dir(dir.join(variant)) else {
@@ -2936,11 +2934,15 @@ mod tests {
                 }
             }
         }
-        assert_eq!(models, 17, "expected the 14 sample models and 3 in wild/");
+        assert_eq!(models, 18, "expected the 14 sample models and 4 in wild/");
         assert!(files >= 31, "only {files} sample files found");
     }
 
     #[test]
+    #[cfg_attr(
+        not(gltf_samples),
+        ignore = "needs the Khronos sample models: see README"
+    )]
     fn triangle_without_normals_gets_face_normals() {
         for variant in ["glTF", "glTF-Embedded"] {
             let scene = sample("Triangle", variant, "Triangle.gltf");
@@ -2954,6 +2956,10 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(
+        not(gltf_samples),
+        ignore = "needs the Khronos sample models: see README"
+    )]
     fn cameras_sample_has_perspective_and_orthographic() {
         let scene = sample("Cameras", "glTF", "Cameras.gltf");
         let cams: Vec<&Camera> = scene
@@ -2986,6 +2992,10 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(
+        not(gltf_samples),
+        ignore = "needs the Khronos sample models: see README"
+    )]
     fn specular_test_maps_khr_materials_specular() {
         for (variant, file) in [
             ("glTF", "SpecularTest.gltf"),
@@ -3018,6 +3028,10 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(
+        not(gltf_samples),
+        ignore = "needs the Khronos sample models: see README"
+    )]
     fn texture_encoding_test_has_srgb_and_linear_textures() {
         let scene = sample("TextureEncodingTest", "glTF", "TextureEncodingTest.gltf");
         // Base colour textures (materials 1-3) and emissive ones (5-7): sRGB.
@@ -3140,11 +3154,11 @@ mod tests {
         let mut world = World::new();
         world.spawn(Transform::IDENTITY);
         let before = world.entities().count_spawned();
-        let missing = samples().join("Box/glTF/NoSuchFile.gltf");
-        assert!(load_gltf_into(&missing, &mut world, &SpawnOptions::default()).is_err());
-        // A file that fails late: the mesh is fine, the second camera is not.
         let dir = std::env::temp_dir().join(format!("gltf_test_{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
+        let missing = dir.join("NoSuchFile.gltf");
+        assert!(load_gltf_into(&missing, &mut world, &SpawnOptions::default()).is_err());
+        // A file that fails late: the mesh is fine, the second camera is not.
         let path = dir.join("late_failure.gltf");
         let mut doc = triangle_doc();
         doc["cameras"] =
@@ -3584,8 +3598,12 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(
+        not(gltf_samples),
+        ignore = "needs the Khronos sample models: see README"
+    )]
     fn broken_glb_files_are_errors() {
-        let glb = std::fs::read(samples().join("Box/glTF-Binary/Box.glb")).unwrap();
+        let glb = std::fs::read(samples().file("Box/glTF-Binary/Box.glb")).unwrap();
         let path = Path::new("virtual/box.glb");
         load_gltf_slice(&glb, path).unwrap();
         for cut in [5, 12, 16, 30, glb.len() / 2, glb.len() - 1] {
@@ -3612,6 +3630,10 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(
+        not(gltf_samples),
+        ignore = "needs the Khronos sample models: see README"
+    )]
     fn default_camera_frames_the_bounds() {
         let scene = sample("Box", "glTF", "Box.gltf");
         let b = scene.bounds.unwrap();

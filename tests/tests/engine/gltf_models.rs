@@ -1,5 +1,6 @@
-//! Real glTF files authored elsewhere (`../shared/gltf-samples/`, read in
-//! place) rendered on the GPU and by the CPU reference. Magnified or
+//! Real glTF files authored elsewhere (the Khronos sample models, found
+//! by `phong_gltf_samples`: `PHONG_GLTF_SAMPLES` or `../shared/gltf-samples/`,
+//! read in place) rendered on the GPU and by the CPU reference. Magnified or
 //! untextured models are held to the engine core tolerances; where textures
 //! are minified (mip selection and trilinear blending are implementation-
 //! specific), to FLIP mean <= 0.05. The measured errors are printed
@@ -10,10 +11,11 @@ use std::path::PathBuf;
 use phong_engine::gltf::{SpawnOptions, load_gltf};
 use phong_tests::Scene;
 
+/// A sample file as this project's layout names it, wherever the build
+/// script found the models (`phong_gltf_samples`; without them these tests
+/// are ignored).
 fn sample(rel: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/gltf-samples")
-        .join(rel)
+    phong_gltf_samples::Samples::at(env!("PHONG_GLTF_SAMPLES_DIR")).file(rel)
 }
 
 const W: u32 = 160;
@@ -54,12 +56,20 @@ fn render_at(rel: &str, name: &str, (w, h): (u32, u32)) -> phong_tests::Comparis
 }
 
 #[test]
+#[cfg_attr(
+    not(gltf_samples),
+    ignore = "needs the Khronos sample models: see README"
+)]
 // Measured on llvmpipe (Mesa 25.0.7): mean 0.013/255, max 1/255, FLIP 0.0018.
 fn box_untextured() {
     render("Box/glTF/Box.gltf", "gltf_box").assert_core_tolerances();
 }
 
 #[test]
+#[cfg_attr(
+    not(gltf_samples),
+    ignore = "needs the Khronos sample models: see README"
+)]
 // Measured: mean 0.013/255, max 1/255, FLIP 0.0021.
 fn box_vertex_colors() {
     render(
@@ -70,12 +80,20 @@ fn box_vertex_colors() {
 }
 
 #[test]
+#[cfg_attr(
+    not(gltf_samples),
+    ignore = "needs the Khronos sample models: see README"
+)]
 // No NORMAL attribute: flat normals. Measured: mean 0.000/255, max 0/255, FLIP 0.0000.
 fn triangle_without_normals() {
     render("Triangle/glTF/Triangle.gltf", "gltf_triangle").assert_core_tolerances();
 }
 
 #[test]
+#[cfg_attr(
+    not(gltf_samples),
+    ignore = "needs the Khronos sample models: see README"
+)]
 // Measured: mean 0.030/255, max 4/255 (minified label textures), FLIP 0.0007.
 fn specular_test() {
     // Many small spheres with textured specular: minified maps.
@@ -84,6 +102,10 @@ fn specular_test() {
 }
 
 #[test]
+#[cfg_attr(
+    not(gltf_samples),
+    ignore = "needs the Khronos sample models: see README"
+)]
 // Measured: mean 0.003/255, max 2/255, FLIP 0.0002.
 fn texture_encoding_test() {
     render(
@@ -94,6 +116,10 @@ fn texture_encoding_test() {
 }
 
 #[test]
+#[cfg_attr(
+    not(gltf_samples),
+    ignore = "needs the Khronos sample models: see README"
+)]
 // Measured: mean 0.028/255, max 1/255, FLIP 0.0024.
 fn two_sided_plane() {
     render(
@@ -141,6 +167,10 @@ fn close_up(s: &mut Scene, radii: f64) {
 }
 
 #[test]
+#[cfg_attr(
+    not(gltf_samples),
+    ignore = "needs the Khronos sample models: see README"
+)]
 // Whole, each sphere is 25 pixels across at 320 x 240 and its ~10,600
 // triangles are sub-pixel: the mask (neighbouring pixels on triangles that
 // share no vertex) takes every sphere. So the frame compared is one sphere
@@ -163,12 +193,20 @@ fn metal_rough_spheres() {
 }
 
 #[test]
+#[cfg_attr(
+    not(gltf_samples),
+    ignore = "needs the Khronos sample models: see README"
+)]
 // The file's first camera. Measured: mean 0.000/255, max 0/255, FLIP 0.0000.
 fn cameras_from_the_file() {
     render("Cameras/glTF/Cameras.gltf", "gltf_cameras").assert_core_tolerances();
 }
 
 #[test]
+#[cfg_attr(
+    not(gltf_samples),
+    ignore = "needs the Khronos sample models: see README"
+)]
 // glTF samplers: REPEAT, CLAMP_TO_EDGE and MIRRORED_REPEAT per axis on
 // tiled quads (UVs beyond [0, 1]). Minified label textures. Measured on
 // llvmpipe: mean 0.053/255, max 9/255, FLIP 0.0021.
@@ -240,6 +278,10 @@ fn wild_at(rel: &str, name: &str, (w, h): (u32, u32)) -> phong_tests::Comparison
 }
 
 #[test]
+#[cfg_attr(
+    not(gltf_samples),
+    ignore = "needs the Khronos sample models: see README"
+)]
 // JPEG textures (baseline), metal-rough with textures, emission, default rig.
 fn wild_damaged_helmet() {
     wild(
@@ -250,6 +292,10 @@ fn wild_damaged_helmet() {
 }
 
 #[test]
+#[cfg_attr(
+    not(gltf_samples),
+    ignore = "needs the Khronos sample models: see README"
+)]
 // Photometric point and spot lights (1.5 to 180 cd within the lamp's
 // 0.5 m): the viewer exposure keeps them from blowing the frame out.
 fn wild_lights_punctual_lamp() {
@@ -262,6 +308,10 @@ fn wild_lights_punctual_lamp() {
 }
 
 #[test]
+#[cfg_attr(
+    not(gltf_samples),
+    ignore = "needs the Khronos sample models: see README"
+)]
 // A fully metallic cube (metallicFactor absent means 1) under the default
 // rig: black in diffuse, it shows its base colour texture through the
 // ambient response and its highlights; the emissive logo reads TEXCOORD_1.

@@ -1,0 +1,3 @@
+fn main() {
+    phong_gltf_samples::build_script();
+}
