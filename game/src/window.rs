@@ -99,7 +99,7 @@ fn gpu(el: &ActiveEventLoop, size: (u32, u32)) -> Result<Gpu> {
     .map_err(|e| {
         anyhow!(
             "no GPU adapter for the window ({e}); without a GPU install Mesa's lavapipe: \
-             sudo bash scripts/install-lavapipe.sh"
+             bash scripts/setup.sh"
         )
     })?;
     let limits = adapter.limits();
@@ -267,7 +267,7 @@ impl App {
             return;
         }
         self.shader_checked = now;
-        let stamp: Vec<_> = ["phong.wgsl", "forward.wgsl"]
+        let stamp: Vec<_> = phong_engine::gpu::ShaderSources::file_names()
             .iter()
             .map(|f| {
                 std::fs::metadata(dir.join(f))

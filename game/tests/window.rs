@@ -388,8 +388,8 @@ fn an_edited_shader_reloads_live_and_a_broken_edit_keeps_the_last_good_pipelines
     let dir = fresh_dir("hot-reload");
     let shaders = dir.join("shaders");
     std::fs::create_dir_all(&shaders).unwrap();
-    let shipped = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../engine/render/shaders");
-    for f in ["phong.wgsl", "forward.wgsl"] {
+    let shipped = phong_engine::gpu::ShaderSources::source_dir();
+    for f in phong_engine::gpu::ShaderSources::file_names() {
         std::fs::copy(shipped.join(f), shaders.join(f)).unwrap();
     }
     let script = dir.join("idle.txt");

@@ -1,5 +1,5 @@
 //! The structs the shaders read, laid out byte for byte as their WGSL
-//! counterparts (`engine/render/shaders/forward.wgsl`), with the codes they
+//! counterparts (`shaders/forward.wgsl`), with the codes they
 //! carry: the view uniform, each object's transform and each material's
 //! parameters. The light block's
 //! structs are in [`crate::gather`], which packs them.

@@ -22,7 +22,6 @@ use crate::context::GpuContext;
 use crate::upload::Uploader;
 
 /// The composite pass's source.
-pub(crate) const COMPOSITE_WGSL: &str = include_str!("../shaders/composite.wgsl");
 /// Format of the layers and of the composite.
 const LIGHTMAP_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 /// Most layers a bake has (the light block's 8 x vec4 weights).
@@ -86,6 +85,26 @@ pub(crate) struct CompositePass {
 }
 
 impl Lightmaps {
+    /// Builds the composite pipeline from an edited `composite.wgsl` (hot
+    /// reload), its creation errors caught; nothing changes until
+    /// [`Self::set_composite_pipeline`].
+    pub(crate) fn build_composite(
+        &self,
+        ctx: &GpuContext,
+        source: &str,
+    ) -> Result<wgpu::RenderPipeline, crate::GpuError> {
+        ctx.scoped("lightmap composite shader creation", || {
+            composite_pipeline(&ctx.device, &self.composite_layout, source)
+        })
+    }
+
+    /// Puts a pipeline from [`Self::build_composite`] in use; every atlas is
+    /// composited again at the next frame, so the edit shows.
+    pub(crate) fn set_composite_pipeline(&mut self, pipeline: wgpu::RenderPipeline) {
+        self.composite_pipeline = pipeline;
+        self.composited = None;
+    }
+
     pub(crate) fn new(ctx: &GpuContext, layout: wgpu::BindGroupLayout) -> Self {
         let device = &ctx.device;
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
@@ -121,24 +140,8 @@ impl Lightmaps {
                 },
             ],
         });
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("lightmap composite"),
-            source: wgpu::ShaderSource::Wgsl(COMPOSITE_WGSL.into()),
-        });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("lightmap composite"),
-            bind_group_layouts: &[Some(&composite_layout)],
-            immediate_size: 0,
-        });
-        let composite_pipeline = crate::FullscreenPipeline {
-            label: "lightmap composite",
-            module: &module,
-            layout: Some(&pipeline_layout),
-            target: LIGHTMAP_FORMAT.into(),
-            depth_stencil: None,
-            samples: 1,
-        }
-        .build(device);
+        let composite_pipeline =
+            composite_pipeline(device, &composite_layout, phong_shaders::COMPOSITE);
         let empty = device.create_texture(&wgpu::TextureDescriptor {
             label: Some("no lightmap"),
             ..empty_descriptor()
@@ -644,6 +647,32 @@ fn lightmap_bind_group(
             },
         ],
     })
+}
+
+/// The lightmap composite's pipeline from its WGSL source.
+fn composite_pipeline(
+    device: &wgpu::Device,
+    composite_layout: &wgpu::BindGroupLayout,
+    source: &str,
+) -> wgpu::RenderPipeline {
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("lightmap composite"),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    });
+    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("lightmap composite"),
+        bind_group_layouts: &[Some(composite_layout)],
+        immediate_size: 0,
+    });
+    crate::FullscreenPipeline {
+        label: "lightmap composite",
+        module: &module,
+        layout: Some(&pipeline_layout),
+        target: LIGHTMAP_FORMAT.into(),
+        depth_stencil: None,
+        samples: 1,
+    }
+    .build(device)
 }
 
 #[cfg(test)]

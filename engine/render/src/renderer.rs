@@ -280,11 +280,19 @@ impl Renderer {
     /// after an edit). If any permutation fails to compose or compile, the
     /// error comes back naming it with the compiler's message, and the
     /// current shaders and pipelines stay in use; otherwise every pipeline
-    /// is rebuilt from the new shaders before this returns. Returns the
-    /// number of permutations rebuilt. Permutations first used later are
-    /// built from the new sources too.
+    /// is rebuilt from the new shaders before this returns (the lightmap
+    /// composite too, and every atlas composited again). Returns the number
+    /// of shader modules rebuilt: the forward permutations plus the
+    /// composite. Permutations first used later are built from the new
+    /// sources too.
     pub fn reload_shaders(&mut self, sources: ShaderSources) -> Result<usize, GpuError> {
-        self.pipelines.reload(&self.ctx, sources)
+        // The composite first: a broken one leaves the forward pass as is.
+        let composite = self
+            .lightmaps
+            .build_composite(&self.ctx, &sources.composite)?;
+        let n = self.pipelines.reload(&self.ctx, sources)?;
+        self.lightmaps.set_composite_pipeline(composite);
+        Ok(n + 1)
     }
 
     /// What the forward pass writes: the lit frame ([`DebugView::Off`], the

@@ -1,7 +1,9 @@
-//! Shader composition: `shaders/*.wgsl` + a generated constants header +
-//! `#ifdef` defs from a [`ShaderKey`] -> one WGSL module per permutation.
+//! Shader composition: the workspace's `shaders/*.wgsl` + a generated
+//! constants header + `#ifdef` defs from a [`ShaderKey`] -> one WGSL module
+//! per permutation.
 //!
-//! Data comes from the WGSL files (embedded at compile time) and the Rust
+//! Data comes from the WGSL files (embedded at compile time by the
+//! `phong_shaders` crate, or read again from its folder for hot reload) and the Rust
 //! constants in [`phong_core::gather`]; it goes to the [`crate::Renderer`]'s pipeline
 //! creation and to the naga validation tests, which compose and validate
 //! every permutation on the CPU.
@@ -14,11 +16,6 @@ use thiserror::Error;
 
 use phong_core::components::ShadingMethod;
 use phong_core::gather::{cone_mode, kind, range_mode};
-
-/// The shared Phong terms (the light block and `light_terms`).
-pub(crate) const PHONG_WGSL: &str = include_str!("../shaders/phong.wgsl");
-/// The forward pass entry points.
-pub(crate) const FORWARD_WGSL: &str = include_str!("../shaders/forward.wgsl");
 
 /// The light kinds and options the frame's light block holds: the light
 /// loop carries the code of these only (a scene of unranged point lights
@@ -381,10 +378,11 @@ pub(crate) fn preprocess(source: &str, defs: &[&str]) -> Result<String, ShaderEr
     Ok(out)
 }
 
-/// The WGSL sources the forward pass is composed from: the shared lighting
-/// module (`phong.wgsl`) and the forward pass (`forward.wgsl`). The engine
-/// ships them built in; a host may load edited copies
-/// ([`ShaderSources::from_dir`]) and hand them to
+/// The WGSL sources the engine builds its shaders from, one per file of the
+/// `phong_shaders` crate: the shared lighting module (`phong.wgsl`), the
+/// forward pass (`forward.wgsl`) and the lightmap composite
+/// (`composite.wgsl`). The engine ships them built in; a host may load
+/// edited copies ([`ShaderSources::from_dir`]) and hand them to
 /// [`crate::Renderer::reload_shaders`] (hot reload).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ShaderSources {
@@ -392,6 +390,8 @@ pub struct ShaderSources {
     pub phong: std::sync::Arc<str>,
     /// `forward.wgsl`.
     pub forward: std::sync::Arc<str>,
+    /// `composite.wgsl`.
+    pub composite: std::sync::Arc<str>,
 }
 
 impl Default for ShaderSources {
@@ -404,13 +404,28 @@ impl ShaderSources {
     /// The sources compiled into the engine.
     pub fn builtin() -> Self {
         Self {
-            phong: PHONG_WGSL.into(),
-            forward: FORWARD_WGSL.into(),
+            phong: phong_shaders::PHONG.into(),
+            forward: phong_shaders::FORWARD.into(),
+            composite: phong_shaders::COMPOSITE.into(),
         }
     }
 
-    /// `phong.wgsl` and `forward.wgsl` read from `dir` (the engine's
-    /// `shaders/` folder, edited while a host runs).
+    /// The names of the shader files, each a field of this value: what a
+    /// host watches for hot reload.
+    pub fn file_names() -> [&'static str; 3] {
+        phong_shaders::FILES.map(|(name, _)| name)
+    }
+
+    /// The workspace's `shaders/` folder, the files' home in the source
+    /// tree (a host built from the workspace watches it; an installed host
+    /// names its own copy).
+    pub fn source_dir() -> &'static std::path::Path {
+        phong_shaders::dir()
+    }
+
+    /// Every file of [`phong_shaders::FILES`] read from `dir` (the
+    /// workspace's `shaders/` folder, [`phong_shaders::dir`], edited while a
+    /// host runs).
     pub fn from_dir(dir: &std::path::Path) -> Result<Self, ShaderError> {
         let read = |name: &str| {
             let path = dir.join(name);
@@ -421,9 +436,11 @@ impl ShaderSources {
                     message: e.to_string(),
                 })
         };
+        let [(phong, _), (forward, _), (composite, _)] = phong_shaders::FILES;
         Ok(Self {
-            phong: read("phong.wgsl")?,
-            forward: read("forward.wgsl")?,
+            phong: read(phong)?,
+            forward: read(forward)?,
+            composite: read(composite)?,
         })
     }
 }
@@ -868,7 +885,7 @@ mod tests {
         assert_eq!(members, rust_layout!(ClusterHeader, grid, depth));
         assert_eq!(span as usize, std::mem::size_of::<ClusterHeader>());
 
-        let composite = validate(crate::lightmaps::COMPOSITE_WGSL, "composite").unwrap();
+        let composite = validate(phong_shaders::COMPOSITE, "composite").unwrap();
         let (members, span) = reflect(&composite, "Composite");
         use crate::lightmaps::CompositeUniform;
         assert_eq!(

@@ -844,7 +844,7 @@ fn a_static_light_added_after_the_bake_is_lit_live_not_lost() {
 }
 
 /// Bytes of one atlas's composite weights (WGSL `Composite` in
-/// engine/render/shaders/composite.wgsl: 8 x vec4 weights, count, padding).
+/// shaders/composite.wgsl: 8 x vec4 weights, count, padding).
 const COMPOSITE_WEIGHTS_BYTES: u64 = 8 * 16 + 16;
 
 #[test]

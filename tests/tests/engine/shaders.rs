@@ -107,9 +107,9 @@ fn shader_sources_from_a_folder_name_the_missing_file() {
     let dir = phong_tests::output_dir("shader_sources");
     let e = ShaderSources::from_dir(&dir).unwrap_err().to_string();
     assert!(e.contains("phong.wgsl"), "{e}");
-    let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../engine/render/shaders");
+    let shipped = ShaderSources::source_dir();
     assert_eq!(
-        ShaderSources::from_dir(&shipped).unwrap(),
+        ShaderSources::from_dir(shipped).unwrap(),
         ShaderSources::builtin()
     );
 }
