@@ -21,7 +21,7 @@ fn main() -> Result<()> {
     let instance =
         wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
     let adapter = pollster::block_on(instance.request_adapter(&Default::default()))
-        .context("no GPU adapter (without a GPU: apt-get install mesa-vulkan-drivers)")?;
+        .context("no GPU adapter (without a GPU, install lavapipe: bash scripts/setup.sh)")?;
     let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
         required_limits: adapter.limits(),
         ..Default::default()

@@ -25,7 +25,7 @@ fn gpu(el: &ActiveEventLoop, window: Arc<Window>) -> Gpu {
     let surface = instance.create_surface(window.clone()).unwrap();
     let adapter = wgpu::util::initialize_adapter_from_env_or_default(&instance, Some(&surface));
     let adapter = pollster::block_on(adapter)
-        .expect("no GPU adapter (without a GPU: apt-get install mesa-vulkan-drivers)");
+        .expect("no GPU adapter (without a GPU, install lavapipe: bash scripts/setup.sh)");
     let (device, queue) = pollster::block_on(adapter.request_device(&Default::default())).unwrap();
     let mut config = surface.get_default_config(&adapter, 1, 1).unwrap();
     config.format = config.format.add_srgb_suffix(); // the engine writes linear light

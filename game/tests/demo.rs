@@ -33,10 +33,7 @@ fn out(name: &str, rgba: &[u8]) {
 }
 
 fn ctx() -> GpuContext {
-    GpuContext::headless().expect(
-        "no GPU adapter: install Mesa's lavapipe (sudo bash scripts/install-lavapipe.sh, \
-         package mesa-vulkan-drivers)",
-    )
+    GpuContext::headless().expect("no GPU adapter: install Mesa's lavapipe (bash scripts/setup.sh)")
 }
 
 fn level() -> PathBuf {

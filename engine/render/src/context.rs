@@ -17,7 +17,9 @@ pub enum GpuError {
     /// No adapter: on a machine without a GPU, lavapipe is missing.
     #[error(
         "no GPU adapter found ({0}). On a machine without a GPU install Mesa's software Vulkan \
-         driver: `apt-get install mesa-vulkan-drivers libvulkan1` (lavapipe)"
+         driver (lavapipe, Mesa 23.1 or later): `bash scripts/setup.sh`, or on Debian 12 with \
+         bookworm-backports configured \
+         `apt-get install -t bookworm-backports mesa-vulkan-drivers libvulkan1`"
     )]
     NoAdapter(String),
     /// The device could not be created.
@@ -160,9 +162,11 @@ mod tests {
     #[test]
     fn a_missing_adapter_names_the_package_to_install() {
         let e = GpuError::NoAdapter("no suitable adapter".into()).to_string();
-        assert!(
-            e.contains("mesa-vulkan-drivers") && e.contains("libvulkan1"),
-            "{e}"
-        );
+        for needle in [
+            "bash scripts/setup.sh",
+            "apt-get install -t bookworm-backports mesa-vulkan-drivers libvulkan1",
+        ] {
+            assert!(e.contains(needle), "{needle} missing from: {e}");
+        }
     }
 }

@@ -83,10 +83,10 @@ pub fn known_issue(info: &wgpu::AdapterInfo) -> Option<DriverIssue> {
              every frame and frame times are inflated."
         ),
         fix: format!(
-            "install lavapipe from Mesa {fix_major}.{fix_minor} or later; on Debian 12: add \
-             bookworm-backports to the Suites of /etc/apt/sources.list.d/debian.sources, then \
-             `apt-get install -t bookworm-backports mesa-vulkan-drivers libvulkan1` \
-             (scripts/install-lavapipe.sh does both)."
+            "install lavapipe from Mesa {fix_major}.{fix_minor} or later; on Debian 12: \
+             `bash scripts/setup.sh` (its scripts/install-lavapipe.sh adds bookworm-backports \
+             to the machine's Debian source, then runs \
+             `apt-get install -t bookworm-backports mesa-vulkan-drivers libvulkan1`)."
         ),
     })
 }

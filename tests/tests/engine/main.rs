@@ -17,6 +17,7 @@ mod lightmaps;
 mod materials;
 mod plugin;
 mod scenes;
+mod setup;
 mod shaders;
 mod shading_methods;
 mod stability;

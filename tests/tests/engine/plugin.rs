@@ -148,7 +148,7 @@ fn downlevel_device() -> GpuContext {
         ..wgpu::InstanceDescriptor::new_without_display_handle()
     });
     let adapter = pollster::block_on(instance.request_adapter(&Default::default()))
-        .expect("an adapter (lavapipe: apt-get install mesa-vulkan-drivers libvulkan1)");
+        .expect("an adapter (without a GPU, install Mesa's lavapipe: bash scripts/setup.sh)");
     let limits = wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits());
     let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
         label: Some("downlevel host"),
