@@ -1147,12 +1147,12 @@ impl Run {
     /// fraction of the pixels they cover (bounding spheres in the view, an
     /// estimate) shaded with the cheaper one.
     fn auto_shading(&mut self) -> Value {
-        use phong_engine::auto_shading::{AutoShaded, AutoShading};
+        use phong_engine::auto_shading::{AutoShaded, AutoShading, ChoiceSummary};
         if self.world.get_resource::<AutoShading>().is_none() {
             return Value::Null;
         }
-        let (mut cheap, mut all, mut gouraud, mut phong) = (0.0, 0.0, 0, 0);
         let mut objects = Vec::new();
+        let mut chosen = Vec::new();
         for (a, name) in self
             .world
             .query::<(&AutoShaded, Option<&Name>)>()
@@ -1165,14 +1165,9 @@ impl Run {
                 "pixels": a.pixels,
                 "vertices": a.vertices,
             }));
-            all += a.pixels;
-            if a.method == ShadingMethod::Gouraud {
-                cheap += a.pixels;
-                gouraud += 1;
-            } else {
-                phong += 1;
-            }
+            chosen.push(*a);
         }
+        let summary = ChoiceSummary::of(&chosen);
         // A script's `Method` forces one method over the choice (the
         // choice still runs, and is reported, but the frame used that one).
         let forced = self
@@ -1186,11 +1181,11 @@ impl Run {
             .copied()
             .unwrap_or_default();
         json!({
-            "gouraud_objects": gouraud,
-            "phong_objects": phong,
+            "gouraud_objects": summary.gouraud_objects,
+            "phong_objects": summary.phong_objects,
             "predicted_again": work.predicted,
             "costed_again": work.costed,
-            "cheaper_pixel_fraction": if all > 0.0 { cheap / all } else { 0.0 },
+            "cheaper_pixel_fraction": summary.gouraud_share(),
             "forced_method": forced,
             "objects": objects,
         })

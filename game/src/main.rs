@@ -28,7 +28,9 @@ use phong_engine::bake::BakeSettings;
 use phong_engine::bake::baker::BakeError;
 use phong_engine::bake::cache::BakeCache;
 use phong_engine::bake::world::BakeReport;
-use phong_engine::components::{RenderSettings, SceneSettings, ShadingMethod, StaticGeometry};
+use phong_engine::components::{
+    RenderSettings, SceneSettings, Shading, ShadingMethod, StaticGeometry,
+};
 use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
 use phong_engine::lightmap::Lightmaps;
 
@@ -92,8 +94,8 @@ struct DemoArgs {
     #[arg(long, value_name = "FILE")]
     input_script: Option<PathBuf>,
     /// The engine's WGSL folder, watched for edits: a saved change rebuilds
-    /// the pipelines (hot reload). Default: `engine/render/shaders` when it
-    /// exists (running from the repository).
+    /// the pipelines (hot reload). Default: the workspace's `shaders/` when
+    /// it exists (a demo built from the repository, wherever it is started).
     #[arg(long, value_name = "DIR")]
     shaders: Option<PathBuf>,
     /// Render scale of the window, 0.25 to 1 (`[` and `]` change it).
@@ -111,19 +113,23 @@ fn parse_scale(s: &str) -> Result<f32, String> {
 }
 
 /// Shading methods on the command line.
-#[derive(Clone, Copy, clap::ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum Method {
     Flat,
     Gouraud,
     Phong,
+    /// The automatic choice per object (the scene's budget, or the default).
+    Auto,
 }
 
-impl From<Method> for ShadingMethod {
-    fn from(m: Method) -> Self {
-        match m {
-            Method::Flat => ShadingMethod::Flat,
-            Method::Gouraud => ShadingMethod::Gouraud,
-            Method::Phong => ShadingMethod::Phong,
+impl Method {
+    /// The fixed method, `None` for the automatic choice.
+    fn fixed(self) -> Option<ShadingMethod> {
+        match self {
+            Method::Flat => Some(ShadingMethod::Flat),
+            Method::Gouraud => Some(ShadingMethod::Gouraud),
+            Method::Phong => Some(ShadingMethod::Phong),
+            Method::Auto => None,
         }
     }
 }
@@ -217,7 +223,9 @@ enum Command {
         /// MSAA samples, 1 or 4 (default: the scene's render settings).
         #[arg(long)]
         msaa: Option<u32>,
-        /// Shade every object with this method (overrides the scene).
+        /// Shade every object with this method (overrides the scene); `auto`
+        /// lets the automatic choice pick per object and prints what it
+        /// chose.
         #[arg(long, value_enum)]
         shading: Option<Method>,
         /// Exposure (overrides the scene's; for a glTF file, the rule of
@@ -335,7 +343,7 @@ fn run(cli: Cli) -> Result<()> {
                 width,
                 height,
                 msaa,
-                shading: shading.map(Into::into),
+                shading,
                 exposure,
                 frames,
                 inlining_guard,
@@ -426,8 +434,8 @@ fn demo(args: &DemoArgs) -> Result<()> {
         screenshots: args.screenshots.clone(),
         script,
         shaders: args.shaders.clone().or_else(|| {
-            let d = PathBuf::from("engine/render/shaders");
-            d.join("forward.wgsl").exists().then_some(d)
+            let d = phong_engine::gpu::ShaderSources::source_dir();
+            d.join("forward.wgsl").exists().then(|| d.to_path_buf())
         }),
         render_scale: args.render_scale,
     })
@@ -448,7 +456,7 @@ struct RenderOptions {
     width: Option<u32>,
     height: Option<u32>,
     msaa: Option<u32>,
-    shading: Option<ShadingMethod>,
+    shading: Option<Method>,
     /// Exposure override.
     exposure: Option<f32>,
     /// Frames to render (1: a single frame, no timing report).
@@ -555,12 +563,15 @@ fn render(
             }
             s.msaa = m;
         }
-        if shading.is_some() {
-            s.shading_override = shading;
+        if let Some(m) = shading {
+            s.shading_override = m.fixed();
         }
         if s.width == 0 || s.height == 0 || s.width > 16384 || s.height > 16384 {
             bail!("size {}x{} must be within 1..=16384", s.width, s.height);
         }
+    }
+    if shading == Some(Method::Auto) {
+        automatic_everywhere(&mut world);
     }
     if ctx.is_some() && inlining_guard != Guard::Auto {
         world
@@ -611,8 +622,64 @@ fn render(
         }
     };
     save(out, size, pixels)?;
+    print_auto_choices(&mut world);
     println!("wrote {}", out.display());
     Ok(())
+}
+
+/// `--shading auto`: the automatic choice for every object (the scene's
+/// settings when it has them): the objects' own methods are dropped, as
+/// any other `--shading` overrides them.
+fn automatic_everywhere(world: &mut World) {
+    use phong_engine::auto_shading::{AutoShaded, AutoShading};
+    if !world.contains_resource::<AutoShading>() {
+        world.insert_resource(AutoShading::default());
+    }
+    let own: Vec<_> = world
+        .query_filtered::<bevy_ecs::entity::Entity, (With<Shading>, bevy_ecs::query::Without<AutoShaded>)>()
+        .iter(world)
+        .collect();
+    for e in own {
+        world.entity_mut(e).remove::<Shading>();
+    }
+}
+
+/// What the automatic choice picked, when it ran: one line per object and
+/// the share of the objects' pixels on each method.
+fn print_auto_choices(world: &mut World) {
+    use phong_engine::auto_shading::{AutoShaded, AutoShading, ChoiceSummary};
+    let budget = world
+        .get_resource::<AutoShading>()
+        .map_or("per object".to_string(), |a| {
+            format!("{} codes", a.max_error_codes)
+        });
+    let mut rows: Vec<(String, AutoShaded)> = world
+        .query::<(&AutoShaded, Option<&bevy_ecs::name::Name>)>()
+        .iter(world)
+        .map(|(a, n)| (n.map_or_else(|| "(unnamed)".into(), |n| n.to_string()), *a))
+        .collect();
+    if rows.is_empty() && !world.contains_resource::<AutoShading>() {
+        return;
+    }
+    rows.sort_by(|a, b| a.0.cmp(&b.0));
+    let summary = ChoiceSummary::of(rows.iter().map(|(_, a)| a));
+    println!(
+        "shading: automatic (budget {budget}): {} objects Gouraud, {} Phong; {:.1}% of their pixels Gouraud, {:.1}% Phong (bounding spheres in the view)",
+        summary.gouraud_objects,
+        summary.phong_objects,
+        100.0 * summary.gouraud_share(),
+        if rows.is_empty() {
+            0.0
+        } else {
+            100.0 * (1.0 - summary.gouraud_share())
+        },
+    );
+    for (name, a) in rows {
+        println!(
+            "  {name}: {:?} (predicted Gouraud error {:.2} codes, {:.0} pixels, {} vertices)",
+            a.method, a.gouraud_error_codes, a.pixels, a.vertices
+        );
+    }
 }
 
 /// `render --frames N`: N frames as a host's loop runs them (schedule, render,

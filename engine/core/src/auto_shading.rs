@@ -7,9 +7,12 @@
 //! goes to the entity as a [`Shading`] component with an [`AutoShaded`]
 //! marker (the renderer and the CPU reference read `Shading` as they read a
 //! host's own). An entity that carries a `Shading` without the marker is the
-//! host's choice and is never touched. The system runs only when an
-//! [`AutoShading`] resource exists; removing the resource hands every
-//! marked entity back to the default method.
+//! host's choice and is never touched. The choice applies to every object
+//! without a `Shading` of its own while an [`AutoShading`] resource exists
+//! (the scene-wide default), and to each object that carries an
+//! [`AutoShadingBudget`] (its own budget, with or without the resource);
+//! removing the resource, or an object's budget, hands the objects it
+//! covered back to the default method.
 //!
 //! **The prediction.** Gouraud evaluates the lights at the vertices and
 //! interpolates; per-fragment Phong evaluates them at every fragment. The
@@ -122,6 +125,30 @@ impl Default for AutoShading {
     }
 }
 
+impl AutoShading {
+    /// These settings with the budget of one object.
+    pub fn with_budget(self, budget: Option<&AutoShadingBudget>) -> Self {
+        match budget {
+            Some(b) => Self {
+                max_error_codes: b.max_error_codes,
+                ..self
+            },
+            None => self,
+        }
+    }
+}
+
+/// One object chosen automatically with a budget of its own (a scene file's
+/// `shading: Some(Auto(...))`): applies whether or not the scene-wide
+/// [`AutoShading`] resource exists, whose other settings (or their
+/// defaults) it shares. A `Shading` the host put on the entity still wins.
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct AutoShadingBudget {
+    /// The largest predicted error allowed for this object, in 8-bit sRGB
+    /// codes.
+    pub max_error_codes: f64,
+}
+
 /// Marks a [`Shading`] the system chose, with what it predicted.
 #[derive(Component, Clone, Copy, Debug, PartialEq)]
 pub struct AutoShaded {
@@ -133,6 +160,49 @@ pub struct AutoShaded {
     pub pixels: f64,
     /// The mesh's vertices.
     pub vertices: usize,
+}
+
+/// The automatic choice summed over the objects it chose for: how many on
+/// each method and the pixels they cover (their bounding spheres in the
+/// view: an estimate, what the choice weighs). For reports and HUDs.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ChoiceSummary {
+    /// Objects shaded with Gouraud.
+    pub gouraud_objects: usize,
+    /// Objects shaded with Phong.
+    pub phong_objects: usize,
+    /// Pixels the Gouraud objects cover.
+    pub gouraud_pixels: f64,
+    /// Pixels the Phong objects cover.
+    pub phong_pixels: f64,
+}
+
+impl ChoiceSummary {
+    /// The summary of these choices (each entity's [`AutoShaded`]).
+    pub fn of<'a>(chosen: impl IntoIterator<Item = &'a AutoShaded>) -> Self {
+        let mut s = Self::default();
+        for a in chosen {
+            if a.method == ShadingMethod::Gouraud {
+                s.gouraud_objects += 1;
+                s.gouraud_pixels += a.pixels;
+            } else {
+                s.phong_objects += 1;
+                s.phong_pixels += a.pixels;
+            }
+        }
+        s
+    }
+
+    /// The fraction of the chosen objects' pixels shaded with Gouraud (0
+    /// when they cover none).
+    pub fn gouraud_share(&self) -> f64 {
+        let all = self.gouraud_pixels + self.phong_pixels;
+        if all > 0.0 {
+            self.gouraud_pixels / all
+        } else {
+            0.0
+        }
+    }
 }
 
 /// What the prediction needs of a mesh.
@@ -713,11 +783,15 @@ pub fn choose_shading(
         Ref<GlobalTransform>,
         Option<&Shading>,
         Option<&AutoShaded>,
+        Option<Ref<AutoShadingBudget>>,
     )>,
-    marked: Query<Entity, With<AutoShaded>>,
+    marked: Query<(Entity, Has<AutoShadingBudget>), With<AutoShaded>>,
+    budgets: Query<(), With<AutoShadingBudget>>,
+    mut removed_budgets: RemovedComponents<AutoShadingBudget>,
     mut shapes: Local<HashMap<usize, (Weak<MeshData>, MeshShape)>>,
     mut stretched: Local<StretchedShapes>,
     mut last_ambient: Local<Option<u64>>,
+    mut last_auto: Local<Option<AutoShading>>,
     mut skipped: Local<bool>,
 ) {
     let idle = |work: Option<ResMut<AutoShadingWork>>| {
@@ -725,14 +799,28 @@ pub fn choose_shading(
             w.set_if_neq(AutoShadingWork::default());
         }
     };
-    let Some(auto) = auto else {
-        // Off: hand every chosen method back.
-        for e in &marked {
-            commands.entity(e).remove::<(Shading, AutoShaded)>();
+    // Objects whose budget went away: theirs is the scene-wide choice now,
+    // or none (handed back below).
+    let removed_budget = removed_budgets.read().count() > 0;
+    if auto.is_none() {
+        // Off for every object without a budget of its own: hand their
+        // chosen methods back.
+        for (e, own_budget) in &marked {
+            if !own_budget {
+                commands.entity(e).remove::<(Shading, AutoShaded)>();
+            }
         }
-        *skipped = true;
-        return idle(work);
-    };
+        if budgets.is_empty() {
+            *skipped = true;
+            return idle(work);
+        }
+    }
+    // The scene-wide settings (the defaults where only budgets exist):
+    // their appearing or going away is a change like an edit.
+    let scene_wide = auto.as_ref().map(|a| **a);
+    let appeared_or_went = std::mem::replace(&mut *last_auto, scene_wide) != scene_wide;
+    let settings_changed = appeared_or_went || auto.as_ref().is_some_and(|a| a.is_changed());
+    let defaults = scene_wide.unwrap_or_default();
     // Read, so that one removal counts once.
     let removed = removed_lights.read().count() > 0;
     let all_lights: Vec<(Light, DVec3)> = lights
@@ -750,7 +838,7 @@ pub fn choose_shading(
             .map(|(l, _)| l.ambient.max_element() as f64)
             .sum::<f64>();
     let ambient_changed = last_ambient.replace(ambient.to_bits()) != Some(ambient.to_bits());
-    let lighting_changed = auto.is_changed()
+    let lighting_changed = settings_changed
         || ambient_changed
         || removed
         || lights.iter().any(|(l, g)| l.is_changed() || g.is_changed());
@@ -765,15 +853,21 @@ pub fn choose_shading(
     // predicted again: the changes of that frame are not seen now.
     let lighting_changed = lighting_changed || std::mem::take(&mut *skipped);
     let mut done = AutoShadingWork::default();
-    let budget = auto.max_error_codes;
     shapes.retain(|_, (w, _)| w.strong_count() > 0);
     stretched.retain(|e, _| objects.contains(*e));
-    for (e, mesh, material, global, shading, chosen) in &objects {
+    for (e, mesh, material, global, shading, chosen, own_budget) in &objects {
         if shading.is_some() && chosen.is_none() {
             continue; // the host's own choice
         }
+        if scene_wide.is_none() && own_budget.is_none() {
+            continue; // not covered (handed back above)
+        }
+        let auto = defaults.with_budget(own_budget.as_deref());
+        let budget = auto.max_error_codes;
         let predict = lighting_changed
+            || removed_budget
             || chosen.is_none()
+            || own_budget.as_ref().is_some_and(|b| b.is_changed())
             || mesh.is_changed()
             || material.is_changed()
             || global.is_changed();

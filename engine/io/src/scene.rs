@@ -38,6 +38,7 @@ use thiserror::Error;
 use crate::gltf::{
     self as gltf_import, GltfError, GltfLoadOptions, GltfScene, SpawnOptions, SpawnedGltf,
 };
+use phong_core::auto_shading::{AutoShading, AutoShadingBudget};
 use phong_core::components::Light;
 use phong_core::components::{
     AlphaMode, Attenuation, BakeMode, Camera, LightKind, LightLayer, LightRange, Mesh, MeshData,
@@ -184,6 +185,10 @@ pub struct LoadedScene {
     /// on when the file has none), inserted as a resource by
     /// [`LoadedScene::spawn`].
     pub light_layers: LightLayers,
+    /// The scene-wide automatic shading choice (`render: (shading:
+    /// Auto(...))`, or `shading_override: Some(Auto(...))`), inserted as a
+    /// resource by [`LoadedScene::spawn`]; `None` removes one left there.
+    pub auto_shading: Option<AutoShading>,
 }
 
 /// A glTF file referenced by the scene, loaded, with its overrides.
@@ -277,6 +282,9 @@ pub struct SceneObject {
     pub parent: Option<String>,
     /// The object's own shading method (else the render settings' default).
     pub shading: Option<ShadingMethod>,
+    /// The object's own budget for the automatic choice (`shading:
+    /// Some(Auto(max_error_codes: ...))`), spawned as its component.
+    pub auto_budget: Option<AutoShadingBudget>,
     /// Static geometry: spawned with [`StaticGeometry`] (lightmapped, casts
     /// baked shadows).
     pub is_static: bool,
@@ -351,6 +359,9 @@ impl LoadedScene {
             if let Some(method) = o.shading {
                 world.entity_mut(e).insert(Shading(method));
             }
+            if let Some(budget) = o.auto_budget {
+                world.entity_mut(e).insert(budget);
+            }
             if o.is_static {
                 world.entity_mut(e).insert(StaticGeometry);
             }
@@ -392,6 +403,12 @@ impl LoadedScene {
         world.insert_resource(self.settings);
         world.insert_resource(self.render);
         world.insert_resource(self.light_layers.clone());
+        match self.auto_shading {
+            Some(auto) => world.insert_resource(auto),
+            None => {
+                world.remove_resource::<AutoShading>();
+            }
+        }
         SpawnedScene {
             camera,
             objects,
@@ -871,16 +888,23 @@ enum ShadingDef {
     Gouraud,
     #[default]
     Phong,
+    /// The automatic choice (`phong_core::auto_shading`); a field left out
+    /// takes the engine's default.
+    Auto {
+        #[serde(default)]
+        max_error_codes: Option<f64>,
+        #[serde(default)]
+        enter: Option<f64>,
+        #[serde(default)]
+        vertex_cost: Option<f64>,
+    },
 }
 
-impl From<ShadingDef> for ShadingMethod {
-    fn from(d: ShadingDef) -> Self {
-        match d {
-            ShadingDef::Flat => ShadingMethod::Flat,
-            ShadingDef::Gouraud => ShadingMethod::Gouraud,
-            ShadingDef::Phong => ShadingMethod::Phong,
-        }
-    }
+/// A validated `shading` value: a method, or the automatic choice.
+#[derive(Clone, Copy)]
+enum ShadingChoice {
+    Method(ShadingMethod),
+    Auto(AutoShading),
 }
 
 #[derive(Deserialize)]
@@ -1582,7 +1606,7 @@ impl Builder<'_> {
         let gltf_defs = std::mem::take(&mut def.gltf);
         let camera = self.camera(&def.camera)?;
         let settings = self.settings(&def.settings)?;
-        let render = self.render(&def.render)?;
+        let (render, auto_shading, auto_override) = self.render(&def.render)?;
         let bake = self.lightmaps(&def.lightmaps)?;
         let layer_weights = self.light_layer_weights(&def.light_layers)?;
 
@@ -1785,22 +1809,48 @@ impl Builder<'_> {
             gltf.push(entry);
         }
         let light_layers = self.light_layers(layer_weights, &lights, &gltf)?;
+        // Shading per object: its own method, its own budget for the
+        // automatic choice, or the scene's (an override clears both).
+        let object_shading = def
+            .objects
+            .iter()
+            .enumerate()
+            .map(|(i, o)| {
+                let at = self.item_at("object", i, &o.name);
+                match (auto_override, o.shading) {
+                    (true, _) | (_, None) => Ok((None, None)),
+                    (false, Some(d)) => Ok(match self.shading(&at, "shading", d, false)? {
+                        ShadingChoice::Method(m) => (Some(m), None),
+                        ShadingChoice::Auto(a) => (
+                            None,
+                            Some(AutoShadingBudget {
+                                max_error_codes: a.max_error_codes,
+                            }),
+                        ),
+                    }),
+                }
+            })
+            .collect::<Result<Vec<_>, SceneError>>()?;
 
         let objects = def
             .objects
             .iter()
             .zip(object_parts)
             .zip(object_meshes)
-            .map(|((o, (_, transform, material)), mesh)| SceneObject {
-                name: o.name.clone(),
-                transform,
-                mesh,
-                material: material.map(|k| materials[k].1.clone()).unwrap_or_default(),
-                material_name: o.material.clone(),
-                parent: o.parent.clone(),
-                shading: o.shading.map(Into::into),
-                is_static: o.is_static,
-            })
+            .zip(object_shading)
+            .map(
+                |(((o, (_, transform, material)), mesh), (shading, auto_budget))| SceneObject {
+                    name: o.name.clone(),
+                    transform,
+                    mesh,
+                    material: material.map(|k| materials[k].1.clone()).unwrap_or_default(),
+                    material_name: o.material.clone(),
+                    parent: o.parent.clone(),
+                    shading,
+                    auto_budget,
+                    is_static: o.is_static,
+                },
+            )
             .collect();
         let lights = def
             .lights
@@ -1827,6 +1877,7 @@ impl Builder<'_> {
             gltf,
             bake,
             light_layers,
+            auto_shading,
         })
     }
 
@@ -2239,7 +2290,76 @@ impl Builder<'_> {
         })
     }
 
-    fn render(&self, r: &RenderDef) -> Result<RenderSettings, SceneError> {
+    /// A `shading` value checked: the automatic choice's fields in range
+    /// (per object only its budget may be given: the rest is the scene's).
+    fn shading(
+        &self,
+        at: &At<'_>,
+        field: &str,
+        d: ShadingDef,
+        scene_wide: bool,
+    ) -> Result<ShadingChoice, SceneError> {
+        let (max_error_codes, enter, vertex_cost) = match d {
+            ShadingDef::Flat => return Ok(ShadingChoice::Method(ShadingMethod::Flat)),
+            ShadingDef::Gouraud => return Ok(ShadingChoice::Method(ShadingMethod::Gouraud)),
+            ShadingDef::Phong => return Ok(ShadingChoice::Method(ShadingMethod::Phong)),
+            ShadingDef::Auto {
+                max_error_codes,
+                enter,
+                vertex_cost,
+            } => (max_error_codes, enter, vertex_cost),
+        };
+        let defaults = AutoShading::default();
+        let mut auto = defaults;
+        if !scene_wide {
+            for (name, v) in [("enter", enter), ("vertex_cost", vertex_cost)] {
+                if let Some(v) = v {
+                    return Err(at.err(
+                        &format!("{field}.Auto.{name}"),
+                        v,
+                        "only max_error_codes can be set per object (the rest is the scene's, in render.shading)",
+                    ));
+                }
+            }
+        }
+        let check = |name: &str, v: Option<f64>, default: f64, ok: fn(f64) -> bool, rule: &str| {
+            let v = v.unwrap_or(default);
+            if v.is_finite() && ok(v) {
+                Ok(v)
+            } else {
+                Err(at.err(&format!("{field}.Auto.{name}"), v, rule))
+            }
+        };
+        auto.max_error_codes = check(
+            "max_error_codes",
+            max_error_codes,
+            defaults.max_error_codes,
+            |v| v > 0.0,
+            "must be > 0 (8-bit sRGB codes)",
+        )?;
+        auto.enter = check(
+            "enter",
+            enter,
+            defaults.enter,
+            |v| v > 0.0 && v <= 1.0,
+            "must be in (0, 1]",
+        )?;
+        auto.vertex_cost = check(
+            "vertex_cost",
+            vertex_cost,
+            defaults.vertex_cost,
+            |v| v > 0.0,
+            "must be > 0",
+        )?;
+        Ok(ShadingChoice::Auto(auto))
+    }
+
+    /// The render settings, the scene-wide automatic choice (from `shading`
+    /// or `shading_override`) and whether it overrides the objects' own.
+    fn render(
+        &self,
+        r: &RenderDef,
+    ) -> Result<(RenderSettings, Option<AutoShading>, bool), SceneError> {
         let at = self.at("render".into());
         for (field, v) in [("width", r.width), ("height", r.height)] {
             if v == 0 || v > MAX_RENDER_EDGE {
@@ -2249,13 +2369,33 @@ impl Builder<'_> {
         if r.msaa != 1 && r.msaa != 4 {
             return Err(at.err("msaa", r.msaa, "must be 1 or 4"));
         }
-        Ok(RenderSettings {
-            width: r.width,
-            height: r.height,
-            shading: r.shading.into(),
-            shading_override: r.shading_override.map(Into::into),
-            msaa: r.msaa,
-        })
+        let (shading, mut auto) = match self.shading(&at, "shading", r.shading, true)? {
+            ShadingChoice::Method(m) => (m, None),
+            // Objects are Phong until the first view is weighed.
+            ShadingChoice::Auto(a) => (ShadingMethod::Phong, Some(a)),
+        };
+        let shading_override = match r.shading_override {
+            None => None,
+            Some(d) => match self.shading(&at, "shading_override", d, true)? {
+                ShadingChoice::Method(m) => Some(m),
+                ShadingChoice::Auto(a) => {
+                    auto = Some(a);
+                    None
+                }
+            },
+        };
+        let overrides = matches!(r.shading_override, Some(ShadingDef::Auto { .. }));
+        Ok((
+            RenderSettings {
+                width: r.width,
+                height: r.height,
+                shading,
+                shading_override,
+                msaa: r.msaa,
+            },
+            auto,
+            overrides,
+        ))
     }
 
     fn material(
@@ -2924,6 +3064,83 @@ mod tests {
             Some(&Shading(ShadingMethod::Phong))
         );
         assert_eq!(world.get::<Shading>(b), None);
+    }
+
+    #[test]
+    fn the_automatic_choice_scene_wide_per_object_and_as_override() {
+        use phong_core::auto_shading::{AutoShading, AutoShadingBudget};
+        let text = "Scene(render: (shading: Auto(max_error_codes: 6.0, vertex_cost: 2.0)), \
+                    objects: [(name: \"a\", mesh: Cube(size: 1.0), shading: Some(Phong)), \
+                    (name: \"b\", mesh: Cube(size: 1.0), shading: Some(Auto(max_error_codes: 3.0))), \
+                    (name: \"c\", mesh: Cube(size: 1.0))])";
+        let s = parse_scene_str(text, &scenes_dir().join("auto.ron")).unwrap();
+        let auto = AutoShading {
+            max_error_codes: 6.0,
+            vertex_cost: 2.0,
+            ..AutoShading::default()
+        };
+        assert_eq!(s.auto_shading, Some(auto));
+        assert_eq!(s.render.shading, ShadingMethod::Phong);
+        let mut world = World::new();
+        let spawned = s.spawn(&mut world);
+        assert_eq!(world.get_resource::<AutoShading>(), Some(&auto));
+        let [a, b, c] = ["a", "b", "c"].map(|n| spawned.entity(n).unwrap());
+        assert_eq!(
+            world.get::<Shading>(a),
+            Some(&Shading(ShadingMethod::Phong))
+        );
+        assert_eq!(
+            world.get::<AutoShadingBudget>(b),
+            Some(&AutoShadingBudget {
+                max_error_codes: 3.0
+            })
+        );
+        assert_eq!(world.get::<Shading>(b), None);
+        assert_eq!(world.get::<Shading>(c), None);
+        assert_eq!(world.get::<AutoShadingBudget>(c), None);
+
+        // Per object alone (the scene default stays Phong), all defaults.
+        let text = "Scene(objects: [(name: \"b\", mesh: Cube(size: 1.0), shading: Some(Auto()))])";
+        let s = parse_scene_str(text, &scenes_dir().join("auto.ron")).unwrap();
+        assert_eq!(s.auto_shading, None);
+        assert_eq!(
+            s.objects[0].auto_budget,
+            Some(AutoShadingBudget {
+                max_error_codes: AutoShading::default().max_error_codes
+            })
+        );
+        // A second scene spawned into the same world takes the resource away.
+        s.spawn(&mut world);
+        assert_eq!(world.get_resource::<AutoShading>(), None);
+
+        // The override: every object automatic, their own methods dropped.
+        let text = "Scene(render: (shading_override: Some(Auto())), \
+                    objects: [(name: \"a\", mesh: Cube(size: 1.0), shading: Some(Flat))])";
+        let s = parse_scene_str(text, &scenes_dir().join("auto.ron")).unwrap();
+        assert_eq!(s.auto_shading, Some(AutoShading::default()));
+        assert_eq!(s.render.shading_override, None);
+        assert_eq!(s.objects[0].shading, None);
+
+        // Bad values name the item and the field.
+        for (text, needle) in [
+            (
+                "Scene(render: (shading: Auto(max_error_codes: -1.0)))",
+                "render: shading.Auto.max_error_codes = -1: must be > 0",
+            ),
+            (
+                "Scene(render: (shading: Auto(enter: 1.5)))",
+                "shading.Auto.enter = 1.5: must be in (0, 1]",
+            ),
+            (
+                "Scene(objects: [(name: \"o\", mesh: Cube(size: 1.0), shading: Some(Auto(enter: 0.5)))])",
+                "object \"o\": shading.Auto.enter = 0.5: only max_error_codes can be set per object",
+            ),
+        ] {
+            let e = parse_scene_str(text, &scenes_dir().join("auto.ron"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(needle), "{e}");
+        }
     }
 
     #[test]

@@ -231,6 +231,45 @@ fn the_host_s_own_method_stays_and_turning_it_off_hands_objects_back() {
 }
 
 #[test]
+fn an_object_s_own_budget_chooses_for_it_alone_and_its_removal_hands_it_back() {
+    use phong_engine::auto_shading::AutoShadingBudget;
+    let (mut s, dense, coarse, _) = two_spheres();
+    // No scene-wide choice: only the object with a budget is chosen for,
+    // with the budget's own limit (and the default vertex cost of 4: its
+    // 8,385 vertices cost more than its pixels, so Phong).
+    s.world.entity_mut(dense).insert(AutoShadingBudget {
+        max_error_codes: 8.0,
+    });
+    s.update();
+    assert_eq!(chosen(&s, dense).unwrap().method, ShadingMethod::Phong);
+    assert!(chosen(&s, coarse).is_none() && s.world.get::<Shading>(coarse).is_none());
+    // With the scene-wide costs of a GPU it goes Gouraud; a budget under
+    // its predicted error keeps it on Phong though the scene's allows it.
+    s.world.insert_resource(gpu_costs());
+    s.update();
+    let d = chosen(&s, dense).unwrap();
+    assert_eq!(d.method, ShadingMethod::Gouraud, "{d:?}");
+    assert!(
+        chosen(&s, coarse).is_some(),
+        "the scene-wide choice covers it"
+    );
+    s.world.entity_mut(dense).insert(AutoShadingBudget {
+        max_error_codes: d.gouraud_error_codes * 0.5,
+    });
+    s.update();
+    assert_eq!(chosen(&s, dense).unwrap().method, ShadingMethod::Phong);
+    // The scene-wide choice off: the budgeted object stays chosen for,
+    // the other is handed back; its budget removed, it is handed back too.
+    s.world.remove_resource::<AutoShading>();
+    s.update();
+    assert!(chosen(&s, dense).is_some());
+    assert!(chosen(&s, coarse).is_none() && s.world.get::<Shading>(coarse).is_none());
+    s.world.entity_mut(dense).remove::<AutoShadingBudget>();
+    s.update();
+    assert!(chosen(&s, dense).is_none() && s.world.get::<Shading>(dense).is_none());
+}
+
+#[test]
 fn a_view_move_weighs_the_cost_again_and_predicts_nothing_again() {
     use phong_engine::auto_shading::AutoShadingWork;
     let (mut s, dense, coarse, light) = two_spheres();
