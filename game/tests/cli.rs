@@ -485,3 +485,115 @@ fn the_headless_demo_walks_the_corridor_into_numbered_frames() {
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("lightmaps: from the cache"));
 }
+
+/// Two spheres under a lamp: a dense matte one (smooth: Gouraud's error is
+/// small there) and a coarse glossy one (its highlight would be lost).
+/// `shading` goes into the render settings.
+fn two_spheres(shading: &str) -> String {
+    format!(
+        "Scene(
+            camera: (position: [-0.2, 1.0, 2.6], look_at: [-0.2, 0.7, 0.0],
+                     projection: Perspective(fov_y: 55.0, near: 0.1, far: 40.0)),
+            render: (width: 320, height: 240, {shading}),
+            materials: {{
+                \"matte\": (ambient: [1, 1, 1], diffuse: [0.7, 0.7, 0.7], specular: [0.05, 0.05, 0.05], shininess: 8.0),
+                \"glossy\": (ambient: [1, 1, 1], diffuse: [0.5, 0.5, 0.5], specular: [0.9, 0.9, 0.9], shininess: 64.0),
+            }},
+            objects: [
+                (name: \"dense\", mesh: Sphere(radius: 0.8, segments: 128, rings: 64), material: \"matte\",
+                 transform: (translation: [-1.0, 0.8, 0.0])),
+                (name: \"coarse\", mesh: Sphere(radius: 0.6, segments: 8, rings: 4), material: \"glossy\",
+                 transform: (translation: [1.2, 0.6, 0.0]), shading: Flat),
+            ],
+            lights: [(name: \"lamp\", kind: Point, position: [0, 3, 3], diffuse: [0.7, 0.7, 0.7], specular: [0.7, 0.7, 0.7])],
+        )"
+    )
+}
+
+/// The lines `render` prints about the automatic choice.
+fn choices(stdout: &str) -> Vec<&str> {
+    stdout
+        .lines()
+        .filter(|l| l.starts_with("shading: automatic") || l.starts_with("  "))
+        .collect()
+}
+
+#[test]
+fn render_with_the_automatic_choice_from_the_flag_or_the_scene_prints_what_it_chose() {
+    let dir = fresh_dir("auto_shading");
+    // The scene's own choice: a budget and a GPU's vertex cost; the coarse
+    // sphere keeps the Flat the file gives it.
+    let file = dir.join("auto.ron");
+    std::fs::write(
+        &file,
+        two_spheres("shading: Auto(max_error_codes: 40.0, vertex_cost: 1.0)"),
+    )
+    .unwrap();
+    let (ok, out, err) = run_in(&dir, &["render", "auto.ron", "--out", "auto.png"]);
+    assert!(ok, "{err}");
+    let lines = choices(&out);
+    assert!(
+        lines[0].starts_with("shading: automatic (budget 40 codes): 1 objects Gouraud, 0 Phong; 100.0% of their pixels Gouraud"),
+        "{out}"
+    );
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.starts_with("  dense: Gouraud (predicted Gouraud error")),
+        "{out}"
+    );
+    assert!(
+        !lines.iter().any(|l| l.contains("coarse")),
+        "the file's Flat stays: {out}"
+    );
+    // `--shading auto` on a Phong scene: every object chosen for (the
+    // file's Flat overridden), with the default costs of a software
+    // rasteriser (4 fragments a vertex: the dense sphere stays on Phong).
+    std::fs::write(&file, two_spheres("shading: Phong")).unwrap();
+    let (ok, out, err) = run_in(
+        &dir,
+        &[
+            "render",
+            "auto.ron",
+            "--out",
+            "auto.png",
+            "--shading",
+            "auto",
+        ],
+    );
+    assert!(ok, "{err}");
+    let lines = choices(&out);
+    assert!(
+        lines[0].starts_with("shading: automatic (budget 8 codes): 0 objects Gouraud, 2 Phong; 0.0% of their pixels Gouraud, 100.0% Phong"),
+        "{out}"
+    );
+    assert!(
+        lines.iter().any(|l| l.starts_with("  coarse: Phong")),
+        "{out}"
+    );
+    assert!(
+        lines.iter().any(|l| l.starts_with("  dense: Phong")),
+        "{out}"
+    );
+    // The reference renders the same choice.
+    let (ok, out, err) = run_in(
+        &dir,
+        &[
+            "render",
+            "auto.ron",
+            "--out",
+            "ref.png",
+            "--shading",
+            "auto",
+            "--reference",
+        ],
+    );
+    assert!(ok, "{err}");
+    assert!(
+        choices(&out)[0].contains("0 objects Gouraud, 2 Phong"),
+        "{out}"
+    );
+    // Without the choice, nothing is printed about it.
+    let (ok, out, _) = run_in(&dir, &["render", "auto.ron", "--out", "auto.png"]);
+    assert!(ok && choices(&out).is_empty(), "{out}");
+}
