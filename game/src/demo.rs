@@ -27,6 +27,7 @@ use bevy_ecs::prelude::{Entity, With, World};
 use bevy_ecs::schedule::Schedule;
 use bevy_ecs::system::RunSystemOnce;
 use glam::{DQuat, DVec2, DVec3, Vec3};
+use phong_engine::auto_shading::{AutoShaded, AutoShading, ChoiceSummary};
 use phong_engine::bake::BakeSettings;
 use phong_engine::bake::baker::BakeError;
 use phong_engine::bake::cache::BakeCache;
@@ -234,6 +235,45 @@ pub struct Demo {
     pub scene: PathBuf,
     /// The level file's walk, bank and patrols.
     level: DemoLevel,
+    /// The automatic choice's settings the `M` cycle turns on: the scene's
+    /// own (`render: (shading: Auto(...))`) or the engine's defaults.
+    auto_settings: AutoShading,
+}
+
+/// What the `M` key cycles through: one method for every object, or the
+/// automatic choice per object.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShadingMode {
+    /// Every object flat.
+    Flat,
+    /// Every object Gouraud.
+    Gouraud,
+    /// Every object Phong.
+    Phong,
+    /// Gouraud or Phong per object (`phong_engine::auto_shading`).
+    Auto,
+}
+
+impl ShadingMode {
+    /// The one method of this mode (`None`: the automatic choice).
+    pub fn method(self) -> Option<ShadingMethod> {
+        match self {
+            Self::Flat => Some(ShadingMethod::Flat),
+            Self::Gouraud => Some(ShadingMethod::Gouraud),
+            Self::Phong => Some(ShadingMethod::Phong),
+            Self::Auto => None,
+        }
+    }
+}
+
+impl From<ShadingMethod> for ShadingMode {
+    fn from(m: ShadingMethod) -> Self {
+        match m {
+            ShadingMethod::Flat => Self::Flat,
+            ShadingMethod::Gouraud => Self::Gouraud,
+            ShadingMethod::Phong => Self::Phong,
+        }
+    }
 }
 
 /// Where the rear-view camera draws in a target of `size`: a strip 3/10 of
@@ -417,6 +457,7 @@ impl Demo {
             bake_settings: bake.clone(),
             scene: scene.to_path_buf(),
             level,
+            auto_settings: loaded.auto_shading.unwrap_or_default(),
         };
         demo.start_bake(&bake)?;
         demo.place();
@@ -723,21 +764,64 @@ impl Demo {
         }
     }
 
-    /// The shading method every object uses now.
-    pub fn method(&self) -> ShadingMethod {
+    /// The shading every object uses now: the override's method, the
+    /// automatic choice while it is on, else the scene's default method.
+    pub fn method(&self) -> ShadingMode {
         let s = self.world.resource::<RenderSettings>();
-        s.shading_override.unwrap_or(s.shading)
+        match s.shading_override {
+            Some(m) => m.into(),
+            None if self.world.contains_resource::<AutoShading>() => ShadingMode::Auto,
+            None => s.shading.into(),
+        }
     }
 
-    /// Flat -> Gouraud -> Phong -> Flat.
-    pub fn cycle_method(&mut self) -> ShadingMethod {
+    /// Flat -> Gouraud -> Phong -> automatic -> Flat. The automatic choice
+    /// leaves the objects' own methods (a scene's per-object `shading`)
+    /// alone, as it does in any host.
+    pub fn cycle_method(&mut self) -> ShadingMode {
         let next = match self.method() {
-            ShadingMethod::Flat => ShadingMethod::Gouraud,
-            ShadingMethod::Gouraud => ShadingMethod::Phong,
-            ShadingMethod::Phong => ShadingMethod::Flat,
+            ShadingMode::Flat => ShadingMode::Gouraud,
+            ShadingMode::Gouraud => ShadingMode::Phong,
+            ShadingMode::Phong => ShadingMode::Auto,
+            ShadingMode::Auto => ShadingMode::Flat,
         };
-        self.world.resource_mut::<RenderSettings>().shading_override = Some(next);
+        match next.method() {
+            Some(m) => {
+                self.world.remove_resource::<AutoShading>();
+                self.world.resource_mut::<RenderSettings>().shading_override = Some(m);
+            }
+            None => {
+                self.world.insert_resource(self.auto_settings);
+                self.world.resource_mut::<RenderSettings>().shading_override = None;
+            }
+        }
         next
+    }
+
+    /// The toggles' state in one line, as the window and the headless
+    /// replay log it after a key press.
+    pub fn toggles(&self) -> String {
+        format!(
+            "method {:?}, baked lighting {}, flashlight {}, lamp bank {}",
+            self.method(),
+            self.baked_lighting(),
+            self.flashlight(),
+            self.bank()
+        )
+    }
+
+    /// Under the automatic choice, what it chose: objects and the shaded
+    /// pixels (bounding spheres in the view) on each method; `None` while
+    /// another mode is on.
+    pub fn auto_choice(&self) -> Option<ChoiceSummary> {
+        if self.method() != ShadingMode::Auto {
+            return None;
+        }
+        // (No entity has been chosen for yet: the component is unknown.)
+        let Some(mut q) = self.world.try_query::<&AutoShaded>() else {
+            return Some(ChoiceSummary::default());
+        };
+        Some(ChoiceSummary::of(q.iter(&self.world)))
     }
 
     /// The debug view in use.
@@ -758,8 +842,8 @@ impl Demo {
         next
     }
 
-    /// Rebuilds the engine's shaders from `phong.wgsl` and `forward.wgsl`
-    /// in `dir` (hot reload); on an error the last good pipelines stay and
+    /// Rebuilds the engine's shaders from the shader files in `dir` (hot
+    /// reload: [`phong_engine::gpu::ShaderSources::from_dir`]); on an error the last good pipelines stay and
     /// the error comes back.
     pub fn reload_shaders(&mut self, dir: &Path) -> Result<usize> {
         let sources = phong_engine::gpu::ShaderSources::from_dir(dir)?;

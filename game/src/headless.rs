@@ -127,6 +127,7 @@ pub fn run_script(options: &HeadlessOptions, mut script: Script) -> Result<Vec<P
                 Action::Quit => quit = true,
                 a => {
                     a.apply(&mut demo);
+                    eprintln!("{a:?}: {}", demo.toggles());
                 }
             }
         }
@@ -136,6 +137,12 @@ pub fn run_script(options: &HeadlessOptions, mut script: Script) -> Result<Vec<P
                 .out
                 .join(format!("screenshot-{:03}.png", written.len() + 1));
             capture(&ctx, &mut demo, options.size, &path)?;
+            // What the HUD's shading line shows in this frame.
+            eprintln!(
+                "{}: {}",
+                path.display(),
+                crate::hud::shading_line(demo.method(), demo.auto_choice())
+            );
             written.push(path);
         }
         if quit {

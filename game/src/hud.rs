@@ -241,7 +241,7 @@ fn stats_window(
                 "lights: {} baked ({} Mixed), {} live, {} culled",
                 stats.baked, stats.mixed, stats.live, stats.culled
             ));
-            ui.label(format!("shading: {:?}", demo.method()));
+            ui.label(shading_line(demo.method(), demo.auto_choice()));
             let bake = match demo.bake_status() {
                 BakeStatus::None => "no static geometry".to_string(),
                 BakeStatus::Baking { done, total } => format!(
@@ -413,5 +413,28 @@ fn edit_panel(ui: &mut egui::Ui, demo: &mut Demo, light: Option<Entity>, object:
         None => {
             ui.label("no surface under the crosshair");
         }
+    }
+}
+
+/// The HUD's shading line: the mode and, under the automatic choice, the
+/// share of the shaded pixels on each method (bounding spheres in the view,
+/// what the choice weighs) with the objects on each.
+pub fn shading_line(
+    mode: crate::demo::ShadingMode,
+    choice: Option<phong_engine::auto_shading::ChoiceSummary>,
+) -> String {
+    match choice {
+        Some(c) => format!(
+            "shading: automatic: Gouraud {:.0}% of pixels ({} objects), Phong {:.0}% ({})",
+            100.0 * c.gouraud_share(),
+            c.gouraud_objects,
+            if c.gouraud_objects + c.phong_objects == 0 {
+                0.0
+            } else {
+                100.0 * (1.0 - c.gouraud_share())
+            },
+            c.phong_objects
+        ),
+        None => format!("shading: {mode:?}"),
     }
 }

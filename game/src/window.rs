@@ -244,14 +244,7 @@ impl App {
             }
             a => {
                 a.apply(demo);
-                eprintln!(
-                    "{:?}: method {:?}, baked lighting {}, flashlight {}, lamp bank {}",
-                    a,
-                    demo.method(),
-                    demo.baked_lighting(),
-                    demo.flashlight(),
-                    demo.bank()
-                );
+                eprintln!("{a:?}: {}", demo.toggles());
             }
         }
     }

@@ -13,7 +13,7 @@ use phong_engine::components::{
     BakeMode, Light, LightLayer, Mobility, PhongMaterial, ShadingMethod,
 };
 use phong_engine::gpu::GpuContext;
-use phong_game::demo::{BakeStatus, Demo};
+use phong_game::demo::{BakeStatus, Demo, ShadingMode};
 use phong_game::headless::render_rgba8;
 
 const SIZE: (u32, u32) = (160, 96);
@@ -103,11 +103,21 @@ fn mean(d: &[u8]) -> f64 {
 fn switching_the_method_changes_the_frame_and_switching_back_restores_it() {
     let ctx = ctx();
     let mut d = demo(&ctx, |_, _| {});
-    assert_eq!(d.method(), ShadingMethod::Phong);
+    assert_eq!(d.method(), ShadingMode::Phong);
+    assert_eq!(d.auto_choice(), None);
     let phong = render_rgba8(&ctx, &mut d, SIZE).unwrap();
+    // Phong -> the automatic choice: each object chose for; the frame is
+    // Phong's exactly where every object kept Phong, else it differs.
+    assert_eq!(d.cycle_method(), ShadingMode::Auto);
+    let auto = render_rgba8(&ctx, &mut d, SIZE).unwrap();
+    out("method-Auto.png", &auto);
+    let choice = d.auto_choice().expect("under the automatic choice");
+    eprintln!("demo under the automatic choice: {choice:?}");
+    assert!(choice.gouraud_objects + choice.phong_objects > 0, "{choice:?}");
+    assert_eq!(choice.gouraud_objects == 0, auto == phong, "{choice:?}");
     let mut frames = vec![(ShadingMethod::Phong, phong.clone())];
     for expected in [ShadingMethod::Flat, ShadingMethod::Gouraud] {
-        assert_eq!(d.cycle_method(), expected);
+        assert_eq!(d.cycle_method(), expected.into());
         frames.push((expected, render_rgba8(&ctx, &mut d, SIZE).unwrap()));
     }
     for (m, f) in &frames {
@@ -134,7 +144,8 @@ fn switching_the_method_changes_the_frame_and_switching_back_restores_it() {
     });
     assert_eq!(render_rgba8(&ctx, &mut fresh, SIZE).unwrap(), frames[2].1);
     // ... and back at Phong, the first frame comes back exactly.
-    assert_eq!(d.cycle_method(), ShadingMethod::Phong);
+    assert_eq!(d.cycle_method(), ShadingMode::Phong);
+    assert_eq!(d.auto_choice(), None);
     assert_eq!(render_rgba8(&ctx, &mut d, SIZE).unwrap(), phong);
 }
 

@@ -220,11 +220,12 @@ fn wait_exit(demo: &mut Child) {
 }
 
 const SCRIPT: &str = "\
-# walk 1 s, turn right, switch to Gouraud, the rear view on, screenshot,
-# quit
+# walk 1 s, turn right, switch to Gouraud (Phong -> automatic -> flat ->
+# Gouraud), the rear view on, screenshot, quit
 0 down W
 60 up W
 61 look 120 -20
+62 press M
 62 press M
 62 press M
 63 press C
@@ -458,4 +459,33 @@ fn a_half_render_scale_fills_the_window_with_a_softer_frame() {
         .filter(|p| p.0[..3].iter().any(|&c| c > 30))
         .count();
     assert!(lit > 200 * 120 / 2, "{lit} lit pixels");
+}
+
+#[test]
+fn the_m_key_reaches_the_automatic_choice_in_an_input_script() {
+    // Headless (no X server needed): the replay logs each toggle and what
+    // the HUD's shading line shows at each screenshot.
+    let dir = fresh_dir("auto-by-key");
+    let script = dir.join("m.txt");
+    std::fs::write(
+        &script,
+        "0 press M\n2 press F12\n3 press M\n4 press F12\n5 press Q\n",
+    )
+    .unwrap();
+    let o = demo_cmd(None, &dir, (160, 100), &script)
+        .arg("--out")
+        .arg(dir.join("shots"))
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{log}");
+    let at = |needle: &str| {
+        log.find(needle)
+            .unwrap_or_else(|| panic!("{needle:?} not in:\n{log}"))
+    };
+    let auto = at("CycleMethod: method Auto,");
+    let first = at("screenshot-001.png: shading: automatic: Gouraud ");
+    let flat = at("CycleMethod: method Flat,");
+    let second = at("screenshot-002.png: shading: Flat");
+    assert!(auto < first && first < flat && flat < second, "{log}");
 }
