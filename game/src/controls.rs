@@ -37,10 +37,42 @@ pub enum Move {
     Run,
 }
 
+/// Every key of the demo and what it does, as the window prints them at
+/// the start, the HUD lists them (K) and the README's table has them.
+pub const KEYS: [(&str, &str); 16] = [
+    ("W A S D", "walk"),
+    ("Shift", "run"),
+    ("mouse", "look (click to grab the cursor)"),
+    (
+        "Escape",
+        "release the cursor; open the panel for the light and material under the crosshair and the scene's ambient, exposure and light layers",
+    ),
+    ("M", "shading: flat, Gouraud, Phong, automatic"),
+    ("B", "baked lighting / every light live"),
+    ("F", "flashlight"),
+    ("C", "rear-view camera"),
+    ("L", "lamp bank"),
+    ("V", "debug view"),
+    ("[ ]", "render scale"),
+    ("H", "HUD"),
+    ("K", "this list of keys in the HUD"),
+    ("R", "rebake a stale bake"),
+    ("F12", "screenshot"),
+    ("Q", "quit"),
+];
+
+/// [`KEYS`] in one line.
+pub fn controls_line() -> String {
+    KEYS.iter()
+        .map(|(k, what)| format!("{k} {what}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// A key press that does something once.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Action {
-    /// M: flat, Gouraud, Phong in turn.
+    /// M: flat, Gouraud, Phong and the automatic choice in turn.
     CycleMethod,
     /// B: baked lighting against every light live.
     ToggleBaked,
@@ -52,6 +84,8 @@ pub enum Action {
     ToggleBank,
     /// H: the HUD (the host's).
     ToggleHud,
+    /// K: the list of keys in the HUD (the host's).
+    ToggleKeys,
     /// V: the next debug view (off, lightmap only, normals, UV charts,
     /// light ranges).
     CycleDebugView,
@@ -87,6 +121,7 @@ impl Action {
             "C" => Self::ToggleRearView,
             "L" => Self::ToggleBank,
             "H" => Self::ToggleHud,
+            "K" => Self::ToggleKeys,
             "V" => Self::CycleDebugView,
             "R" => Self::Rebake,
             "F12" => Self::Screenshot,
@@ -126,7 +161,7 @@ impl Action {
                     log::error!("rebake: {e:#}");
                 }
             }
-            Self::Screenshot | Self::Quit | Self::ToggleHud => return false,
+            Self::Screenshot | Self::Quit | Self::ToggleHud | Self::ToggleKeys => return false,
         }
         true
     }

@@ -43,6 +43,8 @@ pub struct Hud {
     history: VecDeque<f32>,
     /// Statistics overlay shown.
     pub visible: bool,
+    /// The list of keys shown (K).
+    pub keys: bool,
     /// The editing panel for these entities (light, object), when open.
     pub editing: Option<(Option<Entity>, Option<Entity>)>,
 }
@@ -80,6 +82,7 @@ impl Hud {
             renderer,
             history: VecDeque::with_capacity(HISTORY),
             visible: true,
+            keys: false,
             editing: None,
         }
     }
@@ -119,6 +122,7 @@ impl Hud {
         let median = self.median_ms();
         let history: Vec<f32> = self.history.iter().copied().collect();
         let visible = self.visible;
+        let mut keys = self.keys;
         let mut editing = self.editing;
         let rendered = {
             let s = demo
@@ -146,6 +150,21 @@ impl Hud {
             if visible {
                 stats_window(ctx, demo, host, &stats, median, &history);
             }
+            if keys {
+                egui::Window::new("keys (K)")
+                    .open(&mut keys)
+                    .default_pos([10.0, 330.0])
+                    .resizable(false)
+                    .show(ctx, |ui| {
+                        egui::Grid::new("keys").striped(true).show(ui, |ui| {
+                            for (key, what) in crate::controls::KEYS {
+                                ui.label(key);
+                                ui.label(what);
+                                ui.end_row();
+                            }
+                        });
+                    });
+            }
             if let Some((light, object)) = editing {
                 let mut open = true;
                 egui::Window::new("Under the crosshair")
@@ -163,6 +182,7 @@ impl Hud {
             }
         });
         self.editing = editing;
+        self.keys = keys;
         out
     }
 
@@ -398,6 +418,71 @@ fn edit_panel(ui: &mut egui::Ui, demo: &mut Demo, light: Option<Entity>, object:
     }
     ui.separator();
     ui.heading("Material");
+    edit_object_material(ui, world, object);
+    ui.separator();
+    ui.heading("Scene");
+    edit_scene(ui, world);
+}
+
+/// The scene-wide values: ambient, exposure and each light layer's weight,
+/// each written back only when changed (a layer's weight change redraws
+/// only the lightmap tiles that layer lights).
+pub fn edit_scene(ui: &mut egui::Ui, world: &mut bevy_ecs::world::World) {
+    use phong_engine::components::SceneSettings;
+    use phong_engine::lightmap::LightLayers;
+    if let Some(before) = world.get_resource::<SceneSettings>().copied() {
+        let mut s = before;
+        rgb(ui, "ambient", &mut s.ambient);
+        number(ui, "exposure", &mut s.exposure, 0.0..=64.0, 0.01);
+        if s != before {
+            *world.resource_mut::<SceneSettings>() = s;
+        }
+    }
+    if let Some(before) = world.get_resource::<LightLayers>().cloned() {
+        let mut layers = before.clone();
+        layer_weight(ui, "base layer", &mut layers.base);
+        for (name, w) in &mut layers.groups {
+            layer_weight(ui, name, w);
+        }
+        if layers != before {
+            *world.resource_mut::<LightLayers>() = layers;
+        }
+    }
+}
+
+/// A light layer's weight as a number (a flicker shows its pattern; an
+/// edit makes it steady).
+fn layer_weight(ui: &mut egui::Ui, label: &str, w: &mut phong_engine::lightmap::LayerWeight) {
+    use phong_engine::lightmap::LayerWeight;
+    let mut v = match w {
+        LayerWeight::On => 1.0,
+        LayerWeight::Off => 0.0,
+        LayerWeight::Dimmed(v) => *v,
+        LayerWeight::Flicker { .. } => w.at(0.0),
+    };
+    let before = v;
+    ui.horizontal(|ui| {
+        ui.label(label);
+        ui.add(egui::DragValue::new(&mut v).speed(0.01).range(0.0..=4.0));
+        if let LayerWeight::Flicker { pattern, .. } = w {
+            ui.label(format!("flicker \"{pattern}\""));
+        }
+    });
+    if v != before {
+        *w = match v {
+            0.0 => LayerWeight::Off,
+            1.0 => LayerWeight::On,
+            v => LayerWeight::Dimmed(v),
+        };
+    }
+}
+
+/// The material of the object under the crosshair.
+fn edit_object_material(
+    ui: &mut egui::Ui,
+    world: &mut bevy_ecs::world::World,
+    object: Option<Entity>,
+) {
     match object.and_then(|e| world.get::<PhongMaterial>(e).cloned().map(|m| (e, m))) {
         Some((e, before)) => {
             let name = world

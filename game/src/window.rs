@@ -46,12 +46,6 @@ pub struct WindowOptions {
     pub render_scale: f32,
 }
 
-/// The controls, as the README lists them.
-pub const CONTROLS: &str = "WASD walk, Shift run, mouse look (click to grab the cursor), Escape \
-releases the cursor and opens the panel for the light and material under the crosshair, \
-M cycle shading method, B baked lighting / every light live, F flashlight, L lamp bank, \
-V debug view, [ and ] render scale, H HUD, R rebake, F12 screenshot, Q quit";
-
 /// Whether a display is reachable (X11 is the backend built in).
 pub fn display_available() -> bool {
     std::env::var_os("DISPLAY").is_some_and(|d| !d.is_empty())
@@ -240,6 +234,11 @@ impl App {
             Action::ToggleHud => {
                 if let Some(h) = self.hud.as_mut() {
                     h.visible = !h.visible;
+                }
+            }
+            Action::ToggleKeys => {
+                if let Some(h) = self.hud.as_mut() {
+                    h.keys = !h.keys;
                 }
             }
             a => {
@@ -446,7 +445,7 @@ impl ApplicationHandler for App {
                 let size = g.window.inner_size();
                 self.adapter = g.ctx.describe();
                 eprintln!("window on {}", self.adapter);
-                eprintln!("controls: {CONTROLS}");
+                eprintln!("controls: {}", crate::controls::controls_line());
                 let hud = Hud::new(&g.ctx, g.config.format);
                 let input = egui_winit::State::new(
                     hud.context().clone(),
@@ -554,6 +553,7 @@ fn action(code: KeyCode) -> Option<Action> {
         KeyCode::KeyL => Action::ToggleBank,
         KeyCode::KeyV => Action::CycleDebugView,
         KeyCode::KeyH => Action::ToggleHud,
+        KeyCode::KeyK => Action::ToggleKeys,
         KeyCode::KeyR => Action::Rebake,
         KeyCode::F12 => Action::Screenshot,
         KeyCode::KeyQ => Action::Quit,

@@ -113,7 +113,10 @@ fn switching_the_method_changes_the_frame_and_switching_back_restores_it() {
     out("method-Auto.png", &auto);
     let choice = d.auto_choice().expect("under the automatic choice");
     eprintln!("demo under the automatic choice: {choice:?}");
-    assert!(choice.gouraud_objects + choice.phong_objects > 0, "{choice:?}");
+    assert!(
+        choice.gouraud_objects + choice.phong_objects > 0,
+        "{choice:?}"
+    );
     assert_eq!(choice.gouraud_objects == 0, auto == phong, "{choice:?}");
     let mut frames = vec![(ShadingMethod::Phong, phong.clone())];
     for expected in [ShadingMethod::Flat, ShadingMethod::Gouraud] {
@@ -313,13 +316,29 @@ fn the_hud_draws_over_the_frame_and_an_open_panel_writes_nothing() {
         "the HUD covers part of the frame ({changed} px)"
     );
     assert!(changed < total, "and leaves some of the scene visible");
-    // An open panel nobody touches writes no component: the idle frame
-    // uploads nothing.
+    // An open panel nobody touches writes no component and no scene-wide
+    // value (its Scene section: ambient, exposure, layer weights): the idle
+    // frame uploads nothing.
+    let ticks = |d: &Demo| {
+        use bevy_ecs::change_detection::DetectChanges;
+        (
+            d.world
+                .get_resource_ref::<phong_engine::components::SceneSettings>()
+                .unwrap()
+                .last_changed(),
+            d.world
+                .get_resource_ref::<phong_engine::lightmap::LightLayers>()
+                .unwrap()
+                .last_changed(),
+        )
+    };
+    let (settings_tick, layers_tick) = ticks(&d);
     let before = d
         .world
         .resource::<phong_engine::gpu::Renderer>()
         .upload_stats();
     frame_with_hud(&ctx, &mut d, &mut hud);
+    assert_eq!(ticks(&d), (settings_tick, layers_tick));
     let after = d
         .world
         .resource::<phong_engine::gpu::Renderer>()
