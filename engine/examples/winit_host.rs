@@ -81,6 +81,7 @@ impl ApplicationHandler for Host {
                 renderer.record(&mut encoder, &view, format, size).unwrap();
                 g.ctx.queue.submit([encoder.finish()]);
                 g.ctx.queue.present(frame);
+                world.clear_trackers(); // this frame's removals were read
                 g.window.request_redraw();
             }
             _ => {}

@@ -47,6 +47,20 @@ use crate::walk::{Body, Player, WalkInput, WalkSettings, Walls};
 /// benchmark corridor (`assets/scenes/corridor.ron`) plays too.
 pub const DEMO_SCENE: &str = "assets/scenes/level.ron";
 
+/// The demo's lightmap cache, relative to the repository root.
+pub const DEMO_CACHE: &str = ".phong-cache/lightmaps";
+
+/// [`DEMO_SCENE`] in the repository the demo runs from
+/// ([`crate::repository_root`]), whatever the current directory.
+pub fn demo_scene() -> PathBuf {
+    crate::repository_root().join(DEMO_SCENE)
+}
+
+/// [`DEMO_CACHE`] in the repository the demo runs from.
+pub fn demo_cache() -> PathBuf {
+    crate::repository_root().join(DEMO_CACHE)
+}
+
 /// What the demo reads with a scene, from the file of the same name in the
 /// `demo` folder beside the scene's folder (`assets/scenes/level.ron` ->
 /// `assets/demo/level.ron`; every field optional, the file too): the

@@ -78,12 +78,14 @@ struct DemoArgs {
     /// Frame (headless) or initial window height, pixels.
     #[arg(long, default_value_t = 720, value_parser = clap::value_parser!(u32).range(1..=16384))]
     height: u32,
-    /// The demo's scene file.
-    #[arg(long, default_value = phong_game::demo::DEMO_SCENE)]
-    scene: PathBuf,
-    /// Lightmap cache directory.
-    #[arg(long, value_name = "DIR", default_value = DEFAULT_CACHE)]
-    cache: PathBuf,
+    /// The demo's scene file [default: the repository's
+    /// assets/scenes/level.ron, wherever the demo is started].
+    #[arg(long, value_name = "FILE")]
+    scene: Option<PathBuf>,
+    /// Lightmap cache directory [default: the repository's
+    /// .phong-cache/lightmaps].
+    #[arg(long, value_name = "DIR")]
+    cache: Option<PathBuf>,
     /// Where the screenshot key writes (window).
     #[arg(long, default_value = "screenshots")]
     screenshots: PathBuf,
@@ -385,6 +387,8 @@ impl std::error::Error for NoDisplay {}
 
 fn demo(args: &DemoArgs) -> Result<()> {
     let size = (args.width, args.height);
+    let scene = args.scene.clone().unwrap_or_else(phong_game::demo::demo_scene);
+    let cache = args.cache.clone().unwrap_or_else(phong_game::demo::demo_cache);
     let script = match &args.input_script {
         Some(path) => Some(phong_game::controls::Script::load(path)?),
         None => None,
@@ -394,8 +398,8 @@ fn demo(args: &DemoArgs) -> Result<()> {
     {
         let written = phong_game::headless::run_script(
             &phong_game::headless::HeadlessOptions {
-                scene: args.scene.clone(),
-                cache: args.cache.clone(),
+                scene: scene.clone(),
+                cache: cache.clone(),
                 frames: 1,
                 out: args.out.clone(),
                 size,
@@ -409,8 +413,8 @@ fn demo(args: &DemoArgs) -> Result<()> {
     }
     if args.headless {
         let written = phong_game::headless::run(&phong_game::headless::HeadlessOptions {
-            scene: args.scene.clone(),
-            cache: args.cache.clone(),
+            scene: scene.clone(),
+            cache: cache.clone(),
             frames: args.frames,
             out: args.out.clone(),
             size,
@@ -428,8 +432,8 @@ fn demo(args: &DemoArgs) -> Result<()> {
         return Err(NoDisplay.into());
     }
     phong_game::window::run(phong_game::window::WindowOptions {
-        scene: args.scene.clone(),
-        cache: args.cache.clone(),
+        scene,
+        cache,
         size,
         screenshots: args.screenshots.clone(),
         script,

@@ -597,3 +597,31 @@ fn render_with_the_automatic_choice_from_the_flag_or_the_scene_prints_what_it_ch
     let (ok, out, _) = run_in(&dir, &["render", "auto.ron", "--out", "auto.png"]);
     assert!(ok && choices(&out).is_empty(), "{out}");
 }
+
+#[test]
+fn the_demo_started_elsewhere_finds_its_level_and_cache_in_the_repository() {
+    // No --scene, no --cache, started in an empty folder: the level comes
+    // from the repository, and nothing is written beside the user.
+    let dir = fresh_dir("elsewhere");
+    let o = phong()
+        .current_dir(&dir)
+        .arg("--headless")
+        .args(["--frames", "1", "--width", "64", "--height", "48", "--out", "frames"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(dir.join("frames/frame-0000.png").exists());
+    let written: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(written, ["frames"], "only the frames asked for");
+    assert_eq!(
+        phong_game::demo::demo_scene(),
+        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../assets/scenes/level.ron")
+            .canonicalize()
+            .unwrap()
+    );
+    assert!(phong_game::demo::demo_cache().starts_with(phong_game::repository_root()));
+}
