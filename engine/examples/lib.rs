@@ -8,6 +8,9 @@
 //!   PNG.
 //! - `hud_host`: the engine's pass and a pass of the host's own (a HUD bar)
 //!   recorded into one command encoder and submitted once.
+//! - `readme_embed`: the README's embedding snippet, compiled and run for
+//!   three frames into a texture (a test keeps the README's text equal to
+//!   it).
 //!
 //! This library is empty; the examples are the point.
 

@@ -5,6 +5,7 @@
 //! binary (`src/main.rs`) starts the window, or runs the command line's
 //! subcommands.
 
+pub mod cli;
 pub mod controls;
 pub mod demo;
 pub mod headless;
@@ -29,6 +30,11 @@ pub fn repository_root() -> PathBuf {
     }
     std::env::current_exe()
         .ok()
-        .and_then(|exe| exe.ancestors().skip(1).find(|d| has_assets(d)).map(Path::to_path_buf))
+        .and_then(|exe| {
+            exe.ancestors()
+                .skip(1)
+                .find(|d| has_assets(d))
+                .map(Path::to_path_buf)
+        })
         .unwrap_or_else(|| PathBuf::from("."))
 }

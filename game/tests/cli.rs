@@ -606,7 +606,9 @@ fn the_demo_started_elsewhere_finds_its_level_and_cache_in_the_repository() {
     let o = phong()
         .current_dir(&dir)
         .arg("--headless")
-        .args(["--frames", "1", "--width", "64", "--height", "48", "--out", "frames"])
+        .args([
+            "--frames", "1", "--width", "64", "--height", "48", "--out", "frames",
+        ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

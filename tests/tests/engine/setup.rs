@@ -6,8 +6,8 @@
 
 #[test]
 fn the_driver_set_up_handles_both_source_formats_with_and_without_sudo() {
-    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("setup/test-install-lavapipe.sh");
+    let script =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("setup/test-install-lavapipe.sh");
     let out = std::process::Command::new("bash")
         .arg(&script)
         .output()
