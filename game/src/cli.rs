@@ -5,7 +5,6 @@
 //!
 //! Data comes from the command line's arguments; it goes to `main.rs`.
 
-
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
@@ -14,7 +13,6 @@ use phong_engine::components::ShadingMethod;
 /// Where baked lightmaps are cached unless `--cache` says otherwise
 /// (relative to the current directory).
 pub const DEFAULT_CACHE: &str = ".phong-cache/lightmaps";
-
 
 #[derive(Parser)]
 #[command(
@@ -253,4 +251,3 @@ pub enum Command {
         b: PathBuf,
     },
 }
-

@@ -40,24 +40,45 @@ pub enum Move {
 /// Every key of the demo and what it does, as the window prints them at
 /// the start, the HUD lists them (K) and the README's table has them.
 pub const KEYS: [(&str, &str); 16] = [
-    ("W A S D", "walk"),
+    (
+        "W A S D",
+        "walk (collision with walls, door frames and props at any frame rate)",
+    ),
     ("Shift", "run"),
-    ("mouse", "look (click to grab the cursor)"),
+    ("mouse", "look (click grabs the cursor)"),
     (
         "Escape",
-        "release the cursor; open the panel for the light and material under the crosshair and the scene's ambient, exposure and light layers",
+        "release the cursor; open the panel: the light and the material under the crosshair, the scene's ambient, exposure and light-layer weights",
     ),
-    ("M", "shading: flat, Gouraud, Phong, automatic"),
-    ("B", "baked lighting / every light live"),
+    (
+        "M",
+        "shading: flat, Gouraud, Phong, automatic (the HUD shows the pixels on each method)",
+    ),
+    ("B", "baked lighting on / every light live"),
     ("F", "flashlight"),
-    ("C", "rear-view camera"),
-    ("L", "lamp bank"),
-    ("V", "debug view"),
-    ("[ ]", "render scale"),
-    ("H", "HUD"),
-    ("K", "this list of keys in the HUD"),
-    ("R", "rebake a stale bake"),
-    ("F12", "screenshot"),
+    (
+        "C",
+        "rear-view camera: a second view looking back, in a strip at the top",
+    ),
+    (
+        "L",
+        "the lamp bank (a light layer: no rebake, no per-fragment cost)",
+    ),
+    (
+        "V",
+        "debug view: off, lightmap only, normals, lightmap UV charts, light ranges",
+    ),
+    (
+        "[ ]",
+        "render scale 0.25 to 1 (the frame upscaled to the window)",
+    ),
+    ("H", "the HUD"),
+    ("K", "the list of keys in the HUD"),
+    ("R", "rebake a stale bake on a worker thread"),
+    (
+        "F12",
+        "screenshot without the HUD (PNG in screenshots/, path printed)",
+    ),
     ("Q", "quit"),
 ];
 

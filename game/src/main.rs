@@ -23,17 +23,15 @@ use bevy_ecs::schedule::Schedule;
 use bevy_ecs::system::RunSystemOnce;
 use bevy_ecs::world::World;
 use clap::Parser;
-use phong_game::cli::{Cli, Command, DemoArgs, Guard, LightmapArgs, Method};
 use indicatif::{ProgressBar, ProgressStyle};
 use phong_engine::bake::BakeSettings;
 use phong_engine::bake::baker::BakeError;
 use phong_engine::bake::cache::BakeCache;
 use phong_engine::bake::world::BakeReport;
-use phong_engine::components::{
-    RenderSettings, SceneSettings, Shading, StaticGeometry,
-};
+use phong_engine::components::{RenderSettings, SceneSettings, Shading, StaticGeometry};
 use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
 use phong_engine::lightmap::Lightmaps;
+use phong_game::cli::{Cli, Command, DemoArgs, Guard, LightmapArgs, Method};
 
 /// Exit status of a bake cancelled with Ctrl-C (128 + SIGINT).
 const EXIT_CANCELLED: u8 = 130;
