@@ -7,7 +7,7 @@
 # Why: Debian 12's own lavapipe (Mesa 22.3.6) re-compiles a shader at every
 # draw whose shader branches on uniform-buffer values and never frees it
 # (about 0.85 MB per draw per frame); Mesa 23.1 and later cache those
-# variants. See README, "The software driver".
+# variants. See docs/lavapipe.md.
 #
 # The suite is added to the Debian source the machine already has, reusing
 # its mirror; no mirror host is written anywhere:

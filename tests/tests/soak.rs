@@ -394,7 +394,7 @@ fn the_inlining_guard_changes_no_pixel() {
 /// The memory an object costs is its data: 3,000 objects (one mesh, ten
 /// materials, rendered) add less than 12 KiB each over 300 (4.8 KiB here on
 /// lavapipe, all in view: its rasteriser's bins of the drawn triangles
-/// included; `phong-bench objects` 2.9 KiB at 10,000, README "Many
+/// included; `phong-bench objects` 2.9 KiB at 10,000, docs/benchmarks.md, "Many
 /// objects"; 18.2 KiB before objects shared one buffer, bind groups per
 /// texture set and instanced draws: the bound catches that design coming
 /// back, with room for allocator noise).

@@ -3071,7 +3071,7 @@ mod tests {
         use phong_core::auto_shading::{AutoShading, AutoShadingBudget};
         let text = "Scene(render: (shading: Auto(max_error_codes: 6.0, vertex_cost: 2.0)), \
                     objects: [(name: \"a\", mesh: Cube(size: 1.0), shading: Some(Phong)), \
-                    (name: \"b\", mesh: Cube(size: 1.0), shading: Some(Auto(max_error_codes: 3.0))), \
+                    (name: \"b\", mesh: Cube(size: 1.0), shading: Auto(max_error_codes: 3.0)), \
                     (name: \"c\", mesh: Cube(size: 1.0))])";
         let s = parse_scene_str(text, &scenes_dir().join("auto.ron")).unwrap();
         let auto = AutoShading {

@@ -561,7 +561,7 @@ fn lights(lamps: &[Lamp]) -> Vec<CorridorLight> {
             // Down-lights: a soft-edged cone, so pools with dark between.
             // (Wide-beam Mixed lamps would show their reflections in the
             // tiles, which a down-light's cone does not reach, but their
-            // masks cover the halls: README, "The corridor demo".)
+            // masks cover the halls: docs/demo.md.)
             spot: Some((DVec3::NEG_Y, 60.0, 8.0)),
             ambient: l.colour.map(|c| 0.0004 * c),
             diffuse: l.colour,
@@ -931,7 +931,7 @@ fn document(c: &Corridor) -> (Value, Vec<u8>) {
     // their contrast is low, so the step between levels does not show,
     // and on lavapipe the one bilinear fetch instead of two takes the
     // baked frame from 1.56x to 1.43x of the hand-written renderer's
-    // (README, "The corridor demo"). Colour and emission maps blend levels.
+    // (docs/demo.md). Colour and emission maps blend levels.
     let nearer_mip =
         json!({ "magFilter": 9729, "minFilter": 9985, "wrapS": 10497, "wrapT": 10497 });
     document_of(
