@@ -51,8 +51,8 @@ pub struct ChartArgs {
     /// Where the reports of `phong-bench run` are.
     #[arg(long, default_value = "target/bench")]
     pub reports: PathBuf,
-    /// Where the charts go.
-    #[arg(long, default_value = "docs/bench")]
+    /// Where the charts go (`docs/bench` to refresh the published ones).
+    #[arg(long, default_value = "target/bench")]
     pub out: PathBuf,
     /// The report of `phong-bench objects` (frame time and memory against
     /// object count).
@@ -131,18 +131,13 @@ fn stretch_medians(report: &Value, key: &str) -> BTreeMap<String, f64> {
         .collect()
 }
 
-/// "adapter (driver), CPU, date" for captions.
-fn provenance(report: &Value, path: &Path) -> String {
-    let date = std::fs::metadata(path)
-        .and_then(|m| m.modified())
-        .ok()
-        .map(|t| {
-            let days = t
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0, |d| d.as_secs() / 86_400) as i64;
-            civil_date(days)
-        })
-        .unwrap_or_default();
+/// "adapter (driver), CPU, date" for captions: the date the run recorded
+/// (`machine.date`), never the file's modification time (a checkout or a
+/// copy moves that).
+fn provenance(report: &Value) -> String {
+    let date = report["machine"]["date"]
+        .as_str()
+        .unwrap_or("date not recorded");
     let m = &report["machine"];
     let adapter = m["adapter"].as_str().unwrap_or("unknown adapter");
     // The driver without the adapter's name and a repeated compiler note:
@@ -164,7 +159,7 @@ fn provenance(report: &Value, path: &Path) -> String {
 }
 
 /// Days since 1970-01-01 as YYYY-MM-DD (proleptic Gregorian).
-fn civil_date(days: i64) -> String {
+pub(crate) fn civil_date(days: i64) -> String {
     let z = days + 719_468;
     let era = z.div_euclid(146_097);
     let doe = z - era * 146_097;
@@ -1111,7 +1106,7 @@ pub fn run(args: &ChartArgs) -> Result<()> {
         let words = words
             .replacen("{}", &report["size"][0].to_string(), 1)
             .replacen("{}", &report["size"][1].to_string(), 1);
-        let caption = format!("{words} {}", provenance(&report, &path));
+        let caption = format!("{words} {}", provenance(&report));
         both(
             &args.out.join(stem),
             size,
@@ -1124,7 +1119,7 @@ pub fn run(args: &ChartArgs) -> Result<()> {
         let report = read(&args.objects)?;
         let caption = format!(
             "Many objects (one mesh, ten materials, 320x240, all in view). {}",
-            provenance(&report, &args.objects)
+            provenance(&report)
         );
         both(
             &args.out.join("objects"),

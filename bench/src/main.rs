@@ -11,11 +11,15 @@
 //! - `density`: texel density versus error (lightmapped frame against the
 //!   per-fragment evaluation of the same lights, visibility forced to 1)
 //!   versus bake time versus memory, with a chart.
-//! - `all`: the three, writing `docs/bench/lightmaps.json` and the chart.
+//! - `all`: the three in one report, with the density chart.
 //! - `soak`: 10,000 frames of the corridor with its lamp banks flickering and
 //!   switching and the flashlight walking with the camera; frame time and
-//!   resident memory sampled over the run (`docs/bench/soak.json`, chart
-//!   `docs/images/soak.png`).
+//!   resident memory sampled over the run, with a chart.
+//!
+//! Every report (JSON, with the `machine` block: date, adapter, driver,
+//! CPU) and chart goes under the workspace's `target/bench/` unless `--out`
+//! (or `--chart`) names a place: refreshing a published report in
+//! `docs/bench/` is done by naming it.
 //!
 //! - `run SCRIPT...`: scene scripts (module [`script`]): a scene plus a
 //!   timeline, recorded frame by frame.
@@ -80,11 +84,26 @@ enum Cmd {
         /// Bakes to time (the median is reported).
         #[arg(long, default_value_t = 3)]
         runs: usize,
+        /// JSON report [default: target/bench/bake.json].
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Frame times of the three lighting configurations.
-    Frames(FrameArgs),
+    Frames {
+        #[command(flatten)]
+        args: FrameArgs,
+        /// JSON report [default: target/bench/frames.json].
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Texel density versus error, bake time and memory (with a chart).
-    Density(DensityArgs),
+    Density {
+        #[command(flatten)]
+        args: DensityArgs,
+        /// JSON report [default: target/bench/density.json].
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Memory and frame time over a long run of the corridor: its lamps
     /// flickering and switching, the camera and flashlight walking the
     /// corridor (with a chart).
@@ -118,9 +137,9 @@ enum Cmd {
         frames: FrameArgs,
         #[command(flatten)]
         density: DensityArgs,
-        /// JSON report.
-        #[arg(long, default_value = "docs/bench/lightmaps.json")]
-        out: PathBuf,
+        /// JSON report [default: target/bench/lightmaps.json].
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
 }
 
@@ -142,9 +161,9 @@ struct DensityArgs {
     /// Texel densities to bake, texels per metre.
     #[arg(long, value_delimiter = ',', default_value = "2,4,8,12,16,24,32")]
     densities: Vec<f64>,
-    /// Chart output.
-    #[arg(long, default_value = "docs/bench/lightmap-density.png")]
-    chart: PathBuf,
+    /// Chart output [default: target/bench/lightmap-density.png].
+    #[arg(long)]
+    chart: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Clone)]
@@ -161,12 +180,12 @@ struct SoakArgs {
     /// Frames per sample (median frame time and resident memory at its end).
     #[arg(long, default_value_t = 100)]
     every: usize,
-    /// JSON report.
-    #[arg(long, default_value = "docs/bench/soak.json")]
-    out: PathBuf,
-    /// Chart output.
-    #[arg(long, default_value = "docs/images/soak.png")]
-    chart: PathBuf,
+    /// JSON report [default: target/bench/soak.json].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Chart output [default: target/bench/soak.png].
+    #[arg(long)]
+    chart: Option<PathBuf>,
 }
 
 fn main() -> Result<()> {
@@ -182,21 +201,36 @@ fn main() -> Result<()> {
     let machine = machine(&ctx);
     eprintln!("{}", machine["summary"].as_str().unwrap_or_default());
     match cli.command {
-        Cmd::Bake { runs } => {
-            let r = bench_bake(&scene, runs)?;
-            println!("{}", serde_json::to_string_pretty(&r)?);
+        Cmd::Bake { runs, out } => {
+            let r = json!({
+                "machine": machine,
+                "scene": scene.display().to_string(),
+                "bake": bench_bake(&scene, runs)?,
+            });
+            write_report(&r, &out.unwrap_or_else(|| default_out("bake.json")))?;
         }
-        Cmd::Frames(args) => {
-            let r = bench_frames(&ctx, &scene, &args)?;
-            println!("{}", serde_json::to_string_pretty(&r)?);
+        Cmd::Frames { args, out } => {
+            let r = json!({
+                "machine": machine,
+                "scene": scene.display().to_string(),
+                "frames": bench_frames(&ctx, &scene, &args)?,
+            });
+            write_report(&r, &out.unwrap_or_else(|| default_out("frames.json")))?;
         }
-        Cmd::Density(args) => {
-            let r = bench_density(&ctx, &scene, &args)?;
-            println!("{}", serde_json::to_string_pretty(&r)?);
+        Cmd::Density { args, out } => {
+            let r = json!({
+                "machine": machine,
+                "scene": scene.display().to_string(),
+                "density": bench_density(&ctx, &scene, &args)?,
+            });
+            write_report(&r, &out.unwrap_or_else(|| default_out("density.json")))?;
         }
         Cmd::Demo(args) => {
             let r = json!({"machine": machine, "demo": demo::run(&ctx, &scene, &args)?});
-            write_report(&r, args.out.as_deref())?;
+            write_report(
+                &r,
+                &args.out.clone().unwrap_or_else(|| default_out("demo.json")),
+            )?;
         }
         Cmd::Objects(args) => {
             if args.one.is_some() {
@@ -204,7 +238,13 @@ fn main() -> Result<()> {
                 println!("{}", objects::run(&ctx, &args)?);
             } else {
                 let r = json!({"machine": machine, "objects": objects::run(&ctx, &args)?});
-                write_report(&r, args.out.as_deref())?;
+                write_report(
+                    &r,
+                    &args
+                        .out
+                        .clone()
+                        .unwrap_or_else(|| default_out("objects.json")),
+                )?;
             }
         }
         Cmd::Chart(args) => charts::run(&args)?,
@@ -215,7 +255,10 @@ fn main() -> Result<()> {
         }
         Cmd::Fill(args) => {
             let r = json!({"machine": machine, "fill": fill::run(&ctx, &args)?});
-            write_report(&r, args.out.as_deref())?;
+            write_report(
+                &r,
+                &args.out.clone().unwrap_or_else(|| default_out("fill.json")),
+            )?;
         }
         Cmd::Soak(args) => {
             let r = json!({
@@ -223,14 +266,16 @@ fn main() -> Result<()> {
                 "scene": scene.display().to_string(),
                 "soak": bench_soak(&ctx, &scene, &args)?,
             });
-            soak_chart(&r, &args.chart)?;
-            let text = serde_json::to_string_pretty(&r)?;
-            if let Some(dir) = args.out.parent() {
-                std::fs::create_dir_all(dir)?;
-            }
-            phong_engine::files::write_atomic(&args.out, text.as_bytes())
-                .with_context(|| format!("writing {}", args.out.display()))?;
-            eprintln!("wrote {} and {}", args.out.display(), args.chart.display());
+            let chart = args
+                .chart
+                .clone()
+                .unwrap_or_else(|| default_out("soak.png"));
+            soak_chart(&r, &chart)?;
+            write_report(
+                &r,
+                &args.out.clone().unwrap_or_else(|| default_out("soak.json")),
+            )?;
+            eprintln!("wrote {}", chart.display());
         }
         Cmd::All {
             runs,
@@ -245,34 +290,35 @@ fn main() -> Result<()> {
                 "frames": bench_frames(&ctx, &scene, &frames)?,
                 "density": bench_density(&ctx, &scene, &density)?,
             });
-            let text = serde_json::to_string_pretty(&report)?;
-            if let Some(dir) = out.parent() {
-                std::fs::create_dir_all(dir)?;
-            }
-            phong_engine::files::write_atomic(&out, text.as_bytes())
-                .with_context(|| format!("writing {}", out.display()))?;
-            println!("{text}");
-            eprintln!("wrote {}", out.display());
+            write_report(
+                &report,
+                &out.unwrap_or_else(|| default_out("lightmaps.json")),
+            )?;
         }
     }
     Ok(())
 }
 
 /// The adapter and the CPU, for every report.
-/// Writes a JSON report atomically to `out`, or to stderr without one.
-fn write_report(report: &Value, out: Option<&Path>) -> Result<()> {
+/// Where a report goes without `--out`: under the workspace's `target/bench/`
+/// (never over a tracked file in `docs/`: a published report is refreshed
+/// by naming it).
+fn default_out(name: &str) -> PathBuf {
+    phong_game::repository_root()
+        .join("target/bench")
+        .join(name)
+}
+
+/// Writes a JSON report atomically to `out` (its folder made) and prints it.
+fn write_report(report: &Value, out: &Path) -> Result<()> {
     let text = serde_json::to_string_pretty(report)?;
-    match out {
-        Some(out) => {
-            if let Some(dir) = out.parent() {
-                std::fs::create_dir_all(dir)?;
-            }
-            phong_engine::files::write_atomic(out, text.as_bytes())
-                .with_context(|| format!("writing {}", out.display()))?;
-            eprintln!("wrote {}", out.display());
-        }
-        None => eprintln!("{text}"),
+    if let Some(dir) = out.parent() {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
+    phong_engine::files::write_atomic(out, text.as_bytes())
+        .with_context(|| format!("writing {}", out.display()))?;
+    println!("{text}");
+    eprintln!("wrote {}", out.display());
     Ok(())
 }
 
@@ -288,7 +334,11 @@ fn machine(ctx: &GpuContext) -> Value {
         })
         .unwrap_or_else(|| "unknown CPU".into());
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let days = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs() / 86_400) as i64;
     json!({
+        "date": charts::civil_date(days),
         "adapter": info.name,
         "driver": format!("{} {}", info.driver, info.driver_info),
         "device_type": format!("{:?}", info.device_type),
@@ -879,8 +929,12 @@ fn bench_density(ctx: &GpuContext, scene: &Path, args: &DensityArgs) -> Result<V
         "Corridor lightmaps (320x240): texel density against error, bake time, memory. {}",
         machine(ctx)["summary"].as_str().unwrap_or_default()
     );
-    charts::density(&points, &args.chart.with_extension(""), &caption)?;
-    Ok(json!({ "view": [320, 240], "points": points, "chart": args.chart.display().to_string() }))
+    let chart = args
+        .chart
+        .clone()
+        .unwrap_or_else(|| default_out("lightmap-density.png"));
+    charts::density(&points, &chart.with_extension(""), &caption)?;
+    Ok(json!({ "view": [320, 240], "points": points, "chart": chart.display().to_string() }))
 }
 
 /// `soak`: the corridor baked, its `hall_b` lamps flickering (the scene's

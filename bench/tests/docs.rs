@@ -330,7 +330,8 @@ fn check_cargo(words: &[String], packages: &BTreeMap<String, Package>) -> Result
                 let m = value.ok_or("--manifest-path without a path")?;
                 // Beside the checkout (../shared): checked where it is.
                 let beside = m.starts_with("../shared/");
-                if !(beside && !root().join("../shared").exists()) && !root().join(m).exists() {
+                let checkable = !beside || root().join("../shared").exists();
+                if checkable && !root().join(m).exists() {
                     return Err(format!("{m} does not exist"));
                 }
                 return Ok(()); // another workspace's targets

@@ -1223,3 +1223,69 @@ fn mixed_lights_come_from_the_texels_light_indices() {
         "the per-texel lookup differs from the loop by {worst}/255"
     );
 }
+
+#[test]
+fn an_edited_composite_shader_reloads_and_a_broken_one_keeps_the_last_good() {
+    use phong_engine::gpu::{Renderer, ShaderSources};
+    let mut s = floor_scene();
+    build::point_light(
+        &mut s.world,
+        DVec3::new(0.0, 1.0, 0.0),
+        static_light(BakeMode::Baked, LightLayer::Base, 0.8, 0.0),
+    );
+    bake(
+        &mut s,
+        &BakeSettings {
+            texels_per_metre: 8.0,
+            ..Default::default()
+        },
+    );
+    let lit = s.gpu_srgb8();
+    let builtin = ShaderSources::builtin();
+    // The composite halves the baked light: every lit floor pixel darkens.
+    let marker = "    return vec4<f32>(e, 1.0);";
+    assert!(
+        builtin.composite.contains(marker),
+        "the composite's output line"
+    );
+    let halved = ShaderSources {
+        composite: builtin
+            .composite
+            .replace(marker, "    return vec4<f32>(0.5 * e, 1.0);")
+            .into(),
+        ..builtin.clone()
+    };
+    s.world
+        .resource_mut::<Renderer>()
+        .reload_shaders(halved)
+        .unwrap();
+    let dimmed = s.gpu_srgb8();
+    let darker = lit
+        .chunks_exact(4)
+        .zip(dimmed.chunks_exact(4))
+        .filter(|(a, b)| b[1] + 4 < a[1])
+        .count();
+    assert!(
+        darker > (W * H / 4) as usize,
+        "only {darker} pixels darkened"
+    );
+    // A broken composite: refused naming it, the frame as it was.
+    let broken = ShaderSources {
+        composite: format!("{}\nfn broken( {{", builtin.composite).into(),
+        ..builtin.clone()
+    };
+    let e = s
+        .world
+        .resource_mut::<Renderer>()
+        .reload_shaders(broken)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("composite"), "{e}");
+    assert_eq!(s.gpu_srgb8(), dimmed);
+    // The built-in sources: the first frame exactly.
+    s.world
+        .resource_mut::<Renderer>()
+        .reload_shaders(builtin)
+        .unwrap();
+    assert_eq!(s.gpu_srgb8(), lit);
+}
