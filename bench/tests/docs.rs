@@ -572,3 +572,109 @@ fn the_readme_is_short_its_snippet_compiles_and_its_keys_are_the_demo_s() {
         .collect();
     assert_eq!(rows, keys, "README.md's key table against controls::KEYS");
 }
+
+/// Each crate's modules refer to each other one way: the top-level
+/// modules of every crate's `src/` (a file `src/m.rs` or a folder `src/m/`)
+/// and the `crate::OTHER` paths their code (before its test module) names
+/// form no circle. docs/architecture.md draws these graphs.
+#[test]
+fn no_crate_has_an_import_circle_between_its_modules() {
+    let root = root();
+    let mut circles = Vec::new();
+    for krate in [
+        "engine/core",
+        "engine/render",
+        "engine/reference",
+        "engine/io",
+        "engine/bake",
+        "engine/phong_engine",
+        "game",
+        "bench",
+        "tools",
+        "tools/corridor",
+    ] {
+        let src = root.join(krate).join("src");
+        let mut uses: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+        let mut stack = vec![src.clone()];
+        while let Some(d) = stack.pop() {
+            for e in std::fs::read_dir(&d).unwrap() {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    stack.push(p);
+                    continue;
+                }
+                if p.extension().is_none_or(|x| x != "rs") {
+                    continue;
+                }
+                let rel = p.strip_prefix(&src).unwrap();
+                let first = rel
+                    .components()
+                    .next()
+                    .unwrap()
+                    .as_os_str()
+                    .to_string_lossy();
+                let module = first.trim_end_matches(".rs").to_string();
+                if module == "lib" || module == "main" {
+                    continue;
+                }
+                let text = std::fs::read_to_string(&p).unwrap();
+                // Code only: before the test module, without comments (doc
+                // links name other modules without depending on them).
+                let code: String = text
+                    .split("#[cfg(test)]")
+                    .next()
+                    .unwrap()
+                    .lines()
+                    .filter(|l| !l.trim_start().starts_with("//"))
+                    .collect::<Vec<_>>()
+                    .join("\n");
+                let named = uses.entry(module.clone()).or_default();
+                for (i, _) in code.match_indices("crate::") {
+                    let other: String = code[i + 7..]
+                        .chars()
+                        .take_while(|c| c.is_alphanumeric() || *c == '_')
+                        .collect();
+                    // `crate::{a, b}` groups are not used here; a name
+                    // of this module's own is no edge.
+                    if !other.is_empty() && other != module {
+                        named.insert(other);
+                    }
+                }
+            }
+        }
+        // Depth-first search for a back edge.
+        fn visit(
+            m: &str,
+            uses: &BTreeMap<String, BTreeSet<String>>,
+            path: &mut Vec<String>,
+            done: &mut BTreeSet<String>,
+            circles: &mut Vec<String>,
+        ) {
+            if let Some(i) = path.iter().position(|p| p == m) {
+                circles.push(path[i..].join(" -> ") + " -> " + m);
+                return;
+            }
+            if !done.insert(m.to_string()) {
+                return;
+            }
+            path.push(m.to_string());
+            for o in uses.get(m).into_iter().flatten() {
+                if uses.contains_key(o) {
+                    visit(o, uses, path, done, circles);
+                }
+            }
+            path.pop();
+        }
+        let mut done = BTreeSet::new();
+        let mut found = Vec::new();
+        for m in uses.keys() {
+            visit(m, &uses, &mut Vec::new(), &mut done, &mut found);
+        }
+        circles.extend(found.into_iter().map(|c| format!("{krate}: {c}")));
+    }
+    assert!(
+        circles.is_empty(),
+        "import circles:\n{}",
+        circles.join("\n")
+    );
+}

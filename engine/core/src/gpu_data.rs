@@ -14,6 +14,13 @@ use glam::{DMat3, DVec3, Mat4};
 
 use crate::components::{AlphaMode, GlobalTransform, PhongMaterial, TextureRef};
 
+/// Most Mixed lights whose light-block slots the shader can look up (a
+/// uniform of `MAX_MIXED_LIGHTS / 4` vec4s, WGSL `MixedSlots`); Mixed lights
+/// past it keep their baked diffuse but lose their per-fragment specular.
+pub const MAX_MIXED_LIGHTS: u32 = 1024;
+/// Slot-table value of a Mixed light not in the light block this frame.
+pub const NO_SLOT: u32 = u32::MAX;
+
 /// Tone-mapping code for none (shared with WGSL).
 pub const TONE_MAP_NONE: u32 = 0;
 /// Tone-mapping code for Reinhard (shared with WGSL).

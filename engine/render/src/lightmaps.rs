@@ -21,17 +21,10 @@ use phong_core::lightmap::BakeOutput;
 use crate::context::GpuContext;
 use crate::upload::Uploader;
 
-/// The composite pass's source.
 /// Format of the layers and of the composite.
 const LIGHTMAP_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 /// Most layers a bake has (the light block's 8 x vec4 weights).
 const MAX_LAYERS: usize = 32;
-/// Most Mixed lights whose light-block slots the shader can look up (a
-/// uniform of `MAX_MIXED_LIGHTS / 4` vec4s); Mixed lights past it keep their
-/// baked diffuse but lose their per-fragment specular.
-pub(crate) const MAX_MIXED_LIGHTS: u32 = 1024;
-/// Slot-table value of a Mixed light not in the light block this frame.
-pub(crate) const NO_SLOT: u32 = u32::MAX;
 
 /// The composite pass's uniform (WGSL `Composite` in `composite.wgsl`).
 #[repr(C)]

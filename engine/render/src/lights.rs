@@ -234,7 +234,7 @@ impl FrameUniforms {
         let cluster_buffer = cluster_buffer(device, INITIAL_CLUSTER_BYTES);
         let mixed_slots = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("mixed light slots"),
-            size: crate::lightmaps::MAX_MIXED_LIGHTS as u64 * 4,
+            size: phong_core::gpu_data::MAX_MIXED_LIGHTS as u64 * 4,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -385,10 +385,12 @@ impl FrameUniforms {
     }
 
     /// Writes the light-block slot of each of the bake's Mixed lights
-    /// ([`crate::lightmaps::NO_SLOT`] for one not in this view's block)
+    /// ([`phong_core::gpu_data::NO_SLOT`] for one not in this view's block)
     /// when it changed.
     pub(crate) fn set_mixed_slots(&mut self, ctx: &GpuContext, up: &mut Uploader, slots: &[u32]) {
-        let slots = &slots[..slots.len().min(crate::lightmaps::MAX_MIXED_LIGHTS as usize)];
+        let slots = &slots[..slots
+            .len()
+            .min(phong_core::gpu_data::MAX_MIXED_LIGHTS as usize)];
         if self.slots_written == slots {
             return;
         }

@@ -29,6 +29,7 @@ use crate::context::GpuContext;
 use crate::meshes::Meshes;
 use crate::pipelines::shader_key;
 use crate::shader::ShaderKey;
+use crate::spatial::ObjectChanges;
 use crate::textures::{SlotBinding, Textures};
 use crate::upload::Uploader;
 
@@ -146,27 +147,6 @@ pub(crate) struct Objects {
     /// An object's drawing (pipeline, mesh, maps, material, atlas)
     /// changed since then.
     restyled: bool,
-}
-
-/// What [`Objects::take_changes`] reports.
-pub(crate) struct ObjectChanges {
-    /// Objects that went (first), and that came.
-    pub(crate) removed: Vec<Entity>,
-    pub(crate) added: Vec<Entity>,
-    pub(crate) moved: Vec<Entity>,
-    pub(crate) restyled: bool,
-}
-
-impl ObjectChanges {
-    /// Whether objects came or went.
-    pub(crate) fn came_or_went(&self) -> bool {
-        !self.added.is_empty() || !self.removed.is_empty()
-    }
-
-    /// Whether the draw lists must be built again.
-    pub(crate) fn any(&self) -> bool {
-        self.came_or_went() || self.restyled || !self.moved.is_empty()
-    }
 }
 
 /// One view's draw list as object slots in drawing order (instance index

@@ -34,7 +34,7 @@ use phong_core::lightmap::{Lightmapped, Lightmaps};
 
 use crate::clusters::ClusterStats;
 use crate::context::{GpuContext, GpuError};
-use crate::lightmaps::{CompositePass, Lightmaps as GpuLightmaps, NO_SLOT};
+use crate::lightmaps::{CompositePass, Lightmaps as GpuLightmaps};
 use crate::lights::{FrameUniforms, LightCulling, LightLayout, LightUpload, MixedLights};
 use crate::meshes::Meshes;
 use crate::objects::{DrawSlots, Objects, Stores};
@@ -43,6 +43,7 @@ use crate::pipelines::{Layouts, PipelineKey, Pipelines};
 use crate::shader::{DebugView, ShaderKey, ShaderSources};
 use crate::textures::Textures;
 use crate::upload::{UploadStats, Uploader};
+use phong_core::gpu_data::NO_SLOT;
 
 /// How far the camera may go from the origin object data is relative to
 /// before the origin moves to it (every object then written once): at 256 m

@@ -335,7 +335,7 @@ pub(crate) fn generated_header(max_lights: u32) -> String {
         cone_mode::SMOOTH,
         phong_core::gpu_data::TONE_MAP_NONE,
         phong_core::gpu_data::TONE_MAP_REINHARD,
-        crate::lightmaps::MAX_MIXED_LIGHTS / 4,
+        phong_core::gpu_data::MAX_MIXED_LIGHTS / 4,
     )
 }
 

@@ -18,7 +18,27 @@ use bevy_ecs::entity::EntityHashMap;
 use bevy_ecs::prelude::*;
 use glam::{DVec3, DVec4};
 
-use crate::objects::ObjectChanges;
+/// What changed among the drawn objects since the last frame (what
+/// `Objects::take_changes` reports): the BVH refits or rebuilds from it.
+pub(crate) struct ObjectChanges {
+    /// Objects that went (first), and that came.
+    pub(crate) removed: Vec<Entity>,
+    pub(crate) added: Vec<Entity>,
+    pub(crate) moved: Vec<Entity>,
+    pub(crate) restyled: bool,
+}
+
+impl ObjectChanges {
+    /// Whether objects came or went.
+    pub(crate) fn came_or_went(&self) -> bool {
+        !self.added.is_empty() || !self.removed.is_empty()
+    }
+
+    /// Whether the draw lists must be built again.
+    pub(crate) fn any(&self) -> bool {
+        self.came_or_went() || self.restyled || !self.moved.is_empty()
+    }
+}
 
 /// Objects per leaf at most.
 const LEAF: usize = 8;
