@@ -407,13 +407,13 @@ pub fn run(ctx: &GpuContext, args: &FillArgs) -> Result<Value> {
         return overdraw(ctx, args);
     }
     let mut fill = Fill::new(ctx, size, args.gouraud, 1)?;
-    fill.world
-        .resource_mut::<Renderer>()
-        .set_light_culling(if args.no_culling {
+    fill.world.resource_mut::<Renderer>().update_settings(|s| {
+        s.light_culling = if args.no_culling {
             phong_engine::gpu::LightCulling::Off
         } else {
             phong_engine::gpu::LightCulling::Auto
-        });
+        }
+    });
     let mut rows = Vec::new();
     for &n in &args.lights {
         fill.set_lights(n, args.range);
@@ -519,7 +519,7 @@ fn overdraw(ctx: &GpuContext, args: &FillArgs) -> Result<Value> {
             {
                 fill.world
                     .resource_mut::<Renderer>()
-                    .set_opaque_order(order);
+                    .update_settings(|s| s.opaque_order = order);
                 for _ in 0..args.warmup.max(1) {
                     fill.frame(ctx)?;
                 }

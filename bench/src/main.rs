@@ -639,13 +639,19 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
     };
     // 5. The opaque draws in entity order (what the renderer did before
     // sorting them by pipeline and front to back).
-    let unsorted = baked_with(&|r| r.set_opaque_order(phong_engine::gpu::OpaqueOrder::Entity))?;
+    let unsorted = baked_with(&|r| {
+        r.update_settings(|s| s.opaque_order = phong_engine::gpu::OpaqueOrder::Entity)
+    })?;
     // 6. Per-cluster light culling off: every fragment loops over every
     // ranged live light.
-    let unculled = baked_with(&|r| r.set_light_culling(phong_engine::gpu::LightCulling::Off))?;
+    let unculled = baked_with(&|r| {
+        r.update_settings(|s| s.light_culling = phong_engine::gpu::LightCulling::Off)
+    })?;
     // 7. A loop over every Mixed lamp instead of the default per-texel
     // lookup (the mask's light indices).
-    let mixed_loop = baked_with(&|r| r.set_mixed_lights(phong_engine::gpu::MixedLights::Loop))?;
+    let mixed_loop = baked_with(&|r| {
+        r.update_settings(|s| s.mixed_lights = phong_engine::gpu::MixedLights::Loop)
+    })?;
     // Interleaved frame by frame along the same path, so drift in the
     // machine's speed hits the configurations alike.
     let mut configs = [
@@ -694,7 +700,7 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
                     .map(|(e, _)| e);
                 let (composites_before, uploads_before) = {
                     let r = baked.world.resource::<Renderer>();
-                    (r.lightmap_composites(), r.upload_stats())
+                    (r.stats().lightmap_composites, r.stats().uploads)
                 };
                 for k in 0..args.frames {
                     let w = if k % 2 == 0 {
@@ -719,8 +725,8 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
                     }
                 }
                 let r = baked.world.resource::<Renderer>();
-                let composites = r.lightmap_composites() - composites_before;
-                let bytes = r.upload_stats().bytes - uploads_before.bytes;
+                let composites = r.stats().lightmap_composites - composites_before;
+                let bytes = r.stats().uploads.bytes - uploads_before.bytes;
                 let (c, i) = (median(&mut changed), median(&mut idle));
                 let b = (!block_only.is_empty()).then(|| median(&mut block_only));
                 eprintln!(
@@ -756,7 +762,8 @@ fn bench_frames(ctx: &GpuContext, scene: &Path, args: &FrameArgs) -> Result<Valu
     let cluster_stats = configs[0]
         .world
         .resource::<Renderer>()
-        .light_cluster_stats();
+        .stats()
+        .light_clusters;
     if let Some(c) = cluster_stats {
         eprintln!(
             "light clusters (baked, last frame): {} clusters, longest list {}, {} entries, used: {}",

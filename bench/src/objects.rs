@@ -187,14 +187,16 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
         );
     }
     let draws = world.resource::<Renderer>().draws().clone();
-    let batched_calls = world.resource::<Renderer>().draw_calls();
+    let batched_calls = world.resource::<Renderer>().stats().draw_calls;
     // Before the unbatched frames: their per-draw driver memory is not
     // what the engine costs batched.
     let memory = phong_tools::memory::resident().context("reading resident memory")?;
     let heap = phong_tools::memory::rust_heap();
     // Batching off: the same idle frame, one draw per object.
-    world.resource_mut::<Renderer>().set_batching(false);
-    let unbatched_calls = world.resource::<Renderer>().draw_calls();
+    world
+        .resource_mut::<Renderer>()
+        .update_settings(|s| s.batching = false);
+    let unbatched_calls = world.resource::<Renderer>().stats().draw_calls;
     let mut rec = Vec::new();
     for _ in 0..frames.max(1) {
         rec.push(frame(&mut world, &mut schedule)?.1);

@@ -899,7 +899,9 @@ impl Run {
                         .remove_resource::<phong_engine::auto_shading::AutoShading>();
                 }
                 Action::LightUpload(u) => {
-                    self.world.resource_mut::<Renderer>().set_light_upload(*u);
+                    self.world
+                        .resource_mut::<Renderer>()
+                        .update_settings(|s| s.light_upload = *u);
                 }
                 Action::Rebake {
                     texels_per_metre,
@@ -956,7 +958,9 @@ impl Run {
                     self.lightmap_error = *force_visible;
                 }
                 Action::LightLayout(l) => {
-                    self.world.resource_mut::<Renderer>().set_light_layout(*l);
+                    self.world
+                        .resource_mut::<Renderer>()
+                        .update_settings(|s| s.light_layout = *l);
                 }
                 Action::LightSwitching(sw) => {
                     self.world.insert_resource(*sw);
@@ -1293,13 +1297,17 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
             run.set_frame(&script, f, ft)
                 .with_context(|| path.display().to_string())?;
         }
-        let before = run.world.resource::<Renderer>().upload_stats();
+        let before = run.world.resource::<Renderer>().stats().uploads;
         let ([transforms, gather, prepare, record, wait], gpu) = run.frame(ctx)?;
-        let after = run.world.resource::<Renderer>().upload_stats();
+        let after = run.world.resource::<Renderer>().stats().uploads;
         let (draw_calls, drawn, culled) = {
             let r = run.world.resource::<Renderer>();
             let d = r.draws();
-            (r.draw_calls(), d.opaque.len() + d.blend.len(), d.culled)
+            (
+                r.stats().draw_calls,
+                d.opaque.len() + d.blend.len(),
+                d.culled,
+            )
         };
         let mut row = json!({
             "frame": f,
@@ -1318,7 +1326,7 @@ pub fn run_script(ctx: &GpuContext, machine: &Value, path: &Path, args: &RunArgs
             "objects_culled": culled,
             "lights": run.lights_by_kind(),
             "light_block": run.light_block(),
-            "light_clusters": run.world.resource::<Renderer>().light_cluster_stats().map(|c| json!({
+            "light_clusters": run.world.resource::<Renderer>().stats().light_clusters.map(|c| json!({
                 "used": c.used,
                 "mean_list_where_any": c.entries as f64 / c.occupied.max(1) as f64,
                 "longest_list": c.live_max,
@@ -1484,7 +1492,7 @@ fn audit(run: &mut Run, rows: &[Value]) -> Value {
         .filter(|l| l.enabled && matches!(l.mobility, Mobility::Static { .. }))
         .count();
     let r = run.world.resource::<Renderer>();
-    let clusters = r.light_cluster_stats().map(|c| {
+    let clusters = r.stats().light_clusters.map(|c| {
         json!({
             "clusters": c.clusters,
             "used_by_the_fragments": c.used,
@@ -1504,7 +1512,7 @@ fn audit(run: &mut Run, rows: &[Value]) -> Value {
             0
         },
         "light_clusters_last_frame": clusters,
-        "pipelines_built": r.pipeline_count(),
+        "pipelines_built": r.stats().pipelines,
         // Everything the engine wrote (light clusters, view data, composites
         // included) beside what writing every object's transform and the
         // whole light block each frame alone would have been.

@@ -840,7 +840,7 @@ impl Demo {
 
     /// The debug view in use.
     pub fn debug_view(&self) -> phong_engine::gpu::DebugView {
-        self.world.resource::<Renderer>().debug_view()
+        self.world.resource::<Renderer>().settings().debug_view
     }
 
     /// Off -> lightmap only -> normals -> UV charts -> light ranges -> off.
@@ -852,7 +852,9 @@ impl Demo {
             .position(|v| *v == self.debug_view())
             .unwrap_or(0);
         let next = all[(i + 1) % all.len()];
-        self.world.resource_mut::<Renderer>().set_debug_view(next);
+        self.world
+            .resource_mut::<Renderer>()
+            .update_settings(|s| s.debug_view = next);
         next
     }
 

@@ -351,7 +351,7 @@ fn render(
     if ctx.is_some() && inlining_guard != Guard::Auto {
         world
             .resource_mut::<Renderer>()
-            .set_inlining_guard(inlining_guard == Guard::On);
+            .update_settings(|s| s.inlining_guard = inlining_guard == Guard::On);
     }
     // Static lighting: loaded from the cache, or baked now.
     if let Loaded::Scene(scene) = &loaded
@@ -503,7 +503,7 @@ fn render_frames(
         ),
         _ => println!("memory: not reported on this platform"),
     }
-    let guard = world.resource::<Renderer>().inlining_guard();
+    let guard = world.resource::<Renderer>().settings().inlining_guard;
     println!(
         "uniform-inlining guard: {}",
         if guard { "on" } else { "off" }

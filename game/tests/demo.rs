@@ -336,13 +336,15 @@ fn the_hud_draws_over_the_frame_and_an_open_panel_writes_nothing() {
     let before = d
         .world
         .resource::<phong_engine::gpu::Renderer>()
-        .upload_stats();
+        .stats()
+        .uploads;
     frame_with_hud(&ctx, &mut d, &mut hud);
     assert_eq!(ticks(&d), (settings_tick, layers_tick));
     let after = d
         .world
         .resource::<phong_engine::gpu::Renderer>()
-        .upload_stats();
+        .stats()
+        .uploads;
     assert_eq!(
         before, after,
         "an idle frame with the panel open uploads nothing"

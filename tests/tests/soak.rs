@@ -253,7 +253,7 @@ fn two_thousand_frames_with_moving_lights_hold_memory_flat() {
     soak("frames", 2000, 200, |i| {
         animate(&mut s.world, &movers, i);
         render_frame(&mut s, &target);
-        let bytes = s.world.resource::<Renderer>().upload_stats().bytes;
+        let bytes = s.world.resource::<Renderer>().stats().uploads.bytes;
         if bytes > uploaded_before {
             frames_with_uploads += 1;
         }
@@ -375,8 +375,13 @@ fn the_inlining_guard_changes_no_pixel() {
         s.world.resource_mut::<RenderSettings>().shading_override = Some(method);
         let mut frames = Vec::new();
         for guard in [false, true] {
-            s.world.resource_mut::<Renderer>().set_inlining_guard(guard);
-            assert_eq!(s.world.resource::<Renderer>().inlining_guard(), guard);
+            s.world
+                .resource_mut::<Renderer>()
+                .update_settings(|s| s.inlining_guard = guard);
+            assert_eq!(
+                s.world.resource::<Renderer>().settings().inlining_guard,
+                guard
+            );
             frames.push(s.gpu_srgb8());
         }
         let lit = frames[0].chunks(4).filter(|p| p[..3] != [0, 0, 0]).count();
@@ -424,5 +429,5 @@ fn an_object_costs_its_data_not_an_allocation_per_object() {
         "{:.1} KiB of resident memory per object",
         per_object / 1024.0
     );
-    assert_eq!(s.world.resource::<Renderer>().draw_calls(), 10);
+    assert_eq!(s.world.resource::<Renderer>().stats().draw_calls, 10);
 }

@@ -44,7 +44,9 @@ pub use fullscreen::FullscreenPipeline;
 pub use lights::{LightCulling, LightLayout, LightUpload, MERGE_GAP, MixedLights, soa_bytes};
 pub use pass::{DrawList, OpaqueOrder, Viewport};
 pub use pipelines::DEPTH_FORMAT;
-pub use renderer::{ObjectQuery, REBASE_DISTANCE, Renderer, prepare_gpu};
+pub use renderer::{
+    ObjectQuery, REBASE_DISTANCE, Renderer, RendererSettings, RendererStats, prepare_gpu,
+};
 pub use shader::{DebugView, ShaderSources};
 pub use spatial::CullStats;
 pub use target::OffscreenTarget;

@@ -41,7 +41,7 @@ pub(crate) const CLUSTERS_PAY_BELOW: f64 = 0.4;
 /// When the renderer culls lights per screen cluster.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum LightCulling {
-    /// From [`CULL_FROM`] ranged live lights; below, the full loop, which
+    /// From `CULL_FROM` (8) ranged live lights; below, the full loop, which
     /// is faster there.
     #[default]
     Auto,

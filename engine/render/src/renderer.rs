@@ -126,6 +126,74 @@ pub struct Renderer {
     timer: Option<crate::timing::GpuTimer>,
 }
 
+/// The renderer's switches ([`Renderer::settings`],
+/// [`Renderer::update_settings`]). Every default is what a host wants; the
+/// other values exist to measure one strategy against another, or to look
+/// (the debug views).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RendererSettings {
+    /// Objects that share pipeline, mesh, maps and material (runs of the
+    /// draw list) drawn as one instanced draw (the default) or one draw
+    /// each.
+    pub batching: bool,
+    /// The order of the opaque draws (by default grouped by pipeline and
+    /// front to back; [`OpaqueOrder::Entity`] exists to measure that sort).
+    pub opaque_order: OpaqueOrder,
+    /// When to cull lights per screen cluster: [`LightCulling::Auto`] (the
+    /// default: where it pays), `Always`, or `Off` (every fragment loops
+    /// over every light, skipping by range in the loop).
+    pub light_culling: LightCulling,
+    /// What the forward pass writes: the lit frame ([`DebugView::Off`], the
+    /// default) or a debug view (baked light only, normals, lightmap UV
+    /// charts, light ranges); a view's pipelines are built the first time
+    /// it is used.
+    pub debug_view: DebugView,
+    /// How lightmapped fragments find their Mixed lights: the four at most
+    /// each texel names ([`MixedLights::PerTexel`], the default) or a loop
+    /// over them; both evaluate the same lights.
+    pub mixed_lights: MixedLights,
+    /// How the light block is written ([`LightUpload::Changed`], the
+    /// default: only what changed; or the whole block, or each light
+    /// apart, every frame).
+    pub light_upload: LightUpload,
+    /// How the light block is laid out ([`LightLayout::ArrayOfStructs`],
+    /// the default, or a structure of arrays).
+    pub light_layout: LightLayout,
+    /// Shaders composed with the uniform-inlining guard: by default on
+    /// exactly for the drivers [`crate::driver::needs_inlining_guard`]
+    /// names. Changing it drops the shaders and pipelines built with the
+    /// other setting (built again on demand).
+    pub inlining_guard: bool,
+}
+
+/// What the renderer holds and did ([`Renderer::stats`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RendererStats {
+    /// The draw calls the main view's draw list records: one per run of
+    /// alike objects with batching on, one per object without.
+    pub draw_calls: usize,
+    /// Views prepared this frame: the main view and the extra views.
+    pub views: usize,
+    /// Bind groups of the prepared objects: one per distinct texture set
+    /// (maps and samplers), shared by every object that uses it; object
+    /// data lives in one shared buffer.
+    pub object_bind_groups: usize,
+    /// Distinct materials on the GPU: one slot each in the material
+    /// buffer, shared by every object whose material has the same bytes.
+    pub materials: usize,
+    /// Render pipelines built so far (each permutation in use).
+    pub pipelines: usize,
+    /// Upload totals: every GPU write of the engine goes through them.
+    pub uploads: UploadStats,
+    /// Lightmap composite passes recorded so far: one per atlas each time
+    /// a layer weight or the bake changed, none on an idle frame.
+    pub lightmap_composites: u64,
+    /// What the main view's light clusters hold this frame (`None` when
+    /// none were built: too few ranged live lights, or culling off; built
+    /// but not used when they cut too little, [`ClusterStats::used`]).
+    pub light_clusters: Option<ClusterStats>,
+}
+
 impl Renderer {
     /// Creates the renderer for a colour format; the light capacity follows
     /// from the device's `max_uniform_buffer_binding_size`.
@@ -183,46 +251,77 @@ impl Renderer {
         self.capacity
     }
 
-    /// Bind groups of the prepared objects: one per distinct texture set
-    /// (maps and samplers), shared by every object that uses it; object
-    /// data lives in one shared buffer.
-    pub fn object_bind_groups(&self) -> usize {
-        self.objects.bind_groups()
+    /// The renderer's switches, as they are now. The defaults are what a
+    /// host wants; the others exist to measure the engine's strategies
+    /// against each other (and the debug views, for looking).
+    pub fn settings(&self) -> RendererSettings {
+        let main = &self.views[0].frame;
+        RendererSettings {
+            batching: self.batching,
+            opaque_order: self.opaque_order,
+            light_culling: main.culling(),
+            debug_view: main.debug,
+            mixed_lights: main.mixed_lights,
+            light_upload: main.light_upload(),
+            light_layout: main.light_layout(),
+            inlining_guard: self.pipelines.inlining_guard(),
+        }
     }
 
-    /// Distinct materials on the GPU: one slot each in the material
-    /// buffer, shared by every object whose material has the same bytes.
-    pub fn material_count(&self) -> usize {
-        self.objects.material_count()
+    /// Changes the switches: `edit` gets the current ones
+    /// (`renderer.update_settings(|s| s.batching = false)`); each that
+    /// changed takes effect at the next preparation (the draw lists, the
+    /// light blocks or the shaders built again as it needs), one that did
+    /// not costs nothing.
+    pub fn update_settings(&mut self, edit: impl FnOnce(&mut RendererSettings)) {
+        let old = self.settings();
+        let mut new = old;
+        edit(&mut new);
+        if new.batching != old.batching {
+            self.batching = new.batching;
+            for v in &mut self.views {
+                v.runs = None;
+            }
+        }
+        if new.opaque_order != old.opaque_order {
+            self.opaque_order = new.opaque_order;
+            self.draws_dirty = true;
+        }
+        if new.inlining_guard != old.inlining_guard {
+            self.pipelines.set_inlining_guard(new.inlining_guard);
+        }
+        for v in &mut self.views {
+            v.frame.set_culling(new.light_culling);
+            v.frame.debug = new.debug_view;
+            v.frame.mixed_lights = new.mixed_lights;
+            v.frame.set_light_upload(new.light_upload);
+            v.frame.set_light_layout(new.light_layout);
+        }
+    }
+
+    /// What the renderer holds and did, in one value: draw calls, views,
+    /// GPU objects and upload totals (for tests, benchmarks and HUDs).
+    pub fn stats(&self) -> RendererStats {
+        let v = &self.views[0];
+        let draw_calls = match &v.runs {
+            Some(runs) => runs.len(),
+            None => crate::pass::draw_runs(&v.draws, &self.objects, self.batching).len(),
+        };
+        RendererStats {
+            draw_calls,
+            views: self.views.len(),
+            object_bind_groups: self.objects.bind_groups(),
+            materials: self.objects.material_count(),
+            pipelines: self.pipelines.count(),
+            uploads: self.uploader.stats(),
+            lightmap_composites: self.lightmaps.composite_passes(),
+            light_clusters: v.frame.cluster_stats,
+        }
     }
 
     /// The colour format pipelines are prepared for.
     pub fn color_format(&self) -> wgpu::TextureFormat {
         self.color_format
-    }
-
-    /// Whether shaders are composed with the uniform-inlining guard.
-    pub fn inlining_guard(&self) -> bool {
-        self.pipelines.inlining_guard()
-    }
-
-    /// Turns the uniform-inlining guard on or off (by default it is on
-    /// exactly for the drivers [`crate::driver::needs_inlining_guard`]
-    /// names). Shaders and pipelines built with the other setting are
-    /// dropped and built again on demand. For measuring the guard; a host
-    /// needs no call.
-    pub fn set_inlining_guard(&mut self, on: bool) {
-        self.pipelines.set_inlining_guard(on);
-    }
-
-    /// The draw calls the main view's draw list records: one per run of
-    /// alike objects with batching on, one per object without.
-    pub fn draw_calls(&self) -> usize {
-        let v = &self.views[0];
-        match &v.runs {
-            Some(runs) => runs.len(),
-            None => crate::pass::draw_runs(&v.draws, &self.objects, self.batching).len(),
-        }
     }
 
     /// The main view's draw list (this frame's, once prepared).
@@ -237,43 +336,6 @@ impl Renderer {
             .iter()
             .find(|v| v.camera == Some(camera))
             .map(|v| &v.draws)
-    }
-
-    /// Views prepared this frame: the main view and the extra views.
-    pub fn view_count(&self) -> usize {
-        self.views.len()
-    }
-
-    /// Whether objects that share pipeline, mesh, maps and material (runs
-    /// of the draw list) are drawn as one instanced draw (the default) or
-    /// one draw each (to measure batching, or to compare against it).
-    pub fn set_batching(&mut self, on: bool) {
-        if on != self.batching {
-            self.batching = on;
-            for v in &mut self.views {
-                v.runs = None;
-            }
-        }
-    }
-
-    /// Sets the order of the opaque draws (by default grouped by pipeline
-    /// and front to back; [`OpaqueOrder::Entity`] exists to measure that
-    /// sort). Takes effect at the next preparation. A host needs no call.
-    pub fn set_opaque_order(&mut self, order: OpaqueOrder) {
-        if order != self.opaque_order {
-            self.opaque_order = order;
-            self.draws_dirty = true;
-        }
-    }
-
-    /// When to cull lights per screen cluster: [`LightCulling::Auto`] (the
-    /// default: where it pays), `Always` or `Off` (every fragment loops over
-    /// every light, skipping by range in the loop). For tests and
-    /// measurements; a host needs no call.
-    pub fn set_light_culling(&mut self, culling: LightCulling) {
-        for v in &mut self.views {
-            v.frame.set_culling(culling);
-        }
     }
 
     /// Hot reload: rebuilds every shader permutation in use from `sources`
@@ -294,74 +356,6 @@ impl Renderer {
         let n = self.pipelines.reload(&self.ctx, sources)?;
         self.lightmaps.set_composite_pipeline(composite);
         Ok(n + 1)
-    }
-
-    /// What the forward pass writes: the lit frame ([`DebugView::Off`], the
-    /// default) or a debug view (baked light only, normals, lightmap UV
-    /// charts, light ranges). Takes effect at the next frame; a view's
-    /// pipelines are built the first time it is used.
-    pub fn set_debug_view(&mut self, view: DebugView) {
-        for v in &mut self.views {
-            v.frame.debug = view;
-        }
-    }
-
-    /// The debug view in use.
-    pub fn debug_view(&self) -> DebugView {
-        self.views[0].frame.debug
-    }
-
-    /// How lightmapped fragments find their Mixed lights: the four at most
-    /// each texel names ([`MixedLights::PerTexel`], the default) or a loop
-    /// over them ([`MixedLights::Loop`]). Both evaluate the same lights;
-    /// for measuring them. A host needs no call.
-    pub fn set_mixed_lights(&mut self, mode: MixedLights) {
-        for v in &mut self.views {
-            v.frame.mixed_lights = mode;
-        }
-    }
-
-    /// How the light block is written ([`LightUpload::Changed`], the
-    /// default: only what changed; or the whole block, or each light
-    /// apart, every frame). For measuring the strategies; a host needs no
-    /// call.
-    pub fn set_light_upload(&mut self, upload: LightUpload) {
-        for v in &mut self.views {
-            v.frame.set_light_upload(upload);
-        }
-    }
-
-    /// How the light block is laid out ([`LightLayout::ArrayOfStructs`],
-    /// the default, or a structure of arrays). For measuring the two; a
-    /// host needs no call.
-    pub fn set_light_layout(&mut self, layout: LightLayout) {
-        for v in &mut self.views {
-            v.frame.set_light_layout(layout);
-        }
-    }
-
-    /// What the main view's light clusters hold this frame (`None` when
-    /// none were built: too few ranged live lights, or culling off; built
-    /// but not used when they cut too little, [`ClusterStats::used`]).
-    pub fn light_cluster_stats(&self) -> Option<ClusterStats> {
-        self.views[0].frame.cluster_stats
-    }
-
-    /// Upload totals (every GPU write of the engine goes through them).
-    pub fn upload_stats(&self) -> UploadStats {
-        self.uploader.stats()
-    }
-
-    /// Number of pipelines built so far (one per reachable permutation).
-    pub fn pipeline_count(&self) -> usize {
-        self.pipelines.count()
-    }
-
-    /// Lightmap composite passes recorded so far: one per atlas each time
-    /// a layer weight or the applied bake changed (an idle frame adds
-    /// none).
-    pub fn lightmap_composites(&self) -> u64 {
-        self.lightmaps.composite_passes()
     }
 
     /// Reads back the composite of lightmap atlas `atlas` (the weighted sum

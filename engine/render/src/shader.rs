@@ -42,7 +42,7 @@ pub struct LightFeatures {
     pub mixed_by_texel: bool,
     /// The ranged live lights are culled per screen cluster
     /// (`LIGHTS_CLUSTERED`): per-fragment Phong loops over the unranged live
-    /// lights and its cluster's list ([`crate::clusters`]). Set by the
+    /// lights and its cluster's list (`clusters`). Set by the
     /// renderer, not by [`Self::of`].
     pub clustered: bool,
     /// The block holds disabled lights flagged inactive
@@ -119,7 +119,7 @@ impl LightFeatures {
 }
 
 /// A debug view: what the forward pass writes instead of the lit colour
-/// (a renderer setting, [`crate::Renderer::set_debug_view`]; each view is
+/// (a renderer setting, [`crate::RendererSettings::debug_view`]; each view is
 /// its own permutation, built only while in use).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum DebugView {

@@ -10,7 +10,7 @@ use crate::context::{GpuContext, GpuError};
 pub struct OffscreenTarget {
     /// The texture.
     pub texture: wgpu::Texture,
-    /// Its view (pass to [`Renderer::render`]).
+    /// Its view (pass to [`crate::Renderer::render`]).
     pub view: wgpu::TextureView,
     /// Its format: `Rgba8UnormSrgb` or `Rgba32Float`.
     pub format: wgpu::TextureFormat,

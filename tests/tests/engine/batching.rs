@@ -49,11 +49,13 @@ fn shared_mesh_grid(n: usize, materials: usize) -> (Scene, Vec<bevy_ecs::entity:
 }
 
 fn draw_calls(s: &Scene) -> usize {
-    s.world.resource::<Renderer>().draw_calls()
+    s.world.resource::<Renderer>().stats().draw_calls
 }
 
 fn set_batching(s: &mut Scene, on: bool) {
-    s.world.resource_mut::<Renderer>().set_batching(on);
+    s.world
+        .resource_mut::<Renderer>()
+        .update_settings(|s| s.batching = on);
 }
 
 #[test]
@@ -166,5 +168,5 @@ fn ten_thousand_objects_match_the_reference_in_four_draws() {
         "{} cubes in view",
         r.draws().opaque.len()
     );
-    assert_eq!(r.draw_calls(), 4);
+    assert_eq!(r.stats().draw_calls, 4);
 }

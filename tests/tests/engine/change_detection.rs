@@ -13,7 +13,7 @@ use phong_engine::gpu::{GpuError, Renderer, UploadStats};
 use phong_tests::{FLOAT, Scene, build};
 
 fn stats(s: &Scene) -> UploadStats {
-    s.world.resource::<Renderer>().upload_stats()
+    s.world.resource::<Renderer>().stats().uploads
 }
 
 fn delta(a: UploadStats, b: UploadStats) -> (u64, u64) {
@@ -285,7 +285,7 @@ fn objects_share_one_bind_group_per_texture_set() {
     // 200 objects, 10 materials without maps: one texture set.
     let (mut s, _) = grid(200, 10);
     s.gpu_srgb8();
-    assert_eq!(s.world.resource::<Renderer>().object_bind_groups(), 1);
+    assert_eq!(s.world.resource::<Renderer>().stats().object_bind_groups, 1);
     assert_eq!(s.world.resource::<Renderer>().draws().opaque.len(), 200);
     // Two more sets: a diffuse map, and the same map with another sampler.
     let texture = build::smooth_texture(16, 1);
@@ -305,11 +305,11 @@ fn objects_share_one_bind_group_per_texture_set() {
         ));
     }
     s.gpu_srgb8();
-    assert_eq!(s.world.resource::<Renderer>().object_bind_groups(), 3);
+    assert_eq!(s.world.resource::<Renderer>().stats().object_bind_groups, 3);
     // A set's group goes with its last user.
     s.world.despawn(ids[2]);
     s.update();
-    assert_eq!(s.world.resource::<Renderer>().object_bind_groups(), 2);
+    assert_eq!(s.world.resource::<Renderer>().stats().object_bind_groups, 2);
 }
 
 /// Objects 40..200 of the growth test's grid.
@@ -391,7 +391,7 @@ fn a_camera_move_over_10000_objects_tests_what_it_sees_not_every_object() {
 fn materials_are_shared_by_content_and_written_once() {
     let (mut s, objects) = grid(200, 10);
     s.gpu_srgb8();
-    assert_eq!(s.world.resource::<Renderer>().material_count(), 10);
+    assert_eq!(s.world.resource::<Renderer>().stats().materials, 10);
     // A new colour on one object: one new material, its bytes written once
     // (the object's own slot unchanged).
     let before = stats(&s);
@@ -402,19 +402,19 @@ fn materials_are_shared_by_content_and_written_once() {
     s.update();
     let material = std::mem::size_of::<phong_engine::gpu_data::MaterialUniform>() as u64;
     assert_eq!(delta(before, stats(&s)), (1, material));
-    assert_eq!(s.world.resource::<Renderer>().material_count(), 11);
+    assert_eq!(s.world.resource::<Renderer>().stats().materials, 11);
     // The same colour on another: shared.
     s.world
         .get_mut::<PhongMaterial>(objects[43])
         .unwrap()
         .diffuse = Vec3::new(0.9, 0.1, 0.1);
     s.update();
-    assert_eq!(s.world.resource::<Renderer>().material_count(), 11);
+    assert_eq!(s.world.resource::<Renderer>().stats().materials, 11);
     // Its users gone, a material goes; the image is still the reference's.
     s.world.despawn(objects[42]);
     s.world.despawn(objects[43]);
     s.update();
-    assert_eq!(s.world.resource::<Renderer>().material_count(), 10);
+    assert_eq!(s.world.resource::<Renderer>().stats().materials, 10);
     s.compare("shared_materials").assert_core_tolerances();
 }
 
@@ -467,7 +467,9 @@ fn the_light_upload_strategies_render_the_same_frame_and_write_what_they_say() {
             (1 + n, whole),
         ),
     ] {
-        s.world.resource_mut::<Renderer>().set_light_upload(mode);
+        s.world
+            .resource_mut::<Renderer>()
+            .update_settings(|s| s.light_upload = mode);
         s.gpu_srgb8();
         // One light moves (the same place for every strategy), then a
         // frame where nothing does.

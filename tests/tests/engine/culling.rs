@@ -118,7 +118,7 @@ fn culled_frames_equal_unculled_frames_and_the_reference() {
     let (mut s, _) = scene();
     // Enough ranged lights for the default (Auto) to cull.
     let culled = s.gpu_srgb8();
-    let stats = s.world.resource::<Renderer>().light_cluster_stats();
+    let stats = s.world.resource::<Renderer>().stats().light_clusters;
     let stats = stats.expect("the lights were not culled per cluster");
     eprintln!("clusters: {stats:?}");
     assert!(stats.used && stats.live_max >= 1 && stats.entries > 0);
@@ -134,7 +134,7 @@ fn culled_frames_equal_unculled_frames_and_the_reference() {
     c.assert_core_tolerances();
     s.world
         .resource_mut::<Renderer>()
-        .set_light_culling(LightCulling::Off);
+        .update_settings(|s| s.light_culling = LightCulling::Off);
     let unculled = s.gpu_srgb8();
     let worst = compare_rgba8((W, H), &unculled, &culled, None).max_abs;
     eprintln!("accuracy culling: culled against unculled frame, max {worst}/255");
@@ -144,7 +144,7 @@ fn culled_frames_equal_unculled_frames_and_the_reference() {
     // The ranged lights light the floor (the test sees them).
     s.world
         .resource_mut::<Renderer>()
-        .set_light_culling(LightCulling::Always);
+        .update_settings(|s| s.light_culling = LightCulling::Always);
     let lit = culled.chunks(4).filter(|p| p[1] > 40).count();
     assert!(lit > 2000, "the ranged lights are not visible ({lit} px)");
 }
@@ -168,12 +168,13 @@ fn a_range_touching_the_frustum_only_at_a_corner_still_lights_it() {
     // One ranged light: below the Auto threshold, so culling is forced.
     s.world
         .resource_mut::<Renderer>()
-        .set_light_culling(LightCulling::Always);
+        .update_settings(|s| s.light_culling = LightCulling::Always);
     let culled = s.gpu_srgb8();
     assert!(
         s.world
             .resource::<Renderer>()
-            .light_cluster_stats()
+            .stats()
+            .light_clusters
             .is_some_and(|c| c.used)
     );
     let lit = culled.chunks(4).filter(|p| p[2] > 0).count();
@@ -183,7 +184,7 @@ fn a_range_touching_the_frustum_only_at_a_corner_still_lights_it() {
     );
     s.world
         .resource_mut::<Renderer>()
-        .set_light_culling(LightCulling::Off);
+        .update_settings(|s| s.light_culling = LightCulling::Off);
     assert_eq!(s.gpu_srgb8(), culled, "culling changed the corner");
     s.compare("culling_corner").assert_core_tolerances();
 }
@@ -258,7 +259,8 @@ fn the_distance_skip_stays_within_its_threshold_per_light_skipped() {
             let stats = s
                 .world
                 .resource::<Renderer>()
-                .light_cluster_stats()
+                .stats()
+                .light_clusters
                 .expect("the cut lights were not culled per cluster");
             assert!(
                 stats.used && stats.entries < stats.clusters * lights as u32 / 2,
@@ -285,7 +287,8 @@ fn clusters_that_cut_nothing_are_not_used() {
     let stats = s
         .world
         .resource::<Renderer>()
-        .light_cluster_stats()
+        .stats()
+        .light_clusters
         .expect("16 ranged lights: clusters are built");
     assert!(
         !stats.used,
@@ -294,12 +297,13 @@ fn clusters_that_cut_nothing_are_not_used() {
     assert!(stats.entries > stats.occupied * 15, "{stats:?}");
     s.world
         .resource_mut::<Renderer>()
-        .set_light_culling(LightCulling::Always);
+        .update_settings(|s| s.light_culling = LightCulling::Always);
     let clustered = s.gpu_srgb8();
     assert!(
         s.world
             .resource::<Renderer>()
-            .light_cluster_stats()
+            .stats()
+            .light_clusters
             .is_some_and(|c| c.used)
     );
     let worst = compare_rgba8((W, H), &looped, &clustered, None).max_abs;
@@ -331,7 +335,11 @@ fn the_struct_of_arrays_layout_shades_the_same_frame() {
     ));
     for method in [ShadingMethod::Phong, ShadingMethod::Gouraud] {
         s.world.resource_mut::<RenderSettings>().shading_override = Some(method);
-        let set = |s: &mut Scene, l| s.world.resource_mut::<Renderer>().set_light_layout(l);
+        let set = |s: &mut Scene, l| {
+            s.world
+                .resource_mut::<Renderer>()
+                .update_settings(|s| s.light_layout = l)
+        };
         set(&mut s, LightLayout::ArrayOfStructs);
         let aos = s.gpu_srgb8();
         set(&mut s, LightLayout::StructOfArrays);
@@ -348,6 +356,6 @@ fn the_struct_of_arrays_layout_shades_the_same_frame() {
     s.world.resource_mut::<RenderSettings>().shading_override = None;
     s.world
         .resource_mut::<Renderer>()
-        .set_light_layout(LightLayout::StructOfArrays);
+        .update_settings(|s| s.light_layout = LightLayout::StructOfArrays);
     s.compare("light_layout_soa").assert_core_tolerances();
 }

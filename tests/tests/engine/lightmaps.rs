@@ -860,7 +860,7 @@ fn a_weight_change_writes_the_light_block_and_the_composite_weights_only() {
     s.gpu_srgb8();
     let renderer = |s: &Scene| {
         let r = s.world.resource::<phong_engine::gpu::Renderer>();
-        (r.upload_stats(), r.lightmap_composites())
+        (r.stats().uploads, r.stats().lightmap_composites)
     };
     let atlases = s.world.resource::<Lightmaps>().output.atlases.len() as u64;
     assert!(atlases >= 1);
@@ -1199,7 +1199,7 @@ fn mixed_lights_come_from_the_texels_light_indices() {
     use phong_engine::gpu::{MixedLights, Renderer};
     s.world
         .resource_mut::<Renderer>()
-        .set_mixed_lights(MixedLights::PerTexel);
+        .update_settings(|s| s.mixed_lights = MixedLights::PerTexel);
     let gpu = s.gpu_srgb8();
     let keys = s.world.resource::<Renderer>().built_shader_keys();
     assert!(
@@ -1212,7 +1212,7 @@ fn mixed_lights_come_from_the_texels_light_indices() {
     // The loop over every Mixed light gives the same frame.
     s.world
         .resource_mut::<Renderer>()
-        .set_mixed_lights(MixedLights::Loop);
+        .update_settings(|s| s.mixed_lights = MixedLights::Loop);
     let looped = s.gpu_srgb8();
     let worst = phong_tools::compare::compare_rgba8((128, 96), &looped, &gpu, None).max_abs;
     eprintln!("accuracy mixed per texel against the loop: max {worst}/255");

@@ -121,7 +121,7 @@ fn two_worlds_with_the_plugin_share_no_state() {
     let r1 = frame(&ctx, &mut red, &mut red_schedule, |_, _| {});
     let g1 = frame(&ctx, &mut green, &mut green_schedule, |_, _| {});
     // Changing one World leaves the other's frame and uploads as they were.
-    let writes = red.resource::<Renderer>().upload_stats();
+    let writes = red.resource::<Renderer>().stats().uploads;
     let mut q = green.query::<&mut Light>();
     for mut l in q.iter_mut(&mut green) {
         l.diffuse = Vec3::new(0.0, 0.0, 1.0);
@@ -129,7 +129,7 @@ fn two_worlds_with_the_plugin_share_no_state() {
     let b1 = frame(&ctx, &mut green, &mut green_schedule, |_, _| {});
     let r2 = frame(&ctx, &mut red, &mut red_schedule, |_, _| {});
     assert_eq!(r1, r2, "the red World's frame is its own");
-    assert_eq!(red.resource::<Renderer>().upload_stats(), writes);
+    assert_eq!(red.resource::<Renderer>().stats().uploads, writes);
     assert_ne!(g1, b1);
     let channel_sum = |f: &[u8], c: usize| f.chunks(4).map(|p| p[c] as u64).sum::<u64>();
     assert!(channel_sum(&r1, 0) > 4 * channel_sum(&r1, 1), "red lit red");

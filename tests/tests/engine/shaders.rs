@@ -120,8 +120,10 @@ fn every_debug_view_renders_its_own_frame_and_off_restores_the_lit_one() {
     let lit = s.gpu_srgb8();
     let mut frames = Vec::new();
     for view in DebugView::ALL.into_iter().skip(1) {
-        s.world.resource_mut::<Renderer>().set_debug_view(view);
-        assert_eq!(s.world.resource::<Renderer>().debug_view(), view);
+        s.world
+            .resource_mut::<Renderer>()
+            .update_settings(|s| s.debug_view = view);
+        assert_eq!(s.world.resource::<Renderer>().settings().debug_view, view);
         let f = s.gpu_srgb8();
         phong_tests::save_png(
             &phong_tests::output_dir("debug_views").join(format!("{view:?}.png")),
@@ -171,6 +173,6 @@ fn every_debug_view_renders_its_own_frame_and_off_restores_the_lit_one() {
     );
     s.world
         .resource_mut::<Renderer>()
-        .set_debug_view(DebugView::Off);
+        .update_settings(|s| s.debug_view = DebugView::Off);
     assert_eq!(s.gpu_srgb8(), lit);
 }

@@ -133,8 +133,8 @@ fn flat_on_an_indexed_smooth_mesh_is_faceted_from_the_first_vertex() {
 fn switching_methods_at_run_time_builds_no_pipeline() {
     let mut s = scene(ShadingMethod::Phong);
     let phong = s.gpu_srgb8();
-    let built = s.world.resource::<Renderer>().pipeline_count();
-    let uploads = s.world.resource::<Renderer>().upload_stats();
+    let built = s.world.resource::<Renderer>().stats().pipelines;
+    let uploads = s.world.resource::<Renderer>().stats().uploads;
     let mut frames = vec![];
     for method in [
         ShadingMethod::Gouraud,
@@ -144,7 +144,7 @@ fn switching_methods_at_run_time_builds_no_pipeline() {
         s.world.resource_mut::<RenderSettings>().shading_override = Some(method);
         frames.push(s.gpu_srgb8());
         assert_eq!(
-            s.world.resource::<Renderer>().pipeline_count(),
+            s.world.resource::<Renderer>().stats().pipelines,
             built,
             "switching to {method:?} built a pipeline"
         );
@@ -153,7 +153,7 @@ fn switching_methods_at_run_time_builds_no_pipeline() {
     assert_ne!(frames[1], phong, "Flat looks like Phong");
     assert_eq!(frames[2], phong, "back to Phong gives the same frame");
     assert_eq!(
-        s.world.resource::<Renderer>().upload_stats(),
+        s.world.resource::<Renderer>().stats().uploads,
         uploads,
         "a method switch writes nothing"
     );

@@ -48,7 +48,7 @@ fn scene(size: (u32, u32), msaa: u32) -> Scene {
         .expect("install");
     world
         .resource_mut::<Renderer>()
-        .set_light_culling(LightCulling::Always);
+        .update_settings(|s| s.light_culling = LightCulling::Always);
     Scene {
         world,
         schedule,
@@ -152,7 +152,7 @@ fn two_views_in_one_encoder_equal_each_view_rendered_alone() {
     let mut encoder = s.ctx.device.create_command_encoder(&Default::default());
     {
         let mut r = s.world.resource_mut::<Renderer>();
-        assert_eq!(r.view_count(), 2);
+        assert_eq!(r.stats().views, 2);
         r.record(&mut encoder, &targets[0].view, SRGB, size)
             .expect("main view");
         r.record_view(&mut encoder, other, &targets[1].view, SRGB, size, None)
@@ -282,14 +282,14 @@ fn each_view_draws_what_its_own_frustum_holds() {
     assert_eq!(r.draws().culled, 1);
     assert_eq!(r.view_draws(other).unwrap().culled, 1);
     // An idle frame writes nothing for either view.
-    let before = r.upload_stats();
+    let before = r.stats().uploads;
     s.update();
-    assert_eq!(s.world.resource::<Renderer>().upload_stats(), before);
+    assert_eq!(s.world.resource::<Renderer>().stats().uploads, before);
     // The extra view gone (the camera no longer has one): its data goes.
     s.world.entity_mut(other).remove::<ExtraView>();
     s.update();
     let r = s.world.resource::<Renderer>();
-    assert_eq!(r.view_count(), 1);
+    assert_eq!(r.stats().views, 1);
     assert!(r.view_draws(other).is_none());
 }
 

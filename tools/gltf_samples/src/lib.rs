@@ -114,17 +114,23 @@ impl Samples {
 }
 
 /// The folder the samples are looked for in: `dir` (the value of
-/// [`ENV_DIR`], relative to `workspace`) or `workspace/../shared/gltf-samples`.
+/// [`ENV_DIR`], relative to `workspace`) or `shared/gltf-samples` beside
+/// the workspace.
 pub fn candidate(dir: Option<&str>, workspace: &Path) -> PathBuf {
     match dir.filter(|d| !d.is_empty()) {
         Some(d) => workspace.join(d),
-        None => workspace.join("../shared/gltf-samples"),
+        None => match workspace.parent() {
+            Some(beside) => beside.join("shared/gltf-samples"),
+            None => workspace.join("../shared/gltf-samples"),
+        },
     }
 }
 
-/// The workspace root (this crate lives in `tools/gltf_samples`).
+/// The workspace root (this crate lives in `tools/gltf_samples`), without
+/// `..` where the path can be resolved.
 pub fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    root.canonicalize().unwrap_or(root)
 }
 
 /// What a `build.rs` does: prints cargo's directives (see the module docs).
@@ -236,11 +242,8 @@ mod tests {
         assert_eq!(candidate(Some("m"), ws), PathBuf::from("/ws/m"));
         assert_eq!(
             candidate(Some(""), ws),
-            PathBuf::from("/ws/../shared/gltf-samples")
+            PathBuf::from("/shared/gltf-samples")
         );
-        assert_eq!(
-            candidate(None, ws),
-            PathBuf::from("/ws/../shared/gltf-samples")
-        );
+        assert_eq!(candidate(None, ws), PathBuf::from("/shared/gltf-samples"));
     }
 }
