@@ -4,33 +4,57 @@
 //! computes an object's per-vertex (Gouraud) or per-triangle (flat) light
 //! sums.
 //!
-//! Where the data comes from: the lights and settings that `frame` gathers
-//! from the World, and the fragment's surface from `objects`. Where it goes:
-//! the frame's pixel buffer (colour, blending, layers for `mask`).
+//! Where the data comes from: the lights that `scene` gathers from the
+//! World, the settings and view that `frame` reads, and the fragment's
+//! surface from `objects`. Where it goes: the frame's pixel buffer (colour,
+//! blending, layers for `mask`).
 
 use glam::DVec3;
-use phong_core::components::{ShadingMethod, ToneMapping};
+use phong_core::components::{SceneSettings, ShadingMethod, ToneMapping};
 use phong_core::light_model::ModelLight;
+use phong_core::view::View;
 use rayon::prelude::*;
 
-use crate::mask::Layer;
 use crate::objects::{Lighting, Obj};
+use crate::pixels::Layer;
 use crate::raster::Tri;
 use crate::shading::{BitLayout, light_sums, shade};
 
 /// Everything shading needs.
 pub(crate) struct Ctx {
-    pub(crate) lights: Vec<ModelLight>,
-    pub(crate) ambient: DVec3,
-    pub(crate) exposure: f64,
-    pub(crate) tone: ToneMapping,
+    lights: Vec<ModelLight>,
+    ambient: DVec3,
+    exposure: f64,
+    tone: ToneMapping,
     pub(crate) ortho_v: Option<DVec3>,
     /// The camera's forward direction (camera-relative space).
-    pub(crate) forward: DVec3,
+    forward: DVec3,
     pub(crate) layout: BitLayout,
 }
 
 impl Ctx {
+    /// The context of a frame: its `lights`, its `ambient` light, the
+    /// exposure and tone mapping of `settings`, and the view vector rule of
+    /// `view` (`-forward` everywhere for orthographic views).
+    pub(crate) fn new(
+        lights: Vec<ModelLight>,
+        ambient: DVec3,
+        settings: &SceneSettings,
+        view: &View,
+    ) -> Ctx {
+        Ctx {
+            layout: BitLayout {
+                words: lights.len().div_ceil(64),
+            },
+            lights,
+            ambient,
+            exposure: settings.exposure as f64,
+            tone: settings.tone_mapping,
+            ortho_v: view.projection.is_orthographic().then_some(-view.forward),
+            forward: view.forward,
+        }
+    }
+
     fn output(&self, i_tot: DVec3) -> DVec3 {
         let c = i_tot * self.exposure;
         let c = match self.tone {

@@ -72,7 +72,9 @@ mod frame;
 mod image;
 mod mask;
 mod objects;
+mod pixels;
 mod raster;
+mod scene;
 mod shading;
 #[cfg(test)]
 mod tests;

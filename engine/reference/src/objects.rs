@@ -5,20 +5,20 @@
 //! triangles ([`Obj::surface`]).
 //!
 //! Where the data comes from: the `Mesh`, `PhongMaterial` and
-//! `GlobalTransform` of each drawn entity, gathered by `frame`, and the
+//! `GlobalTransform` of each drawn entity, gathered by `scene`, and the
 //! camera's `View`. Where it goes: the frame's passes and `fragment`, which
 //! fills in each object's [`Lighting`] once the lights are known.
 
 use std::sync::Arc;
 
 use bevy_ecs::prelude::*;
-use glam::{DMat3, DVec2, DVec3, DVec4};
+use glam::{DVec2, DVec3, DVec4};
 use phong_core::components::{AlphaMode, GlobalTransform, MeshData, PhongMaterial, ShadingMethod};
 use phong_core::light_model::v3;
 use phong_core::transform::normal_from_local;
 use phong_core::view::View;
 
-use crate::raster::{Screen, Tri, clip_near_far};
+use crate::raster::{Screen, Tri, TriSetup};
 use crate::shading::Surface;
 use crate::textures::{SlotTex, TextureCache};
 
@@ -43,6 +43,24 @@ pub(crate) struct PMat {
 }
 
 impl PMat {
+    /// `material` in f64, its texture slots decoded through `textures`.
+    fn new(material: &PhongMaterial, textures: &mut TextureCache) -> PMat {
+        PMat {
+            c_a: v3(material.ambient),
+            c_d: v3(material.diffuse),
+            c_s: v3(material.specular),
+            emission: v3(material.emission),
+            shininess: material.shininess as f64,
+            alpha: material.alpha as f64,
+            mode: material.alpha_mode,
+            diffuse: textures.slot(&material.diffuse_map),
+            specular: textures.slot(&material.specular_map),
+            emissive: textures.slot(&material.emission_map),
+            ambient: textures.slot(&material.ambient_map),
+            gloss_from_specular_alpha: material.gloss_from_specular_alpha,
+        }
+    }
+
     fn textured(&self) -> bool {
         self.diffuse.is_some()
             || self.specular.is_some()
@@ -115,92 +133,23 @@ impl Obj {
             .iter()
             .map(|p| view.clip_from_relative * p.extend(1.0))
             .collect();
-        let ndc_from_pixel = screen.ndc_from_pixel();
+        let setup = TriSetup {
+            clip: &clip,
+            positions: &mesh.positions,
+            normal_matrix,
+            mirrored,
+            two_sided: material.two_sided,
+            screen,
+            ndc_from_pixel: screen.ndc_from_pixel(),
+        };
         let tris = mesh
             .indices
             .chunks_exact(3)
-            .map(|t| {
-                let idx = [t[0], t[1], t[2]];
-                let c = idx.map(|i| clip[i as usize]);
-                let poly4 = clip_near_far(c);
-                if poly4.len() < 3 {
-                    return None;
-                }
-                let mut poly = [DVec2::ZERO; 5];
-                let npoly = poly4.len().min(5);
-                for (k, v) in poly4.iter().take(5).enumerate() {
-                    poly[k] = screen.to_pixel(*v);
-                }
-                let mut area = 0.0;
-                for k in 0..npoly {
-                    let (a, b) = (poly[k], poly[(k + 1) % npoly]);
-                    area += a.x * b.y - b.x * a.y;
-                }
-                if area == 0.0 || !area.is_finite() {
-                    return None;
-                }
-                // Pixel y points down: counter-clockwise in NDC is a negative
-                // pixel-space area.
-                let ccw = area < 0.0;
-                let front = ccw != mirrored;
-                if !front && !material.two_sided {
-                    return None;
-                }
-                let m = DMat3::from_cols(
-                    DVec3::new(c[0].x, c[0].y, c[0].w),
-                    DVec3::new(c[1].x, c[1].y, c[1].w),
-                    DVec3::new(c[2].x, c[2].y, c[2].w),
-                );
-                if m.determinant() == 0.0 {
-                    return None;
-                }
-                let a = m.inverse() * ndc_from_pixel;
-                let rows = [a.row(0), a.row(1), a.row(2)];
-                let lp = idx.map(|i| DVec3::from(mesh.positions[i as usize].map(f64::from)));
-                let face_local = (lp[1] - lp[0]).cross(lp[2] - lp[0]).normalize_or_zero();
-                let mut face = (normal_matrix * face_local).normalize_or_zero();
-                if !front {
-                    face = -face;
-                }
-                let (mut lo, mut hi) =
-                    (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
-                for p in &poly[..npoly] {
-                    lo = lo.min(*p);
-                    hi = hi.max(*p);
-                }
-                let clampi = |v: f64, lo: f64, hi: f64| v.clamp(lo, hi) as i64;
-                Some(Tri {
-                    idx,
-                    rows,
-                    z: DVec3::new(c[0].z, c[1].z, c[2].z),
-                    w: DVec3::new(c[0].w, c[1].w, c[2].w),
-                    face,
-                    back: !front,
-                    poly,
-                    npoly,
-                    x0: clampi((lo.x - 0.5).ceil(), 0.0, screen.w),
-                    x1: clampi((hi.x - 0.5).floor(), -1.0, screen.w - 1.0),
-                    y0: clampi((lo.y - 0.5).ceil(), 0.0, screen.h),
-                    y1: clampi((hi.y - 0.5).floor(), -1.0, screen.h - 1.0),
-                })
-            })
+            .map(|t| setup.triangle([t[0], t[1], t[2]]))
             .collect();
         let (centre, _) = mesh.bounding_sphere();
         let centre = affine.transform_point3(DVec3::from(centre.map(f64::from))) - cam;
-        let mat = PMat {
-            c_a: v3(material.ambient),
-            c_d: v3(material.diffuse),
-            c_s: v3(material.specular),
-            emission: v3(material.emission),
-            shininess: material.shininess as f64,
-            alpha: material.alpha as f64,
-            mode: material.alpha_mode,
-            diffuse: textures.slot(&material.diffuse_map),
-            specular: textures.slot(&material.specular_map),
-            emissive: textures.slot(&material.emission_map),
-            ambient: textures.slot(&material.ambient_map),
-            gloss_from_specular_alpha: material.gloss_from_specular_alpha,
-        };
+        let mat = PMat::new(material, textures);
         Obj {
             entity,
             mesh,
@@ -252,29 +201,12 @@ impl Obj {
         } else {
             [b; 3]
         };
-        let vcol = match &self.mesh.colors {
-            Some(c) => {
-                let v = t.idx.map(|i| DVec4::from(c[i as usize].map(f64::from)));
-                v[0] * b.x + v[1] * b.y + v[2] * b.z
-            }
-            None => DVec4::ONE,
-        };
+        let vcol = self.vertex_colour(t, b);
         let tex_d = self.sample(&self.mat.diffuse, t, &bs) * vcol;
         let alpha = self.mat.alpha * tex_d.w;
         let m = &self.mat;
         if alpha_only {
-            return Surface {
-                p: DVec3::ZERO,
-                n: DVec3::ZERO,
-                v: DVec3::ZERO,
-                c_a: DVec3::ZERO,
-                c_d: DVec3::ZERO,
-                c_s: DVec3::ZERO,
-                emission: DVec3::ZERO,
-                shininess: 0.0,
-                alpha,
-                short_normal: false,
-            };
+            return Surface::alpha_only(alpha);
         }
         let tex_s = self.sample(&m.specular, t, &bs);
         let tex_e = self.sample(&m.emissive, t, &bs);
@@ -288,21 +220,7 @@ impl Obj {
             Some(v) => v,
             None => (-p).normalize_or_zero(),
         };
-        let mut n = self.nrm[i0] * b.x + self.nrm[i1] * b.y + self.nrm[i2] * b.z;
-        if t.back {
-            n = -n;
-        }
-        let len = n.length();
-        // Exactly zero (a vertex without a normal) is the consistent face
-        // normal fallback; merely short is ill-conditioned.
-        let short_normal = len > 0.0 && len < SHORT_NORMAL;
-        let n = if len > 0.0 && len.is_finite() {
-            n / len
-        } else if t.face != DVec3::ZERO {
-            t.face
-        } else {
-            v
-        };
+        let (n, short_normal) = self.normal(t, b, v);
         Surface {
             p,
             n,
@@ -319,5 +237,40 @@ impl Obj {
             alpha,
             short_normal,
         }
+    }
+
+    /// The interpolated vertex colour at barycentrics `b` (white without
+    /// vertex colours).
+    fn vertex_colour(&self, t: &Tri, b: DVec3) -> DVec4 {
+        match &self.mesh.colors {
+            Some(c) => {
+                let v = t.idx.map(|i| DVec4::from(c[i as usize].map(f64::from)));
+                v[0] * b.x + v[1] * b.y + v[2] * b.z
+            }
+            None => DVec4::ONE,
+        }
+    }
+
+    /// The unit shading normal at barycentrics `b` (flipped on a back face;
+    /// the face normal, else the view vector `v`, where it vanishes), and
+    /// whether the interpolated normal was ill-conditioned.
+    fn normal(&self, t: &Tri, b: DVec3, v: DVec3) -> (DVec3, bool) {
+        let [i0, i1, i2] = t.idx.map(|i| i as usize);
+        let mut n = self.nrm[i0] * b.x + self.nrm[i1] * b.y + self.nrm[i2] * b.z;
+        if t.back {
+            n = -n;
+        }
+        let len = n.length();
+        // Exactly zero (a vertex without a normal) is the consistent face
+        // normal fallback; merely short is ill-conditioned.
+        let short_normal = len > 0.0 && len < SHORT_NORMAL;
+        let n = if len > 0.0 && len.is_finite() {
+            n / len
+        } else if t.face != DVec3::ZERO {
+            t.face
+        } else {
+            v
+        };
+        (n, short_normal)
     }
 }

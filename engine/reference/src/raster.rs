@@ -1,5 +1,6 @@
 //! Rasterising with the GPU pass's conventions: the per-triangle screen
-//! setup ([`Tri`]: perspective-correct barycentrics, depth and the
+//! setup ([`TriSetup`] builds each [`Tri`]: facing and culling,
+//! perspective-correct barycentrics, depth, the pixel box and the
 //! top-left-style tie rule on shared edges), homogeneous near/far clipping
 //! with reversed depth, the clip-space-to-pixel mapping ([`Screen`]) and the
 //! band rasteriser ([`raster`]) with its "greater" depth test.
@@ -10,7 +11,7 @@
 
 use glam::{DMat3, DVec2, DVec3, DVec4};
 
-use crate::frame::Px;
+use crate::pixels::Px;
 
 /// Per-triangle screen setup.
 #[derive(Clone)]
@@ -18,16 +19,16 @@ pub(crate) struct Tri {
     pub(crate) idx: [u32; 3],
     /// `u_k(px, py) = rows[k] . (px, py, 1)`: unnormalised perspective-correct
     /// barycentrics at a pixel position.
-    pub(crate) rows: [DVec3; 3],
+    rows: [DVec3; 3],
     /// Clip z and w of the three vertices.
-    pub(crate) z: DVec3,
-    pub(crate) w: DVec3,
+    z: DVec3,
+    w: DVec3,
     /// World face normal (flipped on a back face), or zero if degenerate.
     pub(crate) face: DVec3,
     pub(crate) back: bool,
     /// The clipped polygon in pixel coordinates.
-    pub(crate) poly: [DVec2; 5],
-    pub(crate) npoly: usize,
+    poly: [DVec2; 5],
+    npoly: usize,
     /// Inclusive pixel bounding box.
     pub(crate) x0: i64,
     pub(crate) x1: i64,
@@ -74,6 +75,126 @@ impl Tri {
             }
         }
         false
+    }
+}
+
+/// What the screen setup of one object's triangles needs: its clip-space
+/// vertices, local positions (face normals), normal matrix and facing rule.
+pub(crate) struct TriSetup<'a> {
+    /// Clip-space position per vertex.
+    pub(crate) clip: &'a [DVec4],
+    /// Local position per vertex.
+    pub(crate) positions: &'a [[f32; 3]],
+    pub(crate) normal_matrix: DMat3,
+    /// Whether the transform mirrors (flips the winding).
+    pub(crate) mirrored: bool,
+    /// Whether back faces are drawn.
+    pub(crate) two_sided: bool,
+    pub(crate) screen: &'a Screen,
+    /// [`Screen::ndc_from_pixel`].
+    pub(crate) ndc_from_pixel: DMat3,
+}
+
+impl TriSetup<'_> {
+    /// The screen setup of triangle `idx`, or `None` where it is clipped
+    /// away, degenerate or a culled back face.
+    pub(crate) fn triangle(&self, idx: [u32; 3]) -> Option<Tri> {
+        let c = idx.map(|i| self.clip[i as usize]);
+        let (poly, npoly, area) = self.pixel_polygon(c)?;
+        // Pixel y points down: counter-clockwise in NDC is a negative
+        // pixel-space area.
+        let ccw = area < 0.0;
+        let front = ccw != self.mirrored;
+        if !front && !self.two_sided {
+            return None;
+        }
+        let rows = self.bary_rows(c)?;
+        let face = self.face_normal(idx, front);
+        let [x0, x1, y0, y1] = self.pixel_box(&poly[..npoly]);
+        Some(Tri {
+            idx,
+            rows,
+            z: DVec3::new(c[0].z, c[1].z, c[2].z),
+            w: DVec3::new(c[0].w, c[1].w, c[2].w),
+            face,
+            back: !front,
+            poly,
+            npoly,
+            x0,
+            x1,
+            y0,
+            y1,
+        })
+    }
+
+    /// The triangle clipped to near and far in pixel coordinates, its
+    /// vertex count and its (doubled, signed) area; `None` where fewer than
+    /// three vertices remain or the area is zero or not finite.
+    fn pixel_polygon(&self, c: [DVec4; 3]) -> Option<([DVec2; 5], usize, f64)> {
+        let poly4 = clip_near_far(c);
+        if poly4.len() < 3 {
+            return None;
+        }
+        let mut poly = [DVec2::ZERO; 5];
+        let npoly = poly4.len().min(5);
+        for (k, v) in poly4.iter().take(5).enumerate() {
+            poly[k] = self.screen.to_pixel(*v);
+        }
+        let mut area = 0.0;
+        for k in 0..npoly {
+            let (a, b) = (poly[k], poly[(k + 1) % npoly]);
+            area += a.x * b.y - b.x * a.y;
+        }
+        if area == 0.0 || !area.is_finite() {
+            return None;
+        }
+        Some((poly, npoly, area))
+    }
+
+    /// The rows of [`Tri::bary`] from the clip-space vertices `c`, or
+    /// `None` where their `(x, y, w)` matrix is singular.
+    fn bary_rows(&self, c: [DVec4; 3]) -> Option<[DVec3; 3]> {
+        let m = DMat3::from_cols(
+            DVec3::new(c[0].x, c[0].y, c[0].w),
+            DVec3::new(c[1].x, c[1].y, c[1].w),
+            DVec3::new(c[2].x, c[2].y, c[2].w),
+        );
+        if m.determinant() == 0.0 {
+            return None;
+        }
+        let a = m.inverse() * self.ndc_from_pixel;
+        Some([a.row(0), a.row(1), a.row(2)])
+    }
+
+    /// The world face normal of triangle `idx`, flipped on a back face
+    /// (zero if degenerate).
+    fn face_normal(&self, idx: [u32; 3], front: bool) -> DVec3 {
+        let lp = idx.map(|i| DVec3::from(self.positions[i as usize].map(f64::from)));
+        let face_local = (lp[1] - lp[0]).cross(lp[2] - lp[0]).normalize_or_zero();
+        let mut face = (self.normal_matrix * face_local).normalize_or_zero();
+        if !front {
+            face = -face;
+        }
+        face
+    }
+
+    /// The inclusive pixel box `[x0, x1, y0, y1]` of the pixel centres the
+    /// polygon may cover, clamped to the screen (empty: `x0 > x1` or
+    /// `y0 > y1`).
+    fn pixel_box(&self, poly: &[DVec2]) -> [i64; 4] {
+        let screen = self.screen;
+        let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+        for p in poly {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+        }
+        let clampi = |v: f64, lo: f64, hi: f64| v.clamp(lo, hi) as i64;
+        [
+            clampi((lo.x - 0.5).ceil(), 0.0, screen.w),
+            clampi((hi.x - 0.5).floor(), -1.0, screen.w - 1.0),
+            clampi((lo.y - 0.5).ceil(), 0.0, screen.h),
+            clampi((hi.y - 0.5).floor(), -1.0, screen.h - 1.0),
+        ]
     }
 }
 
@@ -126,7 +247,7 @@ fn clip_plane(poly: &[DVec4], dist: impl Fn(DVec4) -> f64, out: &mut Vec<DVec4>)
 }
 
 /// Near (`z <= w`) and far (`z >= 0`) clipping of a triangle.
-pub(crate) fn clip_near_far(tri: [DVec4; 3]) -> Vec<DVec4> {
+fn clip_near_far(tri: [DVec4; 3]) -> Vec<DVec4> {
     let near = |v: DVec4| v.w - v.z;
     let far = |v: DVec4| v.z;
     if tri.iter().all(|&v| near(v) >= 0.0 && far(v) >= 0.0) {

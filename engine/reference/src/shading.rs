@@ -57,6 +57,24 @@ pub(crate) struct Surface {
     pub(crate) short_normal: bool,
 }
 
+impl Surface {
+    /// A surface of which only `alpha` is meaningful (alpha-cutoff tests).
+    pub(crate) fn alpha_only(alpha: f64) -> Surface {
+        Surface {
+            p: DVec3::ZERO,
+            n: DVec3::ZERO,
+            v: DVec3::ZERO,
+            c_a: DVec3::ZERO,
+            c_d: DVec3::ZERO,
+            c_s: DVec3::ZERO,
+            emission: DVec3::ZERO,
+            shininess: 0.0,
+            alpha,
+            short_normal: false,
+        }
+    }
+}
+
 /// `I_tot` of the model at a surface point; records the discrete states in
 /// `bits` (when given).
 pub(crate) fn shade(
