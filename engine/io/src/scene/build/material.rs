@@ -4,25 +4,31 @@
 //!
 //! Values come from `format`'s `MaterialDef` and `MapDef`; they go to
 //! [`Builder::build`] as the [`PhongMaterial`] of a `SceneMaterial` and the
-//! maps it still has to load.
+//! maps it still has to load, which [`Builder::load_textures`] reads
+//! (relative to the scene file, one decode per file) into their slots.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::Arc;
 
 use glam::{Vec2, Vec3};
 
-use super::Builder;
+use super::{Builder, PendingMaterial};
 use crate::scene::SceneError;
 use crate::scene::check::{At, rad};
-use crate::scene::format::{AlphaModeDef, MapDef, MaterialDef};
-use phong_core::components::{AlphaMode, PhongMaterial, UvTransform};
+use crate::scene::format::{AlphaModeDef, MapDef, MaterialDef, NamedMap};
+use phong_core::components::{AlphaMode, PhongMaterial, TextureData, TextureRef, UvTransform};
+use phong_core::texture;
 use phong_core::validate;
 
 /// A validated texture slot, not yet loaded.
 pub(super) struct MapSpec {
-    pub(super) field: &'static str,
-    pub(super) path: String,
-    pub(super) uv_set: u8,
-    pub(super) transform: UvTransform,
-    pub(super) srgb: bool,
-    pub(super) sampler: phong_core::components::SamplerSettings,
+    field: &'static str,
+    path: String,
+    uv_set: u8,
+    transform: UvTransform,
+    srgb: bool,
+    sampler: phong_core::components::SamplerSettings,
 }
 
 impl At<'_> {
@@ -53,7 +59,77 @@ impl At<'_> {
 }
 
 impl Builder<'_> {
-    pub(super) fn material(
+    /// Checks every material's name (not empty, not used twice) and values,
+    /// in file order; returns them with the index of each name.
+    pub(super) fn materials(
+        &self,
+        defs: &NamedMap<MaterialDef>,
+    ) -> Result<(Vec<PendingMaterial>, HashMap<String, usize>), SceneError> {
+        let mut materials: Vec<(String, PhongMaterial, Vec<MapSpec>)> = Vec::new();
+        let mut material_index: HashMap<String, usize> = HashMap::new();
+        for (i, (name, m)) in defs.0.iter().enumerate() {
+            let at = self.at(if name.is_empty() {
+                format!("material #{i}")
+            } else {
+                format!("material \"{name}\"")
+            });
+            at.name_ok("name", name)?;
+            if material_index.contains_key(name) {
+                return Err(at.err("name", format!("\"{name}\""), "duplicate material name"));
+            }
+            let (material, maps) = self.material(&at, m)?;
+            material_index.insert(name.clone(), materials.len());
+            materials.push((name.clone(), material, maps));
+        }
+        Ok((materials, material_index))
+    }
+
+    /// Loads every material's maps into their slots (paths relative to the
+    /// scene file; a file named twice is decoded once).
+    pub(super) fn load_textures(
+        &self,
+        materials: &mut [PendingMaterial],
+    ) -> Result<(), SceneError> {
+        let mut cache: HashMap<PathBuf, Arc<TextureData>> = HashMap::new();
+        for (name, material, maps) in materials {
+            for spec in maps.drain(..) {
+                let resolved = self.dir.join(&spec.path);
+                let key = std::fs::canonicalize(&resolved).unwrap_or_else(|_| resolved.clone());
+                let data = match cache.get(&key) {
+                    Some(d) => d.clone(),
+                    None => {
+                        let d = Arc::new(texture::load_texture(&resolved).map_err(|source| {
+                            SceneError::Texture {
+                                file: self.file.to_string(),
+                                material: name.clone(),
+                                field: spec.field,
+                                path: spec.path.clone(),
+                                source: Box::new(source),
+                            }
+                        })?);
+                        cache.insert(key, d.clone());
+                        d
+                    }
+                };
+                let tex = Some(TextureRef {
+                    data,
+                    uv_set: spec.uv_set,
+                    transform: spec.transform,
+                    srgb: spec.srgb,
+                    sampler: spec.sampler,
+                });
+                match spec.field {
+                    "diffuse_map" => material.diffuse_map = tex,
+                    "specular_map" => material.specular_map = tex,
+                    "ambient_map" => material.ambient_map = tex,
+                    _ => material.emission_map = tex,
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn material(
         &self,
         at: &At<'_>,
         m: &MaterialDef,

@@ -2,15 +2,19 @@
 //! `normals` option, checked into a [`MeshKey`] and a [`NormalsKey`] that
 //! build the `MeshData`.
 //!
-//! Values come from `format`'s `MeshDef` and `NormalsDef`; the keys go to
-//! [`Builder::build`], which builds one mesh per distinct pair (objects
-//! with the same primitive and option share it) and validates it.
+//! Values come from `format`'s `MeshDef` and `NormalsDef`; once every
+//! object is checked, [`Builder::meshes`] builds one mesh per distinct pair
+//! (objects with the same primitive and option share it), validates it and
+//! hands the objects' [`Mesh`]es to [`Builder::build`].
 
-use super::Builder;
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use super::{Builder, ObjectParts};
 use crate::scene::check::{At, rad};
-use crate::scene::format::{MeshDef, NormalsDef};
+use crate::scene::format::{MeshDef, NormalsDef, ObjectDef};
 use crate::scene::{MAX_PLANE_SUBDIVISIONS, MAX_SPHERE_RINGS, MAX_SPHERE_SEGMENTS, SceneError};
-use phong_core::components::MeshData;
+use phong_core::components::{Mesh, MeshData};
 use phong_core::mesh;
 
 /// A validated primitive, usable as a sharing key.
@@ -48,7 +52,7 @@ pub(super) enum NormalsKey {
 }
 
 impl NormalsKey {
-    pub(super) fn apply(self, data: MeshData) -> MeshData {
+    fn apply(self, data: MeshData) -> MeshData {
         match self {
             NormalsKey::Keep => data,
             NormalsKey::Face => mesh::with_face_normals(&data),
@@ -60,7 +64,7 @@ impl NormalsKey {
 }
 
 impl MeshKey {
-    pub(super) fn build(self) -> MeshData {
+    fn build(self) -> MeshData {
         match self {
             MeshKey::Plane { size, subdivisions } => {
                 mesh::plane(f32::from_bits(size), subdivisions)
@@ -87,6 +91,35 @@ impl MeshKey {
 }
 
 impl Builder<'_> {
+    /// The objects' meshes, in file order: built once per distinct
+    /// primitive and normals option, each validated.
+    pub(super) fn meshes(
+        &self,
+        objects: &[ObjectDef],
+        object_parts: &[ObjectParts],
+    ) -> Result<Vec<Mesh>, SceneError> {
+        let mut meshes: HashMap<(MeshKey, NormalsKey), Arc<MeshData>> = HashMap::new();
+        let mut object_meshes = Vec::with_capacity(object_parts.len());
+        for (o, (key, _, _)) in objects.iter().zip(object_parts) {
+            let data = match meshes.get(key) {
+                Some(d) => d.clone(),
+                None => {
+                    let data = key.1.apply(key.0.build());
+                    data.validate().map_err(|source| SceneError::Mesh {
+                        file: self.file.to_string(),
+                        object: o.name.clone(),
+                        source,
+                    })?;
+                    let data = Arc::new(data);
+                    meshes.insert(*key, data.clone());
+                    data
+                }
+            };
+            object_meshes.push(Mesh(data));
+        }
+        Ok(object_meshes)
+    }
+
     pub(super) fn mesh(&self, at: &At<'_>, m: MeshDef) -> Result<MeshKey, SceneError> {
         let count = |field: &str, v: u32, lo: u32, hi: u32| {
             if v < lo || v > hi {

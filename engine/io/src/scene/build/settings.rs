@@ -4,24 +4,25 @@
 //! Values come from `format`'s `CameraDef`, `SettingsDef`, `RenderDef` and
 //! `ShadingDef`; they go, checked, to [`Builder::build`] as the
 //! [`SceneCamera`], [`SceneSettings`], [`RenderSettings`] and
-//! [`AutoShading`] of the loaded scene.
+//! [`AutoShading`] of the loaded scene, and as each object's own method or
+//! budget.
 
 use glam::DVec3;
 
-use super::Builder;
+use super::{Builder, ObjectShading};
 use crate::scene::check::{At, list};
 use crate::scene::format::{
-    CameraDef, ProjectionDef, RenderDef, SettingsDef, ShadingDef, ToneMappingDef, up_y,
+    CameraDef, ObjectDef, ProjectionDef, RenderDef, SettingsDef, ShadingDef, ToneMappingDef, up_y,
 };
 use crate::scene::{MAX_RENDER_EDGE, SceneCamera, SceneError};
-use phong_core::auto_shading::AutoShading;
+use phong_core::auto_shading::{AutoShading, AutoShadingBudget};
 use phong_core::components::{
     Camera, Projection, RenderSettings, SceneSettings, ShadingMethod, ToneMapping, Transform,
 };
 
 /// A validated `shading` value: a method, or the automatic choice.
 #[derive(Clone, Copy)]
-pub(super) enum ShadingChoice {
+enum ShadingChoice {
     Method(ShadingMethod),
     Auto(AutoShading),
 }
@@ -29,77 +30,8 @@ pub(super) enum ShadingChoice {
 impl Builder<'_> {
     pub(super) fn camera(&self, c: &CameraDef) -> Result<SceneCamera, SceneError> {
         let at = self.at("camera".into());
-        let transform = match &c.transform {
-            Some(t) => {
-                if c.position.is_some() || c.look_at.is_some() || c.up.is_some() {
-                    return Err(at.err(
-                        "transform",
-                        "(...)",
-                        "give either transform or position/look_at/up, not both",
-                    ));
-                }
-                at.transform("transform", t)?
-            }
-            None => {
-                let position = match c.position {
-                    Some(p) => at.vec64("position", p)?,
-                    None => DVec3::ZERO,
-                };
-                let mut t = Transform::from_translation(position);
-                match c.look_at {
-                    Some(target) => {
-                        let target_v = at.vec64("look_at", target)?;
-                        let up = c.up.unwrap_or(up_y());
-                        let up_v = at.vec64("up", up)?;
-                        t.rotation =
-                            at.look_at("look_at", "up", position, target_v, target, up_v, up)?;
-                    }
-                    None => {
-                        if let Some(up) = c.up {
-                            return Err(at.err("up", list(&up.0), "up needs look_at"));
-                        }
-                    }
-                }
-                t
-            }
-        };
-        let projection = match c.projection {
-            ProjectionDef::Perspective { fov_y, near, far } => {
-                let fov_y = at.finite64("projection.fov_y", fov_y)?;
-                let near = at.finite64("projection.near", near)?;
-                let far = at.finite64("projection.far", far)?;
-                if !(fov_y > 0.0 && fov_y < 180.0) {
-                    return Err(at.err("projection.fov_y", fov_y, "must be in (0, 180) degrees"));
-                }
-                if near <= 0.0 {
-                    return Err(at.err(
-                        "projection.near",
-                        near,
-                        "must be > 0 for a perspective camera",
-                    ));
-                }
-                if far <= near {
-                    return Err(at.err("projection.far", far, format!("must be > near ({near})")));
-                }
-                Projection::Perspective {
-                    fov_y: fov_y.to_radians(),
-                    near,
-                    far,
-                }
-            }
-            ProjectionDef::Orthographic { height, near, far } => {
-                let height = at.finite64("projection.height", height)?;
-                let near = at.finite64("projection.near", near)?;
-                let far = at.finite64("projection.far", far)?;
-                if height <= 0.0 {
-                    return Err(at.err("projection.height", height, "must be > 0"));
-                }
-                if far <= near {
-                    return Err(at.err("projection.far", far, format!("must be > near ({near})")));
-                }
-                Projection::Orthographic { height, near, far }
-            }
-        };
+        let transform = camera_transform(&at, c)?;
+        let projection = projection(&at, &c.projection)?;
         Ok(SceneCamera {
             transform,
             camera: Camera {
@@ -130,7 +62,7 @@ impl Builder<'_> {
 
     /// A `shading` value checked: the automatic choice's fields in range
     /// (per object only its budget may be given: the rest is the scene's).
-    pub(super) fn shading(
+    fn shading(
         &self,
         at: &At<'_>,
         field: &str,
@@ -235,6 +167,113 @@ impl Builder<'_> {
             overrides,
         ))
     }
+    /// Each object's shading, in file order: its own method, its own budget
+    /// for the automatic choice, or the scene's (an override clears both).
+    pub(super) fn object_shading(
+        &self,
+        objects: &[ObjectDef],
+        auto_override: bool,
+    ) -> Result<Vec<ObjectShading>, SceneError> {
+        objects
+            .iter()
+            .enumerate()
+            .map(|(i, o)| {
+                let at = self.item_at("object", i, &o.name);
+                match (auto_override, o.shading) {
+                    (true, _) | (_, None) => Ok((None, None)),
+                    (false, Some(d)) => Ok(match self.shading(&at, "shading", d, false)? {
+                        ShadingChoice::Method(m) => (Some(m), None),
+                        ShadingChoice::Auto(a) => (
+                            None,
+                            Some(AutoShadingBudget {
+                                max_error_codes: a.max_error_codes,
+                            }),
+                        ),
+                    }),
+                }
+            })
+            .collect::<Result<Vec<_>, SceneError>>()
+    }
+}
+
+/// The camera's transform: `transform`, or `position` turned by `look_at`
+/// and `up` (not both).
+fn camera_transform(at: &At<'_>, c: &CameraDef) -> Result<Transform, SceneError> {
+    Ok(match &c.transform {
+        Some(t) => {
+            if c.position.is_some() || c.look_at.is_some() || c.up.is_some() {
+                return Err(at.err(
+                    "transform",
+                    "(...)",
+                    "give either transform or position/look_at/up, not both",
+                ));
+            }
+            at.transform("transform", t)?
+        }
+        None => {
+            let position = match c.position {
+                Some(p) => at.vec64("position", p)?,
+                None => DVec3::ZERO,
+            };
+            let mut t = Transform::from_translation(position);
+            match c.look_at {
+                Some(target) => {
+                    let target_v = at.vec64("look_at", target)?;
+                    let up = c.up.unwrap_or(up_y());
+                    let up_v = at.vec64("up", up)?;
+                    t.rotation =
+                        at.look_at("look_at", "up", position, target_v, target, up_v, up)?;
+                }
+                None => {
+                    if let Some(up) = c.up {
+                        return Err(at.err("up", list(&up.0), "up needs look_at"));
+                    }
+                }
+            }
+            t
+        }
+    })
+}
+
+/// The camera's projection, angles in radians, near and far planes checked.
+fn projection(at: &At<'_>, p: &ProjectionDef) -> Result<Projection, SceneError> {
+    Ok(match *p {
+        ProjectionDef::Perspective { fov_y, near, far } => {
+            let fov_y = at.finite64("projection.fov_y", fov_y)?;
+            let near = at.finite64("projection.near", near)?;
+            let far = at.finite64("projection.far", far)?;
+            if !(fov_y > 0.0 && fov_y < 180.0) {
+                return Err(at.err("projection.fov_y", fov_y, "must be in (0, 180) degrees"));
+            }
+            if near <= 0.0 {
+                return Err(at.err(
+                    "projection.near",
+                    near,
+                    "must be > 0 for a perspective camera",
+                ));
+            }
+            if far <= near {
+                return Err(at.err("projection.far", far, format!("must be > near ({near})")));
+            }
+            Projection::Perspective {
+                fov_y: fov_y.to_radians(),
+                near,
+                far,
+            }
+        }
+        ProjectionDef::Orthographic { height, near, far } => {
+            let height = at.finite64("projection.height", height)?;
+            let near = at.finite64("projection.near", near)?;
+            let far = at.finite64("projection.far", far)?;
+            if height <= 0.0 {
+                return Err(at.err("projection.height", height, "must be > 0"));
+            }
+            if far <= near {
+                return Err(at.err("projection.far", far, format!("must be > near ({near})")));
+            }
+            Projection::Orthographic { height, near, far }
+        }
+    })
 }
 
 #[cfg(test)]
