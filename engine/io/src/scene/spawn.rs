@@ -80,6 +80,32 @@ impl LoadedScene {
             .spawn((self.camera.transform, scene_camera, Name::new("camera")))
             .id();
         let mut by_name = HashMap::new();
+        let objects = self.spawn_objects(world, &mut by_name);
+        let lights = self.spawn_lights(world, &mut by_name);
+        self.link_parents(world, &by_name);
+        let options = SpawnOptions {
+            default_camera: false,
+            default_lights: false,
+            aspect: self.render.width as f64 / self.render.height.max(1) as f64,
+        };
+        let gltf = self.gltf.iter().map(|g| g.spawn(world, &options)).collect();
+        self.insert_resources(world);
+        SpawnedScene {
+            camera,
+            objects,
+            lights,
+            by_name,
+            gltf,
+        }
+    }
+
+    /// Spawns every object with its optional components, named in
+    /// `by_name`.
+    fn spawn_objects(
+        &self,
+        world: &mut World,
+        by_name: &mut HashMap<String, Entity>,
+    ) -> Vec<Entity> {
         let mut objects = Vec::with_capacity(self.objects.len());
         for o in &self.objects {
             let e = world
@@ -102,6 +128,15 @@ impl LoadedScene {
             by_name.insert(o.name.clone(), e);
             objects.push(e);
         }
+        objects
+    }
+
+    /// Spawns every light, named in `by_name`.
+    fn spawn_lights(
+        &self,
+        world: &mut World,
+        by_name: &mut HashMap<String, Entity>,
+    ) -> Vec<Entity> {
         let mut lights = Vec::with_capacity(self.lights.len());
         for l in &self.lights {
             let e = world
@@ -110,6 +145,11 @@ impl LoadedScene {
             by_name.insert(l.name.clone(), e);
             lights.push(e);
         }
+        lights
+    }
+
+    /// Gives every object and light with a parent its `ChildOf`.
+    fn link_parents(&self, world: &mut World, by_name: &HashMap<String, Entity>) {
         // Parents after every entity exists. Names were validated on load;
         // a caller who edited the fields gets a warning, not a panic.
         let links = self
@@ -128,12 +168,11 @@ impl LoadedScene {
                 }
             }
         }
-        let options = SpawnOptions {
-            default_camera: false,
-            default_lights: false,
-            aspect: self.render.width as f64 / self.render.height.max(1) as f64,
-        };
-        let gltf = self.gltf.iter().map(|g| g.spawn(world, &options)).collect();
+    }
+
+    /// Inserts the scene's resources, replacing existing ones (removing an
+    /// automatic choice a previous scene left when this one has none).
+    fn insert_resources(&self, world: &mut World) {
         world.insert_resource(self.settings);
         world.insert_resource(self.render);
         world.insert_resource(self.light_layers.clone());
@@ -142,13 +181,6 @@ impl LoadedScene {
             None => {
                 world.remove_resource::<AutoShading>();
             }
-        }
-        SpawnedScene {
-            camera,
-            objects,
-            lights,
-            by_name,
-            gltf,
         }
     }
 }

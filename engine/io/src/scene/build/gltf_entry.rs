@@ -10,12 +10,12 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use super::Builder;
-use super::material::MapSpec;
+use super::{Builder, PendingMaterial};
 use crate::gltf::{self as gltf_import, GltfScene};
-use crate::scene::format::{GltfDef, LightDef, LightKindDef};
+use crate::scene::check::At;
+use crate::scene::format::{GltfDef, LightDef, LightKindDef, LightOverrideDef, NamedMap};
 use crate::scene::{GltfLightOverride, GltfMaterialOverride, SceneError, SceneGltf};
-use phong_core::components::{Light, LightKind, PhongMaterial};
+use phong_core::components::{Light, LightKind};
 
 /// Puts `prefix.` in front of an invalid-value error's field path.
 fn prefix_field(e: SceneError, prefix: &str) -> SceneError {
@@ -36,6 +36,10 @@ fn prefix_field(e: SceneError, prefix: &str) -> SceneError {
         e => e,
     }
 }
+
+/// A light override checked before its file is read: the node's name,
+/// whether the glTF light keeps its own kind, and the new light.
+type PendingLight = (String, bool, Light);
 
 /// The node whose camera has this node name or glTF camera name.
 fn find_camera(scene: &GltfScene, resolved: &Path, name: &str) -> Option<usize> {
@@ -66,7 +70,7 @@ impl Builder<'_> {
         &self,
         index: usize,
         g: GltfDef,
-        materials: &[(String, PhongMaterial, Vec<MapSpec>)],
+        materials: &[PendingMaterial],
         material_index: &HashMap<String, usize>,
         camera_chosen_by: &mut Option<String>,
     ) -> Result<SceneGltf, SceneError> {
@@ -88,33 +92,52 @@ impl Builder<'_> {
             *camera_chosen_by = Some(at.item.clone());
         }
         // Scene-side names and light values first: no file needed.
-        let mut material_overrides = Vec::new();
-        for (gm, sm) in &g.materials.0 {
-            let field = format!("materials.\"{gm}\"");
-            if gm.is_empty() {
-                return Err(at.err("materials", "\"\"", "glTF material name must not be empty"));
+        let material_overrides = material_overrides(&at, &g.materials, materials, material_index)?;
+        let light_overrides = self.light_overrides(&at, g.lights)?;
+
+        let resolved = self.dir.join(&g.path);
+        let scene = gltf_import::load_gltf_with(&resolved, &self.gltf).map_err(|source| {
+            SceneError::Gltf {
+                file: self.file.to_string(),
+                item: at.item.clone(),
+                path: g.path.clone(),
+                source: Box::new(source),
             }
-            if material_overrides
-                .iter()
-                .any(|o: &GltfMaterialOverride| &o.gltf_material == gm)
-            {
-                return Err(at.err(&field, format!("\"{sm}\""), "duplicate glTF material name"));
-            }
-            let Some(&k) = material_index.get(sm) else {
-                return Err(at.err(
-                    &field,
-                    format!("\"{sm}\""),
-                    "no scene material has this name",
-                ));
-            };
-            material_overrides.push(GltfMaterialOverride {
-                gltf_material: gm.clone(),
-                scene_material: sm.clone(),
-                material: materials[k].1.clone(),
-            });
-        }
+        })?;
+
+        let camera = match &g.camera {
+            None => None,
+            Some(c) => Some(find_camera(&scene, &resolved, c).ok_or_else(|| {
+                at.err(
+                    "camera",
+                    format!("\"{c}\""),
+                    "no camera node or camera in the glTF file has this name",
+                )
+            })?),
+        };
+        check_material_overrides(&at, &scene, &material_overrides)?;
+        let lights = resolve_light_overrides(&at, &scene, light_overrides)?;
+        Ok(SceneGltf {
+            path: g.path,
+            scene,
+            transform,
+            camera,
+            materials: material_overrides,
+            lights,
+            is_static: g.is_static,
+        })
+    }
+
+    /// Checks each light override's node name (not empty, not given twice)
+    /// and its values, as a scene light's; the glTF light's own kind is
+    /// kept where the override gives none.
+    fn light_overrides(
+        &self,
+        at: &At<'_>,
+        overrides: NamedMap<LightOverrideDef>,
+    ) -> Result<Vec<PendingLight>, SceneError> {
         let mut light_overrides: Vec<(String, bool, Light)> = Vec::new();
-        for (name, l) in g.lights.0 {
+        for (name, l) in overrides.0 {
             let field = format!("lights.\"{name}\"");
             if name.is_empty() {
                 return Err(at.err("lights", "\"\"", "glTF light node name must not be empty"));
@@ -137,87 +160,114 @@ impl Builder<'_> {
                 transform: None,
                 parent: None,
             };
-            let (_, light) = self.light(&at, &def).map_err(|e| prefix_field(e, &field))?;
+            let (_, light) = self.light(at, &def).map_err(|e| prefix_field(e, &field))?;
             light_overrides.push((name, keep_kind, light));
         }
-
-        let resolved = self.dir.join(&g.path);
-        let scene = gltf_import::load_gltf_with(&resolved, &self.gltf).map_err(|source| {
-            SceneError::Gltf {
-                file: self.file.to_string(),
-                item: at.item.clone(),
-                path: g.path.clone(),
-                source: Box::new(source),
-            }
-        })?;
-
-        let camera = match &g.camera {
-            None => None,
-            Some(c) => Some(find_camera(&scene, &resolved, c).ok_or_else(|| {
-                at.err(
-                    "camera",
-                    format!("\"{c}\""),
-                    "no camera node or camera in the glTF file has this name",
-                )
-            })?),
-        };
-        for o in &material_overrides {
-            let known = scene
-                .nodes
-                .iter()
-                .flat_map(|n| &n.primitives)
-                .any(|p| p.material_name.as_deref() == Some(o.gltf_material.as_str()));
-            if !known {
-                return Err(at.err(
-                    &format!("materials.\"{}\"", o.gltf_material),
-                    format!("\"{}\"", o.scene_material),
-                    format!(
-                        "no primitive in the glTF file uses a material named \"{}\"",
-                        o.gltf_material
-                    ),
-                ));
-            }
-        }
-        let mut lights = Vec::with_capacity(light_overrides.len());
-        for (name, keep_kind, mut light) in light_overrides {
-            let field = format!("lights.\"{name}\"");
-            let found = scene
-                .nodes
-                .iter()
-                .enumerate()
-                .find_map(|(i, n)| match &n.light {
-                    Some(l) if n.name == name => Some((i, l)),
-                    _ => None,
-                });
-            let Some((node, original)) = found else {
-                return Err(at.err(
-                    &field,
-                    "(...)",
-                    "no node with a light in the glTF file has this name",
-                ));
-            };
-            if keep_kind {
-                light.kind = original.light.kind;
-                if matches!(light.kind, LightKind::Directional { .. }) && light.range.is_some() {
-                    return Err(at.err(
-                        &format!("{field}.range"),
-                        "(...)",
-                        "a directional light has no range",
-                    ));
-                }
-            }
-            lights.push(GltfLightOverride { name, node, light });
-        }
-        Ok(SceneGltf {
-            path: g.path,
-            scene,
-            transform,
-            camera,
-            materials: material_overrides,
-            lights,
-            is_static: g.is_static,
-        })
+        Ok(light_overrides)
     }
+}
+
+/// Checks each material override: a glTF material name (not empty, not
+/// given twice) mapped to a scene material's name.
+fn material_overrides(
+    at: &At<'_>,
+    overrides: &NamedMap<String>,
+    materials: &[PendingMaterial],
+    material_index: &HashMap<String, usize>,
+) -> Result<Vec<GltfMaterialOverride>, SceneError> {
+    let mut material_overrides = Vec::new();
+    for (gm, sm) in &overrides.0 {
+        let field = format!("materials.\"{gm}\"");
+        if gm.is_empty() {
+            return Err(at.err("materials", "\"\"", "glTF material name must not be empty"));
+        }
+        if material_overrides
+            .iter()
+            .any(|o: &GltfMaterialOverride| &o.gltf_material == gm)
+        {
+            return Err(at.err(&field, format!("\"{sm}\""), "duplicate glTF material name"));
+        }
+        let Some(&k) = material_index.get(sm) else {
+            return Err(at.err(
+                &field,
+                format!("\"{sm}\""),
+                "no scene material has this name",
+            ));
+        };
+        material_overrides.push(GltfMaterialOverride {
+            gltf_material: gm.clone(),
+            scene_material: sm.clone(),
+            material: materials[k].1.clone(),
+        });
+    }
+    Ok(material_overrides)
+}
+
+/// Checks that every overridden material is used by a primitive of the
+/// loaded file.
+fn check_material_overrides(
+    at: &At<'_>,
+    scene: &GltfScene,
+    overrides: &[GltfMaterialOverride],
+) -> Result<(), SceneError> {
+    for o in overrides {
+        let known = scene
+            .nodes
+            .iter()
+            .flat_map(|n| &n.primitives)
+            .any(|p| p.material_name.as_deref() == Some(o.gltf_material.as_str()));
+        if !known {
+            return Err(at.err(
+                &format!("materials.\"{}\"", o.gltf_material),
+                format!("\"{}\"", o.scene_material),
+                format!(
+                    "no primitive in the glTF file uses a material named \"{}\"",
+                    o.gltf_material
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Finds each light override's node in the loaded file and gives the
+/// light the node's own kind where the override keeps it.
+fn resolve_light_overrides(
+    at: &At<'_>,
+    scene: &GltfScene,
+    light_overrides: Vec<PendingLight>,
+) -> Result<Vec<GltfLightOverride>, SceneError> {
+    let mut lights = Vec::with_capacity(light_overrides.len());
+    for (name, keep_kind, mut light) in light_overrides {
+        let field = format!("lights.\"{name}\"");
+        let found = scene
+            .nodes
+            .iter()
+            .enumerate()
+            .find_map(|(i, n)| match &n.light {
+                Some(l) if n.name == name => Some((i, l)),
+                _ => None,
+            });
+        let Some((node, original)) = found else {
+            return Err(at.err(
+                &field,
+                "(...)",
+                "no node with a light in the glTF file has this name",
+            ));
+        };
+        if keep_kind {
+            light.kind = original.light.kind;
+            if matches!(light.kind, LightKind::Directional { .. }) && light.range.is_some() {
+                return Err(at.err(
+                    &format!("{field}.range"),
+                    "(...)",
+                    "a directional light has no range",
+                ));
+            }
+        }
+        lights.push(GltfLightOverride { name, node, light });
+    }
+    Ok(lights)
 }
 
 #[cfg(test)]
@@ -231,7 +281,7 @@ mod tests {
     use crate::gltf::GltfError;
     use crate::scene::test_support::*;
     use crate::scene::{load_into, load_scene};
-    use phong_core::components::{Camera, SceneSettings, Transform};
+    use phong_core::components::{Camera, PhongMaterial, SceneSettings, Transform};
 
     #[test]
     fn corridor_scene_spawns_with_the_gltf_camera_active() {

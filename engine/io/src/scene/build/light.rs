@@ -29,30 +29,7 @@ impl Builder<'_> {
         // The file's values become the component as written (angles in
         // radians); the component's rules are `phong_core::validate`'s,
         // checked once it is whole.
-        let kind = match &l.kind {
-            LightKindDef::Directional { direction } => LightKind::Directional {
-                direction: at.direction("kind.direction", *direction)?,
-            },
-            LightKindDef::Point => LightKind::Point,
-            LightKindDef::Spot { direction, cone } => {
-                let direction = at.direction("kind.direction", *direction)?;
-                let cone = match *cone {
-                    ConeDef::Exponent { cutoff, exponent } => SpotCone::Exponent {
-                        cutoff: if cutoff == 180.0 {
-                            std::f32::consts::PI
-                        } else {
-                            rad(cutoff)
-                        },
-                        exponent,
-                    },
-                    ConeDef::Smooth { inner, outer } => SpotCone::Smooth {
-                        inner: rad(inner),
-                        outer: rad(outer),
-                    },
-                };
-                LightKind::Spot { direction, cone }
-            }
-        };
+        let kind = light_kind(at, &l.kind)?;
         let a = &l.attenuation;
         let attenuation = Attenuation {
             constant: a.kc,
@@ -66,41 +43,8 @@ impl Builder<'_> {
                 WindowDef::Smooth => RangeWindow::Smooth,
             },
         });
-        let mobility = match &l.mobility {
-            MobilityDef::Dynamic => Mobility::Dynamic,
-            MobilityDef::Static { mode, layer } => Mobility::Static {
-                mode: match mode {
-                    BakeModeDef::Baked => BakeMode::Baked,
-                    BakeModeDef::Mixed => BakeMode::Mixed,
-                },
-                layer: match layer {
-                    LayerDef::Base => LightLayer::Base,
-                    LayerDef::Group(g) => {
-                        at.name_ok("mobility.layer", g)?;
-                        if g == BASE_LAYER_NAME {
-                            return Err(at.err(
-                                "mobility.layer",
-                                format!("Group(\"{g}\")"),
-                                "\"base\" is the base layer: write `layer: Base`",
-                            ));
-                        }
-                        LightLayer::Group(g.clone())
-                    }
-                },
-            },
-        };
-        let transform = match (&l.transform, l.position) {
-            (Some(_), Some(p)) => {
-                return Err(at.err(
-                    "position",
-                    list(&p.0),
-                    "give either position or transform, not both",
-                ));
-            }
-            (Some(t), None) => at.transform("transform", t)?,
-            (None, Some(p)) => Transform::from_translation(at.vec64("position", p)?),
-            (None, None) => Transform::IDENTITY,
-        };
+        let mobility = light_mobility(at, &l.mobility)?;
+        let transform = placement(at, l)?;
         let light = Light {
             kind,
             ambient: Vec3::from_array(l.ambient.0.0),
@@ -114,6 +58,80 @@ impl Builder<'_> {
         validate::light(&light).map_err(|e| at.invalid(e))?;
         Ok((transform, light))
     }
+}
+
+/// The light's kind: directions normalised, cone angles in radians (a
+/// cutoff of 180 degrees is exactly pi).
+fn light_kind(at: &At<'_>, k: &LightKindDef) -> Result<LightKind, SceneError> {
+    Ok(match k {
+        LightKindDef::Directional { direction } => LightKind::Directional {
+            direction: at.direction("kind.direction", *direction)?,
+        },
+        LightKindDef::Point => LightKind::Point,
+        LightKindDef::Spot { direction, cone } => {
+            let direction = at.direction("kind.direction", *direction)?;
+            let cone = match *cone {
+                ConeDef::Exponent { cutoff, exponent } => SpotCone::Exponent {
+                    cutoff: if cutoff == 180.0 {
+                        std::f32::consts::PI
+                    } else {
+                        rad(cutoff)
+                    },
+                    exponent,
+                },
+                ConeDef::Smooth { inner, outer } => SpotCone::Smooth {
+                    inner: rad(inner),
+                    outer: rad(outer),
+                },
+            };
+            LightKind::Spot { direction, cone }
+        }
+    })
+}
+
+/// The light's mobility: dynamic, or static with its bake mode and layer
+/// (a group's name not empty and not the base layer's).
+fn light_mobility(at: &At<'_>, m: &MobilityDef) -> Result<Mobility, SceneError> {
+    Ok(match m {
+        MobilityDef::Dynamic => Mobility::Dynamic,
+        MobilityDef::Static { mode, layer } => Mobility::Static {
+            mode: match mode {
+                BakeModeDef::Baked => BakeMode::Baked,
+                BakeModeDef::Mixed => BakeMode::Mixed,
+            },
+            layer: match layer {
+                LayerDef::Base => LightLayer::Base,
+                LayerDef::Group(g) => {
+                    at.name_ok("mobility.layer", g)?;
+                    if g == BASE_LAYER_NAME {
+                        return Err(at.err(
+                            "mobility.layer",
+                            format!("Group(\"{g}\")"),
+                            "\"base\" is the base layer: write `layer: Base`",
+                        ));
+                    }
+                    LightLayer::Group(g.clone())
+                }
+            },
+        },
+    })
+}
+
+/// Where the light sits: `transform`, or `position` (not both), else the
+/// identity.
+fn placement(at: &At<'_>, l: &LightDef) -> Result<Transform, SceneError> {
+    Ok(match (&l.transform, l.position) {
+        (Some(_), Some(p)) => {
+            return Err(at.err(
+                "position",
+                list(&p.0),
+                "give either position or transform, not both",
+            ));
+        }
+        (Some(t), None) => at.transform("transform", t)?,
+        (None, Some(p)) => Transform::from_translation(at.vec64("position", p)?),
+        (None, None) => Transform::IDENTITY,
+    })
 }
 
 #[cfg(test)]
