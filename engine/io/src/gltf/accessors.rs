@@ -57,10 +57,6 @@ impl<'a> Loader<'a> {
     ) -> Result<(Vec<f64>, usize), GltfError> {
         let count = acc.count();
         let comps = acc.dimensions().multiplicity();
-        let ty = acc.data_type();
-        let csize = ty.size();
-        let elem = comps * csize;
-        let normalized = acc.normalized();
         if count > MAX_ACCESSOR_COUNT {
             return Err(self.invalid(
                 at,
@@ -75,67 +71,105 @@ impl<'a> Loader<'a> {
         }
         let mut out = vec![0.0f64; count * comps];
         if let Some(view) = acc.view() {
-            let bytes = self.view_bytes(&view, at)?;
-            let stride = view.stride().unwrap_or(elem);
-            if stride < elem {
-                return Err(self.invalid(
-                    at,
-                    format!(
-                        "buffer view {} byteStride {stride} is smaller than the element size {elem}",
-                        view.index()
-                    ),
-                ));
-            }
-            let offset = acc.offset();
-            self.check_range(bytes, view.index(), offset, stride, elem, count, at)?;
-            for i in 0..count {
-                let base = offset + i * stride;
-                for c in 0..comps {
-                    let s = base + c * csize;
-                    out[i * comps + c] = component(&bytes[s..s + csize], ty, normalized);
-                }
-            }
+            self.read_dense(acc, &view, at, &mut out)?;
         }
         if let Some(sparse) = acc.sparse() {
-            let n = sparse.count();
-            if n > count {
-                return Err(self.invalid(
-                    at,
-                    format!("sparse count {n} exceeds the accessor count {count}"),
-                ));
-            }
-            let idx = sparse.indices();
-            let ity = match idx.index_type() {
-                gltf::accessor::sparse::IndexType::U8 => DataType::U8,
-                gltf::accessor::sparse::IndexType::U16 => DataType::U16,
-                gltf::accessor::sparse::IndexType::U32 => DataType::U32,
-            };
-            let iview = idx.view();
-            let ibytes = self.view_bytes(&iview, at)?;
-            let isize = ity.size();
-            let sat = format!("{at}, sparse indices");
-            self.check_range(ibytes, iview.index(), idx.offset(), isize, isize, n, &sat)?;
-            let vals = sparse.values();
-            let vview = vals.view();
-            let vbytes = self.view_bytes(&vview, at)?;
-            let vat = format!("{at}, sparse values");
-            self.check_range(vbytes, vview.index(), vals.offset(), elem, elem, n, &vat)?;
-            for k in 0..n {
-                let s = idx.offset() + k * isize;
-                let target = component(&ibytes[s..s + isize], ity, false) as usize;
-                if target >= count {
-                    return Err(self.invalid(
-                        sat,
-                        format!("sparse index {target} at {k} is past the accessor count {count}"),
-                    ));
-                }
-                for c in 0..comps {
-                    let s = vals.offset() + k * elem + c * csize;
-                    out[target * comps + c] = component(&vbytes[s..s + csize], ty, normalized);
-                }
-            }
+            self.apply_sparse(acc, &sparse, at, &mut out)?;
         }
         Ok((out, comps))
+    }
+
+    /// The accessor's elements from its buffer view (`byteStride` apart)
+    /// into `out`.
+    fn read_dense(
+        &self,
+        acc: &gltf::Accessor<'_>,
+        view: &gltf::buffer::View<'_>,
+        at: &str,
+        out: &mut [f64],
+    ) -> Result<(), GltfError> {
+        let count = acc.count();
+        let comps = acc.dimensions().multiplicity();
+        let ty = acc.data_type();
+        let csize = ty.size();
+        let elem = comps * csize;
+        let normalized = acc.normalized();
+        let bytes = self.view_bytes(view, at)?;
+        let stride = view.stride().unwrap_or(elem);
+        if stride < elem {
+            return Err(self.invalid(
+                at,
+                format!(
+                    "buffer view {} byteStride {stride} is smaller than the element size {elem}",
+                    view.index()
+                ),
+            ));
+        }
+        let offset = acc.offset();
+        self.check_range(bytes, view.index(), offset, stride, elem, count, at)?;
+        for i in 0..count {
+            let base = offset + i * stride;
+            for c in 0..comps {
+                let s = base + c * csize;
+                out[i * comps + c] = component(&bytes[s..s + csize], ty, normalized);
+            }
+        }
+        Ok(())
+    }
+
+    /// Sparse substitution: the elements the sparse indices name, replaced
+    /// in `out` by the sparse values.
+    fn apply_sparse(
+        &self,
+        acc: &gltf::Accessor<'_>,
+        sparse: &gltf::accessor::sparse::Sparse<'_>,
+        at: &str,
+        out: &mut [f64],
+    ) -> Result<(), GltfError> {
+        let count = acc.count();
+        let comps = acc.dimensions().multiplicity();
+        let ty = acc.data_type();
+        let csize = ty.size();
+        let elem = comps * csize;
+        let normalized = acc.normalized();
+        let n = sparse.count();
+        if n > count {
+            return Err(self.invalid(
+                at,
+                format!("sparse count {n} exceeds the accessor count {count}"),
+            ));
+        }
+        let idx = sparse.indices();
+        let ity = match idx.index_type() {
+            gltf::accessor::sparse::IndexType::U8 => DataType::U8,
+            gltf::accessor::sparse::IndexType::U16 => DataType::U16,
+            gltf::accessor::sparse::IndexType::U32 => DataType::U32,
+        };
+        let iview = idx.view();
+        let ibytes = self.view_bytes(&iview, at)?;
+        let isize = ity.size();
+        let sat = format!("{at}, sparse indices");
+        self.check_range(ibytes, iview.index(), idx.offset(), isize, isize, n, &sat)?;
+        let vals = sparse.values();
+        let vview = vals.view();
+        let vbytes = self.view_bytes(&vview, at)?;
+        let vat = format!("{at}, sparse values");
+        self.check_range(vbytes, vview.index(), vals.offset(), elem, elem, n, &vat)?;
+        for k in 0..n {
+            let s = idx.offset() + k * isize;
+            let target = component(&ibytes[s..s + isize], ity, false) as usize;
+            if target >= count {
+                return Err(self.invalid(
+                    sat,
+                    format!("sparse index {target} at {k} is past the accessor count {count}"),
+                ));
+            }
+            for c in 0..comps {
+                let s = vals.offset() + k * elem + c * csize;
+                out[target * comps + c] = component(&vbytes[s..s + csize], ty, normalized);
+            }
+        }
+        Ok(())
     }
 
     /// Reads a vertex attribute of `N` components, checking the allowed

@@ -1,10 +1,13 @@
-//! The JSON document's checks: the `gltf` crate's validation (every index
-//! in range, every enum known) and the extensions, required
-//! ([`SUPPORTED_EXTENSIONS`]) or ignored (a warning saying what is lost).
+//! The JSON document's checks: the extensions it requires (all must be
+//! [`SUPPORTED_EXTENSIONS`]) or uses (a warning saying what an ignored one
+//! loses), the `gltf` crate's validation (every index in range, every enum
+//! known) and the glTF version.
 //!
-//! Data comes from the parsed `gltf::json::Root` (`load`); a document that
-//! passes goes on to the `Loader`, so no later step meets an index out of
-//! range.
+//! Data comes from the document `load` parsed; one that passes
+//! ([`check_document`]) goes on to the `Loader`, so no later step meets an
+//! index out of range.
+
+use super::GltfError;
 
 /// Extensions this importer understands; a file may require any of them.
 pub const SUPPORTED_EXTENSIONS: &[&str] = &[
@@ -16,9 +19,50 @@ pub const SUPPORTED_EXTENSIONS: &[&str] = &[
     "KHR_texture_transform",
 ];
 
+/// Checks the parsed document before anything is read from it: every
+/// required extension supported, the `gltf` crate's validation
+/// ([`validate_document`]), a warning per ignored optional extension saying
+/// what is lost, and glTF 2.x.
+pub(super) fn check_document(doc: &gltf::Document, file: &str) -> Result<(), GltfError> {
+    let format = |message: String| GltfError::Format {
+        file: file.to_string(),
+        message,
+    };
+    let root = doc.as_json();
+    for ext in &root.extensions_required {
+        if !SUPPORTED_EXTENSIONS.contains(&ext.as_str()) {
+            return Err(GltfError::UnsupportedExtension {
+                file: file.to_string(),
+                extension: ext.clone(),
+                supported: SUPPORTED_EXTENSIONS.join(", "),
+            });
+        }
+    }
+    validate_document(root).map_err(format)?;
+    // One warning per ignored extension per file (extensionsUsed lists
+    // each once).
+    let mut warned = std::collections::BTreeSet::new();
+    for ext in doc.extensions_used() {
+        if !SUPPORTED_EXTENSIONS.contains(&ext) && warned.insert(ext) {
+            log::warn!(
+                "{file}: optional extension {ext} is not supported and is ignored: the model \
+                 renders without {}",
+                lost_with(ext)
+            );
+        }
+    }
+    let version = root.asset.version.as_str();
+    if !version.starts_with("2.") {
+        return Err(format(format!(
+            "asset.version is \"{version}\"; only glTF 2.x is supported"
+        )));
+    }
+    Ok(())
+}
+
 /// What a file loses when it uses an optional extension this importer
 /// ignores (the warning names it); other extensions: "its effect".
-pub(super) fn lost_with(extension: &str) -> &'static str {
+fn lost_with(extension: &str) -> &'static str {
     match extension {
         "KHR_materials_clearcoat" => "the clear-coat layer (the base material is shown)",
         "KHR_materials_transmission" | "KHR_materials_volume" => {
@@ -46,7 +90,7 @@ pub(super) fn lost_with(extension: &str) -> &'static str {
 /// Runs the `gltf` crate's validation (every index in range, every enum
 /// known), except for `extensionsRequired`, which is checked by the caller
 /// against [`SUPPORTED_EXTENSIONS`].
-pub(super) fn validate_document(root: &gltf::json::Root) -> Result<(), String> {
+fn validate_document(root: &gltf::json::Root) -> Result<(), String> {
     use gltf::json::validation::Validate;
     // The crate's own validation indexes `accessors` with a primitive's
     // attribute indices before checking them (found by fuzzing): check

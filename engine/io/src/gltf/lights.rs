@@ -29,6 +29,8 @@ use super::{GltfError, GltfLight};
 pub const PHONG_PER_LUX: f32 = 1.0;
 
 impl<'a> Loader<'a> {
+    /// A `KHR_lights_punctual` light as a Phong light ([`punctual_light`]),
+    /// with `extras.phong` applied and the component's rules checked.
     pub(super) fn light(
         &self,
         l: &gltf::khr_lights_punctual::Light<'_>,
@@ -47,46 +49,7 @@ impl<'a> Loader<'a> {
                 format!("{intensity} must be finite and >= 0"),
             ));
         }
-        use gltf::khr_lights_punctual::Kind;
-        let kind = match l.kind() {
-            Kind::Directional => LightKind::Directional {
-                direction: Vec3::NEG_Z,
-            },
-            Kind::Point => LightKind::Point,
-            Kind::Spot {
-                inner_cone_angle,
-                outer_cone_angle,
-            } => {
-                let (inner, outer) = (inner_cone_angle, outer_cone_angle);
-                LightKind::Spot {
-                    direction: Vec3::NEG_Z,
-                    cone: SpotCone::Smooth { inner, outer },
-                }
-            }
-        };
-        let directional = matches!(kind, LightKind::Directional { .. });
-        let range = match l.range() {
-            Some(r) if !directional => Some(LightRange {
-                radius: r,
-                window: RangeWindow::Smooth,
-            }),
-            _ => None,
-        };
-        let phong = color * intensity * PHONG_PER_LUX;
-        let mut light = Light {
-            kind,
-            ambient: Vec3::ZERO,
-            diffuse: phong,
-            specular: phong,
-            attenuation: if directional {
-                Attenuation::NONE
-            } else {
-                Attenuation::INVERSE_SQUARE
-            },
-            range,
-            enabled: true,
-            mobility: Mobility::Dynamic,
-        };
+        let mut light = punctual_light(l, color, intensity);
         let extras = self.phong_extras(l.extras(), &at)?;
         if let Some(m) = &extras {
             let x = Extras {
@@ -96,11 +59,28 @@ impl<'a> Loader<'a> {
             };
             x.apply_light(&mut light)?;
         }
-        // The component's rules (`phong_core::validate`), named as this file
-        // names the field: the Phong extras' key where the extras set it,
-        // else the KHR_lights_punctual property.
-        if let Err(e) = phong_core::validate::light(&light) {
-            let set = |key: &str| extras.as_ref().is_some_and(|m| m.contains_key(key));
+        self.check_light(&light, extras.as_ref(), &at)?;
+        let from_extras = extras.is_some();
+        Ok(GltfLight {
+            gltf_index: l.index(),
+            color,
+            intensity,
+            light,
+            from_extras,
+        })
+    }
+
+    /// The component's rules (`phong_core::validate`), named as this file
+    /// names the field: the Phong extras' key where the extras set it, else
+    /// the KHR_lights_punctual property.
+    fn check_light(
+        &self,
+        light: &Light,
+        extras: Option<&serde_json::Map<String, Value>>,
+        at: &str,
+    ) -> Result<(), GltfError> {
+        if let Err(e) = phong_core::validate::light(light) {
+            let set = |key: &str| extras.is_some_and(|m| m.contains_key(key));
             let field = match e.field {
                 "kind.cone.cutoff" => "extras.phong.cutoff_deg",
                 "kind.cone.exponent" => "extras.phong.exponent",
@@ -118,18 +98,60 @@ impl<'a> Loader<'a> {
             };
             return Err(self.invalid(format!("{at}.{field}"), format!("{} {}", e.value, e.reason)));
         }
-        let from_extras = extras.is_some();
-        Ok(GltfLight {
-            gltf_index: l.index(),
-            color,
-            intensity,
-            light,
-            from_extras,
-        })
+        Ok(())
+    }
+}
+
+/// The Phong light a `KHR_lights_punctual` light describes: its kind
+/// (pointing along -Z), `i_d = i_s = color * intensity * PHONG_PER_LUX`, no
+/// ambient, inverse-square attenuation (none for a directional light), its
+/// range with a smooth window, enabled and dynamic.
+fn punctual_light(l: &gltf::khr_lights_punctual::Light<'_>, color: Vec3, intensity: f32) -> Light {
+    use gltf::khr_lights_punctual::Kind;
+    let kind = match l.kind() {
+        Kind::Directional => LightKind::Directional {
+            direction: Vec3::NEG_Z,
+        },
+        Kind::Point => LightKind::Point,
+        Kind::Spot {
+            inner_cone_angle,
+            outer_cone_angle,
+        } => {
+            let (inner, outer) = (inner_cone_angle, outer_cone_angle);
+            LightKind::Spot {
+                direction: Vec3::NEG_Z,
+                cone: SpotCone::Smooth { inner, outer },
+            }
+        }
+    };
+    let directional = matches!(kind, LightKind::Directional { .. });
+    let range = match l.range() {
+        Some(r) if !directional => Some(LightRange {
+            radius: r,
+            window: RangeWindow::Smooth,
+        }),
+        _ => None,
+    };
+    let phong = color * intensity * PHONG_PER_LUX;
+    Light {
+        kind,
+        ambient: Vec3::ZERO,
+        diffuse: phong,
+        specular: phong,
+        attenuation: if directional {
+            Attenuation::NONE
+        } else {
+            Attenuation::INVERSE_SQUARE
+        },
+        range,
+        enabled: true,
+        mobility: Mobility::Dynamic,
     }
 }
 
 impl Extras<'_, '_> {
+    /// Applies `extras.phong` of a light: its colours, attenuation, spot
+    /// cone, range, mobility and layer, and whether it is enabled.
     fn apply_light(&self, light: &mut Light) -> Result<(), GltfError> {
         self.only(&[
             "ambient",
@@ -155,6 +177,21 @@ impl Extras<'_, '_> {
         if let Some(c) = self.colour("specular")? {
             light.specular = c;
         }
+        self.light_attenuation(light)?;
+        self.light_cone(light)?;
+        self.light_range(light)?;
+        self.light_mobility(light)?;
+        match self.map.get("enabled") {
+            None => {}
+            Some(Value::Bool(b)) => light.enabled = *b,
+            Some(v) => return Err(self.err("enabled", v, "must be true or false")),
+        }
+        Ok(())
+    }
+
+    /// `kc`, `kl`, `kq`: the lecture's attenuation, replacing glTF's inverse
+    /// square (not for a directional light).
+    fn light_attenuation(&self, light: &mut Light) -> Result<(), GltfError> {
         let directional = matches!(light.kind, LightKind::Directional { .. });
         let (kc, kl, kq) = (self.number("kc")?, self.number("kl")?, self.number("kq")?);
         if kc.is_some() || kl.is_some() || kq.is_some() {
@@ -173,6 +210,12 @@ impl Extras<'_, '_> {
                 quadratic: kq.unwrap_or(0.0),
             };
         }
+        Ok(())
+    }
+
+    /// `cutoff_deg` and `exponent`: the lecture's spot cone, replacing
+    /// glTF's smooth one (only for a spot light).
+    fn light_cone(&self, light: &mut Light) -> Result<(), GltfError> {
         let cutoff = self.number("cutoff_deg")?;
         let exponent = self.number("exponent")?;
         if cutoff.is_some() || exponent.is_some() {
@@ -192,6 +235,12 @@ impl Extras<'_, '_> {
                 exponent,
             };
         }
+        Ok(())
+    }
+
+    /// `range` and `range_window` (not for a directional light).
+    fn light_range(&self, light: &mut Light) -> Result<(), GltfError> {
+        let directional = matches!(light.kind, LightKind::Directional { .. });
         let window = match self.string("range_window")? {
             None => None,
             Some("hard") => Some(RangeWindow::Hard),
@@ -212,6 +261,11 @@ impl Extras<'_, '_> {
                 None => return Err(self.err("range_window", format!("{w:?}"), "needs a range")),
             }
         }
+        Ok(())
+    }
+
+    /// `mobility` and `layer`: a layer needs a static mobility.
+    fn light_mobility(&self, light: &mut Light) -> Result<(), GltfError> {
         let layer = match self.string("layer")? {
             Some("") => return Err(self.err("layer", "\"\"", "must not be empty")),
             // "base" names the base layer, as in scene files.
@@ -246,11 +300,6 @@ impl Extras<'_, '_> {
                 ));
             }
         };
-        match self.map.get("enabled") {
-            None => {}
-            Some(Value::Bool(b)) => light.enabled = *b,
-            Some(v) => return Err(self.err("enabled", v, "must be true or false")),
-        }
         Ok(())
     }
 }

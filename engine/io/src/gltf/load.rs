@@ -15,10 +15,10 @@ use std::path::Path;
 
 use glam::DVec3;
 
-use super::document::{lost_with, validate_document};
+use super::document::check_document;
 use super::glb::parse_glb;
 use super::loader::Loader;
-use super::{Aabb, GltfError, GltfScene, MAX_BUFFER_BYTES, SUPPORTED_EXTENSIONS};
+use super::{Aabb, GltfError, GltfNode, GltfScene, MAX_BUFFER_BYTES};
 
 /// Reads and loads a `.gltf` or `.glb` file (buffers and images relative to
 /// it). Touches no World.
@@ -69,8 +69,37 @@ pub fn load_gltf_slice_with(
     options: &GltfLoadOptions,
 ) -> Result<GltfScene, GltfError> {
     let file = path.display().to_string();
-    let format = |message: String| GltfError::Format {
+    let (doc, blob) = parse_document(bytes, &file)?;
+    check_document(&doc, &file)?;
+    let mut loader = Loader {
         file: file.clone(),
+        dir: path.parent().map(Path::to_path_buf).unwrap_or_default(),
+        doc: &doc,
+        buffers: Vec::new(),
+        images: HashMap::new(),
+        meshes: HashMap::new(),
+        materials: HashMap::new(),
+        options: *options,
+    };
+    loader.load_buffers(blob)?;
+    let nodes = loader.nodes()?;
+    let bounds = world_bounds(&nodes, &file)?;
+    Ok(GltfScene {
+        path: path.to_path_buf(),
+        nodes,
+        bounds,
+    })
+}
+
+/// The parsed document and the GLB `BIN` chunk, if any: the GLB container
+/// split (`glb`), the JSON checked to be UTF-8 and parsed by the `gltf`
+/// crate (without its validation, which `document` runs).
+fn parse_document(
+    bytes: &[u8],
+    file: &str,
+) -> Result<(gltf::Document, Option<Vec<u8>>), GltfError> {
+    let format = |message: String| GltfError::Format {
+        file: file.to_string(),
         message,
     };
     let (json, blob) = if bytes.starts_with(b"glTF") {
@@ -88,49 +117,15 @@ pub fn load_gltf_slice_with(
     let gltf = gltf::Gltf::from_slice_without_validation(json)
         .map_err(|e| format(format!("invalid glTF JSON: {e}")))?;
     let doc = gltf.document;
-    let root = doc.as_json();
-    for ext in &root.extensions_required {
-        if !SUPPORTED_EXTENSIONS.contains(&ext.as_str()) {
-            return Err(GltfError::UnsupportedExtension {
-                file,
-                extension: ext.clone(),
-                supported: SUPPORTED_EXTENSIONS.join(", "),
-            });
-        }
-    }
-    validate_document(root).map_err(format)?;
-    // One warning per ignored extension per file (extensionsUsed lists
-    // each once).
-    let mut warned = std::collections::BTreeSet::new();
-    for ext in doc.extensions_used() {
-        if !SUPPORTED_EXTENSIONS.contains(&ext) && warned.insert(ext) {
-            log::warn!(
-                "{file}: optional extension {ext} is not supported and is ignored: the model \
-                 renders without {}",
-                lost_with(ext)
-            );
-        }
-    }
-    let version = root.asset.version.as_str();
-    if !version.starts_with("2.") {
-        return Err(format(format!(
-            "asset.version is \"{version}\"; only glTF 2.x is supported"
-        )));
-    }
-    let mut loader = Loader {
-        file: file.clone(),
-        dir: path.parent().map(Path::to_path_buf).unwrap_or_default(),
-        doc: &doc,
-        buffers: Vec::new(),
-        images: HashMap::new(),
-        meshes: HashMap::new(),
-        materials: HashMap::new(),
-        options: *options,
-    };
-    loader.load_buffers(blob)?;
-    let nodes = loader.nodes()?;
+    Ok((doc, blob))
+}
+
+/// The world-space bounds of every primitive (the corners of its local box
+/// under its node's `world_from_local`); an error names the node whose mesh
+/// reaches beyond [`MAX_WORLD_COORDINATE`].
+fn world_bounds(nodes: &[GltfNode], file: &str) -> Result<Option<Aabb>, GltfError> {
     let mut bounds = None;
-    for n in &nodes {
+    for n in nodes {
         for p in &n.primitives {
             let mut local: Option<Aabb> = None;
             for q in &p.mesh.0.positions {
@@ -146,7 +141,7 @@ pub fn load_gltf_slice_with(
                     let world = n.world_from_local.transform_point3(c);
                     if !world.is_finite() || world.abs().max_element() > MAX_WORLD_COORDINATE {
                         return Err(GltfError::Invalid {
-                            file,
+                            file: file.to_string(),
                             at: format!("node \"{}\"", n.name),
                             message: format!(
                                 "its mesh reaches world position {world:?} (m), beyond the {MAX_WORLD_COORDINATE:e} m \
@@ -161,11 +156,7 @@ pub fn load_gltf_slice_with(
             }
         }
     }
-    Ok(GltfScene {
-        path: path.to_path_buf(),
-        nodes,
-        bounds,
-    })
+    Ok(bounds)
 }
 
 #[cfg(test)]

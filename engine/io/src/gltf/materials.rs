@@ -37,6 +37,30 @@ impl<'a> Loader<'a> {
         }
         let at = format!("material {index}{}", quoted(mat.name()));
         let mut out = PhongMaterial::default();
+        self.emission(mat, &at, &mut out)?;
+        out.alpha_mode = self.alpha_mode(mat, &at)?;
+        out.two_sided = mat.double_sided();
+        if let Some(sg) = mat.pbr_specular_glossiness() {
+            self.specular_glossiness(&sg, &at, &mut out)?;
+        } else {
+            self.metallic_roughness(mat, &at, &mut out)?;
+        }
+        if mat.unlit() {
+            unlit(mat, &mut out);
+        }
+        self.material_extras(mat, &at, &mut out)?;
+        self.materials.insert(index, out.clone());
+        Ok(out)
+    }
+
+    /// The emission: `emissiveFactor` times
+    /// `KHR_materials_emissive_strength`, and the emissive texture.
+    fn emission(
+        &mut self,
+        mat: &gltf::Material<'_>,
+        at: &str,
+        out: &mut PhongMaterial,
+    ) -> Result<(), GltfError> {
         let emissive = self.colour3(&format!("{at}.emissiveFactor"), mat.emissive_factor())?;
         let strength = match mat.emissive_strength() {
             Some(s) if !s.is_finite() || s < 0.0 => {
@@ -53,7 +77,12 @@ impl<'a> Loader<'a> {
             out.emission_map =
                 Some(self.texture_ref(&info, true, &format!("{at}.emissiveTexture"))?);
         }
-        out.alpha_mode = match mat.alpha_mode() {
+        Ok(())
+    }
+
+    /// `alphaMode`, with `alphaCutoff` (default 0.5) for MASK.
+    fn alpha_mode(&self, mat: &gltf::Material<'_>, at: &str) -> Result<AlphaMode, GltfError> {
+        Ok(match mat.alpha_mode() {
             gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
             gltf::material::AlphaMode::Mask => AlphaMode::Mask {
                 cutoff: self.unit(
@@ -62,170 +91,201 @@ impl<'a> Loader<'a> {
                 )?,
             },
             gltf::material::AlphaMode::Blend => AlphaMode::Blend,
+        })
+    }
+
+    /// `KHR_materials_pbrSpecularGlossiness`: the diffuse and specular
+    /// colours as they are, glossiness as shininess, and their textures.
+    fn specular_glossiness(
+        &mut self,
+        sg: &gltf::material::PbrSpecularGlossiness<'_>,
+        at: &str,
+        out: &mut PhongMaterial,
+    ) -> Result<(), GltfError> {
+        let sat = format!("{at}.extensions.KHR_materials_pbrSpecularGlossiness");
+        let d = sg.diffuse_factor();
+        let rgb = self.colour3(&format!("{sat}.diffuseFactor"), [d[0], d[1], d[2]])?;
+        out.alpha = self.unit(&format!("{sat}.diffuseFactor[3]"), d[3])?;
+        out.diffuse = rgb;
+        out.ambient = rgb;
+        out.specular = self.colour3(&format!("{sat}.specularFactor"), sg.specular_factor())?;
+        let g = self.unit(&format!("{sat}.glossinessFactor"), sg.glossiness_factor())?;
+        out.shininess = roughness_to_shininess(1.0 - g);
+        if let Some(info) = sg.diffuse_texture() {
+            out.diffuse_map =
+                Some(self.texture_ref(&info, true, &format!("{sat}.diffuseTexture"))?);
+        }
+        if let Some(info) = sg.specular_glossiness_texture() {
+            out.specular_map =
+                Some(self.texture_ref(&info, true, &format!("{sat}.specularGlossinessTexture"))?);
+            out.gloss_from_specular_alpha = true;
+        }
+        Ok(())
+    }
+
+    /// `pbrMetallicRoughness` (with `KHR_materials_specular`): diffuse
+    /// `base (1 - metallic)`, specular `mix(F0, base, metallic)`, ambient
+    /// `base`, roughness as shininess; metallic-roughness and occlusion
+    /// textures become per-texel maps ([`Self::apply_metal_rough`]).
+    fn metallic_roughness(
+        &mut self,
+        mat: &gltf::Material<'_>,
+        at: &str,
+        out: &mut PhongMaterial,
+    ) -> Result<(), GltfError> {
+        let pbr = mat.pbr_metallic_roughness();
+        let pat = format!("{at}.pbrMetallicRoughness");
+        let b = pbr.base_color_factor();
+        let base = self.colour3(&format!("{pat}.baseColorFactor"), [b[0], b[1], b[2]])?;
+        out.alpha = self.unit(&format!("{pat}.baseColorFactor[3]"), b[3])?;
+        let metallic = self.unit(&format!("{pat}.metallicFactor"), pbr.metallic_factor())?;
+        let roughness = self.unit(&format!("{pat}.roughnessFactor"), pbr.roughness_factor())?;
+        if let Some(info) = pbr.base_color_texture() {
+            out.diffuse_map =
+                Some(self.texture_ref(&info, true, &format!("{pat}.baseColorTexture"))?);
+        }
+        // The dielectric specular colour: 0.04, or KHR_materials_specular.
+        let mut dielectric = Vec3::splat(0.04);
+        let mut spec_maps = false;
+        if let Some(s) = mat.specular() {
+            dielectric = self.khr_specular(&s, at, out)?;
+            spec_maps = out.specular_map.is_some();
+        }
+        out.diffuse = base * (1.0 - metallic);
+        out.specular = dielectric.lerp(base, metallic);
+        out.shininess = roughness_to_shininess(roughness);
+        // Metals keep their base colour under ambient light (the
+        // diffuse colour of a metal is 0; docs/gltf.md).
+        out.ambient = base;
+        let mut mr = match pbr.metallic_roughness_texture() {
+            Some(info) => {
+                Some(self.texture_ref(&info, false, &format!("{pat}.metallicRoughnessTexture"))?)
+            }
+            None => None,
         };
-        out.two_sided = mat.double_sided();
-        if let Some(sg) = mat.pbr_specular_glossiness() {
-            let sat = format!("{at}.extensions.KHR_materials_pbrSpecularGlossiness");
-            let d = sg.diffuse_factor();
-            let rgb = self.colour3(&format!("{sat}.diffuseFactor"), [d[0], d[1], d[2]])?;
-            out.alpha = self.unit(&format!("{sat}.diffuseFactor[3]"), d[3])?;
-            out.diffuse = rgb;
-            out.ambient = rgb;
-            out.specular = self.colour3(&format!("{sat}.specularFactor"), sg.specular_factor())?;
-            let g = self.unit(&format!("{sat}.glossinessFactor"), sg.glossiness_factor())?;
-            out.shininess = roughness_to_shininess(1.0 - g);
-            if let Some(info) = sg.diffuse_texture() {
-                out.diffuse_map =
-                    Some(self.texture_ref(&info, true, &format!("{sat}.diffuseTexture"))?);
-            }
-            if let Some(info) = sg.specular_glossiness_texture() {
-                out.specular_map = Some(self.texture_ref(
-                    &info,
-                    true,
-                    &format!("{sat}.specularGlossinessTexture"),
-                )?);
-                out.gloss_from_specular_alpha = true;
-            }
-        } else {
-            let pbr = mat.pbr_metallic_roughness();
-            let pat = format!("{at}.pbrMetallicRoughness");
-            let b = pbr.base_color_factor();
-            let base = self.colour3(&format!("{pat}.baseColorFactor"), [b[0], b[1], b[2]])?;
-            out.alpha = self.unit(&format!("{pat}.baseColorFactor[3]"), b[3])?;
-            let metallic = self.unit(&format!("{pat}.metallicFactor"), pbr.metallic_factor())?;
-            let roughness = self.unit(&format!("{pat}.roughnessFactor"), pbr.roughness_factor())?;
-            if let Some(info) = pbr.base_color_texture() {
-                out.diffuse_map =
-                    Some(self.texture_ref(&info, true, &format!("{pat}.baseColorTexture"))?);
-            }
-            // The dielectric specular colour: 0.04, or KHR_materials_specular.
-            let mut dielectric = Vec3::splat(0.04);
-            let mut spec_maps = false;
-            if let Some(s) = mat.specular() {
-                let sat = format!("{at}.extensions.KHR_materials_specular");
-                let f = s.specular_factor();
-                if !f.is_finite() || f < 0.0 {
-                    return Err(self.invalid(
-                        format!("{sat}.specularFactor"),
-                        format!("{f} must be finite and >= 0"),
-                    ));
-                }
-                let c = self.colour3(
-                    &format!("{sat}.specularColorFactor"),
-                    s.specular_color_factor(),
-                )?;
-                dielectric = c * f;
-                let colour_tex = match s.specular_color_texture() {
-                    Some(info) => Some(self.texture_ref(
-                        &info,
-                        true,
-                        &format!("{sat}.specularColorTexture"),
-                    )?),
-                    None => None,
-                };
-                let weight_tex = match s.specular_texture() {
-                    Some(info) => {
-                        Some(self.texture_ref(&info, false, &format!("{sat}.specularTexture"))?)
-                    }
-                    None => None,
-                };
-                out.specular_map = combine_specular_maps(colour_tex, weight_tex, &self.file, &sat);
-                spec_maps = out.specular_map.is_some();
-            }
-            out.diffuse = base * (1.0 - metallic);
-            out.specular = dielectric.lerp(base, metallic);
-            out.shininess = roughness_to_shininess(roughness);
-            // Metals keep their base colour under ambient light (the
-            // diffuse colour of a metal is 0; docs/gltf.md).
-            out.ambient = base;
-            let mut mr = match pbr.metallic_roughness_texture() {
-                Some(info) => Some(self.texture_ref(
-                    &info,
-                    false,
-                    &format!("{pat}.metallicRoughnessTexture"),
-                )?),
-                None => None,
+        if spec_maps && mr.is_some() {
+            log::warn!(
+                "{}: {pat}.metallicRoughnessTexture: ignored (KHR_materials_specular textures take the specular map)",
+                self.file
+            );
+            mr = None;
+        }
+        let occlusion = self.occlusion(mat, at)?;
+        // (Unlit materials show the base colour as is: nothing to bake.)
+        if !spec_maps && !mat.unlit() && (mr.is_some() || occlusion.is_some()) {
+            let base_texture = out.diffuse_map.clone();
+            let inputs = MetalRoughInputs {
+                base_texture: base_texture.as_ref(),
+                base,
+                dielectric,
+                metallic,
+                roughness,
+                metallic_roughness: mr.as_ref(),
+                occlusion: occlusion.as_ref().map(|(t, s)| (t, *s)),
             };
-            if spec_maps && mr.is_some() {
+            self.apply_metal_rough(&inputs, &pat, out);
+        }
+        Ok(())
+    }
+
+    /// `KHR_materials_specular`: returns the dielectric specular colour
+    /// (`specularColorFactor * specularFactor`) and sets the specular map
+    /// from its textures ([`combine_specular_maps`]).
+    fn khr_specular(
+        &mut self,
+        s: &gltf::material::Specular<'_>,
+        at: &str,
+        out: &mut PhongMaterial,
+    ) -> Result<Vec3, GltfError> {
+        let sat = format!("{at}.extensions.KHR_materials_specular");
+        let f = s.specular_factor();
+        if !f.is_finite() || f < 0.0 {
+            return Err(self.invalid(
+                format!("{sat}.specularFactor"),
+                format!("{f} must be finite and >= 0"),
+            ));
+        }
+        let c = self.colour3(
+            &format!("{sat}.specularColorFactor"),
+            s.specular_color_factor(),
+        )?;
+        let dielectric = c * f;
+        let colour_tex = match s.specular_color_texture() {
+            Some(info) => {
+                Some(self.texture_ref(&info, true, &format!("{sat}.specularColorTexture"))?)
+            }
+            None => None,
+        };
+        let weight_tex = match s.specular_texture() {
+            Some(info) => {
+                Some(self.texture_ref(&info, false, &format!("{sat}.specularTexture"))?)
+            }
+            None => None,
+        };
+        out.specular_map = combine_specular_maps(colour_tex, weight_tex, &self.file, &sat);
+        Ok(dielectric)
+    }
+
+    /// `occlusionTexture` and its strength, if the material has one.
+    fn occlusion(
+        &mut self,
+        mat: &gltf::Material<'_>,
+        at: &str,
+    ) -> Result<Option<(TextureRef, f32)>, GltfError> {
+        Ok(match mat.occlusion_texture() {
+            Some(o) => {
+                let strength =
+                    self.unit(&format!("{at}.occlusionTexture.strength"), o.strength())?;
+                let t = self.texture_ref_parts(
+                    o.texture(),
+                    o.tex_coord(),
+                    None,
+                    false,
+                    &format!("{at}.occlusionTexture"),
+                )?;
+                Some((t, strength))
+            }
+            None => None,
+        })
+    }
+
+    /// Replaces the material's maps with the per-texel ones of
+    /// [`bake_metal_rough`]; when the textures cannot be combined, the
+    /// metallic-roughness texture alone becomes the specular map
+    /// ([`bake_metallic_roughness`]) and occlusion is ignored.
+    fn apply_metal_rough(&self, inputs: &MetalRoughInputs<'_>, pat: &str, out: &mut PhongMaterial) {
+        match bake_metal_rough(inputs) {
+            Ok(maps) => {
+                out.diffuse_map = Some(maps.diffuse);
+                out.specular_map = Some(maps.specular);
+                out.ambient_map = Some(maps.ambient);
+                out.gloss_from_specular_alpha = true;
+                out.shininess = maps.n_max;
+                out.diffuse = Vec3::ONE;
+                out.specular = Vec3::ONE;
+                out.ambient = Vec3::ONE;
+            }
+            Err(why) => {
                 log::warn!(
-                    "{}: {pat}.metallicRoughnessTexture: ignored (KHR_materials_specular textures take the specular map)",
+                    "{}: {pat}: {why}; metallic and roughness use the texture's mean, occlusion is ignored",
                     self.file
                 );
-                mr = None;
-            }
-            let occlusion = match mat.occlusion_texture() {
-                Some(o) => {
-                    let strength =
-                        self.unit(&format!("{at}.occlusionTexture.strength"), o.strength())?;
-                    let t = self.texture_ref_parts(
-                        o.texture(),
-                        o.tex_coord(),
-                        None,
-                        false,
-                        &format!("{at}.occlusionTexture"),
-                    )?;
-                    Some((t, strength))
-                }
-                None => None,
-            };
-            // (Unlit materials show the base colour as is: nothing to bake.)
-            if !spec_maps && !mat.unlit() && (mr.is_some() || occlusion.is_some()) {
-                let inputs = MetalRoughInputs {
-                    base_texture: out.diffuse_map.as_ref(),
-                    base,
-                    dielectric,
-                    metallic,
-                    roughness,
-                    metallic_roughness: mr.as_ref(),
-                    occlusion: occlusion.as_ref().map(|(t, s)| (t, *s)),
-                };
-                match bake_metal_rough(&inputs) {
-                    Ok(maps) => {
-                        out.diffuse_map = Some(maps.diffuse);
-                        out.specular_map = Some(maps.specular);
-                        out.ambient_map = Some(maps.ambient);
-                        out.gloss_from_specular_alpha = true;
-                        out.shininess = maps.n_max;
-                        out.diffuse = Vec3::ONE;
-                        out.specular = Vec3::ONE;
-                        out.ambient = Vec3::ONE;
-                    }
-                    Err(why) => {
-                        log::warn!(
-                            "{}: {pat}: {why}; metallic and roughness use the texture's mean, occlusion is ignored",
-                            self.file
-                        );
-                        if let Some(mr) = &mr {
-                            let (map, n_max, mean_metallic) =
-                                bake_metallic_roughness(mr, base, dielectric, metallic, roughness);
-                            out.specular = Vec3::ONE;
-                            out.shininess = n_max;
-                            out.gloss_from_specular_alpha = true;
-                            out.specular_map = Some(map);
-                            out.diffuse = base * (1.0 - mean_metallic);
-                        }
-                    }
+                if let Some(mr) = inputs.metallic_roughness {
+                    let (map, n_max, mean_metallic) = bake_metallic_roughness(
+                        mr,
+                        inputs.base,
+                        inputs.dielectric,
+                        inputs.metallic,
+                        inputs.roughness,
+                    );
+                    out.specular = Vec3::ONE;
+                    out.shininess = n_max;
+                    out.gloss_from_specular_alpha = true;
+                    out.specular_map = Some(map);
+                    out.diffuse = inputs.base * (1.0 - mean_metallic);
                 }
             }
         }
-        if mat.unlit() {
-            // KHR_materials_unlit: the base colour shown as is. A Phong
-            // material that is all emission (base colour factor x texture);
-            // the base colour texture stays the diffuse map only for its
-            // alpha (diffuse, ambient and specular are 0, so no light
-            // changes the surface).
-            let b = mat.pbr_metallic_roughness().base_color_factor();
-            out.emission = Vec3::new(b[0], b[1], b[2]);
-            out.emission_map = out.diffuse_map.clone();
-            out.ambient = Vec3::ZERO;
-            out.diffuse = Vec3::ZERO;
-            out.specular = Vec3::ZERO;
-            out.specular_map = None;
-            out.gloss_from_specular_alpha = false;
-        }
-        self.material_extras(mat, &at, &mut out)?;
-        self.materials.insert(index, out.clone());
-        Ok(out)
     }
 
     /// Applies `extras.phong` of a material.
@@ -277,6 +337,21 @@ impl<'a> Loader<'a> {
         }
         Ok(())
     }
+}
+
+/// KHR_materials_unlit: the base colour shown as is. A Phong material that
+/// is all emission (base colour factor x texture); the base colour texture
+/// stays the diffuse map only for its alpha (diffuse, ambient and specular
+/// are 0, so no light changes the surface).
+fn unlit(mat: &gltf::Material<'_>, out: &mut PhongMaterial) {
+    let b = mat.pbr_metallic_roughness().base_color_factor();
+    out.emission = Vec3::new(b[0], b[1], b[2]);
+    out.emission_map = out.diffuse_map.clone();
+    out.ambient = Vec3::ZERO;
+    out.diffuse = Vec3::ZERO;
+    out.specular = Vec3::ZERO;
+    out.specular_map = None;
+    out.gloss_from_specular_alpha = false;
 }
 
 /// Phong shininess for a glTF perceptual roughness `r`: the Beckmann to

@@ -19,6 +19,16 @@ use super::GltfError;
 use super::accessors::type_name;
 use super::loader::{Loader, quoted};
 
+/// The component types POSITION and NORMAL may have.
+const F32_ONLY: [(DataType, bool); 1] = [(DataType::F32, false)];
+/// The component types TEXCOORD_n and COLOR_0 may have: f32, or normalized
+/// u8 or u16.
+const UV_TYPES: [(DataType, bool); 3] = [
+    (DataType::F32, false),
+    (DataType::U8, true),
+    (DataType::U16, true),
+];
+
 impl<'a> Loader<'a> {
     /// Builds (or reuses) the triangle mesh of one primitive.
     pub(super) fn primitive_mesh(
@@ -46,12 +56,54 @@ impl<'a> Loader<'a> {
                 format!("primitive mode {mode:?} is not supported (only triangles, triangle strips and triangle fans)"),
             ));
         }
-        let f32_only = [(DataType::F32, false)];
-        let uv_types = [
-            (DataType::F32, false),
-            (DataType::U8, true),
-            (DataType::U16, true),
-        ];
+        let Some(positions) = self.positions(p, &prim_at)? else {
+            return Ok(None);
+        };
+        let n = positions.len();
+        let normals = self.normals(p, &prim_at, n)?;
+        let uv0 = self.uv(p, &prim_at, n, 0)?;
+        let uv1 = self.uv(p, &prim_at, n, 1)?;
+        let colors = self.colors(p, &prim_at, n)?;
+        let order = self.vertex_order(p, &prim_at, n)?;
+        let indices = match mode {
+            Mode::TriangleStrip => strip_to_list(&order),
+            Mode::TriangleFan => fan_to_list(&order),
+            _ => order,
+        };
+        let has_normals = normals.is_some();
+        // TEXCOORD_1 is offered as the lightmap layout; the baker checks it
+        // (inside [0, 1], no overlaps, gutters) and generates charts when it
+        // is not one.
+        let lightmap_uv = uv1.as_ref().map(|_| LightmapUv::Uv1);
+        let mut data = MeshData {
+            positions,
+            normals: normals.unwrap_or_else(|| vec![[0.0; 3]; n]),
+            uv0: uv0.unwrap_or_else(|| vec![[0.0; 2]; n]),
+            uv1,
+            lightmap_uv,
+            colors,
+            indices,
+        };
+        let mesh_err = |source| GltfError::Mesh {
+            file: self.file.clone(),
+            at: prim_at.clone(),
+            source,
+        };
+        data.validate().map_err(mesh_err)?;
+        if !has_normals {
+            data = mesh::with_face_normals(&data);
+        }
+        let data = Arc::new(data);
+        self.meshes.insert((m.index(), p.index()), data.clone());
+        Ok(Some(data))
+    }
+
+    /// POSITION; `None`, with a warning, when the primitive has none.
+    fn positions(
+        &self,
+        p: &gltf::Primitive<'_>,
+        prim_at: &str,
+    ) -> Result<Option<Vec<[f32; 3]>>, GltfError> {
         let Some(pos) = p.get(&gltf::Semantic::Positions) else {
             log::warn!(
                 "{}: {prim_at}: no POSITION attribute; primitive skipped (as the glTF spec recommends)",
@@ -61,25 +113,42 @@ impl<'a> Loader<'a> {
         };
         let positions: Vec<[f32; 3]> = self.attribute(
             &pos,
-            &Self::accessor_at(&pos, &prim_at, "POSITION"),
-            &f32_only,
+            &Self::accessor_at(&pos, prim_at, "POSITION"),
+            &F32_ONLY,
         )?;
-        let n = positions.len();
-        let check_count = |acc: &gltf::Accessor<'_>, name: &str| {
-            if acc.count() != n {
-                Err(self.invalid(
-                    Self::accessor_at(acc, &prim_at, name),
-                    format!("count {} differs from the POSITION count {n}", acc.count()),
-                ))
-            } else {
-                Ok(())
-            }
-        };
-        let normals = match p.get(&gltf::Semantic::Normals) {
+        Ok(Some(positions))
+    }
+
+    /// Checks that an attribute has the POSITION count `n`.
+    fn check_count(
+        &self,
+        acc: &gltf::Accessor<'_>,
+        prim_at: &str,
+        n: usize,
+        name: &str,
+    ) -> Result<(), GltfError> {
+        if acc.count() != n {
+            Err(self.invalid(
+                Self::accessor_at(acc, prim_at, name),
+                format!("count {} differs from the POSITION count {n}", acc.count()),
+            ))
+        } else {
+            Ok(())
+        }
+    }
+
+    /// NORMAL, normalised, if the primitive has normals.
+    fn normals(
+        &self,
+        p: &gltf::Primitive<'_>,
+        prim_at: &str,
+        n: usize,
+    ) -> Result<Option<Vec<[f32; 3]>>, GltfError> {
+        Ok(match p.get(&gltf::Semantic::Normals) {
             Some(a) => {
-                check_count(&a, "NORMAL")?;
+                self.check_count(&a, prim_at, n, "NORMAL")?;
                 let v: Vec<[f32; 3]> =
-                    self.attribute(&a, &Self::accessor_at(&a, &prim_at, "NORMAL"), &f32_only)?;
+                    self.attribute(&a, &Self::accessor_at(&a, prim_at, "NORMAL"), &F32_ONLY)?;
                 Some(
                     v.into_iter()
                         .map(|x| Vec3::from(x).normalize_or_zero().to_array())
@@ -87,45 +156,70 @@ impl<'a> Loader<'a> {
                 )
             }
             None => None,
-        };
-        let uv = |set: u32| -> Result<Option<Vec<[f32; 2]>>, GltfError> {
-            match p.get(&gltf::Semantic::TexCoords(set)) {
-                Some(a) => {
-                    let name = format!("TEXCOORD_{set}");
-                    check_count(&a, &name)?;
-                    Ok(Some(self.attribute(
-                        &a,
-                        &Self::accessor_at(&a, &prim_at, &name),
-                        &uv_types,
-                    )?))
-                }
-                None => Ok(None),
-            }
-        };
-        let uv0 = uv(0)?;
-        let uv1 = uv(1)?;
-        let colors = match p.get(&gltf::Semantic::Colors(0)) {
+        })
+    }
+
+    /// TEXCOORD_`set`, if the primitive has it.
+    fn uv(
+        &self,
+        p: &gltf::Primitive<'_>,
+        prim_at: &str,
+        n: usize,
+        set: u32,
+    ) -> Result<Option<Vec<[f32; 2]>>, GltfError> {
+        match p.get(&gltf::Semantic::TexCoords(set)) {
             Some(a) => {
-                check_count(&a, "COLOR_0")?;
-                let at = Self::accessor_at(&a, &prim_at, "COLOR_0");
+                let name = format!("TEXCOORD_{set}");
+                self.check_count(&a, prim_at, n, &name)?;
+                Ok(Some(self.attribute(
+                    &a,
+                    &Self::accessor_at(&a, prim_at, &name),
+                    &UV_TYPES,
+                )?))
+            }
+            None => Ok(None),
+        }
+    }
+
+    /// COLOR_0 (VEC3, given alpha 1, or VEC4), if the primitive has it.
+    fn colors(
+        &self,
+        p: &gltf::Primitive<'_>,
+        prim_at: &str,
+        n: usize,
+    ) -> Result<Option<Vec<[f32; 4]>>, GltfError> {
+        Ok(match p.get(&gltf::Semantic::Colors(0)) {
+            Some(a) => {
+                self.check_count(&a, prim_at, n, "COLOR_0")?;
+                let at = Self::accessor_at(&a, prim_at, "COLOR_0");
                 match a.dimensions() {
                     Dimensions::Vec3 => Some(
-                        self.attribute::<3>(&a, &at, &uv_types)?
+                        self.attribute::<3>(&a, &at, &UV_TYPES)?
                             .into_iter()
                             .map(|c| [c[0], c[1], c[2], 1.0])
                             .collect(),
                     ),
-                    Dimensions::Vec4 => Some(self.attribute::<4>(&a, &at, &uv_types)?),
+                    Dimensions::Vec4 => Some(self.attribute::<4>(&a, &at, &UV_TYPES)?),
                     d => {
                         return Err(self.invalid(at, format!("type {d:?} is not VEC3 or VEC4")));
                     }
                 }
             }
             None => None,
-        };
-        let order: Vec<u32> = match p.indices() {
+        })
+    }
+
+    /// The vertex order: the indices, each checked against the vertex count
+    /// `n`, or `0..n` without them.
+    fn vertex_order(
+        &self,
+        p: &gltf::Primitive<'_>,
+        prim_at: &str,
+        n: usize,
+    ) -> Result<Vec<u32>, GltfError> {
+        Ok(match p.indices() {
             Some(a) => {
-                let at = Self::accessor_at(&a, &prim_at, "indices");
+                let at = Self::accessor_at(&a, prim_at, "indices");
                 let ty = (a.data_type(), a.normalized());
                 if !matches!(ty.0, DataType::U8 | DataType::U16 | DataType::U32)
                     || ty.1
@@ -159,38 +253,7 @@ impl<'a> Loader<'a> {
                 }
                 (0..n as u32).collect()
             }
-        };
-        let indices = match mode {
-            Mode::TriangleStrip => strip_to_list(&order),
-            Mode::TriangleFan => fan_to_list(&order),
-            _ => order,
-        };
-        let has_normals = normals.is_some();
-        // TEXCOORD_1 is offered as the lightmap layout; the baker checks it
-        // (inside [0, 1], no overlaps, gutters) and generates charts when it
-        // is not one.
-        let lightmap_uv = uv1.as_ref().map(|_| LightmapUv::Uv1);
-        let mut data = MeshData {
-            positions,
-            normals: normals.unwrap_or_else(|| vec![[0.0; 3]; n]),
-            uv0: uv0.unwrap_or_else(|| vec![[0.0; 2]; n]),
-            uv1,
-            lightmap_uv,
-            colors,
-            indices,
-        };
-        let mesh_err = |source| GltfError::Mesh {
-            file: self.file.clone(),
-            at: prim_at.clone(),
-            source,
-        };
-        data.validate().map_err(mesh_err)?;
-        if !has_normals {
-            data = mesh::with_face_normals(&data);
-        }
-        let data = Arc::new(data);
-        self.meshes.insert((m.index(), p.index()), data.clone());
-        Ok(Some(data))
+        })
     }
 }
 

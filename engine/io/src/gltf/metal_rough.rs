@@ -81,6 +81,35 @@ fn sample_rgba8(t: &TextureData, uv: Vec2) -> [f32; 4] {
 /// All the textures must read the same UV set with the same transform (the
 /// baked maps replace them in one slot layout); otherwise `Err` says why.
 pub(super) fn bake_metal_rough(i: &MetalRoughInputs<'_>) -> Result<MetalRoughMaps, String> {
+    let grid = bake_grid(i)?;
+    let (w, h) = (grid.data.width, grid.data.height);
+    let (shininess, texels) = sample_texels(i, w, h);
+    let n_max = shininess.iter().copied().fold(SHININESS_RANGE.0, f32::max);
+    let (diffuse, specular, ambient) = encode_maps(i.dielectric, texels, shininess, n_max);
+    let map = |rgba8: Vec<u8>, what: &str| TextureRef {
+        data: Arc::new(TextureData {
+            label: format!("{} ({what})", grid.data.label),
+            width: w,
+            height: h,
+            rgba8,
+        }),
+        uv_set: grid.uv_set,
+        transform: grid.transform,
+        srgb: true,
+        sampler: grid.sampler,
+    };
+    Ok(MetalRoughMaps {
+        diffuse: map(diffuse, "metal-rough diffuse"),
+        specular: map(specular, "metal-rough specular"),
+        ambient: map(ambient, "metal-rough ambient"),
+        n_max,
+    })
+}
+
+/// The texture whose texel grid the maps are baked on: the base colour
+/// texture, else the metallic-roughness texture, else the occlusion texture;
+/// `Err` when another one reads another UV set or transform.
+fn bake_grid<'a>(i: &MetalRoughInputs<'a>) -> Result<&'a TextureRef, String> {
     let grid = i
         .base_texture
         .or(i.metallic_roughness)
@@ -98,7 +127,17 @@ pub(super) fn bake_metal_rough(i: &MetalRoughInputs<'_>) -> Result<MetalRoughMap
             ));
         }
     }
-    let (w, h) = (grid.data.width, grid.data.height);
+    Ok(grid)
+}
+
+/// One texel of the grid: its linear base colour, alpha, metallic and
+/// occlusion.
+type Texel = (Vec3, f32, f32, f32);
+
+/// The inputs at each texel centre of the `w x h` grid (a texture of the
+/// grid's size is read texel by texel, another one sampled bilinearly): each
+/// texel's shininess, and the [`Texel`].
+fn sample_texels(i: &MetalRoughInputs<'_>, w: u32, h: u32) -> (Vec<f32>, Vec<Texel>) {
     let same = |t: &TextureRef| t.data.width == w && t.data.height == h;
     let at = |t: &TextureRef, k: usize, uv: Vec2| -> [f32; 4] {
         if same(t) {
@@ -118,7 +157,6 @@ pub(super) fn bake_metal_rough(i: &MetalRoughInputs<'_>) -> Result<MetalRoughMap
         let hi = (lo + 1).min(255);
         to_linear[lo] + (to_linear[hi] - to_linear[lo]) * f
     };
-    let encode = |v: f32| texture::linear_to_srgb8(v.clamp(0.0, 1.0) as f64);
     let n = (w * h) as usize;
     let mut shininess = Vec::with_capacity(n);
     let mut texels = Vec::with_capacity(n);
@@ -151,13 +189,26 @@ pub(super) fn bake_metal_rough(i: &MetalRoughInputs<'_>) -> Result<MetalRoughMap
         shininess.push(roughness_to_shininess(rough));
         texels.push((base, alpha, metal, ao));
     }
-    let n_max = shininess.iter().copied().fold(SHININESS_RANGE.0, f32::max);
+    (shininess, texels)
+}
+
+/// The texels as the RGBA8 bytes of the sRGB diffuse (`base (1 - m)`, base
+/// alpha), specular (`mix(F0, base, m)`, alpha `n / n_max`) and ambient
+/// (`base * ao`) maps.
+fn encode_maps(
+    dielectric: Vec3,
+    texels: Vec<Texel>,
+    shininess: Vec<f32>,
+    n_max: f32,
+) -> (Vec<u8>, Vec<u8>, Vec<u8>) {
+    let encode = |v: f32| texture::linear_to_srgb8(v.clamp(0.0, 1.0) as f64);
+    let n = texels.len();
     let mut diffuse = Vec::with_capacity(4 * n);
     let mut specular = Vec::with_capacity(4 * n);
     let mut ambient = Vec::with_capacity(4 * n);
     for ((base, alpha, metal, ao), nt) in texels.into_iter().zip(shininess) {
         let d = base * (1.0 - metal);
-        let s = i.dielectric.lerp(base, metal);
+        let s = dielectric.lerp(base, metal);
         let a = base * ao;
         diffuse.extend_from_slice(&[
             encode(d.x),
@@ -173,24 +224,7 @@ pub(super) fn bake_metal_rough(i: &MetalRoughInputs<'_>) -> Result<MetalRoughMap
         ]);
         ambient.extend_from_slice(&[encode(a.x), encode(a.y), encode(a.z), 255]);
     }
-    let map = |rgba8: Vec<u8>, what: &str| TextureRef {
-        data: Arc::new(TextureData {
-            label: format!("{} ({what})", grid.data.label),
-            width: w,
-            height: h,
-            rgba8,
-        }),
-        uv_set: grid.uv_set,
-        transform: grid.transform,
-        srgb: true,
-        sampler: grid.sampler,
-    };
-    Ok(MetalRoughMaps {
-        diffuse: map(diffuse, "metal-rough diffuse"),
-        specular: map(specular, "metal-rough specular"),
-        ambient: map(ambient, "metal-rough ambient"),
-        n_max,
-    })
+    (diffuse, specular, ambient)
 }
 
 /// Bakes a metallic-roughness texture (G = roughness, B = metallic, linear)

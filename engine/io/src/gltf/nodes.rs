@@ -22,6 +22,35 @@ impl<'a> Loader<'a> {
     pub(super) fn nodes(&mut self) -> Result<Vec<GltfNode>, GltfError> {
         let doc = self.doc;
         let count = doc.nodes().len();
+        let parent = self.parents()?;
+        self.check_acyclic(&parent)?;
+        let roots = self.scene_roots(&parent)?;
+        let all: Vec<gltf::Node<'_>> = doc.nodes().collect();
+        let mut out: Vec<GltfNode> = Vec::with_capacity(count);
+        // Depth-first pre-order: (node, parent slot, depth).
+        let mut stack: Vec<(usize, Option<usize>, usize)> =
+            roots.iter().rev().map(|&r| (r, None, 0)).collect();
+        let mut active_camera = false;
+        while let Some((i, parent_slot, depth)) = stack.pop() {
+            let node = &all[i];
+            let parent_world = parent_slot.map_or(DAffine3::IDENTITY, |p| out[p].world_from_local);
+            let gltf_node =
+                self.node(node, parent_slot, parent_world, depth, &mut active_camera)?;
+            let slot = out.len();
+            out.push(gltf_node);
+            let children: Vec<usize> = node.children().map(|c| c.index()).collect();
+            for &c in children.iter().rev() {
+                stack.push((c, Some(slot), depth + 1));
+            }
+        }
+        Ok(out)
+    }
+
+    /// Each node's parent: a node may have at most one, and may not be its
+    /// own child.
+    fn parents(&self) -> Result<Vec<Option<usize>>, GltfError> {
+        let doc = self.doc;
+        let count = doc.nodes().len();
         // Parents: each node may have at most one.
         let mut parent: Vec<Option<usize>> = vec![None; count];
         for node in doc.nodes() {
@@ -42,6 +71,12 @@ impl<'a> Loader<'a> {
                 parent[c] = Some(node.index());
             }
         }
+        Ok(parent)
+    }
+
+    /// Checks that the parent links have no cycle.
+    fn check_acyclic(&self, parent: &[Option<usize>]) -> Result<(), GltfError> {
+        let count = parent.len();
         // Cycles: walk up from every node; a walk that meets itself is a cycle.
         let mut state = vec![0u8; count]; // 0 unknown, 1 on the current walk, 2 done
         for start in 0..count {
@@ -67,6 +102,15 @@ impl<'a> Loader<'a> {
                 state[i] = 2;
             }
         }
+        Ok(())
+    }
+
+    /// The root nodes of the chosen scene (the default scene, else the
+    /// first; without scenes, every node without a parent): each without a
+    /// parent and listed once.
+    fn scene_roots(&self, parent: &[Option<usize>]) -> Result<Vec<usize>, GltfError> {
+        let doc = self.doc;
+        let count = parent.len();
         let roots: Vec<usize> = match doc.default_scene().or_else(|| doc.scenes().next()) {
             Some(scene) => {
                 let mut r = Vec::new();
@@ -95,124 +139,151 @@ impl<'a> Loader<'a> {
             }
             None => (0..count).filter(|&i| parent[i].is_none()).collect(),
         };
-        let all: Vec<gltf::Node<'_>> = doc.nodes().collect();
-        let mut out: Vec<GltfNode> = Vec::with_capacity(count);
-        // Depth-first pre-order: (node, parent slot, depth).
-        let mut stack: Vec<(usize, Option<usize>, usize)> =
-            roots.iter().rev().map(|&r| (r, None, 0)).collect();
-        let mut active_camera = false;
-        while let Some((i, parent_slot, depth)) = stack.pop() {
-            let node = &all[i];
-            let at = format!("node {i}{}", quoted(node.name()));
-            if depth >= MAX_HIERARCHY_DEPTH {
-                return Err(self.invalid(
-                    at,
-                    format!("node hierarchy deeper than {MAX_HIERARCHY_DEPTH} levels"),
-                ));
+        Ok(roots)
+    }
+
+    /// One node, `depth` levels below its scene's root: its transform (under
+    /// `parent_world`), primitives, camera (active if it is the first one,
+    /// which `active_camera` records) and light.
+    fn node(
+        &mut self,
+        node: &gltf::Node<'_>,
+        parent_slot: Option<usize>,
+        parent_world: DAffine3,
+        depth: usize,
+        active_camera: &mut bool,
+    ) -> Result<GltfNode, GltfError> {
+        let i = node.index();
+        let at = format!("node {i}{}", quoted(node.name()));
+        if depth >= MAX_HIERARCHY_DEPTH {
+            return Err(self.invalid(
+                at,
+                format!("node hierarchy deeper than {MAX_HIERARCHY_DEPTH} levels"),
+            ));
+        }
+        let (transform, bake) = self.node_transform(node, &at)?;
+        if bake.is_some()
+            && (node.children().len() > 0 || node.camera().is_some() || node.light().is_some())
+        {
+            return Err(self.invalid(
+                at,
+                "matrix is not decomposable into translation, rotation and scale (shear or zero scale); \
+                 it can only be baked into the mesh of a node without children, camera or light",
+            ));
+        }
+        let world_from_local = parent_world * transform.to_affine();
+        let primitives = self.node_primitives(node, &at, bake.as_ref())?;
+        let camera = match node.camera() {
+            Some(c) => {
+                let mut camera = self.camera(&c, &at)?;
+                camera.active = !*active_camera;
+                *active_camera = true;
+                Some(GltfCamera {
+                    gltf_index: c.index(),
+                    camera,
+                })
             }
-            let (transform, bake) = self.node_transform(node, &at)?;
-            if bake.is_some()
-                && (node.children().len() > 0 || node.camera().is_some() || node.light().is_some())
-            {
-                return Err(self.invalid(
-                    at,
-                    "matrix is not decomposable into translation, rotation and scale (shear or zero scale); \
-                     it can only be baked into the mesh of a node without children, camera or light",
-                ));
-            }
-            let parent_world = parent_slot.map_or(DAffine3::IDENTITY, |p| out[p].world_from_local);
-            let world_from_local = parent_world * transform.to_affine();
-            let mut primitives =
-                Vec::with_capacity(node.mesh().map_or(0, |m| m.primitives().len()));
-            if let Some(m) = node.mesh() {
-                for p in m.primitives() {
-                    let Some(data) = self.primitive_mesh(&m, &p)? else {
-                        continue;
-                    };
-                    let prim_at = format!(
-                        "{at}: mesh {}{}, primitive {}",
-                        m.index(),
-                        quoted(m.name()),
-                        p.index()
-                    );
-                    let data = match &bake {
-                        Some(linear) => Arc::new(bake_linear(&data, linear).map_err(|source| {
-                            GltfError::Mesh {
-                                file: self.file.clone(),
-                                at: prim_at.clone(),
-                                source,
-                            }
-                        })?),
-                        None => data,
-                    };
-                    let material = self.material(&p.material())?;
-                    let uses_uv1 = [
-                        &material.diffuse_map,
-                        &material.specular_map,
-                        &material.emission_map,
-                    ]
-                    .iter()
-                    .any(|t| t.as_ref().is_some_and(|t| t.uv_set == 1));
-                    let data = if uses_uv1 && data.uv1.is_none() {
-                        log::warn!(
-                            "{}: {prim_at}: material reads TEXCOORD_1, which the primitive lacks; using TEXCOORD_0",
-                            self.file
-                        );
-                        let mut d = (*data).clone();
-                        d.uv1 = Some(d.uv0.clone());
-                        Arc::new(d)
-                    } else {
-                        data
-                    };
-                    primitives.push(GltfPrimitive {
-                        name: format!(
-                            "{}/primitive {}",
-                            m.name()
-                                .map_or_else(|| format!("mesh {}", m.index()), str::to_string),
-                            p.index()
-                        ),
-                        mesh: Mesh(data),
-                        material,
-                        material_index: p.material().index(),
-                        material_name: p.material().name().map(str::to_string),
-                    });
+            None => None,
+        };
+        let light = match node.light() {
+            Some(l) => Some(self.light(&l, &at)?),
+            None => None,
+        };
+        Ok(GltfNode {
+            gltf_index: i,
+            name: node
+                .name()
+                .map_or_else(|| format!("node {i}"), str::to_string),
+            parent: parent_slot,
+            transform,
+            world_from_local,
+            primitives,
+            camera,
+            light,
+        })
+    }
+
+    /// The node's mesh primitives, in file order (a primitive without
+    /// positions is skipped).
+    fn node_primitives(
+        &mut self,
+        node: &gltf::Node<'_>,
+        at: &str,
+        bake: Option<&DMat3>,
+    ) -> Result<Vec<GltfPrimitive>, GltfError> {
+        let mut primitives = Vec::with_capacity(node.mesh().map_or(0, |m| m.primitives().len()));
+        if let Some(m) = node.mesh() {
+            for p in m.primitives() {
+                if let Some(primitive) = self.primitive(&m, &p, at, bake)? {
+                    primitives.push(primitive);
                 }
-            }
-            let camera = match node.camera() {
-                Some(c) => {
-                    let mut camera = self.camera(&c, &at)?;
-                    camera.active = !active_camera;
-                    active_camera = true;
-                    Some(GltfCamera {
-                        gltf_index: c.index(),
-                        camera,
-                    })
-                }
-                None => None,
-            };
-            let light = match node.light() {
-                Some(l) => Some(self.light(&l, &at)?),
-                None => None,
-            };
-            let slot = out.len();
-            out.push(GltfNode {
-                gltf_index: i,
-                name: node
-                    .name()
-                    .map_or_else(|| format!("node {i}"), str::to_string),
-                parent: parent_slot,
-                transform,
-                world_from_local,
-                primitives,
-                camera,
-                light,
-            });
-            let children: Vec<usize> = node.children().map(|c| c.index()).collect();
-            for &c in children.iter().rev() {
-                stack.push((c, Some(slot), depth + 1));
             }
         }
-        Ok(out)
+        Ok(primitives)
+    }
+
+    /// One primitive of a node's mesh: its mesh (with `bake`, the node's
+    /// undecomposable matrix, applied, and TEXCOORD_0 standing in for a
+    /// missing TEXCOORD_1 that the material reads) and its material.
+    fn primitive(
+        &mut self,
+        m: &gltf::Mesh<'_>,
+        p: &gltf::Primitive<'_>,
+        at: &str,
+        bake: Option<&DMat3>,
+    ) -> Result<Option<GltfPrimitive>, GltfError> {
+        let Some(data) = self.primitive_mesh(m, p)? else {
+            return Ok(None);
+        };
+        let prim_at = format!(
+            "{at}: mesh {}{}, primitive {}",
+            m.index(),
+            quoted(m.name()),
+            p.index()
+        );
+        let data = match bake {
+            Some(linear) => {
+                Arc::new(
+                    bake_linear(&data, linear).map_err(|source| GltfError::Mesh {
+                        file: self.file.clone(),
+                        at: prim_at.clone(),
+                        source,
+                    })?,
+                )
+            }
+            None => data,
+        };
+        let material = self.material(&p.material())?;
+        let uses_uv1 = [
+            &material.diffuse_map,
+            &material.specular_map,
+            &material.emission_map,
+        ]
+        .iter()
+        .any(|t| t.as_ref().is_some_and(|t| t.uv_set == 1));
+        let data = if uses_uv1 && data.uv1.is_none() {
+            log::warn!(
+                "{}: {prim_at}: material reads TEXCOORD_1, which the primitive lacks; using TEXCOORD_0",
+                self.file
+            );
+            let mut d = (*data).clone();
+            d.uv1 = Some(d.uv0.clone());
+            Arc::new(d)
+        } else {
+            data
+        };
+        Ok(Some(GltfPrimitive {
+            name: format!(
+                "{}/primitive {}",
+                m.name()
+                    .map_or_else(|| format!("mesh {}", m.index()), str::to_string),
+                p.index()
+            ),
+            mesh: Mesh(data),
+            material,
+            material_index: p.material().index(),
+            material_name: p.material().name().map(str::to_string),
+        }))
     }
 
     /// The node's local transform; `Some(linear)` when a matrix could not be
