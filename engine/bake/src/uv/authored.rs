@@ -1,17 +1,18 @@
-//! Authored lightmap layouts: validating an instance's own lightmap UVs
-//! and the texel tests of a UV space shared by several instances.
+//! Authored lightmap layouts: validating an instance's own lightmap UVs,
+//! grouping valid layouts into shared UV spaces, and the texel tests of a
+//! space.
 //!
-//! Input: a [`UvInstance`] with authored UVs and the planner's
-//! [`Params`]. Output: an [`Authored`] layout (its UV triangles, charts and
-//! areas) or the [`GenerateReason`] it was rejected for, and per
-//! [`Space`] its texel side; the planner groups layouts into spaces and
-//! places each space as one rectangle (rules in the module docs of
-//! [`super`]).
+//! Input: the [`UvInstance`]s (their authored UVs) and the planner's
+//! [`Params`]. Output: per instance an [`Authored`] layout (its UV
+//! triangles, charts and areas) or the [`GenerateReason`] it was rejected
+//! for, and the [`Space`]s with their texel sides; the packer places each
+//! space as one rectangle and [`super::plan_atlases`] maps its `[0, 1]²`
+//! square there (rules in the module docs of [`super`]).
 
 use glam::DVec2;
 
 use super::geometry::{TriGrid, UnionFind, bounds, tris_overlap};
-use super::{EMPTY, GenerateReason, Params, UvInstance};
+use super::{EMPTY, GenerateReason, Params, UvInstance, UvSource};
 use crate::raster::{Coverage, for_each_texel};
 
 /// An instance's authored UV triangles and their charts.
@@ -38,7 +39,7 @@ pub(super) struct Space {
 
 /// The texel side of a UV space (see the module docs) and the unclamped
 /// value.
-pub(super) fn space_side(world: f64, uv: f64, p: &Params) -> (u32, f64) {
+fn space_side(world: f64, uv: f64, p: &Params) -> (u32, f64) {
     let exact = (world / uv).sqrt() * p.tpm;
     let side = if !exact.is_finite() || exact >= p.max_side as f64 {
         p.max_side
@@ -49,7 +50,7 @@ pub(super) fn space_side(world: f64, uv: f64, p: &Params) -> (u32, f64) {
 }
 
 /// Validates an instance's authored UVs on their own.
-pub(super) fn authored_layout(inst: &UvInstance, p: &Params) -> Result<Authored, GenerateReason> {
+fn authored_layout(inst: &UvInstance, p: &Params) -> Result<Authored, GenerateReason> {
     let uvs = inst.authored.ok_or(GenerateReason::Missing)?;
     if uvs.len() != inst.positions.len() {
         return Err(GenerateReason::WrongLength);
@@ -142,11 +143,7 @@ fn geometric_overlap(tris: &[[DVec2; 3]], tol: f64) -> bool {
 /// The texel tests of one UV space at `side` texels: no texel centre in two
 /// triangles, and at least `gutter` empty texels between the conservative
 /// texels of different charts.
-pub(super) fn check_texels(
-    layouts: &[&Authored],
-    side: u32,
-    gutter: u32,
-) -> Result<(), GenerateReason> {
+fn check_texels(layouts: &[&Authored], side: u32, gutter: u32) -> Result<(), GenerateReason> {
     let n = side as usize;
     let size = [side, side];
     let s = side as f64;
@@ -213,4 +210,114 @@ pub(super) fn check_texels(
         }
     }
     Ok(())
+}
+
+/// Every instance's authored layout, or why it gets generated charts
+/// (logged: a missing set at `info`, any other reason at `warn`).
+pub(super) fn authored_layouts(
+    instances: &[UvInstance],
+    p: &Params,
+) -> (Vec<Option<Authored>>, Vec<UvSource>) {
+    let mut layouts: Vec<Option<Authored>> = Vec::with_capacity(instances.len());
+    let mut source = Vec::with_capacity(instances.len());
+    for (i, inst) in instances.iter().enumerate() {
+        match authored_layout(inst, p) {
+            Ok(l) => {
+                layouts.push(Some(l));
+                source.push(UvSource::Authored);
+            }
+            Err(reason) => {
+                if reason == GenerateReason::Missing {
+                    log::info!("lightmap instance {i}: {reason}; generating charts");
+                } else {
+                    log::warn!("lightmap instance {i}: {reason}; generating charts");
+                }
+                layouts.push(None);
+                source.push(UvSource::Generated(reason));
+            }
+        }
+    }
+    (layouts, source)
+}
+
+/// Groups the valid layouts greedily, in input order, into shared UV
+/// spaces (see the module docs); the spaces and each instance's space.
+pub(super) fn group_spaces(
+    layouts: &[Option<Authored>],
+    p: &Params,
+) -> (Vec<Space>, Vec<Option<usize>>) {
+    let mut spaces: Vec<Space> = Vec::new();
+    let mut space_of: Vec<Option<usize>> = vec![None; layouts.len()];
+    for i in 0..layouts.len() {
+        let Some(l) = &layouts[i] else {
+            continue;
+        };
+        match joinable_space(&spaces, layouts, l, p) {
+            Some((s, side, exact)) => {
+                let space = &mut spaces[s];
+                space.members.push(i);
+                space.world += l.world;
+                space.uv += l.uv;
+                space.side = side;
+                space.exact = exact;
+                space_of[i] = Some(s);
+            }
+            None => {
+                let (side, exact) = space_side(l.world, l.uv, p);
+                space_of[i] = Some(spaces.len());
+                spaces.push(Space {
+                    members: vec![i],
+                    world: l.world,
+                    uv: l.uv,
+                    side,
+                    exact,
+                });
+            }
+        }
+    }
+    (spaces, space_of)
+}
+
+/// The first space layout `l` can join (their layouts together still pass
+/// the texel tests at the joint resolution), with the joint side and its
+/// unclamped value.
+fn joinable_space(
+    spaces: &[Space],
+    layouts: &[Option<Authored>],
+    l: &Authored,
+    p: &Params,
+) -> Option<(usize, u32, f64)> {
+    for (s, space) in spaces.iter().enumerate() {
+        // Layouts whose areas add up to more than the square overlap.
+        if space.uv + l.uv > 1.0 + 1e-6 {
+            continue;
+        }
+        let (side, exact) = space_side(space.world + l.world, space.uv + l.uv, p);
+        // The newcomer first: a clash with it shows early.
+        let mut members: Vec<&Authored> = vec![l];
+        members.extend(
+            space
+                .members
+                .iter()
+                .map(|&m| layouts[m].as_ref().expect("space member")),
+        );
+        if check_texels(&members, side, p.gutter).is_ok() {
+            return Some((s, side, exact));
+        }
+    }
+    None
+}
+
+/// Warns about every space scaled down to fit the largest atlas.
+pub(super) fn warn_scaled_spaces(spaces: &[Space]) {
+    for (s, space) in spaces.iter().enumerate() {
+        if space.exact > space.side as f64 {
+            log::warn!(
+                "lightmap UV space {s} (instances {:?}) needs {:.0} texels a side; scaled down to {}",
+                space.members,
+                space.exact,
+                space.side
+            );
+        }
+    }
 }

@@ -1,15 +1,18 @@
 //! An instance's generated charts at a texel scale: the content rectangle
-//! of every chart, the texel coordinates of its vertices, and the output
-//! UVs (and vertex remap) once the rectangles are placed.
+//! of every chart, the texel coordinates of its vertices, the output UVs
+//! (and vertex remap) once the rectangles are placed, and the scaling down
+//! of charts that do not fit the largest atlas.
 //!
-//! Data comes from the [`Piece`]s of [`super::charts`]; the rectangles go
-//! to the packer ([`super::pack`]) and, with the positions it returns, the
-//! UVs and remap go into the instance's
-//! [`PlannedInstance`](super::PlannedInstance).
+//! Data comes from the [`Piece`]s of [`super::charts`], for every instance
+//! without a usable authored layout; the rectangles go to the packer
+//! ([`super::pack`]) and, with the positions it returns, the UVs and remap
+//! go into the instance's [`PlannedInstance`](super::PlannedInstance).
 
 use glam::DVec2;
 
-use super::pack::pack_sorted;
+use super::authored::Authored;
+use super::charts::generate_pieces;
+use super::pack::{Group, GroupKind, pack_sorted};
 use super::piece::Piece;
 use super::{Params, UvInstance};
 
@@ -29,7 +32,7 @@ pub(super) struct Generated {
 }
 
 impl Generated {
-    pub(super) fn new(pieces: Vec<Piece>, scale: f64, p: &Params) -> Self {
+    fn new(pieces: Vec<Piece>, scale: f64, p: &Params) -> Self {
         let density = p.tpm * scale;
         let mut rects = Vec::with_capacity(pieces.len());
         let mut local = Vec::with_capacity(pieces.len());
@@ -108,7 +111,7 @@ impl Generated {
 }
 
 /// Scales an instance's charts down until they fit one `max`² atlas.
-pub(super) fn fit_generated(g: Generated, max: u32, p: &Params) -> Generated {
+fn fit_generated(g: Generated, max: u32, p: &Params) -> Generated {
     let bin = max.saturating_sub(p.gutter) as f64;
     let area: f64 = g
         .pieces
@@ -128,4 +131,63 @@ pub(super) fn fit_generated(g: Generated, max: u32, p: &Params) -> Generated {
         scale *= 0.9;
     }
     Generated::new(pieces, scale, p)
+}
+
+/// Generated charts at full density for every instance without a usable
+/// authored layout (`None` for the others).
+pub(super) fn generate_charts(
+    instances: &[UvInstance],
+    layouts: &[Option<Authored>],
+    p: &Params,
+) -> Vec<Option<Generated>> {
+    let mut generated: Vec<Option<Generated>> = Vec::with_capacity(instances.len());
+    for (i, inst) in instances.iter().enumerate() {
+        if layouts[i].is_some() {
+            generated.push(None);
+        } else {
+            let pieces = generate_pieces(inst, p);
+            generated.push(Some(Generated::new(pieces, 1.0, p)));
+        }
+    }
+    generated
+}
+
+/// Scales down (warned) every instance whose charts do not fit the largest
+/// atlas alone, updating its group's rectangles; returns the candidate
+/// atlas sizes, grown beyond the largest only when charts fit no atlas at
+/// any scale.
+pub(super) fn fit_oversized(
+    groups: &mut [Group],
+    generated: &mut [Option<Generated>],
+    p: &Params,
+) -> Vec<u32> {
+    let mut sizes = p.sizes.clone();
+    for group in groups {
+        let GroupKind::Generated(i) = group.kind else {
+            continue;
+        };
+        let max = *sizes.last().expect("sizes");
+        if pack_sorted(&group.rects, max, p.gutter).is_some() {
+            continue;
+        }
+        let g = generated[i].take().expect("generated");
+        let fitted = fit_generated(g, max, p);
+        log::warn!(
+            "lightmap instance {i}: its charts do not fit a {max}² atlas; texel density scaled by {:.3}",
+            fitted.scale
+        );
+        group.rects = fitted.rects.clone();
+        generated[i] = Some(fitted);
+        // Pathological: many tiny charts that fit no atlas at any scale.
+        while pack_sorted(&group.rects, *sizes.last().expect("sizes"), p.gutter).is_none() {
+            let last = *sizes.last().expect("sizes");
+            let next = last
+                .checked_next_power_of_two()
+                .filter(|&n| n > last)
+                .unwrap_or(last * 2);
+            log::warn!("lightmap instance {i}: charts need an atlas larger than {last}");
+            sizes.push(next);
+        }
+    }
+    sizes
 }

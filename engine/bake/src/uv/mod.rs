@@ -114,10 +114,9 @@ use glam::{DVec2, DVec3};
 
 use super::BakeSettings;
 use super::raster::{Coverage, for_each_texel};
-use authored::{Authored, Space, authored_layout, check_texels, space_side};
-use charts::generate_pieces;
-use generated::{Generated, fit_generated};
-use pack::{Group, GroupKind, pack_groups, pack_sorted};
+use authored::{Authored, Space, authored_layouts, group_spaces, warn_scaled_spaces};
+use generated::{Generated, fit_oversized, generate_charts};
+use pack::{Group, GroupKind, Packing, Placed, pack_groups, packing_groups};
 
 /// Marks an empty texel or an unassigned triangle.
 const EMPTY: u32 = u32::MAX;
@@ -235,6 +234,35 @@ impl fmt::Display for GenerateReason {
 /// finite.
 pub fn plan_atlases(instances: &[UvInstance], settings: &BakeSettings) -> AtlasPlan {
     let p = Params::new(settings);
+    check_indices(instances);
+
+    // 1. Authored layouts and their spaces.
+    let (layouts, source) = authored_layouts(instances, &p);
+    let (spaces, space_of) = group_spaces(&layouts, &p);
+    warn_scaled_spaces(&spaces);
+
+    // 2. Generated charts.
+    let mut generated = generate_charts(instances, &layouts, &p);
+
+    // 3. Packing groups, in order of their first instance.
+    let mut groups = packing_groups(&spaces, &space_of, &generated);
+    let sizes = fit_oversized(&mut groups, &mut generated, &p);
+    let packing = pack_groups(&groups, &sizes, p.gutter);
+
+    // 4. Final UVs and coverage.
+    let layouts = Layouts {
+        layouts,
+        source,
+        spaces,
+        space_of,
+        generated,
+    };
+    let placement = placements(&groups, &layouts.spaces, &packing, instances.len());
+    layouts.plan(instances, placement, &packing)
+}
+
+/// Asserts that every instance's triangles index its own vertices.
+fn check_indices(instances: &[UvInstance]) {
     for (i, inst) in instances.iter().enumerate() {
         let n = inst.positions.len();
         assert!(
@@ -242,151 +270,17 @@ pub fn plan_atlases(instances: &[UvInstance], settings: &BakeSettings) -> AtlasP
             "lightmap instance {i}: vertex index out of range ({n} vertices)"
         );
     }
+}
 
-    // 1. Authored layouts and their spaces.
-    let mut layouts: Vec<Option<Authored>> = Vec::with_capacity(instances.len());
-    let mut source = Vec::with_capacity(instances.len());
-    for (i, inst) in instances.iter().enumerate() {
-        match authored_layout(inst, &p) {
-            Ok(l) => {
-                layouts.push(Some(l));
-                source.push(UvSource::Authored);
-            }
-            Err(reason) => {
-                if reason == GenerateReason::Missing {
-                    log::info!("lightmap instance {i}: {reason}; generating charts");
-                } else {
-                    log::warn!("lightmap instance {i}: {reason}; generating charts");
-                }
-                layouts.push(None);
-                source.push(UvSource::Generated(reason));
-            }
-        }
-    }
-    let mut spaces: Vec<Space> = Vec::new();
-    let mut space_of: Vec<Option<usize>> = vec![None; instances.len()];
-    for i in 0..instances.len() {
-        let Some(l) = &layouts[i] else {
-            continue;
-        };
-        let mut joined = None;
-        for (s, space) in spaces.iter().enumerate() {
-            // Layouts whose areas add up to more than the square overlap.
-            if space.uv + l.uv > 1.0 + 1e-6 {
-                continue;
-            }
-            let (side, exact) = space_side(space.world + l.world, space.uv + l.uv, &p);
-            // The newcomer first: a clash with it shows early.
-            let mut members: Vec<&Authored> = vec![l];
-            members.extend(
-                space
-                    .members
-                    .iter()
-                    .map(|&m| layouts[m].as_ref().expect("space member")),
-            );
-            if check_texels(&members, side, p.gutter).is_ok() {
-                joined = Some((s, side, exact));
-                break;
-            }
-        }
-        match joined {
-            Some((s, side, exact)) => {
-                let space = &mut spaces[s];
-                space.members.push(i);
-                space.world += l.world;
-                space.uv += l.uv;
-                space.side = side;
-                space.exact = exact;
-                space_of[i] = Some(s);
-            }
-            None => {
-                let (side, exact) = space_side(l.world, l.uv, &p);
-                space_of[i] = Some(spaces.len());
-                spaces.push(Space {
-                    members: vec![i],
-                    world: l.world,
-                    uv: l.uv,
-                    side,
-                    exact,
-                });
-            }
-        }
-    }
-    for (s, space) in spaces.iter().enumerate() {
-        if space.exact > space.side as f64 {
-            log::warn!(
-                "lightmap UV space {s} (instances {:?}) needs {:.0} texels a side; scaled down to {}",
-                space.members,
-                space.exact,
-                space.side
-            );
-        }
-    }
-
-    // 2. Generated charts.
-    let mut generated: Vec<Option<Generated>> = Vec::with_capacity(instances.len());
-    for (i, inst) in instances.iter().enumerate() {
-        if layouts[i].is_some() {
-            generated.push(None);
-        } else {
-            let pieces = generate_pieces(inst, &p);
-            generated.push(Some(Generated::new(pieces, 1.0, &p)));
-        }
-    }
-
-    // 3. Packing groups, in order of their first instance.
-    let mut groups: Vec<Group> = Vec::new();
-    let mut group_of_space = vec![usize::MAX; spaces.len()];
-    for i in 0..instances.len() {
-        if let Some(s) = space_of[i] {
-            if group_of_space[s] == usize::MAX {
-                group_of_space[s] = groups.len();
-                groups.push(Group {
-                    kind: GroupKind::Space(s),
-                    rects: vec![[spaces[s].side; 2]],
-                });
-            }
-        } else {
-            groups.push(Group {
-                kind: GroupKind::Generated(i),
-                rects: generated[i].as_ref().expect("generated").rects.clone(),
-            });
-        }
-    }
-    let mut sizes = p.sizes.clone();
-    for group in &mut groups {
-        let GroupKind::Generated(i) = group.kind else {
-            continue;
-        };
-        let max = *sizes.last().expect("sizes");
-        if pack_sorted(&group.rects, max, p.gutter).is_some() {
-            continue;
-        }
-        let g = generated[i].take().expect("generated");
-        let fitted = fit_generated(g, max, &p);
-        log::warn!(
-            "lightmap instance {i}: its charts do not fit a {max}² atlas; texel density scaled by {:.3}",
-            fitted.scale
-        );
-        group.rects = fitted.rects.clone();
-        generated[i] = Some(fitted);
-        // Pathological: many tiny charts that fit no atlas at any scale.
-        while pack_sorted(&group.rects, *sizes.last().expect("sizes"), p.gutter).is_none() {
-            let last = *sizes.last().expect("sizes");
-            let next = last
-                .checked_next_power_of_two()
-                .filter(|&n| n > last)
-                .unwrap_or(last * 2);
-            log::warn!("lightmap instance {i}: charts need an atlas larger than {last}");
-            sizes.push(next);
-        }
-    }
-    let packing = pack_groups(&groups, &sizes, p.gutter);
-
-    // 4. Final UVs and coverage.
-    let mut planned = Vec::with_capacity(instances.len());
-    let mut covered = vec![0u64; packing.atlases.len()];
-    let mut placement: Vec<Option<(u32, Vec<[u32; 2]>)>> = vec![None; instances.len()];
+/// Where each instance's packed rectangles went: its atlas and the content
+/// position of each rectangle (the members of a space share its one).
+fn placements(
+    groups: &[Group],
+    spaces: &[Space],
+    packing: &Packing,
+    n: usize,
+) -> Vec<Option<Placed>> {
+    let mut placement: Vec<Option<Placed>> = vec![None; n];
     for (gi, group) in groups.iter().enumerate() {
         let (atlas, ref pos) = packing.placed[gi];
         match group.kind {
@@ -398,13 +292,67 @@ pub fn plan_atlases(instances: &[UvInstance], settings: &BakeSettings) -> AtlasP
             GroupKind::Generated(i) => placement[i] = Some((atlas, pos.clone())),
         }
     }
-    for (i, inst) in instances.iter().enumerate() {
-        let (atlas, pos) = placement[i].take().expect("every instance is placed");
-        let size = packing.atlases.get(atlas as usize).copied().unwrap_or(1);
-        let s = size as f64;
-        let mut out = match (&layouts[i], space_of[i]) {
+    placement
+}
+
+/// Every instance's layout once steps 1 to 3 of [`plan_atlases`] are done,
+/// indexed by instance: the authored layout and its space, or the
+/// generated charts.
+struct Layouts {
+    layouts: Vec<Option<Authored>>,
+    source: Vec<UvSource>,
+    spaces: Vec<Space>,
+    space_of: Vec<Option<usize>>,
+    generated: Vec<Option<Generated>>,
+}
+
+impl Layouts {
+    /// Step 4: every instance's final UVs and covered texels at its
+    /// placement, and the occupancy of every atlas.
+    fn plan(
+        &self,
+        instances: &[UvInstance],
+        mut placement: Vec<Option<Placed>>,
+        packing: &Packing,
+    ) -> AtlasPlan {
+        let mut planned = Vec::with_capacity(instances.len());
+        let mut covered = vec![0u64; packing.atlases.len()];
+        for (i, inst) in instances.iter().enumerate() {
+            let (atlas, pos) = placement[i].take().expect("every instance is placed");
+            let size = packing.atlases.get(atlas as usize).copied().unwrap_or(1);
+            let mut out = self.instance(i, inst, atlas, &pos, size as f64);
+            if let Some(&size) = packing.atlases.get(atlas as usize) {
+                out.texels = count_texels(&out, inst.indices, size);
+                covered[atlas as usize] += out.texels;
+            }
+            planned.push(out);
+        }
+        let occupancy = packing
+            .atlases
+            .iter()
+            .zip(&covered)
+            .map(|(&s, &c)| c as f64 / (s as f64 * s as f64))
+            .collect();
+        AtlasPlan {
+            atlases: packing.atlases.iter().map(|&s| [s, s]).collect(),
+            instances: planned,
+            occupancy,
+        }
+    }
+
+    /// Instance `i` placed in `atlas` (of `s` texels a side) with its
+    /// rectangles' content at `pos`; texels not counted yet.
+    fn instance(
+        &self,
+        i: usize,
+        inst: &UvInstance,
+        atlas: u32,
+        pos: &[[u32; 2]],
+        s: f64,
+    ) -> PlannedInstance {
+        match (&self.layouts[i], self.space_of[i]) {
             (Some(l), Some(sp)) => {
-                let space = &spaces[sp];
+                let space = &self.spaces[sp];
                 let side = space.side as f64;
                 let origin = DVec2::new(pos[0][0] as f64, pos[0][1] as f64);
                 let uv: Vec<[f32; 2]> = inst
@@ -418,7 +366,7 @@ pub fn plan_atlases(instances: &[UvInstance], settings: &BakeSettings) -> AtlasP
                     .collect();
                 PlannedInstance {
                     atlas,
-                    source: source[i],
+                    source: self.source[i],
                     uv,
                     remap: None,
                     texels: 0,
@@ -428,11 +376,11 @@ pub fn plan_atlases(instances: &[UvInstance], settings: &BakeSettings) -> AtlasP
                 }
             }
             _ => {
-                let g = generated[i].as_ref().expect("generated");
-                let (uv, remap) = g.output(inst, &pos, s);
+                let g = self.generated[i].as_ref().expect("generated");
+                let (uv, remap) = g.output(inst, pos, s);
                 PlannedInstance {
                     atlas,
-                    source: source[i],
+                    source: self.source[i],
                     uv,
                     remap,
                     texels: 0,
@@ -441,23 +389,7 @@ pub fn plan_atlases(instances: &[UvInstance], settings: &BakeSettings) -> AtlasP
                     scale: g.scale,
                 }
             }
-        };
-        if let Some(&size) = packing.atlases.get(atlas as usize) {
-            out.texels = count_texels(&out, inst.indices, size);
-            covered[atlas as usize] += out.texels;
         }
-        planned.push(out);
-    }
-    let occupancy = packing
-        .atlases
-        .iter()
-        .zip(&covered)
-        .map(|(&s, &c)| c as f64 / (s as f64 * s as f64))
-        .collect();
-    AtlasPlan {
-        atlases: packing.atlases.iter().map(|&s| [s, s]).collect(),
-        instances: planned,
-        occupancy,
     }
 }
 

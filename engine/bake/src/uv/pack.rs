@@ -1,10 +1,15 @@
-//! Packing: a skyline bottom-left packer, and the packing of groups
-//! (a shared UV space, or one instance's generated charts) into the
-//! smallest atlas, or into several atlases of the largest size.
+//! Packing: the groups of rectangles that must share an atlas (a shared
+//! UV space, or one instance's generated charts), a skyline bottom-left
+//! packer, and the packing of the groups into the smallest atlas, or into
+//! several atlases of the largest size.
 //!
-//! Data comes from the planner: content rectangles in texels, grouped by
-//! what must share an atlas. Positions (and atlas sizes) go back to it for
-//! the final UVs (rules in the module docs of [`super`]).
+//! Data comes from the planner: the [`Space`]s of [`super::authored`] and
+//! the rectangles of [`super::generated`], in texels. Positions (and atlas
+//! sizes) go back to [`super::plan_atlases`] for the final UVs (rules in the
+//! module docs of [`super`]).
+
+use super::authored::Space;
+use super::generated::Generated;
 
 /// What a packing group holds.
 #[derive(Clone, Copy, Debug)]
@@ -20,11 +25,15 @@ pub(super) struct Group {
     pub(super) rects: Vec<[u32; 2]>,
 }
 
+/// A group's (or an instance's) atlas and the content position of each of
+/// its rectangles.
+pub(super) type Placed = (u32, Vec<[u32; 2]>);
+
 /// Result of packing groups: atlas sizes, and per group its atlas and the
 /// content position of each of its rectangles.
 pub(super) struct Packing {
     pub(super) atlases: Vec<u32>,
-    pub(super) placed: Vec<(u32, Vec<[u32; 2]>)>,
+    pub(super) placed: Vec<Placed>,
 }
 
 /// A skyline bottom-left packer over a `width x height` bin.
@@ -129,6 +138,34 @@ pub(super) fn pack_sorted(rects: &[[u32; 2]], size: u32, gutter: u32) -> Option<
     insert_all(&mut Skyline::new(bin, bin), rects, gutter)
 }
 
+/// The packing groups, in order of their first instance: one per shared
+/// UV space, one per instance with generated charts.
+pub(super) fn packing_groups(
+    spaces: &[Space],
+    space_of: &[Option<usize>],
+    generated: &[Option<Generated>],
+) -> Vec<Group> {
+    let mut groups: Vec<Group> = Vec::new();
+    let mut group_of_space = vec![usize::MAX; spaces.len()];
+    for i in 0..space_of.len() {
+        if let Some(s) = space_of[i] {
+            if group_of_space[s] == usize::MAX {
+                group_of_space[s] = groups.len();
+                groups.push(Group {
+                    kind: GroupKind::Space(s),
+                    rects: vec![[spaces[s].side; 2]],
+                });
+            }
+        } else {
+            groups.push(Group {
+                kind: GroupKind::Generated(i),
+                rects: generated[i].as_ref().expect("generated").rects.clone(),
+            });
+        }
+    }
+    groups
+}
+
 /// Packs the groups into atlases (see the module docs).
 pub(super) fn pack_groups(groups: &[Group], sizes: &[u32], gutter: u32) -> Packing {
     let split = |all: &[[u32; 2]]| {
@@ -162,19 +199,31 @@ pub(super) fn pack_groups(groups: &[Group], sizes: &[u32], gutter: u32) -> Packi
     }
     // Several atlases of the largest size, first fit in group order.
     let max = *sizes.last().expect("sizes");
+    let (open, mut placed) = first_fit(groups, max, gutter);
+    let atlases = shrink_atlases(groups, sizes, gutter, &open, &mut placed);
+    Packing { atlases, placed }
+}
+
+/// An atlas of the largest size being filled: its skyline, the footprint
+/// area already in it, and its groups.
+struct Open {
+    sky: Skyline,
+    area: u64,
+    groups: Vec<usize>,
+}
+
+/// Assigns the groups first-fit, in group order, to atlases of `max`
+/// texels (opening one when none has room); the atlases and each group's
+/// atlas and content positions.
+fn first_fit(groups: &[Group], max: u32, gutter: u32) -> (Vec<Open>, Vec<Placed>) {
     let bin = max - gutter;
     let footprint = |r: &[[u32; 2]]| -> u64 {
         r.iter()
             .map(|&[w, h]| (w + gutter) as u64 * (h + gutter) as u64)
             .sum()
     };
-    struct Open {
-        sky: Skyline,
-        area: u64,
-        groups: Vec<usize>,
-    }
     let mut open: Vec<Open> = Vec::new();
-    let mut placed: Vec<(u32, Vec<[u32; 2]>)> = Vec::with_capacity(groups.len());
+    let mut placed: Vec<Placed> = Vec::with_capacity(groups.len());
     for (gi, g) in groups.iter().enumerate() {
         let area = footprint(&g.rects);
         let mut done = None;
@@ -207,7 +256,19 @@ pub(super) fn pack_groups(groups: &[Group], sizes: &[u32], gutter: u32) -> Packi
         };
         placed.push(entry);
     }
-    // Shrink each atlas to the smallest size that holds its groups.
+    (open, placed)
+}
+
+/// Shrinks each atlas to the smallest size that holds its groups,
+/// repacking them there; the atlas sizes.
+fn shrink_atlases(
+    groups: &[Group],
+    sizes: &[u32],
+    gutter: u32,
+    open: &[Open],
+    placed: &mut [Placed],
+) -> Vec<u32> {
+    let max = *sizes.last().expect("sizes");
     let mut atlases = Vec::with_capacity(open.len());
     for (a, o) in open.iter().enumerate() {
         let rects: Vec<[u32; 2]> = o
@@ -230,5 +291,5 @@ pub(super) fn pack_groups(groups: &[Group], sizes: &[u32], gutter: u32) -> Packi
         }
         atlases.push(size);
     }
-    Packing { atlases, placed }
+    atlases
 }
