@@ -19,7 +19,7 @@ use rayon::prelude::*;
 
 use super::bvh::Bvh;
 use super::raster::{Coverage, closest_point_barycentric, for_each_texel};
-use super::uv::{UvInstance, plan_atlases};
+use super::uv::{AtlasPlan, UvInstance, plan_atlases};
 use super::{
     BakeKey, BakeOutput, BakeSettings, BakeStats, BakedAtlas, BakedInstance, BakedLayer,
     MixedChannel,
@@ -143,7 +143,71 @@ pub fn bake(
     // geometry, so f32 shadow rays keep their precision far from the
     // world origin.
     let origin = bounds_centre(scene);
+    let (receivers, plan) = plan_receivers(scene, settings);
+    let triangles = shadow_triangles(scene, origin);
+    let bvh = Bvh::build(&triangles);
 
+    let lights: Vec<LightEval> = scene
+        .lights
+        .iter()
+        .map(|l| LightEval::new(&l.light, &l.global, origin))
+        .collect();
+    let reach: Vec<Option<f64>> = scene.lights.iter().map(influence_radius).collect();
+    let channels = assign_channels(scene, &lights, &reach);
+    let mixed_ids = mixed_ids(scene);
+
+    // Every atlas's texel samples first, so progress knows the total.
+    let per_atlas = atlas_samples(scene, &receivers, &plan, origin);
+    let counters = Counters {
+        progress,
+        total: per_atlas
+            .iter()
+            .map(|(_, s)| s.iter().filter(|t| t.is_some()).count() as u64)
+            .sum(),
+        done: AtomicU64::new(0),
+        rays: AtomicU64::new(0),
+    };
+    let ctx = TexelContext {
+        lights: &lights,
+        scene,
+        reach: &reach,
+        channels: &channels,
+        mixed_ids: &mixed_ids,
+        bvh: &bvh,
+        settings,
+        layers: scene.layers.len(),
+    };
+    let baked = bake_atlases(&ctx, &plan, &receivers, &per_atlas, &counters, cancel)?;
+    let seconds = started.elapsed().as_secs_f64();
+    Ok(BakeOutput {
+        key: scene.key,
+        layers: scene.layers.clone(),
+        atlases: baked.atlases,
+        instances: baked.instances,
+        mixed: scene
+            .lights
+            .iter()
+            .zip(&channels)
+            .filter(|(l, _)| l.mixed)
+            .map(|(l, &c)| MixedChannel {
+                light_hash: l.hash,
+                channel: c,
+            })
+            .collect(),
+        stats: BakeStats {
+            texels: counters.total,
+            shadow_rays: counters.rays.load(Ordering::Relaxed),
+            seconds,
+            trace_seconds: baked.trace_seconds,
+            triangles: triangles.len() as u64,
+            occupancy: plan.occupancy.clone(),
+        },
+    })
+}
+
+/// The receiving objects (indices into [`BakeScene::objects`]) and their
+/// atlas plan, in that order.
+fn plan_receivers(scene: &BakeScene, settings: &BakeSettings) -> (Vec<usize>, AtlasPlan) {
     let receivers: Vec<usize> = (0..scene.objects.len())
         .filter(|&i| scene.objects[i].receives)
         .collect();
@@ -160,8 +224,12 @@ pub fn bake(
         })
         .collect();
     let plan = plan_atlases(&uv_inputs, settings);
+    (receivers, plan)
+}
 
-    // Shadow geometry: every casting object's triangles.
+/// Shadow geometry: every casting object's triangles, relative to
+/// `origin`.
+fn shadow_triangles(scene: &BakeScene, origin: DVec3) -> Vec<[Vec3; 3]> {
     let mut triangles = Vec::new();
     for o in scene.objects.iter().filter(|o| o.casts) {
         for t in o.indices.chunks_exact(3) {
@@ -169,19 +237,14 @@ pub fn bake(
             triangles.push([v(0), v(1), v(2)]);
         }
     }
-    let bvh = Bvh::build(&triangles);
+    triangles
+}
 
-    let lights: Vec<LightEval> = scene
-        .lights
-        .iter()
-        .map(|l| LightEval::new(&l.light, &l.global, origin))
-        .collect();
-    let reach: Vec<Option<f64>> = scene.lights.iter().map(influence_radius).collect();
-    let channels = assign_channels(scene, &lights, &reach);
-    // Each Mixed light's number in the bake's Mixed list, plus one (what a
-    // texel's light indices hold; 0 = no light on that channel).
+/// Each Mixed light's number in the bake's Mixed list, plus one (what a
+/// texel's light indices hold; 0 = no light on that channel).
+fn mixed_ids(scene: &BakeScene) -> Vec<u16> {
     let mut next = 0u16;
-    let mixed_ids: Vec<u16> = scene
+    scene
         .lights
         .iter()
         .map(|l| {
@@ -192,56 +255,63 @@ pub fn bake(
                 0
             }
         })
-        .collect();
+        .collect()
+}
 
-    // Every atlas's texel samples first, so progress knows the total.
-    let per_atlas: Vec<(Vec<usize>, Vec<Option<TexelSample>>)> = (0..plan.atlases.len())
+/// Every atlas's member instances (indices into the plan) and texel
+/// samples.
+fn atlas_samples(
+    scene: &BakeScene,
+    receivers: &[usize],
+    plan: &AtlasPlan,
+    origin: DVec3,
+) -> Vec<(Vec<usize>, Vec<Option<TexelSample>>)> {
+    (0..plan.atlases.len())
         .map(|a| {
             let members: Vec<usize> = (0..plan.instances.len())
                 .filter(|&k| plan.instances[k].atlas == a as u32)
                 .collect();
-            let samples =
-                texel_samples(scene, &receivers, &plan, &members, plan.atlases[a], origin);
+            let samples = texel_samples(scene, receivers, plan, &members, plan.atlases[a], origin);
             (members, samples)
         })
-        .collect();
-    let total_texels: u64 = per_atlas
-        .iter()
-        .map(|(_, s)| s.iter().filter(|t| t.is_some()).count() as u64)
-        .sum();
-    let done = AtomicU64::new(0);
-    let rays = AtomicU64::new(0);
+        .collect()
+}
+
+/// Progress of a bake, shared by the worker threads: the callback, the
+/// covered texels in all, those done, and the shadow rays traced.
+struct Counters<'a> {
+    progress: Progress<'a>,
+    total: u64,
+    done: AtomicU64,
+    rays: AtomicU64,
+}
+
+/// The baked atlases, their instances (in receiver order) and the time
+/// spent tracing.
+struct BakedAtlases {
+    atlases: Vec<BakedAtlas>,
+    instances: Vec<BakedInstance>,
+    trace_seconds: f64,
+}
+
+/// Traces and assembles every atlas in turn; stops with
+/// [`BakeError::Cancelled`] after the atlas during which `cancel` was
+/// raised.
+fn bake_atlases(
+    ctx: &TexelContext,
+    plan: &AtlasPlan,
+    receivers: &[usize],
+    per_atlas: &[(Vec<usize>, Vec<Option<TexelSample>>)],
+    counters: &Counters,
+    cancel: &AtomicBool,
+) -> Result<BakedAtlases, BakeError> {
+    let scene = ctx.scene;
     let mut atlases = Vec::with_capacity(plan.atlases.len());
     let mut instances: Vec<Option<BakedInstance>> = vec![None; receivers.len()];
     let mut trace_seconds = 0.0;
-    for (a, (&size, (members, samples))) in plan.atlases.iter().zip(&per_atlas).enumerate() {
-        let ctx = TexelContext {
-            lights: &lights,
-            scene,
-            reach: &reach,
-            channels: &channels,
-            mixed_ids: &mixed_ids,
-            bvh: &bvh,
-            settings,
-            layers: scene.layers.len(),
-        };
-        let width = size[0] as usize;
+    for (a, (&size, (members, samples))) in plan.atlases.iter().zip(per_atlas).enumerate() {
         let pass = Instant::now();
-        let rows: Vec<Row> = (0..size[1] as usize)
-            .into_par_iter()
-            .map(|y| {
-                if cancel.load(Ordering::Relaxed) {
-                    return Row::default();
-                }
-                let row = ctx.row(y, &samples[y * width..(y + 1) * width], &rays);
-                let n = row.covered;
-                let d = done.fetch_add(n, Ordering::Relaxed) + n;
-                if n > 0 {
-                    progress(d, total_texels);
-                }
-                row
-            })
-            .collect();
+        let rows = trace_rows(ctx, size, samples, counters, cancel);
         trace_seconds += pass.elapsed().as_secs_f64();
         if cancel.load(Ordering::Relaxed) {
             return Err(BakeError::Cancelled);
@@ -251,7 +321,7 @@ pub fn bake(
             &rows,
             samples,
             scene.layers.len(),
-            settings.gutter_texels,
+            ctx.settings.gutter_texels,
             members.len(),
         );
         for (slot, &k) in members.iter().enumerate() {
@@ -266,31 +336,38 @@ pub fn bake(
         }
         atlases.push(atlas);
     }
-    let seconds = started.elapsed().as_secs_f64();
-    Ok(BakeOutput {
-        key: scene.key,
-        layers: scene.layers.clone(),
+    Ok(BakedAtlases {
         atlases,
         instances: instances.into_iter().flatten().collect(),
-        mixed: scene
-            .lights
-            .iter()
-            .zip(&channels)
-            .filter(|(l, _)| l.mixed)
-            .map(|(l, &c)| MixedChannel {
-                light_hash: l.hash,
-                channel: c,
-            })
-            .collect(),
-        stats: BakeStats {
-            texels: total_texels,
-            shadow_rays: rays.load(Ordering::Relaxed),
-            seconds,
-            trace_seconds,
-            triangles: triangles.len() as u64,
-            occupancy: plan.occupancy.clone(),
-        },
+        trace_seconds,
     })
+}
+
+/// Traces one atlas's rows in parallel (rayon), reporting progress; once
+/// `cancel` is raised the remaining rows stay empty.
+fn trace_rows(
+    ctx: &TexelContext,
+    size: [u32; 2],
+    samples: &[Option<TexelSample>],
+    counters: &Counters,
+    cancel: &AtomicBool,
+) -> Vec<Row> {
+    let width = size[0] as usize;
+    (0..size[1] as usize)
+        .into_par_iter()
+        .map(|y| {
+            if cancel.load(Ordering::Relaxed) {
+                return Row::default();
+            }
+            let row = ctx.row(y, &samples[y * width..(y + 1) * width], &counters.rays);
+            let n = row.covered;
+            let d = counters.done.fetch_add(n, Ordering::Relaxed) + n;
+            if n > 0 {
+                (counters.progress)(d, counters.total);
+            }
+            row
+        })
+        .collect()
 }
 
 fn check_settings(s: &BakeSettings) -> Result<(), BakeError> {
@@ -393,7 +470,7 @@ fn assign_channels(
 fn texel_samples(
     scene: &BakeScene,
     receivers: &[usize],
-    plan: &super::uv::AtlasPlan,
+    plan: &AtlasPlan,
     members: &[usize],
     size: [u32; 2],
     origin: DVec3,
@@ -646,6 +723,54 @@ fn assemble_atlas(
     members: usize,
 ) -> (BakedAtlas, Vec<u32>) {
     let (w, h) = (size[0] as usize, size[1] as usize);
+    let lit = lit_layers(rows, samples, w, layers, members);
+    let covered: Vec<bool> = samples.iter().map(|s| s.is_some()).collect();
+    let mut out_layers = Vec::new();
+    for g in (0..layers).filter(|&g| lit.present[g]) {
+        out_layers.push(baked_layer(g, rows, &covered, [w, h], layers, gutter));
+    }
+    let mask = lit.any_mask.then(|| {
+        let mut m: Vec<[u8; 4]> = vec![[0; 4]; w * h];
+        for (y, row) in rows.iter().enumerate() {
+            m[y * w..(y + 1) * w].copy_from_slice(&row.masks);
+        }
+        dilate_mask(&m, &covered, w, h, gutter)
+    });
+    let mask_lights = lit.any_mask.then(|| {
+        let mut m: Vec<[u16; 4]> = vec![[0; 4]; w * h];
+        for (y, row) in rows.iter().enumerate() {
+            m[y * w..(y + 1) * w].copy_from_slice(&row.mask_lights);
+        }
+        dilate_ids(&m, &covered, w, h, gutter)
+    });
+    (
+        BakedAtlas {
+            size,
+            layers: out_layers,
+            mask,
+            mask_lights,
+        },
+        lit.masks_of,
+    )
+}
+
+/// What an atlas's covered texels hold: the layer mask of each member
+/// instance, the layers lit anywhere, and whether any mask is non-zero.
+struct LitLayers {
+    masks_of: Vec<u32>,
+    present: Vec<bool>,
+    any_mask: bool,
+}
+
+/// Scans an atlas's rows for the layers that carry light, per member
+/// instance and in all, and for any non-zero shadow mask.
+fn lit_layers(
+    rows: &[Row],
+    samples: &[Option<TexelSample>],
+    w: usize,
+    layers: usize,
+    members: usize,
+) -> LitLayers {
     let mut masks_of = vec![0u32; members];
     let mut present = vec![false; layers];
     let mut any_mask = false;
@@ -666,61 +791,51 @@ fn assemble_atlas(
             }
         }
     }
-    let covered: Vec<bool> = samples.iter().map(|s| s.is_some()).collect();
-    let mut out_layers = Vec::new();
-    for g in (0..layers).filter(|&g| present[g]) {
-        let mut rgb: Vec<[f32; 3]> = vec![[0.0; 3]; w * h];
-        for (y, row) in rows.iter().enumerate() {
-            for x in 0..w {
-                if covered[y * w + x] {
-                    rgb[y * w + x] = row.values[x * layers + g];
-                }
+    LitLayers {
+        masks_of,
+        present,
+        any_mask,
+    }
+}
+
+/// Layer `g` of an atlas of `w x h` texels: its covered texels, dilated
+/// into the gutters, as RGBA16F with alpha 1 where filled.
+fn baked_layer(
+    g: usize,
+    rows: &[Row],
+    covered: &[bool],
+    [w, h]: [usize; 2],
+    layers: usize,
+    gutter: u32,
+) -> BakedLayer {
+    let mut rgb: Vec<[f32; 3]> = vec![[0.0; 3]; w * h];
+    for (y, row) in rows.iter().enumerate() {
+        for x in 0..w {
+            if covered[y * w + x] {
+                rgb[y * w + x] = row.values[x * layers + g];
             }
         }
-        let (rgb, filled) = dilate(&rgb, &covered, w, h, gutter);
-        out_layers.push(BakedLayer {
-            layer: g as u32,
-            texels: rgb
-                .iter()
-                .zip(&filled)
-                .map(|(c, &f)| {
-                    // Beyond f16's range a texel would become infinite (and
-                    // a weight of 0 would make it NaN): clamp to the largest
-                    // finite half.
-                    let h = |x: f32| f16::from_f32(x.clamp(0.0, f16::MAX.to_f32()));
-                    [
-                        h(c[0]),
-                        h(c[1]),
-                        h(c[2]),
-                        f16::from_f32(if f { 1.0 } else { 0.0 }),
-                    ]
-                })
-                .collect(),
-        });
     }
-    let mask = any_mask.then(|| {
-        let mut m: Vec<[u8; 4]> = vec![[0; 4]; w * h];
-        for (y, row) in rows.iter().enumerate() {
-            m[y * w..(y + 1) * w].copy_from_slice(&row.masks);
-        }
-        dilate_mask(&m, &covered, w, h, gutter)
-    });
-    let mask_lights = any_mask.then(|| {
-        let mut m: Vec<[u16; 4]> = vec![[0; 4]; w * h];
-        for (y, row) in rows.iter().enumerate() {
-            m[y * w..(y + 1) * w].copy_from_slice(&row.mask_lights);
-        }
-        dilate_ids(&m, &covered, w, h, gutter)
-    });
-    (
-        BakedAtlas {
-            size,
-            layers: out_layers,
-            mask,
-            mask_lights,
-        },
-        masks_of,
-    )
+    let (rgb, filled) = dilate(&rgb, covered, w, h, gutter);
+    BakedLayer {
+        layer: g as u32,
+        texels: rgb
+            .iter()
+            .zip(&filled)
+            .map(|(c, &f)| {
+                // Beyond f16's range a texel would become infinite (and
+                // a weight of 0 would make it NaN): clamp to the largest
+                // finite half.
+                let h = |x: f32| f16::from_f32(x.clamp(0.0, f16::MAX.to_f32()));
+                [
+                    h(c[0]),
+                    h(c[1]),
+                    h(c[2]),
+                    f16::from_f32(if f { 1.0 } else { 0.0 }),
+                ]
+            })
+            .collect(),
+    }
 }
 
 /// Gutter dilation, `passes` times: each empty texel with filled
