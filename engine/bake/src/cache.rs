@@ -405,56 +405,12 @@ pub fn encode(out: &BakeOutput) -> Vec<u8> {
 
     put_len(&mut w, out.atlases.len());
     for atlas in &out.atlases {
-        put_u32(&mut w, atlas.size[0]);
-        put_u32(&mut w, atlas.size[1]);
-        put_len(&mut w, atlas.layers.len());
-        for layer in &atlas.layers {
-            put_u32(&mut w, layer.layer);
-            put_len(&mut w, layer.texels.len());
-            for t in &layer.texels {
-                for c in t {
-                    w.extend_from_slice(&c.to_bits().to_le_bytes());
-                }
-            }
-        }
-        match &atlas.mask {
-            None => w.push(0),
-            Some(mask) => {
-                w.push(1);
-                put_len(&mut w, mask.len());
-                for t in mask {
-                    w.extend_from_slice(t);
-                }
-                let none = vec![[0u16; 4]; mask.len()];
-                let lights = atlas.mask_lights.as_ref().unwrap_or(&none);
-                put_len(&mut w, lights.len());
-                for t in lights {
-                    for id in t {
-                        w.extend_from_slice(&id.to_le_bytes());
-                    }
-                }
-            }
-        }
+        encode_atlas(&mut w, atlas);
     }
 
     put_len(&mut w, out.instances.len());
     for inst in &out.instances {
-        w.extend_from_slice(&inst.object_hash);
-        put_u32(&mut w, inst.atlas);
-        put_u32(&mut w, inst.layer_mask);
-        put_len(&mut w, inst.uv.len());
-        for uv in &inst.uv {
-            put_u32(&mut w, uv[0].to_bits());
-            put_u32(&mut w, uv[1].to_bits());
-        }
-        match &inst.remap {
-            None => w.push(0),
-            Some((vertices, indices)) => {
-                w.push(1);
-                put_u32s(&mut w, vertices);
-                put_u32s(&mut w, indices);
-            }
-        }
+        encode_instance(&mut w, inst);
     }
 
     put_len(&mut w, out.mixed.len());
@@ -469,20 +425,78 @@ pub fn encode(out: &BakeOutput) -> Vec<u8> {
         }
     }
 
-    let s = &out.stats;
-    put_u64(&mut w, s.texels);
-    put_u64(&mut w, s.shadow_rays);
-    put_u64(&mut w, s.seconds.to_bits());
-    put_u64(&mut w, s.trace_seconds.to_bits());
-    put_u64(&mut w, s.triangles);
-    put_len(&mut w, s.occupancy.len());
-    for &o in &s.occupancy {
-        put_u64(&mut w, o.to_bits());
-    }
+    encode_stats(&mut w, &out.stats);
 
     let sum = blake3::hash(&w);
     w.extend_from_slice(sum.as_bytes());
     w
+}
+
+/// One atlas: size, layers, then the optional mask and its light indices.
+fn encode_atlas(w: &mut Vec<u8>, atlas: &BakedAtlas) {
+    put_u32(w, atlas.size[0]);
+    put_u32(w, atlas.size[1]);
+    put_len(w, atlas.layers.len());
+    for layer in &atlas.layers {
+        put_u32(w, layer.layer);
+        put_len(w, layer.texels.len());
+        for t in &layer.texels {
+            for c in t {
+                w.extend_from_slice(&c.to_bits().to_le_bytes());
+            }
+        }
+    }
+    match &atlas.mask {
+        None => w.push(0),
+        Some(mask) => {
+            w.push(1);
+            put_len(w, mask.len());
+            for t in mask {
+                w.extend_from_slice(t);
+            }
+            let none = vec![[0u16; 4]; mask.len()];
+            let lights = atlas.mask_lights.as_ref().unwrap_or(&none);
+            put_len(w, lights.len());
+            for t in lights {
+                for id in t {
+                    w.extend_from_slice(&id.to_le_bytes());
+                }
+            }
+        }
+    }
+}
+
+/// One instance: object hash, atlas, layer mask, UVs, optional remap.
+fn encode_instance(w: &mut Vec<u8>, inst: &BakedInstance) {
+    w.extend_from_slice(&inst.object_hash);
+    put_u32(w, inst.atlas);
+    put_u32(w, inst.layer_mask);
+    put_len(w, inst.uv.len());
+    for uv in &inst.uv {
+        put_u32(w, uv[0].to_bits());
+        put_u32(w, uv[1].to_bits());
+    }
+    match &inst.remap {
+        None => w.push(0),
+        Some((vertices, indices)) => {
+            w.push(1);
+            put_u32s(w, vertices);
+            put_u32s(w, indices);
+        }
+    }
+}
+
+/// The stats block.
+fn encode_stats(w: &mut Vec<u8>, s: &BakeStats) {
+    put_u64(w, s.texels);
+    put_u64(w, s.shadow_rays);
+    put_u64(w, s.seconds.to_bits());
+    put_u64(w, s.trace_seconds.to_bits());
+    put_u64(w, s.triangles);
+    put_len(w, s.occupancy.len());
+    for &o in &s.occupancy {
+        put_u64(w, o.to_bits());
+    }
 }
 
 // ---------------------------------------------------------------------------
@@ -613,6 +627,46 @@ const MIN_MIXED: usize = 32 + 1;
 /// range), mask channels (`<= 3`), and that no bytes are left over. Never
 /// panics; any failure is an `Err` (`Corrupt` or `Version`, without a path).
 pub fn decode(bytes: &[u8]) -> Result<BakeOutput, CacheError> {
+    let mut r = open_checked(bytes)?;
+    let key = BakeKey(r.array("key")?);
+    let layers = decode_layer_names(&mut r)?;
+
+    let n_atlases = r.count(MIN_ATLAS, "atlases")?;
+    let mut atlases = Vec::with_capacity(n_atlases);
+    for a in 0..n_atlases {
+        atlases.push(decode_atlas(&mut r, a, layers.len())?);
+    }
+
+    let n_instances = r.count(MIN_INSTANCE, "instances")?;
+    let mut instances = Vec::with_capacity(n_instances);
+    for i in 0..n_instances {
+        instances.push(decode_instance(&mut r, i, layers.len(), atlases.len())?);
+    }
+
+    let mixed = decode_mixed(&mut r)?;
+    let stats = decode_stats(&mut r)?;
+
+    if r.remaining() != 0 {
+        return Err(corrupt(format!(
+            "{} unexpected bytes after the stats",
+            r.remaining()
+        )));
+    }
+    check_mask_lights(&atlases, mixed.len())?;
+
+    Ok(BakeOutput {
+        key,
+        layers,
+        atlases,
+        instances,
+        mixed,
+        stats,
+    })
+}
+
+/// Checks the magic bytes, the format and baker versions and the trailing
+/// checksum, in that order; a reader over the body, at the key.
+fn open_checked(bytes: &[u8]) -> Result<Reader<'_>, CacheError> {
     if bytes.len() < MAGIC.len() {
         return Err(if MAGIC.starts_with(bytes) {
             corrupt(format!("truncated: {} bytes", bytes.len()))
@@ -657,8 +711,11 @@ pub fn decode(bytes: &[u8]) -> Result<BakeOutput, CacheError> {
             "checksum mismatch (the file is damaged or truncated)",
         ));
     }
-    let key = BakeKey(r.array("key")?);
+    Ok(r)
+}
 
+/// The layer names (`None` for the base layer).
+fn decode_layer_names(r: &mut Reader<'_>) -> Result<Vec<Option<String>>, CacheError> {
     let n_layers = r.count(MIN_LAYER_NAME, "layer names")?;
     let mut layers = Vec::with_capacity(n_layers);
     for _ in 0..n_layers {
@@ -672,19 +729,11 @@ pub fn decode(bytes: &[u8]) -> Result<BakeOutput, CacheError> {
             layers.push(None);
         }
     }
+    Ok(layers)
+}
 
-    let n_atlases = r.count(MIN_ATLAS, "atlases")?;
-    let mut atlases = Vec::with_capacity(n_atlases);
-    for a in 0..n_atlases {
-        atlases.push(decode_atlas(&mut r, a, layers.len())?);
-    }
-
-    let n_instances = r.count(MIN_INSTANCE, "instances")?;
-    let mut instances = Vec::with_capacity(n_instances);
-    for i in 0..n_instances {
-        instances.push(decode_instance(&mut r, i, layers.len(), atlases.len())?);
-    }
-
+/// The Mixed lights and their mask channels (`<= 3`).
+fn decode_mixed(r: &mut Reader<'_>) -> Result<Vec<MixedChannel>, CacheError> {
     let n_mixed = r.count(MIN_MIXED, "mixed lights")?;
     let mut mixed = Vec::with_capacity(n_mixed);
     for m in 0..n_mixed {
@@ -705,7 +754,11 @@ pub fn decode(bytes: &[u8]) -> Result<BakeOutput, CacheError> {
             channel,
         });
     }
+    Ok(mixed)
+}
 
+/// The stats block.
+fn decode_stats(r: &mut Reader<'_>) -> Result<BakeStats, CacheError> {
     let texels = r.u64("stats.texels")?;
     let shadow_rays = r.u64("stats.shadow_rays")?;
     let seconds = r.f64("stats.seconds")?;
@@ -717,38 +770,27 @@ pub fn decode(bytes: &[u8]) -> Result<BakeOutput, CacheError> {
         .chunks_exact(8)
         .map(|c| f64::from_bits(u64::from_le_bytes(c.try_into().unwrap_or([0; 8]))))
         .collect();
+    Ok(BakeStats {
+        texels,
+        shadow_rays,
+        seconds,
+        trace_seconds,
+        triangles,
+        occupancy,
+    })
+}
 
-    if r.remaining() != 0 {
-        return Err(corrupt(format!(
-            "{} unexpected bytes after the stats",
-            r.remaining()
-        )));
-    }
+/// Checks that every atlas's mask names only Mixed lights that exist.
+fn check_mask_lights(atlases: &[BakedAtlas], n_mixed: usize) -> Result<(), CacheError> {
     for (a, atlas) in atlases.iter().enumerate() {
         let worst = atlas.mask_lights.iter().flatten().flatten().max().copied();
-        if let Some(id) = worst.filter(|&id| id as usize > mixed.len()) {
+        if let Some(id) = worst.filter(|&id| id as usize > n_mixed) {
             return Err(corrupt(format!(
-                "atlas {a}: mask names Mixed light {id} of {}",
-                mixed.len()
+                "atlas {a}: mask names Mixed light {id} of {n_mixed}"
             )));
         }
     }
-
-    Ok(BakeOutput {
-        key,
-        layers,
-        atlases,
-        instances,
-        mixed,
-        stats: BakeStats {
-            texels,
-            shadow_rays,
-            seconds,
-            trace_seconds,
-            triangles,
-            occupancy,
-        },
-    })
+    Ok(())
 }
 
 fn decode_atlas(r: &mut Reader<'_>, a: usize, n_layers: usize) -> Result<BakedAtlas, CacheError> {
