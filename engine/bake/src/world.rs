@@ -110,90 +110,27 @@ fn hash_light(l: &Light, g: &GlobalTransform) -> [u8; 32] {
     h.finish()
 }
 
+/// A collected static object: its content hash, entity, mesh, and the
+/// object as the baker sees it (its hash field not yet set).
+type ObjectEntry = ([u8; 32], Entity, Arc<MeshData>, BakeObject);
+
+/// A collected static light: its content hash, entity, the light, its
+/// transform, its bake mode and its layer.
+type LightEntry = (
+    [u8; 32],
+    Entity,
+    Light,
+    GlobalTransform,
+    BakeMode,
+    LightLayer,
+);
+
 /// Collects the bake inputs of a World (transforms must be propagated) and
 /// their key under `settings`. Objects and lights are ordered by their
 /// content hash, so spawn order does not change the bake.
 pub fn collect(world: &mut World, settings: &BakeSettings) -> CollectedScene {
-    let mut objects = Vec::new();
-    let mut q = world.query_filtered::<(Entity, &Mesh, &GlobalTransform, Option<&PhongMaterial>), With<StaticGeometry>>();
-    for (e, mesh, g, material) in q.iter(world) {
-        let data = &mesh.0;
-        if let Err(err) = data.validate() {
-            // The renderer does not draw it either (and logs it).
-            log::warn!("static object {e} is not baked: {err}");
-            continue;
-        }
-        let (receives, casts, tiled) = material_flags(data, material);
-        let authored: Option<Vec<[f32; 2]>> = match &data.lightmap_uv {
-            Some(LightmapUv::Uv1) => data.uv1.clone(),
-            Some(LightmapUv::Own(v)) => Some(v.clone()),
-            None => None,
-        };
-        let mut h = KeyHasher::new("phong static object");
-        h.vec3s(&data.positions);
-        h.vec3s(&data.normals);
-        h.u32s(&data.indices);
-        match &authored {
-            Some(uv) => {
-                h.u32(1);
-                h.vec2s(uv);
-            }
-            None => {
-                h.u32(0);
-            }
-        }
-        h.u32(receives as u32);
-        h.u32(casts as u32);
-        h.u32(tiled as u32);
-        hash_affine(&mut h, g);
-        let normal_from_local = phong_core::transform::normal_from_local(&g.0);
-        let positions = data
-            .positions
-            .iter()
-            .map(|p| g.0.transform_point3(DVec3::from(p.map(f64::from))))
-            .collect();
-        let normals = data
-            .normals
-            .iter()
-            .map(|n| (normal_from_local * DVec3::from(n.map(f64::from))).normalize_or_zero())
-            .collect();
-        objects.push((
-            h.finish(),
-            e,
-            data.clone(),
-            BakeObject {
-                hash: [0; 32],
-                positions,
-                normals,
-                indices: data.indices.clone(),
-                authored_uv: authored,
-                tiled_by_material: tiled,
-                receives,
-                casts,
-            },
-        ));
-    }
-    objects.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.index_u32().cmp(&b.1.index_u32())));
-
-    let mut lights = Vec::new();
-    let mut group_names = std::collections::BTreeSet::new();
-    let mut ql = world.query::<(Entity, &Light, &GlobalTransform)>();
-    for (e, l, g) in ql.iter(world) {
-        let Mobility::Static { mode, layer } = &l.mobility else {
-            continue;
-        };
-        // Invalid lights are shaded nowhere (`phong_core::validate`).
-        if !l.enabled || phong_core::validate::light(l).is_err() {
-            continue;
-        }
-        if let LightLayer::Group(name) = layer {
-            group_names.insert(name.clone());
-        }
-        lights.push((hash_light(l, g), e, l.clone(), *g, *mode, layer.clone()));
-    }
-    lights.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.index_u32().cmp(&b.1.index_u32())));
-    let mut layers: Vec<Option<String>> = vec![None];
-    layers.extend(group_names.into_iter().map(Some));
+    let objects = collect_objects(world);
+    let (lights, layers) = collect_lights(world);
     let layer_of = |l: &LightLayer| match l {
         LightLayer::Base => 0,
         LightLayer::Group(n) => layers
@@ -201,19 +138,8 @@ pub fn collect(world: &mut World, settings: &BakeSettings) -> CollectedScene {
             .position(|x| x.as_deref() == Some(n))
             .unwrap_or(0) as u32,
     };
-
-    let mut key = KeyHasher::new("phong bake");
-    hash_settings(&mut key, settings);
-    key.u64(objects.len() as u64);
-    for o in &objects {
-        key.bytes(&o.0);
-    }
-    key.u64(lights.len() as u64);
-    for l in &lights {
-        key.bytes(&l.0);
-    }
     let scene = BakeScene {
-        key: key.finish_key(),
+        key: scene_key(settings, &objects, &lights),
         objects: objects
             .iter()
             .map(|(h, _, _, o)| BakeObject {
@@ -239,6 +165,126 @@ pub fn collect(world: &mut World, settings: &BakeSettings) -> CollectedScene {
         lights: lights.iter().map(|l| l.1).collect(),
         meshes: objects.into_iter().map(|o| o.2).collect(),
     }
+}
+
+/// Every valid static object in world space, ordered by content hash
+/// (then entity index).
+fn collect_objects(world: &mut World) -> Vec<ObjectEntry> {
+    let mut objects = Vec::new();
+    let mut q = world.query_filtered::<(Entity, &Mesh, &GlobalTransform, Option<&PhongMaterial>), With<StaticGeometry>>();
+    for (e, mesh, g, material) in q.iter(world) {
+        let data = &mesh.0;
+        if let Err(err) = data.validate() {
+            // The renderer does not draw it either (and logs it).
+            log::warn!("static object {e} is not baked: {err}");
+            continue;
+        }
+        let (receives, casts, tiled) = material_flags(data, material);
+        let authored: Option<Vec<[f32; 2]>> = match &data.lightmap_uv {
+            Some(LightmapUv::Uv1) => data.uv1.clone(),
+            Some(LightmapUv::Own(v)) => Some(v.clone()),
+            None => None,
+        };
+        let hash = hash_object(data, authored.as_deref(), (receives, casts, tiled), g);
+        let normal_from_local = phong_core::transform::normal_from_local(&g.0);
+        let positions = data
+            .positions
+            .iter()
+            .map(|p| g.0.transform_point3(DVec3::from(p.map(f64::from))))
+            .collect();
+        let normals = data
+            .normals
+            .iter()
+            .map(|n| (normal_from_local * DVec3::from(n.map(f64::from))).normalize_or_zero())
+            .collect();
+        objects.push((
+            hash,
+            e,
+            data.clone(),
+            BakeObject {
+                hash: [0; 32],
+                positions,
+                normals,
+                indices: data.indices.clone(),
+                authored_uv: authored,
+                tiled_by_material: tiled,
+                receives,
+                casts,
+            },
+        ));
+    }
+    objects.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.index_u32().cmp(&b.1.index_u32())));
+    objects
+}
+
+/// The content hash of a static object: its mesh, authored lightmap UVs,
+/// material flags `(receives, casts, tiled)` and transform.
+fn hash_object(
+    data: &MeshData,
+    authored: Option<&[[f32; 2]]>,
+    (receives, casts, tiled): (bool, bool, bool),
+    g: &GlobalTransform,
+) -> [u8; 32] {
+    let mut h = KeyHasher::new("phong static object");
+    h.vec3s(&data.positions);
+    h.vec3s(&data.normals);
+    h.u32s(&data.indices);
+    match authored {
+        Some(uv) => {
+            h.u32(1);
+            h.vec2s(uv);
+        }
+        None => {
+            h.u32(0);
+        }
+    }
+    h.u32(receives as u32);
+    h.u32(casts as u32);
+    h.u32(tiled as u32);
+    hash_affine(&mut h, g);
+    h.finish()
+}
+
+/// Every enabled, valid static light, ordered by content hash (then
+/// entity index), and the layer names: the base layer, then the groups by
+/// name.
+fn collect_lights(world: &mut World) -> (Vec<LightEntry>, Vec<Option<String>>) {
+    let mut lights = Vec::new();
+    let mut group_names = std::collections::BTreeSet::new();
+    let mut ql = world.query::<(Entity, &Light, &GlobalTransform)>();
+    for (e, l, g) in ql.iter(world) {
+        let Mobility::Static { mode, layer } = &l.mobility else {
+            continue;
+        };
+        // Invalid lights are shaded nowhere (`phong_core::validate`).
+        if !l.enabled || phong_core::validate::light(l).is_err() {
+            continue;
+        }
+        if let LightLayer::Group(name) = layer {
+            group_names.insert(name.clone());
+        }
+        lights.push((hash_light(l, g), e, l.clone(), *g, *mode, layer.clone()));
+    }
+    lights.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.index_u32().cmp(&b.1.index_u32())));
+    let mut layers: Vec<Option<String>> = vec![None];
+    layers.extend(group_names.into_iter().map(Some));
+    (lights, layers)
+}
+
+/// The bake key: the settings and every object's and light's content
+/// hash, in order.
+fn scene_key(settings: &BakeSettings, objects: &[ObjectEntry], lights: &[LightEntry]) -> BakeKey {
+    let mut key = KeyHasher::new("phong bake");
+    hash_settings(&mut key, settings);
+    key.u64(objects.len() as u64);
+    for o in objects {
+        key.bytes(&o.0);
+    }
+    key.u64(lights.len() as u64);
+    for l in lights {
+        key.bytes(&l.0);
+    }
+    key.finish_key()
 }
 
 /// The mesh a lightmapped object draws: its vertices (split by the remap
