@@ -19,7 +19,7 @@
 //! |---|---|---|
 //! | [`auto_shading`], [`components`], [`transform`], [`view`], [`mesh`], [`texture`], [`files`], [`gather`], [`gpu_data`], [`light_model`], [`lightmap`], [`validate`] | `phong_core` | the data and its rules, no GPU |
 //! | [`gpu`] (with [`shader`], [`driver`]) | `phong_render` | wgpu: uploads, managers, pipelines, the forward pass |
-//! | [`reference`] | `phong_reference` | the f64 CPU renderer |
+//! | [`reference`](mod@reference) | `phong_reference` | the f64 CPU renderer |
 //! | [`scene`], [`gltf`] | `phong_io` | the RON scene format and glTF, producing components |
 //! | [`bake`] | `phong_bake` | lightmap UVs, BVH, baker, cache |
 //!
