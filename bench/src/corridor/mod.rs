@@ -1,8 +1,9 @@
 //! The corridor benchmarks: bake throughput ([`bake`]), frame times of the
 //! lighting configurations ([`frames`]), texel density against error
 //! ([`density`]) and the long soak run ([`soak`], its chart in
-//! [`soak_chart`](mod@soak_chart)), with what they share: the scene loaded for a bake, the
-//! camera path and a configuration walked along it ([`walk`]), medians.
+//! [`soak_chart`](mod@soak_chart)), with what they share: the scene loaded
+//! for a bake, the camera path and a configuration walked along it
+//! ([`walk`]), medians.
 //!
 //! Each takes the scene path (`--scene`, the benchmark corridor by
 //! default) and its command-line arguments, drives its own World and
