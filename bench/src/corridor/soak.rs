@@ -12,8 +12,10 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use bevy_ecs::entity::Entity;
+use bevy_ecs::name::Name;
 use phong_engine::components::{Light, Transform};
 use phong_engine::gpu::GpuContext;
+use phong_engine::lightmap::{LayerWeight, LightClock, LightLayers};
 use serde_json::{Value, json};
 
 use super::FrameArgs;
@@ -49,11 +51,17 @@ pub(crate) struct SoakArgs {
 /// frame; every `every` frames the median frame time and the resident
 /// memory are sampled.
 pub(crate) fn bench_soak(ctx: &GpuContext, scene: &Path, args: &SoakArgs) -> Result<Value> {
-    use bevy_ecs::name::Name;
-    use phong_engine::lightmap::{LayerWeight, LightClock, LightLayers};
     if args.frames < 2 * args.every || args.every == 0 {
         bail!("--frames must be at least twice --every (and --every > 0)");
     }
+    let (mut run, flashlight) = soak_run(ctx, scene, args)?;
+    let (samples, all, started) = walk_and_sample(ctx, &mut run, flashlight, args)?;
+    Ok(soak_report(args, samples, all, started))
+}
+
+/// The run: the corridor baked at the soak's frame size, `hall_a` set
+/// flickering off and on, the light clock installed; with the flashlight.
+fn soak_run(ctx: &GpuContext, scene: &Path, args: &SoakArgs) -> Result<(Frames, Entity)> {
     let frame_args = FrameArgs {
         width: args.width,
         height: args.height,
@@ -85,6 +93,18 @@ pub(crate) fn bench_soak(ctx: &GpuContext, scene: &Path, args: &SoakArgs) -> Res
         );
     }
     run.world.get_resource_or_insert_with(LightClock::default);
+    Ok((run, flashlight))
+}
+
+/// The walk there and back once over the run, the flashlight on the camera,
+/// the clock at 1/60 s per frame: the samples (every `every` frames) and
+/// every frame time, seconds; and when the walk started.
+fn walk_and_sample(
+    ctx: &GpuContext,
+    run: &mut Frames,
+    flashlight: Entity,
+    args: &SoakArgs,
+) -> Result<(Vec<Value>, Vec<f64>, Instant)> {
     let mut samples = Vec::new();
     let mut window = Vec::with_capacity(args.every);
     let mut all = Vec::with_capacity(args.frames);
@@ -119,6 +139,12 @@ pub(crate) fn bench_soak(ctx: &GpuContext, scene: &Path, args: &SoakArgs) -> Res
             window.clear();
         }
     }
+    Ok((samples, all, started))
+}
+
+/// The report of the run started at `started`: medians of the whole run and
+/// of the first and last samples, resident memory and its growth, printed.
+fn soak_report(args: &SoakArgs, samples: Vec<Value>, mut all: Vec<f64>, started: Instant) -> Value {
     let get = |i: usize, key: &str| samples[i][key].as_f64().unwrap_or(0.0);
     let last = samples.len() - 1;
     let peak = phong_tools::memory::resident().map_or(0, |m| m.peak);
@@ -151,5 +177,5 @@ pub(crate) fn bench_soak(ctx: &GpuContext, scene: &Path, args: &SoakArgs) -> Res
         get(last, "resident_mib"),
         phong_tools::memory::mib(peak),
     );
-    Ok(report)
+    report
 }
