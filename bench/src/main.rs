@@ -32,12 +32,12 @@
 //! machines; ratios measured in one run are what the reports compare. Every
 //! report names the adapter (name, driver) and the CPU.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use phong_engine::gpu::GpuContext;
-use serde_json::json;
+use serde_json::{Value, json};
 
 mod charts;
 mod corridor;
@@ -186,21 +186,7 @@ fn main() -> Result<()> {
                 &args.out.clone().unwrap_or_else(|| default_out("demo.json")),
             )?;
         }
-        Cmd::Objects(args) => {
-            if args.one.is_some() {
-                // One count, for the parent run: its JSON on stdout.
-                println!("{}", objects::run(&ctx, &args)?);
-            } else {
-                let r = json!({"machine": machine, "objects": objects::run(&ctx, &args)?});
-                write_report(
-                    &r,
-                    &args
-                        .out
-                        .clone()
-                        .unwrap_or_else(|| default_out("objects.json")),
-                )?;
-            }
-        }
+        Cmd::Objects(args) => objects_command(&ctx, machine, &args)?,
         Cmd::Chart(args) => charts::run(&args)?,
         Cmd::Run(args) => {
             for path in &args.scripts {
@@ -214,41 +200,76 @@ fn main() -> Result<()> {
                 &args.out.clone().unwrap_or_else(|| default_out("fill.json")),
             )?;
         }
-        Cmd::Soak(args) => {
-            let r = json!({
-                "machine": machine,
-                "scene": scene.display().to_string(),
-                "soak": bench_soak(&ctx, &scene, &args)?,
-            });
-            let chart = args
-                .chart
-                .clone()
-                .unwrap_or_else(|| default_out("soak.png"));
-            soak_chart(&r, &chart)?;
-            write_report(
-                &r,
-                &args.out.clone().unwrap_or_else(|| default_out("soak.json")),
-            )?;
-            eprintln!("wrote {}", chart.display());
-        }
+        Cmd::Soak(args) => soak_command(&ctx, machine, &scene, &args)?,
         Cmd::All {
             runs,
             frames,
             density,
             out,
-        } => {
-            let report = json!({
-                "machine": machine,
-                "scene": scene.display().to_string(),
-                "bake": bench_bake(&scene, runs)?,
-                "frames": bench_frames(&ctx, &scene, &frames)?,
-                "density": bench_density(&ctx, &scene, &density)?,
-            });
-            write_report(
-                &report,
-                &out.unwrap_or_else(|| default_out("lightmaps.json")),
-            )?;
-        }
+        } => all_command(&ctx, machine, &scene, runs, &frames, &density, out)?,
     }
+    Ok(())
+}
+
+/// `objects`: with `--one`, one count's JSON on stdout (for the parent
+/// run); else the whole sweep, written as a report.
+fn objects_command(ctx: &GpuContext, machine: Value, args: &objects::ObjectsArgs) -> Result<()> {
+    if args.one.is_some() {
+        // One count, for the parent run: its JSON on stdout.
+        println!("{}", objects::run(ctx, args)?);
+    } else {
+        let r = json!({"machine": machine, "objects": objects::run(ctx, args)?});
+        write_report(
+            &r,
+            &args
+                .out
+                .clone()
+                .unwrap_or_else(|| default_out("objects.json")),
+        )?;
+    }
+    Ok(())
+}
+
+/// `soak`: the run's report with its chart.
+fn soak_command(ctx: &GpuContext, machine: Value, scene: &Path, args: &SoakArgs) -> Result<()> {
+    let r = json!({
+        "machine": machine,
+        "scene": scene.display().to_string(),
+        "soak": bench_soak(ctx, scene, args)?,
+    });
+    let chart = args
+        .chart
+        .clone()
+        .unwrap_or_else(|| default_out("soak.png"));
+    soak_chart(&r, &chart)?;
+    write_report(
+        &r,
+        &args.out.clone().unwrap_or_else(|| default_out("soak.json")),
+    )?;
+    eprintln!("wrote {}", chart.display());
+    Ok(())
+}
+
+/// `all`: bake, frames and density in one report.
+fn all_command(
+    ctx: &GpuContext,
+    machine: Value,
+    scene: &Path,
+    runs: usize,
+    frames: &FrameArgs,
+    density: &DensityArgs,
+    out: Option<PathBuf>,
+) -> Result<()> {
+    let report = json!({
+        "machine": machine,
+        "scene": scene.display().to_string(),
+        "bake": bench_bake(scene, runs)?,
+        "frames": bench_frames(ctx, scene, frames)?,
+        "density": bench_density(ctx, scene, density)?,
+    });
+    write_report(
+        &report,
+        &out.unwrap_or_else(|| default_out("lightmaps.json")),
+    )?;
     Ok(())
 }
