@@ -17,6 +17,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow, bail};
+use bevy_ecs::entity::Entity;
 use bevy_ecs::schedule::Schedule;
 use bevy_ecs::world::World;
 use glam::DVec3;
@@ -72,6 +73,86 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
         let mut s = world.resource_mut::<RenderSettings>();
         (s.width, s.height) = SIZE;
     }
+    let (camera, movers) = spawn_grid(&mut world, n, tenth);
+    // Resident memory (current, peak) at each stage, MiB: where it grows.
+    let mut stages = serde_json::Map::new();
+    let mut stage = |name: &str| {
+        if let Some(m) = phong_tools::memory::resident() {
+            let heap = phong_tools::memory::rust_heap();
+            stages.insert(
+                name.into(),
+                json!([
+                    m.current as f64 / 1048576.0,
+                    m.peak as f64 / 1048576.0,
+                    heap.current as f64 / 1048576.0,
+                    heap.peak as f64 / 1048576.0
+                ]),
+            );
+        }
+    };
+    stage("spawned");
+    let target = OffscreenTarget::new(ctx, SIZE, format);
+    // (schedule, record + submit, GPU wait) in ms.
+    let frame = |world: &mut World, schedule: &mut Schedule| -> Result<(f64, f64, f64)> {
+        let t0 = Instant::now();
+        schedule.run(world);
+        let t1 = Instant::now();
+        world
+            .resource_mut::<Renderer>()
+            .render(&target.view, format, SIZE)
+            .map_err(|e| anyhow!("render: {e}"))?;
+        let t2 = Instant::now();
+        ctx.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
+        Ok((ms(t1 - t0), ms(t2 - t1), ms(t2.elapsed())))
+    };
+    for _ in 0..3 {
+        frame(&mut world, &mut schedule)?;
+    }
+    stage("first_frames");
+    let kinds = time_kinds(
+        &mut world,
+        &mut schedule,
+        camera,
+        &movers,
+        frames,
+        &frame,
+        &mut stage,
+    )?;
+    let draws = world.resource::<Renderer>().draws().clone();
+    let batched_calls = world.resource::<Renderer>().stats().draw_calls;
+    // Before the unbatched frames: their per-draw driver memory is not
+    // what the engine costs batched.
+    let memory = phong_tools::memory::resident().context("reading resident memory")?;
+    let heap = phong_tools::memory::rust_heap();
+    // Batching off: the same idle frame, one draw per object.
+    world
+        .resource_mut::<Renderer>()
+        .update_settings(|s| s.batching = false);
+    let unbatched_calls = world.resource::<Renderer>().stats().draw_calls;
+    let mut rec = Vec::new();
+    for _ in 0..frames.max(1) {
+        rec.push(frame(&mut world, &mut schedule)?.1);
+    }
+    Ok(json!({
+        "count": n,
+        "sees": if tenth { "a tenth" } else { "all" },
+        "visible": draws.opaque.len() + draws.blend.len(),
+        "culled": draws.culled,
+        "draw_calls": batched_calls,
+        "peak_resident_bytes": memory.peak,
+        "peak_rust_heap_bytes": heap.peak,
+        "frames": Value::Object(kinds),
+        "unbatched": {"draw_calls": unbatched_calls, "record_submit_ms": median(rec)},
+        "resident_mib_current_peak": Value::Object(stages),
+    }))
+}
+
+/// The camera (over the whole grid, or straight down over a tenth of it),
+/// a point light at the camera, and `n` cubes in a square grid sharing one
+/// mesh and ten materials: the camera and the cubes.
+fn spawn_grid(world: &mut World, n: usize, tenth: bool) -> (Entity, Vec<Entity>) {
     let (side, step) = grid(n);
     let extent = side as f64 * step;
     // Whole: far enough to see the grid. A tenth: straight down from the
@@ -120,43 +201,21 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
                 .id(),
         );
     }
-    // Resident memory (current, peak) at each stage, MiB: where it grows.
-    let mut stages = serde_json::Map::new();
-    let mut stage = |name: &str| {
-        if let Some(m) = phong_tools::memory::resident() {
-            let heap = phong_tools::memory::rust_heap();
-            stages.insert(
-                name.into(),
-                json!([
-                    m.current as f64 / 1048576.0,
-                    m.peak as f64 / 1048576.0,
-                    heap.current as f64 / 1048576.0,
-                    heap.peak as f64 / 1048576.0
-                ]),
-            );
-        }
-    };
-    stage("spawned");
-    let target = OffscreenTarget::new(ctx, SIZE, format);
-    // (schedule, record + submit, GPU wait) in ms.
-    let frame = |world: &mut World, schedule: &mut Schedule| -> Result<(f64, f64, f64)> {
-        let t0 = Instant::now();
-        schedule.run(world);
-        let t1 = Instant::now();
-        world
-            .resource_mut::<Renderer>()
-            .render(&target.view, format, SIZE)
-            .map_err(|e| anyhow!("render: {e}"))?;
-        let t2 = Instant::now();
-        ctx.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
-        Ok((ms(t1 - t0), ms(t2 - t1), ms(t2.elapsed())))
-    };
-    for _ in 0..3 {
-        frame(&mut world, &mut schedule)?;
-    }
-    stage("first_frames");
+    (camera, movers)
+}
+
+/// Per kind of frame (idle, camera moving, every object moving), `frames`
+/// frames timed by `frame`: the medians of schedule, record + submit and
+/// GPU wait (ms); `stage` records memory after each kind.
+fn time_kinds(
+    world: &mut World,
+    schedule: &mut Schedule,
+    camera: Entity,
+    movers: &[Entity],
+    frames: usize,
+    frame: &impl Fn(&mut World, &mut Schedule) -> Result<(f64, f64, f64)>,
+    stage: &mut impl FnMut(&str),
+) -> Result<serde_json::Map<String, Value>> {
     let mut kinds = serde_json::Map::new();
     for kind in ["idle", "camera_moves", "every_object_moves"] {
         let (mut sched, mut rec, mut gpu) = (Vec::new(), Vec::new(), Vec::new());
@@ -168,13 +227,13 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
                 }
                 "every_object_moves" => {
                     let dy = if i % 2 == 0 { 0.01 } else { -0.01 };
-                    for &e in &movers {
+                    for &e in movers {
                         world.get_mut::<Transform>(e).expect("object").translation.y += dy;
                     }
                 }
                 _ => {}
             }
-            let (s, r, g) = frame(&mut world, &mut schedule)?;
+            let (s, r, g) = frame(world, schedule)?;
             sched.push(s);
             rec.push(r);
             gpu.push(g);
@@ -186,33 +245,7 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
             json!({"schedule_ms": s, "record_submit_ms": r, "gpu_wait_ms": g, "frame_ms": s + r + g}),
         );
     }
-    let draws = world.resource::<Renderer>().draws().clone();
-    let batched_calls = world.resource::<Renderer>().stats().draw_calls;
-    // Before the unbatched frames: their per-draw driver memory is not
-    // what the engine costs batched.
-    let memory = phong_tools::memory::resident().context("reading resident memory")?;
-    let heap = phong_tools::memory::rust_heap();
-    // Batching off: the same idle frame, one draw per object.
-    world
-        .resource_mut::<Renderer>()
-        .update_settings(|s| s.batching = false);
-    let unbatched_calls = world.resource::<Renderer>().stats().draw_calls;
-    let mut rec = Vec::new();
-    for _ in 0..frames.max(1) {
-        rec.push(frame(&mut world, &mut schedule)?.1);
-    }
-    Ok(json!({
-        "count": n,
-        "sees": if tenth { "a tenth" } else { "all" },
-        "visible": draws.opaque.len() + draws.blend.len(),
-        "culled": draws.culled,
-        "draw_calls": batched_calls,
-        "peak_resident_bytes": memory.peak,
-        "peak_rust_heap_bytes": heap.peak,
-        "frames": Value::Object(kinds),
-        "unbatched": {"draw_calls": unbatched_calls, "record_submit_ms": median(rec)},
-        "resident_mib_current_peak": Value::Object(stages),
-    }))
+    Ok(kinds)
 }
 
 fn ms(d: std::time::Duration) -> f64 {
@@ -318,50 +351,73 @@ pub fn run(ctx: &GpuContext, args: &ObjectsArgs) -> Result<Value> {
     let mut runs = Vec::new();
     for &n in &counts {
         for tenth in [false, true] {
-            let mut cmd = std::process::Command::new(&exe);
-            cmd.args(["objects", "--one", &n.to_string(), "--frames"])
-                .arg(args.frames.to_string());
-            if tenth {
-                cmd.arg("--tenth");
-            }
-            let out = cmd.output().context("running one count")?;
-            if !out.status.success() {
-                // Recorded, not fatal: lavapipe (Mesa 25.0.7) crashes in its
-                // rasteriser with about 65,000 small cubes in view at once.
-                let sees = if tenth { "a tenth" } else { "all" };
-                println!(
-                    "objects {n:>6} sees {sees:>7}: the process failed ({})",
-                    out.status
-                );
-                runs.push(json!({"count": n, "sees": sees, "failed": out.status.to_string()}));
-                continue;
-            }
-            let v: Value = serde_json::from_slice(&out.stdout)
-                .with_context(|| format!("objects --one {n}: its JSON"))?;
-            let f = &v["frames"];
-            println!(
-                "objects {n:>6} sees {:>7}: peak {:7.1} MiB, {:>5} draws ({:>6} unbatched); idle {:.2} + {:.2} ms, camera moves {:.2} + {:.2} ms, all move {:.2} + {:.2} ms (schedule + record/submit; GPU wait apart); unbatched record/submit {:.2} ms",
-                v["sees"].as_str().unwrap_or_default(),
-                v["peak_resident_bytes"].as_f64().unwrap_or(0.0) / 1048576.0,
-                v["draw_calls"],
-                v["unbatched"]["draw_calls"],
-                f["idle"]["schedule_ms"].as_f64().unwrap_or(0.0),
-                f["idle"]["record_submit_ms"].as_f64().unwrap_or(0.0),
-                f["camera_moves"]["schedule_ms"].as_f64().unwrap_or(0.0),
-                f["camera_moves"]["record_submit_ms"]
-                    .as_f64()
-                    .unwrap_or(0.0),
-                f["every_object_moves"]["schedule_ms"]
-                    .as_f64()
-                    .unwrap_or(0.0),
-                f["every_object_moves"]["record_submit_ms"]
-                    .as_f64()
-                    .unwrap_or(0.0),
-                v["unbatched"]["record_submit_ms"].as_f64().unwrap_or(0.0),
-            );
-            runs.push(v);
+            runs.push(run_one(&exe, n, tenth, args.frames)?);
         }
     }
+    let (per_object, heap_per_object) = memory_per_object(&runs);
+    let anchor = match &args.anchor {
+        Some(path) => anchor_comparison(path, &runs)?,
+        None => Value::Null,
+    };
+    Ok(json!({
+        "size": [SIZE.0, SIZE.1],
+        "frames": args.frames,
+        "runs": runs,
+        "memory_per_object_kib": per_object,
+        "rust_heap_per_object_kib": heap_per_object,
+        "anchor_case4": anchor,
+    }))
+}
+
+/// One count in a child process (`objects --one N`): its JSON, printed in
+/// one line; a failed process recorded as such.
+fn run_one(exe: &std::path::Path, n: usize, tenth: bool, frames: usize) -> Result<Value> {
+    let mut cmd = std::process::Command::new(exe);
+    cmd.args(["objects", "--one", &n.to_string(), "--frames"])
+        .arg(frames.to_string());
+    if tenth {
+        cmd.arg("--tenth");
+    }
+    let out = cmd.output().context("running one count")?;
+    if !out.status.success() {
+        // Recorded, not fatal: lavapipe (Mesa 25.0.7) crashes in its
+        // rasteriser with about 65,000 small cubes in view at once.
+        let sees = if tenth { "a tenth" } else { "all" };
+        println!(
+            "objects {n:>6} sees {sees:>7}: the process failed ({})",
+            out.status
+        );
+        return Ok(json!({"count": n, "sees": sees, "failed": out.status.to_string()}));
+    }
+    let v: Value = serde_json::from_slice(&out.stdout)
+        .with_context(|| format!("objects --one {n}: its JSON"))?;
+    let f = &v["frames"];
+    println!(
+        "objects {n:>6} sees {:>7}: peak {:7.1} MiB, {:>5} draws ({:>6} unbatched); idle {:.2} + {:.2} ms, camera moves {:.2} + {:.2} ms, all move {:.2} + {:.2} ms (schedule + record/submit; GPU wait apart); unbatched record/submit {:.2} ms",
+        v["sees"].as_str().unwrap_or_default(),
+        v["peak_resident_bytes"].as_f64().unwrap_or(0.0) / 1048576.0,
+        v["draw_calls"],
+        v["unbatched"]["draw_calls"],
+        f["idle"]["schedule_ms"].as_f64().unwrap_or(0.0),
+        f["idle"]["record_submit_ms"].as_f64().unwrap_or(0.0),
+        f["camera_moves"]["schedule_ms"].as_f64().unwrap_or(0.0),
+        f["camera_moves"]["record_submit_ms"]
+            .as_f64()
+            .unwrap_or(0.0),
+        f["every_object_moves"]["schedule_ms"]
+            .as_f64()
+            .unwrap_or(0.0),
+        f["every_object_moves"]["record_submit_ms"]
+            .as_f64()
+            .unwrap_or(0.0),
+        v["unbatched"]["record_submit_ms"].as_f64().unwrap_or(0.0),
+    );
+    Ok(v)
+}
+
+/// Memory per object from the peaks at 300 and 10,000 objects seeing all:
+/// resident (KiB), and of that the program's own heap; printed.
+fn memory_per_object(runs: &[Value]) -> (Value, Value) {
     let peak = |n: usize| {
         runs.iter()
             .find(|v| v["count"] == n && v["sees"] == "all")
@@ -395,54 +451,45 @@ pub fn run(ctx: &GpuContext, args: &ObjectsArgs) -> Result<Value> {
         }
         _ => Value::Null,
     };
-    // The engine with batching off against the anchor's one draw per cube,
-    // per draw call: record + submit (CPU) divided by draw calls, at the
-    // anchor's row of the same count.
-    let anchor = match &args.anchor {
-        Some(path) => {
-            let rows = anchor_case4(path)?;
-            let mut out = Vec::new();
-            for row in &rows {
-                let anchor_per_draw = row.record_submit_ms / row.cubes as f64;
-                println!(
-                    "anchor case 4: {} cubes, one draw each: record + submit {:.2} ms ({:.2} us per draw), frame {:.2} ms",
-                    row.cubes,
-                    row.record_submit_ms,
-                    anchor_per_draw * 1e3,
-                    row.frame_ms
-                );
-                let engine = runs.iter().find(|v| {
-                    v["count"] == row.cubes && v["sees"] == "all" && v["failed"].is_null()
-                });
-                let ratio = engine.and_then(|v| {
-                    let calls = v["unbatched"]["draw_calls"].as_f64()?;
-                    let ms = v["unbatched"]["record_submit_ms"].as_f64()?;
-                    let per_draw = ms / calls;
-                    println!(
-                        "  engine unbatched, {} objects: {calls} draws, record + submit {ms:.2} ms ({:.2} us per draw): {:.2}x the anchor per draw (goal <= 2x)",
-                        row.cubes,
-                        per_draw * 1e3,
-                        per_draw / anchor_per_draw
-                    );
-                    Some(per_draw / anchor_per_draw)
-                });
-                out.push(json!({
-                    "cubes": row.cubes,
-                    "record_submit_ms": row.record_submit_ms,
-                    "frame_ms": row.frame_ms,
-                    "engine_unbatched_per_draw_ratio": ratio,
-                }));
-            }
-            json!(out)
-        }
-        None => Value::Null,
-    };
-    Ok(json!({
-        "size": [SIZE.0, SIZE.1],
-        "frames": args.frames,
-        "runs": runs,
-        "memory_per_object_kib": per_object,
-        "rust_heap_per_object_kib": heap_per_object,
-        "anchor_case4": anchor,
-    }))
+    (per_object, heap_per_object)
+}
+
+/// The engine with batching off against the anchor's one draw per cube,
+/// per draw call: record + submit (CPU) divided by draw calls, at the
+/// anchor's row of the same count.
+fn anchor_comparison(path: &std::path::Path, runs: &[Value]) -> Result<Value> {
+    let rows = anchor_case4(path)?;
+    let mut out = Vec::new();
+    for row in &rows {
+        let anchor_per_draw = row.record_submit_ms / row.cubes as f64;
+        println!(
+            "anchor case 4: {} cubes, one draw each: record + submit {:.2} ms ({:.2} us per draw), frame {:.2} ms",
+            row.cubes,
+            row.record_submit_ms,
+            anchor_per_draw * 1e3,
+            row.frame_ms
+        );
+        let engine = runs
+            .iter()
+            .find(|v| v["count"] == row.cubes && v["sees"] == "all" && v["failed"].is_null());
+        let ratio = engine.and_then(|v| {
+            let calls = v["unbatched"]["draw_calls"].as_f64()?;
+            let ms = v["unbatched"]["record_submit_ms"].as_f64()?;
+            let per_draw = ms / calls;
+            println!(
+                "  engine unbatched, {} objects: {calls} draws, record + submit {ms:.2} ms ({:.2} us per draw): {:.2}x the anchor per draw (goal <= 2x)",
+                row.cubes,
+                per_draw * 1e3,
+                per_draw / anchor_per_draw
+            );
+            Some(per_draw / anchor_per_draw)
+        });
+        out.push(json!({
+            "cubes": row.cubes,
+            "record_submit_ms": row.record_submit_ms,
+            "frame_ms": row.frame_ms,
+            "engine_unbatched_per_draw_ratio": ratio,
+        }));
+    }
+    Ok(json!(out))
 }
