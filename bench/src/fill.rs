@@ -417,59 +417,13 @@ pub fn run(ctx: &GpuContext, args: &FillArgs) -> Result<Value> {
     let mut rows = Vec::new();
     for &n in &args.lights {
         fill.set_lights(n, args.range);
-        let rounds = if args.anchor.is_some() {
-            args.rounds.max(1)
-        } else {
-            1
-        };
-        let (mut medians, mut mins, mut anchor_medians, mut anchor_mins) =
-            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for _ in 0..rounds {
-            for _ in 0..args.warmup.max(1) {
-                fill.frame(ctx)?;
-            }
-            let mut times = Vec::with_capacity(args.frames);
-            for _ in 0..args.frames.max(1) {
-                times.push(fill.frame(ctx)?);
-            }
-            let (median, min) = med_min(&mut times);
-            medians.push(median);
-            mins.push(min);
-            if let Some(path) = &args.anchor {
-                let (m, mn) = anchor_frame(args, path, n)?;
-                anchor_medians.push(m);
-                anchor_mins.push(mn);
-            }
-        }
-        let mid = |v: &mut Vec<f64>| {
-            v.sort_by(f64::total_cmp);
-            v[v.len() / 2]
-        };
-        let (median, min) = (
-            mid(&mut medians),
-            mins.iter().copied().fold(f64::MAX, f64::min),
-        );
-        let gathered = fill
+        let timed = time_rounds(ctx, &mut fill, args, n)?;
+        let uploaded = fill
             .world
-            .resource::<phong_engine::gather::GatheredLights>();
-        let uploaded = gathered.lights.len();
-        let anchor = (!anchor_medians.is_empty()).then(|| {
-            let am = mid(&mut anchor_medians);
-            let amin = anchor_mins.iter().copied().fold(f64::MAX, f64::min);
-            (am, amin)
-        });
-        match anchor {
-            Some((am, amin)) => println!(
-                "fill {method} {}x{} N={n:<4} frame median {median:8.2} ms  min {min:8.2} ms | anchor median {am:8.2} ms  min {amin:8.2} ms | engine/anchor {:.2}x (medians of {rounds} rounds)",
-                size.0,
-                size.1,
-                median / am
-            ),
-            None => println!(
-                "fill {method} {}x{} N={n:<4} frame median {median:8.2} ms  min {min:8.2} ms  (lights uploaded {uploaded})",
-                size.0, size.1
-            ),
-        }
+            .resource::<phong_engine::gather::GatheredLights>()
+            .lights
+            .len();
+        print_row(method, size, n, &timed, uploaded);
         if let Some(dir) = &args.png {
             std::fs::create_dir_all(dir)?;
             let path = dir.join(format!(
@@ -479,14 +433,15 @@ pub fn run(ctx: &GpuContext, args: &FillArgs) -> Result<Value> {
             fill.read_back(ctx)?.save(&path)?;
             eprintln!("wrote {}", path.display());
         }
+        let anchor = timed.anchor;
         rows.push(json!({
             "lights": n,
-            "median_ms": median,
-            "min_ms": min,
+            "median_ms": timed.median,
+            "min_ms": timed.min,
             "uploaded": uploaded,
             "anchor_median_ms": anchor.map(|a| a.0),
             "anchor_min_ms": anchor.map(|a| a.1),
-            "engine_over_anchor": anchor.map(|a| median / a.0),
+            "engine_over_anchor": anchor.map(|a| timed.median / a.0),
         }));
     }
     Ok(json!({
@@ -499,6 +454,77 @@ pub fn run(ctx: &GpuContext, args: &FillArgs) -> Result<Value> {
         "warmup": args.warmup,
         "rows": rows,
     }))
+}
+
+/// One light count's times: the median of the rounds' medians and the
+/// fastest frame, the anchor's beside them when it runs.
+struct Timed {
+    median: f64,
+    min: f64,
+    rounds: usize,
+    /// The anchor's (median, min), when `--anchor` names it.
+    anchor: Option<(f64, f64)>,
+}
+
+/// Times `n` lights in rounds (one without the anchor): warm-up frames,
+/// then the timed frames, and the anchor's run after each round.
+fn time_rounds(ctx: &GpuContext, fill: &mut Fill, args: &FillArgs, n: u32) -> Result<Timed> {
+    let rounds = if args.anchor.is_some() {
+        args.rounds.max(1)
+    } else {
+        1
+    };
+    let (mut medians, mut mins, mut anchor_medians, mut anchor_mins) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..rounds {
+        for _ in 0..args.warmup.max(1) {
+            fill.frame(ctx)?;
+        }
+        let mut times = Vec::with_capacity(args.frames);
+        for _ in 0..args.frames.max(1) {
+            times.push(fill.frame(ctx)?);
+        }
+        let (median, min) = med_min(&mut times);
+        medians.push(median);
+        mins.push(min);
+        if let Some(path) = &args.anchor {
+            let (m, mn) = anchor_frame(args, path, n)?;
+            anchor_medians.push(m);
+            anchor_mins.push(mn);
+        }
+    }
+    let mid = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let anchor = (!anchor_medians.is_empty()).then(|| {
+        let am = mid(&mut anchor_medians);
+        let amin = anchor_mins.iter().copied().fold(f64::MAX, f64::min);
+        (am, amin)
+    });
+    Ok(Timed {
+        median: mid(&mut medians),
+        min: mins.iter().copied().fold(f64::MAX, f64::min),
+        rounds,
+        anchor,
+    })
+}
+
+/// One light count's line on stdout.
+fn print_row(method: &str, size: (u32, u32), n: u32, t: &Timed, uploaded: usize) {
+    let (median, min, rounds) = (t.median, t.min, t.rounds);
+    match t.anchor {
+        Some((am, amin)) => println!(
+            "fill {method} {}x{} N={n:<4} frame median {median:8.2} ms  min {min:8.2} ms | anchor median {am:8.2} ms  min {amin:8.2} ms | engine/anchor {:.2}x (medians of {rounds} rounds)",
+            size.0,
+            size.1,
+            median / am
+        ),
+        None => println!(
+            "fill {method} {}x{} N={n:<4} frame median {median:8.2} ms  min {min:8.2} ms  (lights uploaded {uploaded})",
+            size.0, size.1
+        ),
+    }
 }
 
 /// Three stacked full-screen quads: the frame with the opaque draws sorted
