@@ -516,11 +516,29 @@ pub fn with_averaged_normals(mesh: &MeshData, crease_angle_radians: f32) -> Mesh
         .map(|t| [t[0], t[1], t[2]])
         .collect();
     let weld = weld_positions(&mesh.positions);
-    let pos = |i: u32| Vec3::from(mesh.positions[i as usize]).as_dvec3();
+    let faces = face_normals_and_angles(mesh, &tris, &weld);
+    let around = corners_around(n, &tris, &faces, &weld);
 
-    // Face normal and corner angles of every non-degenerate triangle.
-    let faces: Vec<Option<(DVec3, [f64; 3])>> = tris
-        .iter()
+    let crease = if crease_angle_radians > 0.0 {
+        crease_angle_radians as f64
+    } else {
+        0.0
+    };
+    let smooth_all = crease >= std::f64::consts::PI;
+    let cos_crease = crease.cos();
+
+    let normals = corner_normals(n, &tris, &faces, &weld, &around, smooth_all, cos_crease);
+    vertices_in_order(mesh, &normals)
+}
+
+/// One non-degenerate triangle's face normal and its corner angles; `None`
+/// for a degenerate one ([`with_averaged_normals`]'s first step).
+type FaceAngles = Option<(DVec3, [f64; 3])>;
+
+/// Face normal and corner angles of every non-degenerate triangle.
+fn face_normals_and_angles(mesh: &MeshData, tris: &[[u32; 3]], weld: &[u32]) -> Vec<FaceAngles> {
+    let pos = |i: u32| Vec3::from(mesh.positions[i as usize]).as_dvec3();
+    tris.iter()
         .map(|t| {
             let w = t.map(|i| weld[i as usize]);
             if w[0] == w[1] || w[1] == w[2] || w[0] == w[2] {
@@ -536,10 +554,17 @@ pub fn with_averaged_normals(mesh: &MeshData, crease_angle_radians: f32) -> Mesh
                 (nrm, angles)
             })
         })
-        .collect();
+        .collect()
+}
 
-    // The corners (triangle, corner) of non-degenerate triangles around each
-    // welded position.
+/// The corners (triangle, corner) of non-degenerate triangles around each
+/// welded position.
+fn corners_around(
+    n: usize,
+    tris: &[[u32; 3]],
+    faces: &[FaceAngles],
+    weld: &[u32],
+) -> Vec<Vec<(u32, u8)>> {
     let mut around: Vec<Vec<(u32, u8)>> = vec![Vec::new(); n];
     for (t, tri) in tris.iter().enumerate() {
         if faces[t].is_some() {
@@ -548,17 +573,30 @@ pub fn with_averaged_normals(mesh: &MeshData, crease_angle_radians: f32) -> Mesh
             }
         }
     }
+    around
+}
 
-    let crease = if crease_angle_radians > 0.0 {
-        crease_angle_radians as f64
-    } else {
-        0.0
-    };
-    let smooth_all = crease >= std::f64::consts::PI;
-    let cos_crease = crease.cos();
+/// Each corner's normal, as one of the distinct normals of its original
+/// vertex ([`corner_normals`]'s result).
+struct CornerNormals {
+    /// Per original vertex, its distinct normals.
+    variants: Vec<Vec<[f32; 3]>>,
+    /// Per corner (in index order), its original vertex and the slot of
+    /// its normal in `variants`.
+    corner_variant: Vec<(u32, usize)>,
+}
 
-    // Each corner's normal, as one of the distinct normals of its original
-    // vertex.
+/// Each corner's normal, as one of the distinct normals of its original
+/// vertex.
+fn corner_normals(
+    n: usize,
+    tris: &[[u32; 3]],
+    faces: &[FaceAngles],
+    weld: &[u32],
+    around: &[Vec<(u32, u8)>],
+    smooth_all: bool,
+    cos_crease: f64,
+) -> CornerNormals {
     let mut variants: Vec<Vec<[f32; 3]>> = vec![Vec::new(); n];
     let mut corner_variant: Vec<(u32, usize)> = Vec::with_capacity(tris.len() * 3);
     for (t, tri) in tris.iter().enumerate() {
@@ -593,8 +631,20 @@ pub fn with_averaged_normals(mesh: &MeshData, crease_angle_radians: f32) -> Mesh
             corner_variant.push((i, slot));
         }
     }
+    CornerNormals {
+        variants,
+        corner_variant,
+    }
+}
 
-    // Output vertices in the order of the original ones.
+/// Output vertices in the order of the original ones: each original
+/// vertex once per distinct normal, and the triangles re-indexed to them.
+fn vertices_in_order(mesh: &MeshData, corners: &CornerNormals) -> MeshData {
+    let CornerNormals {
+        variants,
+        corner_variant,
+    } = corners;
+    let n = variants.len();
     let mut first = vec![0u32; n];
     let mut src = Vec::new();
     let mut normals = Vec::new();
