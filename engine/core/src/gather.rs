@@ -611,69 +611,124 @@ pub fn rebuild<'a>(
 ) {
     out.rebuilds += 1;
     out.options = options;
-    let GatherOptions { cutoff, switching } = options;
-    let mut cut = 0;
     let camera = view.map_or(DVec3::ZERO, |v| v.camera_position);
     // Importance is only needed when the lights may not fit.
     let may_overflow = lights.size_hint().1.is_none_or(|n| n > capacity);
-    let mut ambient = settings.ambient;
+    let mut collect = Collect {
+        view,
+        baked,
+        options,
+        camera,
+        may_overflow,
+        ambient: settings.ambient,
+        cut: 0,
+        culled: 0,
+        invalid: 0,
+    };
     let mut candidates = std::mem::take(&mut out.scratch);
     candidates.clear();
-    let mut culled = 0;
-    let mut invalid = 0;
     for (entity, light, global) in lights {
+        collect.light(
+            entity,
+            light,
+            global,
+            &mut candidates,
+            &mut out.warned_invalid,
+        );
+    }
+    let dropped = select(&mut candidates, capacity, out);
+    let order = shader_order(&candidates, std::mem::take(&mut out.order_scratch));
+    let header = light_header(&order, collect.ambient, baked);
+    pack_in_order(&header, &order, &candidates, out);
+    out.culled = collect.culled;
+    out.cut = collect.cut;
+    out.dropped = dropped;
+    out.invalid = collect.invalid;
+    out.scratch = candidates;
+    out.order_scratch = order;
+}
+
+/// A rebuild's collect and cull steps: each light either counted and
+/// skipped or made a [`Candidate`], its ambient summed on the way.
+struct Collect<'v, 'b> {
+    view: Option<&'v View>,
+    baked: &'b BakedLights<'b>,
+    options: GatherOptions,
+    camera: DVec3,
+    /// Whether the lights may not fit (importance is only needed then).
+    may_overflow: bool,
+    /// A so far: the scene's ambient plus every collected light's.
+    ambient: Vec3,
+    cut: usize,
+    culled: usize,
+    invalid: usize,
+}
+
+impl Collect<'_, '_> {
+    /// Collects one light into `candidates`, or counts why it is not
+    /// there (`warned`: the invalid lights already warned about).
+    fn light(
+        &mut self,
+        entity: Entity,
+        light: &Light,
+        global: &GlobalTransform,
+        candidates: &mut Vec<Candidate>,
+        warned: &mut HashSet<Entity>,
+    ) {
+        let GatherOptions { cutoff, switching } = self.options;
+        let (view, baked) = (self.view, self.baked);
         // A disabled light is sent flagged only where the switching asks
         // for it and it is live (not in the applied bake).
         let flagged = !light.enabled
             && switching == LightSwitching::ActiveFlag
             && baked.partition(light, entity).0 == 0;
         if !light.enabled && !flagged {
-            continue;
+            return;
         }
         // A light a loader made is valid already; one a host spawned may not
         // be: it is skipped whole (ambient too), as the CPU reference skips it.
         if let Err(e) = crate::validate::light(light) {
-            invalid += 1;
-            if out.warned_invalid.insert(entity) {
+            self.invalid += 1;
+            if warned.insert(entity) {
                 log::warn!("light {entity} is not shaded: {e}; warned once");
             }
-            continue;
+            return;
         }
         let weight = baked.weight(light);
         if !flagged {
-            ambient += light.ambient * weight;
+            self.ambient += light.ambient * weight;
         }
         // The cut light replaces the light from here on.
         let shortened;
         let light = match cutoff {
             Some(c) => match c.apply(light, weight) {
                 None => {
-                    cut += 1;
-                    culled += 1;
-                    continue;
+                    self.cut += 1;
+                    self.culled += 1;
+                    return;
                 }
                 Some(l) => {
-                    cut += usize::from(l.range != light.range);
+                    self.cut += usize::from(l.range != light.range);
                     shortened = l;
                     &shortened
                 }
             },
             None => light,
         };
-        let rel = global.translation() - camera;
+        let rel = global.translation() - self.camera;
         if !reaches_view(light, rel, view) {
-            culled += 1;
-            continue;
+            self.culled += 1;
+            return;
         }
         let (partition, channel) = baked.partition(light, entity);
-        let mut packed = pack_light(light, global, camera, weight);
+        let mut packed = pack_light(light, global, self.camera, weight);
         packed.mask_channel = channel;
         packed.switched_on = u32::from(!flagged);
         candidates.push(Candidate {
             entity,
             order: order_key(partition, light, entity),
             // Over capacity, a flagged light goes first.
-            importance: if may_overflow && !flagged {
+            importance: if self.may_overflow && !flagged {
                 importance(light, rel, view)
             } else {
                 0.0
@@ -681,9 +736,12 @@ pub fn rebuild<'a>(
             light: packed,
         });
     }
-    let dropped = select(&mut candidates, capacity, out);
+}
+
+/// The order step: the candidates' (packing key, index) pairs in shader
+/// order, in `order` (the kept scratch, cleared first).
+fn shader_order(candidates: &[Candidate], mut order: Vec<(u64, u32)>) -> Vec<(u64, u32)> {
     // Sort small (key, index) pairs, not the 128-byte candidates.
-    let mut order = std::mem::take(&mut out.order_scratch);
     order.clear();
     order.extend(
         candidates
@@ -694,10 +752,16 @@ pub fn rebuild<'a>(
     if !order.is_sorted() {
         order.sort_unstable();
     }
+    order
+}
+
+/// The header of the lights in `order`: the ambient sum and the sizes of
+/// the shader's ranges (from the packing keys' top bits).
+fn light_header(order: &[(u64, u32)], ambient: Vec3, baked: &BakedLights) -> LightHeader {
     let dynamic_count = order.iter().take_while(|(k, _)| k >> 62 == 0).count() as u32;
     let unranged_count = order.iter().take_while(|(k, _)| k >> 61 == 0).count() as u32;
     let mixed_count = order.iter().filter(|(k, _)| k >> 62 == 1).count() as u32;
-    let header = LightHeader {
+    LightHeader {
         ambient: ambient.to_array(),
         count: order.len() as u32,
         dynamic_count,
@@ -705,12 +769,22 @@ pub fn rebuild<'a>(
         mixed_count,
         unranged_count,
         layer_weights: baked.layer_weights(),
-    };
+    }
+}
+
+/// The pack step: writes the candidates into `out` in shader order, and the
+/// header with a new version only when anything differs.
+fn pack_in_order(
+    header: &LightHeader,
+    order: &[(u64, u32)],
+    candidates: &[Candidate],
+    out: &mut GatheredLights,
+) {
     // Write in shader order, noting whether anything differs.
-    let mut changed = header != out.header || out.lights.len() != order.len();
+    let mut changed = *header != out.header || out.lights.len() != order.len();
     out.lights.resize(order.len(), GpuLight::zeroed());
     out.entities.clear();
-    for (slot, &(_, i)) in out.lights.iter_mut().zip(&order) {
+    for (slot, &(_, i)) in out.lights.iter_mut().zip(order) {
         let c = &candidates[i as usize];
         if *slot != c.light {
             *slot = c.light;
@@ -719,15 +793,9 @@ pub fn rebuild<'a>(
         out.entities.push(c.entity);
     }
     if changed {
-        out.header = header;
+        out.header = *header;
         out.version += 1;
     }
-    out.culled = culled;
-    out.cut = cut;
-    out.dropped = dropped;
-    out.invalid = invalid;
-    out.scratch = candidates;
-    out.order_scratch = order;
 }
 
 /// The packing order as one integer: the partition ([`BakedLights`]: live
