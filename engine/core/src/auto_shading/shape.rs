@@ -123,112 +123,159 @@ impl MeshShape {
                 .transform_point3(DVec3::from(mesh.positions[i as usize].map(f64::from)))
         };
         let n = |i: u32| normal_from_local * DVec3::from(mesh.normals[i as usize].map(f64::from));
-        let mut turn = 0.0f64;
-        let mut edge = 0.0f64;
-        let (mut kink_turn, mut kink_tilt, mut kink_edge) = (0.0f64, 0.0f64, 0.0f64);
+        let mut edges = EdgeMeasures::default();
         let mut facing = [FacingGroup::EMPTY; 7];
-        const AXES: [DVec3; 6] = [
-            DVec3::X,
-            DVec3::NEG_X,
-            DVec3::Y,
-            DVec3::NEG_Y,
-            DVec3::Z,
-            DVec3::NEG_Z,
-        ];
         for t in mesh.indices.chunks_exact(3) {
             let normals = [n(t[0]), n(t[1]), n(t[2])].map(|v| v.normalize_or_zero());
-            let lean = normals[0] + normals[1] + normals[2];
-            let group = if normals.contains(&DVec3::ZERO) || lean == DVec3::ZERO {
-                6
-            } else {
-                (0..6)
-                    .max_by(|&i, &j| lean.dot(AXES[i]).total_cmp(&lean.dot(AXES[j])))
-                    .expect("six axes")
-            };
-            let g = &mut facing[group];
-            g.used = true;
-            if group < 6 {
-                g.axis = AXES[group];
-                for v in normals {
-                    g.spread = g.spread.max(v.dot(g.axis).clamp(-1.0, 1.0).acos());
-                }
-            } else {
-                g.spread = std::f64::consts::PI;
-            }
-            for &i in t {
-                g.min = g.min.min(p(i));
-                g.max = g.max.max(p(i));
-            }
+            let group = facing_group(normals);
+            facing[group].add_triangle(group, t, normals, &p);
             for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
-                g.edge = g.edge.max(p(a).distance(p(b)));
-            }
-            for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
-                let along = p(b) - p(a);
-                let length = along.length();
-                edge = edge.max(length);
-                let (na, nb) = (n(a), n(b));
-                let len = na.length() * nb.length();
-                // A zero normal falls back to the face normal per fragment:
-                // no vertex value to interpolate, treated as a full turn.
-                let cos = if len > 0.0 { na.dot(nb) / len } else { -1.0 };
-                let this_turn = cos.clamp(-1.0, 1.0).acos();
-                turn = turn.max(this_turn);
-                let tilt = na
-                    .normalize_or_zero()
-                    .dot(along)
-                    .abs()
-                    .max(nb.normalize_or_zero().dot(along).abs());
-                // Rounding of a flat face's positions and normals: below
-                // 1e-6 of the edge, no tilt.
-                if this_turn > 1e-6 || tilt > 1e-6 * length {
-                    kink_turn = kink_turn.max(this_turn);
-                    kink_tilt = kink_tilt.max(tilt);
-                    kink_edge = kink_edge.max(length);
-                }
+                edges.add(p(b) - p(a), n(a), n(b));
             }
         }
-        let (lo, hi) = (0..mesh.positions.len() as u32).fold(
-            (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)),
-            |(lo, hi), i| (lo.min(p(i)), hi.max(p(i))),
-        );
-        let centre = if mesh.positions.is_empty() {
-            DVec3::ZERO
-        } else {
-            (lo + hi) / 2.0
-        };
-        let radius =
-            (0..mesh.positions.len() as u32).fold(0.0f64, |r, i| r.max(p(i).distance(centre)));
-        let sum: DVec3 = (0..mesh.normals.len() as u32)
-            .map(|i| n(i).normalize_or_zero())
-            .sum();
-        let axis = sum.normalize_or_zero();
-        let spread = if axis == DVec3::ZERO {
-            std::f64::consts::PI
-        } else {
-            (0..mesh.normals.len() as u32).fold(0.0f64, |a, i| {
-                a.max(n(i).normalize_or_zero().dot(axis).clamp(-1.0, 1.0).acos())
-            })
-        };
-        let (min, max) = if mesh.positions.is_empty() {
-            (DVec3::ZERO, DVec3::ZERO)
-        } else {
-            (lo, hi)
-        };
+        let (min, max, centre, radius) = bounds(mesh.positions.len(), &p);
+        let (axis, spread) = normal_cone(mesh.normals.len(), &n);
         Self {
-            normal_turn: turn,
-            edge,
+            normal_turn: edges.turn,
+            edge: edges.edge,
             centre,
             radius,
             min,
             max,
             normal_axis: axis,
             normal_spread: spread,
-            kink_turn,
-            kink_tilt,
-            kink_edge,
+            kink_turn: edges.kink_turn,
+            kink_tilt: edges.kink_tilt,
+            kink_edge: edges.kink_edge,
             facing,
         }
     }
+}
+
+/// The axes of the first six [`FacingGroup`]s, in order.
+const AXES: [DVec3; 6] = [
+    DVec3::X,
+    DVec3::NEG_X,
+    DVec3::Y,
+    DVec3::NEG_Y,
+    DVec3::Z,
+    DVec3::NEG_Z,
+];
+
+/// The group of a triangle with these unit vertex normals: the axis they
+/// lean to most, or 6 where one is zero or they cancel out.
+fn facing_group(normals: [DVec3; 3]) -> usize {
+    let lean = normals[0] + normals[1] + normals[2];
+    if normals.contains(&DVec3::ZERO) || lean == DVec3::ZERO {
+        6
+    } else {
+        (0..6)
+            .max_by(|&i, &j| lean.dot(AXES[i]).total_cmp(&lean.dot(AXES[j])))
+            .expect("six axes")
+    }
+}
+
+impl FacingGroup {
+    /// Adds triangle `t` (unit vertex normals `normals`, positions `p`) to
+    /// this group, number `group`.
+    fn add_triangle(
+        &mut self,
+        group: usize,
+        t: &[u32],
+        normals: [DVec3; 3],
+        p: &impl Fn(u32) -> DVec3,
+    ) {
+        self.used = true;
+        if group < 6 {
+            self.axis = AXES[group];
+            for v in normals {
+                self.spread = self.spread.max(v.dot(self.axis).clamp(-1.0, 1.0).acos());
+            }
+        } else {
+            self.spread = std::f64::consts::PI;
+        }
+        for &i in t {
+            self.min = self.min.min(p(i));
+            self.max = self.max.max(p(i));
+        }
+        for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+            self.edge = self.edge.max(p(a).distance(p(b)));
+        }
+    }
+}
+
+/// The largest turn and edge over a mesh's edges, and over those along
+/// which `N.L` can change sign ([`MeshShape::kink_turn`] and the rest).
+#[derive(Default)]
+struct EdgeMeasures {
+    turn: f64,
+    edge: f64,
+    kink_turn: f64,
+    kink_tilt: f64,
+    kink_edge: f64,
+}
+
+impl EdgeMeasures {
+    /// Measures the edge `along` (end to end) with its ends' normals.
+    fn add(&mut self, along: DVec3, na: DVec3, nb: DVec3) {
+        let length = along.length();
+        self.edge = self.edge.max(length);
+        let len = na.length() * nb.length();
+        // A zero normal falls back to the face normal per fragment:
+        // no vertex value to interpolate, treated as a full turn.
+        let cos = if len > 0.0 { na.dot(nb) / len } else { -1.0 };
+        let this_turn = cos.clamp(-1.0, 1.0).acos();
+        self.turn = self.turn.max(this_turn);
+        let tilt = na
+            .normalize_or_zero()
+            .dot(along)
+            .abs()
+            .max(nb.normalize_or_zero().dot(along).abs());
+        // Rounding of a flat face's positions and normals: below
+        // 1e-6 of the edge, no tilt.
+        if this_turn > 1e-6 || tilt > 1e-6 * length {
+            self.kink_turn = self.kink_turn.max(this_turn);
+            self.kink_tilt = self.kink_tilt.max(tilt);
+            self.kink_edge = self.kink_edge.max(length);
+        }
+    }
+}
+
+/// The bounding box of `count` positions `p` and the sphere about its
+/// centre through the farthest: `(min, max, centre, radius)`, all zero for
+/// none.
+fn bounds(count: usize, p: &impl Fn(u32) -> DVec3) -> (DVec3, DVec3, DVec3, f64) {
+    let (lo, hi) = (0..count as u32).fold(
+        (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)),
+        |(lo, hi), i| (lo.min(p(i)), hi.max(p(i))),
+    );
+    let centre = if count == 0 {
+        DVec3::ZERO
+    } else {
+        (lo + hi) / 2.0
+    };
+    let radius = (0..count as u32).fold(0.0f64, |r, i| r.max(p(i).distance(centre)));
+    let (min, max) = if count == 0 {
+        (DVec3::ZERO, DVec3::ZERO)
+    } else {
+        (lo, hi)
+    };
+    (min, max, centre, radius)
+}
+
+/// The mean direction of `count` normals `n` (zero when they cancel out)
+/// and the largest angle of any from it (pi without a mean).
+fn normal_cone(count: usize, n: &impl Fn(u32) -> DVec3) -> (DVec3, f64) {
+    let sum: DVec3 = (0..count as u32).map(|i| n(i).normalize_or_zero()).sum();
+    let axis = sum.normalize_or_zero();
+    let spread = if axis == DVec3::ZERO {
+        std::f64::consts::PI
+    } else {
+        (0..count as u32).fold(0.0f64, |a, i| {
+            a.max(n(i).normalize_or_zero().dot(axis).clamp(-1.0, 1.0).acos())
+        })
+    };
+    (axis, spread)
 }
 
 /// `shape` in world space under `world_from_local` (largest axis scale
