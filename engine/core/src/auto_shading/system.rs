@@ -91,22 +91,11 @@ pub fn choose_shading(
     mut last_auto: Local<Option<AutoShading>>,
     mut skipped: Local<bool>,
 ) {
-    let idle = |work: Option<ResMut<AutoShadingWork>>| {
-        if let Some(mut w) = work {
-            w.set_if_neq(AutoShadingWork::default());
-        }
-    };
     // Objects whose budget went away: theirs is the scene-wide choice now,
     // or none (handed back below).
     let removed_budget = removed_budgets.read().count() > 0;
     if auto.is_none() {
-        // Off for every object without a budget of its own: hand their
-        // chosen methods back.
-        for (e, own_budget) in &marked {
-            if !own_budget {
-                commands.entity(e).remove::<(Shading, AutoShaded)>();
-            }
-        }
+        hand_back_unbudgeted(&mut commands, &marked);
         if budgets.is_empty() {
             *skipped = true;
             return idle(work);
@@ -120,20 +109,8 @@ pub fn choose_shading(
     let defaults = scene_wide.unwrap_or_default();
     // Read, so that one removal counts once.
     let removed = removed_lights.read().count() > 0;
-    let all_lights: Vec<(Light, DVec3)> = lights
-        .iter()
-        .filter(|(l, _)| l.enabled)
-        .map(|(l, g)| (Light::clone(&l), g.0.translation))
-        .collect();
-    // A = scene ambient + every enabled light's i_a (compared by value: a
-    // removed SceneSettings changes it too).
-    let ambient = scene
-        .as_ref()
-        .map_or(0.0, |s| s.ambient.max_element() as f64)
-        + all_lights
-            .iter()
-            .map(|(l, _)| l.ambient.max_element() as f64)
-            .sum::<f64>();
+    let all_lights = enabled_lights(&lights);
+    let ambient = ambient_of(scene.as_deref(), &all_lights);
     let ambient_changed = last_ambient.replace(ambient.to_bits()) != Some(ambient.to_bits());
     let lighting_changed = settings_changed
         || ambient_changed
@@ -149,79 +126,151 @@ pub fn choose_shading(
     // After a frame skipped (no view, or the choice off), every object is
     // predicted again: the changes of that frame are not seen now.
     let lighting_changed = lighting_changed || std::mem::take(&mut *skipped);
-    let mut done = AutoShadingWork::default();
     shapes.retain(|_, (w, _)| w.strong_count() > 0);
     stretched.retain(|e, _| objects.contains(*e));
-    for (e, mesh, material, global, shading, chosen, own_budget) in &objects {
+    let mut frame = Frame {
+        done: AutoShadingWork::default(),
+        lighting_changed,
+        removed_budget,
+        view_changed,
+        scene_wide,
+        defaults,
+        lights: &all_lights,
+        ambient,
+        view,
+    };
+    for object in &objects {
+        frame.choose(object, &mut shapes, &mut stretched, &mut commands);
+    }
+    record_work(work, frame.done, &mut commands);
+}
+
+/// A run that chose nothing: its work is none.
+fn idle(work: Option<ResMut<AutoShadingWork>>) {
+    if let Some(mut w) = work {
+        w.set_if_neq(AutoShadingWork::default());
+    }
+}
+
+/// Keeps what this run did in the [`AutoShadingWork`] resource (inserted
+/// the first time).
+fn record_work(
+    work: Option<ResMut<AutoShadingWork>>,
+    done: AutoShadingWork,
+    commands: &mut Commands,
+) {
+    if let Some(mut w) = work {
+        w.set_if_neq(done);
+    } else {
+        commands.insert_resource(done);
+    }
+}
+
+/// The choice is off for every object without a budget of its own: hands
+/// their chosen methods back.
+fn hand_back_unbudgeted(
+    commands: &mut Commands,
+    marked: &Query<(Entity, Has<AutoShadingBudget>), With<AutoShaded>>,
+) {
+    for (e, own_budget) in marked {
+        if !own_budget {
+            commands.entity(e).remove::<(Shading, AutoShaded)>();
+        }
+    }
+}
+
+/// The enabled lights with their world positions.
+fn enabled_lights(lights: &Query<(Ref<Light>, Ref<GlobalTransform>)>) -> Vec<(Light, DVec3)> {
+    lights
+        .iter()
+        .filter(|(l, _)| l.enabled)
+        .map(|(l, g)| (Light::clone(&l), g.0.translation))
+        .collect()
+}
+
+/// A = scene ambient + every enabled light's i_a (compared by value: a
+/// removed SceneSettings changes it too).
+fn ambient_of(scene: Option<&crate::components::SceneSettings>, lights: &[(Light, DVec3)]) -> f64 {
+    scene.map_or(0.0, |s| s.ambient.max_element() as f64)
+        + lights
+            .iter()
+            .map(|(l, _)| l.ambient.max_element() as f64)
+            .sum::<f64>()
+}
+
+/// One object of [`choose_shading`]'s query.
+type Object<'w> = (
+    Entity,
+    Ref<'w, Mesh>,
+    Ref<'w, PhongMaterial>,
+    Ref<'w, GlobalTransform>,
+    Option<&'w Shading>,
+    Option<&'w AutoShaded>,
+    Option<Ref<'w, AutoShadingBudget>>,
+);
+
+/// What one run of [`choose_shading`] weighs every object against: what
+/// changed, the settings, the lights and the view.
+struct Frame<'a> {
+    /// What the run did so far.
+    done: AutoShadingWork,
+    /// A light, the scene's ambient light or the settings changed (or the
+    /// last frame was skipped).
+    lighting_changed: bool,
+    /// Some object's budget went away.
+    removed_budget: bool,
+    view_changed: bool,
+    scene_wide: Option<AutoShading>,
+    defaults: AutoShading,
+    lights: &'a [(Light, DVec3)],
+    ambient: f64,
+    view: &'a crate::view::View,
+}
+
+impl Frame<'_> {
+    /// Chooses one object's method, predicting its error again where it
+    /// may have changed, and records the choice where it differs.
+    fn choose(
+        &mut self,
+        (e, mesh, material, global, shading, chosen, own_budget): Object,
+        shapes: &mut HashMap<usize, (Weak<MeshData>, MeshShape)>,
+        stretched: &mut StretchedShapes,
+        commands: &mut Commands,
+    ) {
         if shading.is_some() && chosen.is_none() {
-            continue; // the host's own choice
+            return; // the host's own choice
         }
-        if scene_wide.is_none() && own_budget.is_none() {
-            continue; // not covered (handed back above)
+        if self.scene_wide.is_none() && own_budget.is_none() {
+            return; // not covered (handed back above)
         }
-        let auto = defaults.with_budget(own_budget.as_deref());
+        let auto = self.defaults.with_budget(own_budget.as_deref());
         let budget = auto.max_error_codes;
-        let predict = lighting_changed
-            || removed_budget
+        let predict = self.lighting_changed
+            || self.removed_budget
             || chosen.is_none()
             || own_budget.as_ref().is_some_and(|b| b.is_changed())
             || mesh.is_changed()
             || material.is_changed()
             || global.is_changed();
-        if !predict && !view_changed {
-            continue;
+        if !predict && !self.view_changed {
+            return;
         }
-        let key = Arc::as_ptr(&mesh.0) as usize;
-        let shape = shapes
-            .entry(key)
-            .or_insert_with(|| (Arc::downgrade(&mesh.0), MeshShape::of(&mesh.0)))
-            .1;
-        let (scale, least) = global.axis_scales();
-        // A uniform scale keeps the mesh's angles: its measured shape
-        // scaled; a stretched one is measured as placed.
-        // (Measured once per mesh and linear part: a moving light or view
-        // re-evaluates it without walking its edges again.)
-        let world = if scale - least <= 1e-6 * scale {
-            world_shape(&shape, &global.0, scale)
-        } else {
-            let linear = global.0.matrix3.to_cols_array().map(f64::to_bits);
-            let cached = stretched
-                .get(&e)
-                .filter(|c| c.0 == key && c.1 == linear)
-                .map(|c| c.2);
-            let placed = cached.unwrap_or_else(|| {
-                let m = glam::DAffine3::from_mat3(global.0.matrix3);
-                let measured = MeshShape::transformed(&mesh.0, &m);
-                stretched.insert(e, (key, linear, measured));
-                measured
-            });
-            placed.moved_by(global.0.translation)
-        };
+        let world = shape_in_world(e, &mesh, &global, shapes, stretched);
         let error = match chosen {
             Some(c) if !predict => {
-                done.costed += 1;
+                self.done.costed += 1;
                 c.gouraud_error_codes
             }
             _ => {
-                done.predicted += 1;
-                gouraud_error_codes(&world, &material, &all_lights, ambient)
+                self.done.predicted += 1;
+                gouraud_error_codes(&world, &material, self.lights, self.ambient)
             }
         };
-        let covered = pixels(view, world.centre, world.radius);
+        let covered = pixels(self.view, world.centre, world.radius);
         let vertices = mesh.0.positions.len();
         let cost = vertices as f64 * auto.vertex_cost;
         let now = chosen.map_or(ShadingMethod::Phong, |c| c.method);
-        let method = if now == ShadingMethod::Gouraud {
-            if error > budget || cost > covered {
-                ShadingMethod::Phong
-            } else {
-                ShadingMethod::Gouraud
-            }
-        } else if error <= auto.enter * budget && cost <= auto.enter * covered {
-            ShadingMethod::Gouraud
-        } else {
-            ShadingMethod::Phong
-        };
+        let method = with_hysteresis(now, error, budget, cost, covered, &auto);
         let record = AutoShaded {
             method,
             gouraud_error_codes: error,
@@ -232,9 +281,63 @@ pub fn choose_shading(
             commands.entity(e).insert((Shading(method), record));
         }
     }
-    if let Some(mut w) = work {
-        w.set_if_neq(done);
+}
+
+/// The object's shape in world space. A uniform scale keeps the mesh's
+/// angles: its measured shape scaled; a stretched one is measured as
+/// placed. (Measured once per mesh and linear part: a moving light or view
+/// re-evaluates it without walking its edges again.)
+fn shape_in_world(
+    e: Entity,
+    mesh: &Mesh,
+    global: &GlobalTransform,
+    shapes: &mut HashMap<usize, (Weak<MeshData>, MeshShape)>,
+    stretched: &mut StretchedShapes,
+) -> MeshShape {
+    let key = Arc::as_ptr(&mesh.0) as usize;
+    let shape = shapes
+        .entry(key)
+        .or_insert_with(|| (Arc::downgrade(&mesh.0), MeshShape::of(&mesh.0)))
+        .1;
+    let (scale, least) = global.axis_scales();
+    if scale - least <= 1e-6 * scale {
+        world_shape(&shape, &global.0, scale)
     } else {
-        commands.insert_resource(done);
+        let linear = global.0.matrix3.to_cols_array().map(f64::to_bits);
+        let cached = stretched
+            .get(&e)
+            .filter(|c| c.0 == key && c.1 == linear)
+            .map(|c| c.2);
+        let placed = cached.unwrap_or_else(|| {
+            let m = glam::DAffine3::from_mat3(global.0.matrix3);
+            let measured = MeshShape::transformed(&mesh.0, &m);
+            stretched.insert(e, (key, linear, measured));
+            measured
+        });
+        placed.moved_by(global.0.translation)
+    }
+}
+
+/// The hysteresis: from Gouraud back to Phong only when the error passes
+/// the budget or the cost the pixels; to Gouraud only under
+/// [`AutoShading::enter`] times both.
+fn with_hysteresis(
+    now: ShadingMethod,
+    error: f64,
+    budget: f64,
+    cost: f64,
+    covered: f64,
+    auto: &AutoShading,
+) -> ShadingMethod {
+    if now == ShadingMethod::Gouraud {
+        if error > budget || cost > covered {
+            ShadingMethod::Phong
+        } else {
+            ShadingMethod::Gouraud
+        }
+    } else if error <= auto.enter * budget && cost <= auto.enter * covered {
+        ShadingMethod::Gouraud
+    } else {
+        ShadingMethod::Phong
     }
 }
