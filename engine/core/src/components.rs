@@ -17,7 +17,7 @@ use bevy_ecs::prelude::*;
 use glam::{DAffine3, DQuat, DVec3, Mat3, Vec2, Vec3};
 
 /// Local transform of an entity relative to its parent (or the world when it
-/// has no [`ChildOf`](bevy_ecs::hierarchy::ChildOf)). Stored in f64 so that
+/// has no [`ChildOf`]). Stored in f64 so that
 /// scenes far from the origin keep millimetre precision.
 #[derive(Component, Clone, Copy, Debug, PartialEq)]
 #[require(GlobalTransform)]

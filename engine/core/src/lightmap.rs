@@ -299,7 +299,7 @@ pub fn tiles_uv1(m: &PhongMaterial) -> bool {
 pub struct AppliedBakeSettings(pub BakeSettings);
 
 /// Set by [`notice_static_changes`] when a static light or static object
-/// changed this frame; [`check_bake_staleness`] then recomputes the key.
+/// changed this frame; `phong_bake::world::check_bake_staleness` then recomputes the key.
 #[derive(Resource, Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct StaticChangePending(pub bool);
 
@@ -370,7 +370,7 @@ pub fn material_flags(mesh: &MeshData, material: Option<&PhongMaterial>) -> (boo
 }
 
 /// Inserts the resources the layer-weight and staleness systems use (the
-/// systems themselves are scheduled by [``phong_engine::plugin``]).
+/// systems themselves are scheduled by `phong_engine::plugin`).
 pub fn install(world: &mut World) {
     world.init_resource::<LayerWeights>();
     world.init_resource::<StaticChangePending>();

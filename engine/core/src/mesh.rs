@@ -1,6 +1,6 @@
 //! Built-in primitives (plane, cube, UV sphere) and mesh validation.
 //!
-//! Data comes from scene files or hosts; it goes into [`Mesh`] components,
+//! Data comes from scene files or hosts; it goes into [`Mesh`](crate::components::Mesh) components,
 //! from which `phong_render` builds vertex buffers and `phong_reference`
 //! rasterises. UVs have (0,0) at the texture's top-left, as in glTF.
 //!

@@ -83,7 +83,7 @@ pub fn decode_texture(bytes: &[u8], label: &str) -> Result<TextureData, TextureE
     })
 }
 
-/// sRGB electro-optical transfer: encoded [0,1] -> linear.
+/// sRGB electro-optical transfer: encoded `[0, 1]` -> linear.
 pub fn srgb_to_linear(c: f64) -> f64 {
     if c <= 0.04045 {
         c / 12.92
@@ -92,7 +92,7 @@ pub fn srgb_to_linear(c: f64) -> f64 {
     }
 }
 
-/// Linear [0,1] -> sRGB-encoded.
+/// Linear `[0, 1]` -> sRGB-encoded.
 pub fn linear_to_srgb(c: f64) -> f64 {
     let c = c.clamp(0.0, 1.0);
     if c <= 0.003_130_8 {
@@ -102,7 +102,7 @@ pub fn linear_to_srgb(c: f64) -> f64 {
     }
 }
 
-/// Linear [0,1] -> nearest 8-bit sRGB code.
+/// Linear `[0, 1]` -> nearest 8-bit sRGB code.
 pub fn linear_to_srgb8(c: f64) -> u8 {
     (linear_to_srgb(c) * 255.0).round() as u8
 }

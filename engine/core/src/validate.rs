@@ -204,7 +204,7 @@ pub fn attenuation(a: &Attenuation) -> Result<(), Invalid> {
 /// attenuation and range (point and spot only, radius > 0).
 ///
 /// Light gathering asks this of every light at every rebuild, so a valid
-/// light is accepted by straight-line comparisons ([`passes_quickly`]);
+/// light is accepted by straight-line comparisons (`passes_quickly`);
 /// only a light that fails them is checked rule by rule for the error.
 pub fn light(l: &Light) -> Result<(), Invalid> {
     if passes_quickly(l) {
