@@ -92,8 +92,6 @@
 mod prediction;
 mod shape;
 mod system;
-#[cfg(test)]
-mod tests;
 
 use bevy_ecs::prelude::*;
 
@@ -207,3 +205,6 @@ impl ChoiceSummary {
         }
     }
 }
+
+#[cfg(test)]
+mod tests;
