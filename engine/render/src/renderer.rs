@@ -41,6 +41,7 @@ use crate::objects::{DrawSlots, Objects, Stores};
 use crate::pass::{DrawList, ForwardPass, OpaqueOrder, PassInputs, Viewport};
 use crate::pipelines::{Layouts, PipelineKey, Pipelines};
 use crate::shader::{DebugView, ShaderKey, ShaderSources};
+use crate::spatial::ObjectChanges;
 use crate::textures::Textures;
 use crate::upload::{UploadStats, Uploader};
 use phong_core::gpu_data::NO_SLOT;
@@ -717,99 +718,25 @@ pub fn prepare_gpu(
         .collect();
     let settings_changed = render_settings.as_ref().is_some_and(|s| s.is_changed());
     let settings = render_settings.map(|s| *s).unwrap_or_default();
-    if settings.msaa != r.pass.samples {
-        r.pass.samples = settings.msaa.max(1);
-    }
-    r.target_size_hint = (settings.width, settings.height);
+    r.apply_render_settings(&settings);
     let scene = scene.map(|s| *s).unwrap_or_default();
-    r.pass.background = wgpu::Color {
-        r: scene.background.x.clamp(0.0, 1.0) as f64,
-        g: scene.background.y.clamp(0.0, 1.0) as f64,
-        b: scene.background.z.clamp(0.0, 1.0) as f64,
-        a: 1.0,
-    };
+    r.pass.background = background(&scene);
     // This frame's views: the main one first, then the extra views (their
     // data kept by camera; a view gone drops its data).
     let extra_views: &[View] = extras.as_ref().map_or(&[], |e| &e.0);
-    if r.views.len() != 1 + extra_views.len()
-        || r.views[1..]
-            .iter()
-            .zip(extra_views)
-            .any(|(d, v)| d.camera != Some(v.camera))
-    {
-        let mut old: Vec<ViewData> = r.views.drain(1..).collect();
-        for v in extra_views {
-            let data = match old.iter().position(|d| d.camera == Some(v.camera)) {
-                Some(k) => old.swap_remove(k),
-                None => {
-                    let mut d = ViewData::new(&r.ctx, &r.frame_layout, r.capacity, Some(v.camera));
-                    let main = &r.views[0].frame;
-                    d.frame.set_culling(main.culling());
-                    d.frame.set_light_upload(main.light_upload());
-                    d.frame.set_light_layout(main.light_layout());
-                    (d.frame.mixed_lights, d.frame.debug) = (main.mixed_lights, main.debug);
-                    d
-                }
-            };
-            r.views.push(data);
-        }
-    }
+    r.match_views(extra_views);
     let current: Vec<Option<View>> = std::iter::once(view.0)
         .chain(extra_views.iter().copied().map(Some))
         .collect();
-    // Objects are drawn relative to an origin near the (main, else first)
-    // camera, moved only when that camera has gone [`REBASE_DISTANCE`] from
-    // it: a camera move rewrites the view uniforms, not every object.
-    let mut rebased = false;
-    if let Some(v) = current.iter().flatten().next() {
-        let far = r
-            .origin
-            .is_none_or(|o| o.distance(v.camera_position) > REBASE_DISTANCE);
-        if far {
-            r.origin = Some(v.camera_position);
-            rebased = true;
-        }
-    }
+    let rebased = r.rebase(&current);
     let origin = r.origin.unwrap_or(DVec3::ZERO);
     let no_lights = GatheredLights::default();
     for (index, v) in current.iter().enumerate() {
-        let lights = match index {
-            0 => &*gathered,
-            _ => extra_lights
-                .as_ref()
-                .and_then(|l| l.get(v.expect("extra views have one").camera))
-                .unwrap_or(&no_lights),
-        };
-        let data = &mut r.views[index];
+        let lights = view_lights(index, v, &gathered, extra_lights.as_deref(), &no_lights);
         if let Some(v) = v.as_ref() {
-            let uniform = ViewUniform {
-                clip_from_relative: v.clip_from_relative.as_mat4().to_cols_array_2d(),
-                forward: v.forward.as_vec3().to_array(),
-                orthographic: v.projection.is_orthographic() as u32,
-                exposure: scene.exposure,
-                tone_mapping: match scene.tone_mapping {
-                    ToneMapping::None => TONE_MAP_NONE,
-                    ToneMapping::Reinhard => TONE_MAP_REINHARD,
-                },
-                viewport_origin: data.viewport_origin,
-                origin_to_camera: (v.camera_position - origin).as_vec3().to_array(),
-                _pad2: 0.0,
-            };
-            data.frame.write_view(&r.ctx, &mut r.uploader, uniform);
+            r.write_view_uniform(index, v, &scene, origin);
         }
-        data.frame
-            .write_lights(&r.ctx, &mut r.uploader, lights, v.as_ref());
-        // Where each of the bake's Mixed lights sits in this view's light
-        // block (the texels name them by their number in the bake): when
-        // the block or the bake changed.
-        if let Some(lm) = lightmaps.as_ref() {
-            let made_for = (lights.version, Arc::as_ptr(&lm.output) as usize);
-            if !same_bake || data.frame.slots_for != Some(made_for) {
-                data.frame
-                    .set_mixed_slots(&r.ctx, &mut r.uploader, &mixed_slots(lights, lm));
-                data.frame.slots_for = Some(made_for);
-            }
-        }
+        r.write_view_lights(index, v.as_ref(), lights, lightmaps.as_deref(), same_bake);
     }
     // The composites follow the layer weights (redrawn at the next
     // recording only when a weight or the bake changed).
@@ -822,99 +749,307 @@ pub fn prepare_gpu(
         r.objects.remove(e);
     }
     if current.iter().all(Option::is_none) {
-        let changes = r.objects.take_changes();
-        if changes.any() {
-            r.bvh.invalidate();
-        }
-        if redo_lists || changes.any() || view.is_changed() {
-            // No view: every object, unsorted by depth.
-            r.rebuild_draws(0, None, origin);
-        }
+        r.refresh_without_view(redo_lists, view.is_changed(), origin);
         return;
     }
     // An idle frame costs each object a few change-tick comparisons: no
     // lookup, no upload. (A removed `Shading` re-evaluates every method.)
     let settings_changed = settings_changed || removed_shading.read().count() > 0;
-    for (entity, mesh, material, global, shading, lightmapped, is_static) in &objects {
-        // A method switch changes only which (prebuilt) pipeline draws it.
-        if settings_changed || shading.as_ref().is_some_and(|s| s.is_changed()) {
-            let method = effective_shading(&settings, shading.as_deref());
-            if let Some(o) = r.objects.get_mut(entity)
-                && o.key.method != method
-            {
-                o.key.method = method;
-                for v in &mut r.views {
-                    v.runs = None;
-                }
-            }
-        }
-        // A view change alone re-prepares nothing (objects are
-        // origin-relative); a rebase re-prepares every object once. A new
-        // object is a changed one (its components were added).
-        let stale = rebased
-            || !same_bake
-            || mesh.is_changed()
-            || material.is_changed()
-            || global.is_changed()
-            || lightmapped.as_ref().is_some_and(|l| l.is_changed())
-            || (!unlit.is_empty() && unlit.contains(&entity));
-        if !stale {
-            continue;
-        }
-        let method = effective_shading(&settings, shading.as_deref());
-        // A lightmap only for static objects of the applied bake, drawn
-        // with the mesh it was baked for, whose atlas is on the GPU.
-        let lightmap = lightmapped.as_deref().filter(|l| {
-            is_static
-                && Weak::as_ptr(&l.source) == Arc::as_ptr(&mesh.0)
-                && r.lightmaps.has_atlas(l.atlas)
-        });
-        let prepared = r.objects.prepare(
-            Stores {
-                ctx: &r.ctx,
-                uploader: &mut r.uploader,
-                meshes: &mut r.meshes,
-                textures: &mut r.textures,
-            },
-            entity,
-            &mesh,
-            &material,
-            &global,
-            origin,
-            method,
-            global.is_changed() || rebased,
-            lightmap,
-        );
-        if let Some((key, mirrored)) = prepared
-            && let Err(e) = r.ensure_pipelines(key, mirrored)
-            && r.error.is_none()
-        {
-            r.error = Some(e);
-        }
-    }
-    r.objects.flush(&r.ctx, &mut r.uploader);
-    let changes = r.objects.take_changes();
-    if changes.came_or_went() || changes.restyled {
-        // Forget GPU copies whose source data is gone.
-        r.meshes.sweep();
-        r.textures.sweep();
-    }
-    // The bounds hierarchy: refitted where objects moved, objects that came
-    // or went added and dropped in place (built again when many did).
-    if changes.came_or_went() || !changes.moved.is_empty() {
-        let objects = &r.objects;
-        r.bvh.update(
-            || objects.iter().map(|(e, o)| (e, o.sphere.0, o.sphere.1)),
-            |e| objects.get(e).map(|o| o.sphere),
-            &changes,
-        );
-    }
+    let frame = ObjectFrame {
+        settings: &settings,
+        settings_changed,
+        origin,
+        rebased,
+        same_bake,
+        unlit: &unlit,
+    };
+    r.prepare_objects(&objects, &frame);
+    let changes = r.settle_objects();
     // Each view's draw list: when an object's bounds or drawing, or that
     // view, changed (a transform that keeps the bounds changes no list).
-    let redo_lists = redo_lists || changes.any();
-    for (index, v) in current.iter().enumerate() {
-        if redo_lists || r.views[index].view != *v {
-            r.rebuild_draws(index, *v, origin);
+    r.rebuild_changed_draws(&current, redo_lists || changes.any(), origin);
+}
+
+/// The lights of view `index`: the gathered ones for the main view, an
+/// extra view's own (`none` when it has none yet).
+fn view_lights<'a>(
+    index: usize,
+    v: &Option<View>,
+    gathered: &'a GatheredLights,
+    extra_lights: Option<&'a ExtraViewLights>,
+    none: &'a GatheredLights,
+) -> &'a GatheredLights {
+    match index {
+        0 => gathered,
+        _ => extra_lights
+            .and_then(|l| l.get(v.expect("extra views have one").camera))
+            .unwrap_or(none),
+    }
+}
+
+/// The clear colour of the forward pass: the scene's background, clamped
+/// to [0, 1].
+fn background(scene: &SceneSettings) -> wgpu::Color {
+    wgpu::Color {
+        r: scene.background.x.clamp(0.0, 1.0) as f64,
+        g: scene.background.y.clamp(0.0, 1.0) as f64,
+        b: scene.background.z.clamp(0.0, 1.0) as f64,
+        a: 1.0,
+    }
+}
+
+/// The view uniform of `v` for `scene`'s exposure and tone mapping, with
+/// the camera's position relative to `origin` and the view's viewport
+/// origin.
+fn view_uniform(
+    v: &View,
+    scene: &SceneSettings,
+    viewport_origin: [f32; 2],
+    origin: DVec3,
+) -> ViewUniform {
+    ViewUniform {
+        clip_from_relative: v.clip_from_relative.as_mat4().to_cols_array_2d(),
+        forward: v.forward.as_vec3().to_array(),
+        orthographic: v.projection.is_orthographic() as u32,
+        exposure: scene.exposure,
+        tone_mapping: match scene.tone_mapping {
+            ToneMapping::None => TONE_MAP_NONE,
+            ToneMapping::Reinhard => TONE_MAP_REINHARD,
+        },
+        viewport_origin,
+        origin_to_camera: (v.camera_position - origin).as_vec3().to_array(),
+        _pad2: 0.0,
+    }
+}
+
+/// What this frame's object preparation goes by
+/// ([`Renderer::prepare_objects`]).
+struct ObjectFrame<'a> {
+    /// The render settings (the scene-wide shading method).
+    settings: &'a RenderSettings,
+    /// The settings changed or a `Shading` was removed: every object's
+    /// method is evaluated again.
+    settings_changed: bool,
+    /// What object data is relative to.
+    origin: DVec3,
+    /// The origin moved this frame: every object is prepared again.
+    rebased: bool,
+    /// The applied bake is the one the objects were prepared with.
+    same_bake: bool,
+    /// Objects that lost their lightmap or their static marker this frame.
+    unlit: &'a [Entity],
+}
+
+/// The steps of [`prepare_gpu`], in the order it takes them.
+impl Renderer {
+    /// Takes the host's sample count (at least 1) and target size from the
+    /// render settings.
+    fn apply_render_settings(&mut self, settings: &RenderSettings) {
+        if settings.msaa != self.pass.samples {
+            self.pass.samples = settings.msaa.max(1);
+        }
+        self.target_size_hint = (settings.width, settings.height);
+    }
+
+    /// Makes the views after the main one this frame's extra views, in
+    /// their order: a view kept by camera keeps its data, a new one gets
+    /// data with the main view's switches, a view gone drops its data.
+    fn match_views(&mut self, extra_views: &[View]) {
+        if self.views.len() != 1 + extra_views.len()
+            || self.views[1..]
+                .iter()
+                .zip(extra_views)
+                .any(|(d, v)| d.camera != Some(v.camera))
+        {
+            let mut old: Vec<ViewData> = self.views.drain(1..).collect();
+            for v in extra_views {
+                let data = match old.iter().position(|d| d.camera == Some(v.camera)) {
+                    Some(k) => old.swap_remove(k),
+                    None => {
+                        let mut d = ViewData::new(
+                            &self.ctx,
+                            &self.frame_layout,
+                            self.capacity,
+                            Some(v.camera),
+                        );
+                        let main = &self.views[0].frame;
+                        d.frame.set_culling(main.culling());
+                        d.frame.set_light_upload(main.light_upload());
+                        d.frame.set_light_layout(main.light_layout());
+                        (d.frame.mixed_lights, d.frame.debug) = (main.mixed_lights, main.debug);
+                        d
+                    }
+                };
+                self.views.push(data);
+            }
+        }
+    }
+
+    /// Objects are drawn relative to an origin near the (main, else first)
+    /// camera, moved only when that camera has gone [`REBASE_DISTANCE`]
+    /// from it: a camera move rewrites the view uniforms, not every object.
+    /// Returns whether the origin moved.
+    fn rebase(&mut self, current: &[Option<View>]) -> bool {
+        let mut rebased = false;
+        if let Some(v) = current.iter().flatten().next() {
+            let far = self
+                .origin
+                .is_none_or(|o| o.distance(v.camera_position) > REBASE_DISTANCE);
+            if far {
+                self.origin = Some(v.camera_position);
+                rebased = true;
+            }
+        }
+        rebased
+    }
+
+    /// Writes view `index`'s view uniform for `v`.
+    fn write_view_uniform(&mut self, index: usize, v: &View, scene: &SceneSettings, origin: DVec3) {
+        let data = &mut self.views[index];
+        let uniform = view_uniform(v, scene, data.viewport_origin, origin);
+        data.frame
+            .write_view(&self.ctx, &mut self.uploader, uniform);
+    }
+
+    /// Writes view `index`'s light block from `lights`, and where each of
+    /// the bake's Mixed lights sits in it (the texels name them by their
+    /// number in the bake): when the block or the bake changed.
+    fn write_view_lights(
+        &mut self,
+        index: usize,
+        v: Option<&View>,
+        lights: &GatheredLights,
+        lightmaps: Option<&Lightmaps>,
+        same_bake: bool,
+    ) {
+        let data = &mut self.views[index];
+        data.frame
+            .write_lights(&self.ctx, &mut self.uploader, lights, v);
+        if let Some(lm) = lightmaps {
+            let made_for = (lights.version, Arc::as_ptr(&lm.output) as usize);
+            if !same_bake || data.frame.slots_for != Some(made_for) {
+                data.frame
+                    .set_mixed_slots(&self.ctx, &mut self.uploader, &mixed_slots(lights, lm));
+                data.frame.slots_for = Some(made_for);
+            }
+        }
+    }
+
+    /// With no view at all: the bounds dropped when objects changed, and
+    /// the main view's list rebuilt (every object, unsorted by depth) when
+    /// they, the active view or the switches did.
+    fn refresh_without_view(&mut self, redo_lists: bool, view_changed: bool, origin: DVec3) {
+        let changes = self.objects.take_changes();
+        if changes.any() {
+            self.bvh.invalidate();
+        }
+        if redo_lists || changes.any() || view_changed {
+            // No view: every object, unsorted by depth.
+            self.rebuild_draws(0, None, origin);
+        }
+    }
+
+    /// Brings each object's method up to date, and prepares each object
+    /// whose data is stale (building its pipelines); an error is kept for
+    /// the next recording.
+    fn prepare_objects(&mut self, objects: &Query<ObjectQuery>, f: &ObjectFrame) {
+        for (entity, mesh, material, global, shading, lightmapped, is_static) in objects {
+            // A method switch changes only which (prebuilt) pipeline draws it.
+            if f.settings_changed || shading.as_ref().is_some_and(|s| s.is_changed()) {
+                let method = effective_shading(f.settings, shading.as_deref());
+                self.set_method(entity, method);
+            }
+            // A view change alone re-prepares nothing (objects are
+            // origin-relative); a rebase re-prepares every object once. A new
+            // object is a changed one (its components were added).
+            let stale = f.rebased
+                || !f.same_bake
+                || mesh.is_changed()
+                || material.is_changed()
+                || global.is_changed()
+                || lightmapped.as_ref().is_some_and(|l| l.is_changed())
+                || (!f.unlit.is_empty() && f.unlit.contains(&entity));
+            if !stale {
+                continue;
+            }
+            let method = effective_shading(f.settings, shading.as_deref());
+            // A lightmap only for static objects of the applied bake, drawn
+            // with the mesh it was baked for, whose atlas is on the GPU.
+            let lightmap = lightmapped.as_deref().filter(|l| {
+                is_static
+                    && Weak::as_ptr(&l.source) == Arc::as_ptr(&mesh.0)
+                    && self.lightmaps.has_atlas(l.atlas)
+            });
+            let prepared = self.objects.prepare(
+                Stores {
+                    ctx: &self.ctx,
+                    uploader: &mut self.uploader,
+                    meshes: &mut self.meshes,
+                    textures: &mut self.textures,
+                },
+                entity,
+                &mesh,
+                &material,
+                &global,
+                f.origin,
+                method,
+                global.is_changed() || f.rebased,
+                lightmap,
+            );
+            if let Some((key, mirrored)) = prepared
+                && let Err(e) = self.ensure_pipelines(key, mirrored)
+                && self.error.is_none()
+            {
+                self.error = Some(e);
+            }
+        }
+    }
+
+    /// Draws a prepared object with `method` (every view's draw calls
+    /// computed again when that changes its pipeline).
+    fn set_method(&mut self, entity: Entity, method: ShadingMethod) {
+        if let Some(o) = self.objects.get_mut(entity)
+            && o.key.method != method
+        {
+            o.key.method = method;
+            for v in &mut self.views {
+                v.runs = None;
+            }
+        }
+    }
+
+    /// Writes the prepared objects' data, forgets GPU copies whose source
+    /// data is gone and brings the bounds hierarchy up to date; returns
+    /// what changed.
+    fn settle_objects(&mut self) -> ObjectChanges {
+        self.objects.flush(&self.ctx, &mut self.uploader);
+        let changes = self.objects.take_changes();
+        if changes.came_or_went() || changes.restyled {
+            // Forget GPU copies whose source data is gone.
+            self.meshes.sweep();
+            self.textures.sweep();
+        }
+        // The bounds hierarchy: refitted where objects moved, objects that
+        // came or went added and dropped in place (built again when many
+        // did).
+        if changes.came_or_went() || !changes.moved.is_empty() {
+            let objects = &self.objects;
+            self.bvh.update(
+                || objects.iter().map(|(e, o)| (e, o.sphere.0, o.sphere.1)),
+                |e| objects.get(e).map(|o| o.sphere),
+                &changes,
+            );
+        }
+        changes
+    }
+
+    /// Rebuilds each view's draw list when an object's bounds or drawing
+    /// changed (`redo_lists`), or that view did.
+    fn rebuild_changed_draws(&mut self, current: &[Option<View>], redo_lists: bool, origin: DVec3) {
+        for (index, v) in current.iter().enumerate() {
+            if redo_lists || self.views[index].view != *v {
+                self.rebuild_draws(index, *v, origin);
+            }
         }
     }
 }
