@@ -631,13 +631,7 @@ impl Objects {
             meshes,
             textures: store,
         } = gpu;
-        // An invalid material (only a host can spawn one: loaders reject
-        // them) is not drawn, as the CPU reference does not draw it.
-        if let Err(e) = phong_core::validate::material(material) {
-            if self.warned.insert(entity) {
-                log::warn!("object {entity} is not drawn: its material's {e}; warned once");
-            }
-            self.remove(entity);
+        if !self.accept_material(entity, material) {
             return None;
         }
         // A lightmapped object draws its lightmap mesh (same vertices, or
@@ -648,18 +642,7 @@ impl Objects {
             self.remove(entity);
             return None;
         };
-        let mut slot = |t: &Option<TextureRef>| {
-            t.as_ref().map(|t| {
-                store.ensure_sampler(&ctx.device, t.sampler);
-                (store.upload(ctx, uploader, t), t.sampler)
-            })
-        };
-        let textures = [
-            slot(&material.diffuse_map),
-            slot(&material.specular_map),
-            slot(&material.emission_map),
-            slot(&material.ambient_map),
-        ];
+        let textures = upload_maps(ctx, uploader, store, material);
         let mut key = shader_key(material, drawn, method);
         let mirrored = global.0.matrix3.determinant() < 0.0;
         let material_bytes = MaterialUniform::new(material);
@@ -667,71 +650,22 @@ impl Objects {
         // that does not reach the object is zero on its charts).
         key.lightmap = lightmap.is_some();
         let existing = self.index.get(&entity).copied();
-        let old = existing.map(|slot| {
-            let o = self.slots[slot as usize].take();
-            (slot, o.expect("an indexed slot is live"))
-        });
-        let old_style = old.as_ref().map(|(_, o)| {
-            (
-                o.sphere,
-                (
-                    o.key,
-                    o.mirrored,
-                    o.mesh,
-                    o.atlas,
-                    o.material,
-                    *self.set(o.textures),
-                ),
-            )
-        });
+        let old = existing.map(|slot| self.take_slot(slot));
+        let old_style = old.as_ref().map(|(_, o)| (o.sphere, self.style(o)));
         let (slot, set_number, material_slot) = match old {
             Some((slot, o)) => {
-                let set_number = if *self.set(o.textures) != textures {
-                    let new = self.acquire(&ctx.device, store, &textures);
-                    self.release(o.textures);
-                    new
-                } else {
-                    o.textures
-                };
-                let same = self.materials.keys[o.material as usize]
-                    == Some(bytemuck::cast::<_, MaterialKey>(material_bytes));
-                let material_slot = if same {
-                    o.material
-                } else {
-                    let new = self.acquire_material(&ctx.device, store, &material_bytes);
-                    self.release_material(o.material);
-                    new
-                };
+                let (set_number, material_slot) =
+                    self.rebind(&o, &ctx.device, store, &textures, &material_bytes);
                 (slot, set_number, material_slot)
             }
-            None => {
-                let Some(slot) = self.allocate(&ctx.device, store) else {
-                    if !std::mem::replace(&mut self.warned_full, true) {
-                        log::warn!(
-                            "more than {} objects (the device's largest storage binding): the rest are not drawn (warned once)",
-                            self.max_slots
-                        );
-                    }
-                    return None;
-                };
-                let set_number = self.acquire(&ctx.device, store, &textures);
-                let material_slot = self.acquire_material(&ctx.device, store, &material_bytes);
-                self.index.insert(entity, slot);
-                (slot, set_number, material_slot)
-            }
+            None => self.admit(entity, &ctx.device, store, &textures, &material_bytes)?,
         };
         // The normal matrix needs an inverse: only when the transform or
         // the origin moved, or the object is new.
         if write_transform || existing.is_none() {
-            let normal_from_local = ObjectTransform::pack_normal_matrix(global);
-            self.dirty.push((
-                slot,
-                ObjectTransform::new(global, origin, normal_from_local),
-            ));
+            self.mark_transform(slot, global, origin);
         }
-        let (c, r) = meshes.get(mesh_id).sphere;
-        let center = global.0.transform_point3(DVec3::from(c.map(f64::from))) - origin;
-        let sphere = (center, r as f64 * global.axis_scales().0);
+        let sphere = bounds(meshes.get(mesh_id).sphere, global, origin);
         let style = (
             key,
             mirrored,
@@ -740,15 +674,7 @@ impl Objects {
             material_slot,
             textures,
         );
-        match old_style {
-            None => self.added.push(entity),
-            Some((old_sphere, old_style)) => {
-                if old_sphere != sphere {
-                    self.moved.push(entity);
-                }
-                self.restyled |= old_style != style;
-            }
-        }
+        self.note_change(entity, old_style, sphere, style);
         self.slots[slot as usize] = Some(GpuObject {
             entity,
             batch: batch_hash(mesh_id, set_number, material_slot),
@@ -761,6 +687,125 @@ impl Objects {
             sphere,
         });
         Some((key, mirrored))
+    }
+
+    /// Whether `material` is valid; an invalid one (only a host can spawn
+    /// one: loaders reject them) is not drawn, as the CPU reference does
+    /// not draw it: warned once, its object removed.
+    fn accept_material(&mut self, entity: Entity, material: &PhongMaterial) -> bool {
+        if let Err(e) = phong_core::validate::material(material) {
+            if self.warned.insert(entity) {
+                log::warn!("object {entity} is not drawn: its material's {e}; warned once");
+            }
+            self.remove(entity);
+            return false;
+        }
+        true
+    }
+
+    /// Takes the prepared object out of `slot` (put back, prepared again,
+    /// by [`Objects::prepare`]).
+    fn take_slot(&mut self, slot: u32) -> (u32, GpuObject) {
+        let o = self.slots[slot as usize].take();
+        (slot, o.expect("an indexed slot is live"))
+    }
+
+    /// Marks `slot`'s transform (relative to `origin`) and normal matrix
+    /// for the next [`Objects::flush`].
+    fn mark_transform(&mut self, slot: u32, global: &GlobalTransform, origin: DVec3) {
+        let normal_from_local = ObjectTransform::pack_normal_matrix(global);
+        self.dirty.push((
+            slot,
+            ObjectTransform::new(global, origin, normal_from_local),
+        ));
+    }
+
+    /// What of a prepared object decides how it is drawn (see [`Style`]).
+    fn style(&self, o: &GpuObject) -> Style {
+        (
+            o.key,
+            o.mirrored,
+            o.mesh,
+            o.atlas,
+            o.material,
+            *self.set(o.textures),
+        )
+    }
+
+    /// The texture set and material slot of a prepared object for its new
+    /// maps and material bytes: its own kept when they are the same, new
+    /// ones acquired (and the old released) when they changed.
+    fn rebind(
+        &mut self,
+        o: &GpuObject,
+        device: &wgpu::Device,
+        store: &Textures,
+        textures: &TextureSet,
+        material_bytes: &MaterialUniform,
+    ) -> (u32, u32) {
+        let set_number = if self.set(o.textures) != textures {
+            let new = self.acquire(device, store, textures);
+            self.release(o.textures);
+            new
+        } else {
+            o.textures
+        };
+        let same = self.materials.keys[o.material as usize]
+            == Some(bytemuck::cast::<_, MaterialKey>(*material_bytes));
+        let material_slot = if same {
+            o.material
+        } else {
+            let new = self.acquire_material(device, store, material_bytes);
+            self.release_material(o.material);
+            new
+        };
+        (set_number, material_slot)
+    }
+
+    /// A new object's slot, texture set and material slot; `None` (warned
+    /// once) when the object buffer is as large as the device can bind.
+    fn admit(
+        &mut self,
+        entity: Entity,
+        device: &wgpu::Device,
+        store: &Textures,
+        textures: &TextureSet,
+        material_bytes: &MaterialUniform,
+    ) -> Option<(u32, u32, u32)> {
+        let Some(slot) = self.allocate(device, store) else {
+            if !std::mem::replace(&mut self.warned_full, true) {
+                log::warn!(
+                    "more than {} objects (the device's largest storage binding): the rest are not drawn (warned once)",
+                    self.max_slots
+                );
+            }
+            return None;
+        };
+        let set_number = self.acquire(device, store, textures);
+        let material_slot = self.acquire_material(device, store, material_bytes);
+        self.index.insert(entity, slot);
+        Some((slot, set_number, material_slot))
+    }
+
+    /// Records what this preparation changed for [`Objects::take_changes`]:
+    /// a new object came, an object whose bounds changed moved, one whose
+    /// [`Style`] changed was restyled.
+    fn note_change(
+        &mut self,
+        entity: Entity,
+        old: Option<((DVec3, f64), Style)>,
+        sphere: (DVec3, f64),
+        style: Style,
+    ) {
+        match old {
+            None => self.added.push(entity),
+            Some((old_sphere, old_style)) => {
+                if old_sphere != sphere {
+                    self.moved.push(entity);
+                }
+                self.restyled |= old_style != style;
+            }
+        }
     }
 }
 
@@ -785,6 +830,41 @@ fn draw_buffer(device: &wgpu::Device, capacity: u32) -> wgpu::Buffer {
         usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     })
+}
+
+/// What decides how a prepared object is drawn: its permutation, winding,
+/// mesh, atlas, material slot and texture set (a change restyles the draw
+/// lists).
+type Style = (ShaderKey, bool, usize, Option<u32>, u32, TextureSet);
+
+/// The origin-relative bounding sphere of a mesh's local `sphere` (centre,
+/// radius) under `global`.
+fn bounds(sphere: ([f32; 3], f32), global: &GlobalTransform, origin: DVec3) -> (DVec3, f64) {
+    let (c, r) = sphere;
+    let center = global.0.transform_point3(DVec3::from(c.map(f64::from))) - origin;
+    (center, r as f64 * global.axis_scales().0)
+}
+
+/// The texture set of `material`'s four maps, each uploaded (and its
+/// sampler made) on first use.
+fn upload_maps(
+    ctx: &GpuContext,
+    uploader: &mut Uploader,
+    store: &mut Textures,
+    material: &PhongMaterial,
+) -> TextureSet {
+    let mut slot = |t: &Option<TextureRef>| {
+        t.as_ref().map(|t| {
+            store.ensure_sampler(&ctx.device, t.sampler);
+            (store.upload(ctx, uploader, t), t.sampler)
+        })
+    };
+    [
+        slot(&material.diffuse_map),
+        slot(&material.specular_map),
+        slot(&material.emission_map),
+        slot(&material.ambient_map),
+    ]
 }
 
 /// Hash of what an instanced draw shares.
