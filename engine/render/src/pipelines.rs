@@ -66,134 +66,9 @@ pub(crate) struct Layouts {
 
 impl Layouts {
     pub(crate) fn new(device: &wgpu::Device) -> Self {
-        let uniform_entry = |binding, visibility| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let vf = wgpu::ShaderStages::VERTEX_FRAGMENT;
-        let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("frame"),
-            entries: &[
-                uniform_entry(0, vf),
-                uniform_entry(1, vf), // lights: read per vertex by Gouraud shading
-                // The light clusters (per-fragment Phong only).
-                wgpu::BindGroupLayoutEntry {
-                    binding: 2,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Storage { read_only: true },
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
-                // Each of the bake's Mixed lights' slot in this view's
-                // light block (lightmapped objects only).
-                uniform_entry(3, vf),
-            ],
-        });
-        let tex_entry = |binding| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::FRAGMENT,
-            ty: wgpu::BindingType::Texture {
-                sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                view_dimension: wgpu::TextureViewDimension::D2,
-                multisampled: false,
-            },
-            count: None,
-        };
-        let sampler_entry = |binding| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::FRAGMENT,
-            ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-            count: None,
-        };
-        let storage_entry = |binding| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::VERTEX,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only: true },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("object"),
-            entries: &[
-                // The draw's material in the material buffer: a dynamic
-                // offset per draw (phong_render::objects).
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: vf,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: true,
-                        min_binding_size: std::num::NonZeroU64::new(std::mem::size_of::<
-                            phong_core::gpu_data::MaterialUniform,
-                        >()
-                            as u64),
-                    },
-                    count: None,
-                },
-                // 1, 2, 3: diffuse, specular and emission samplers;
-                // 4, 5, 6: the three maps; 7, 8: the ambient map's
-                // sampler and map.
-                sampler_entry(1),
-                sampler_entry(2),
-                sampler_entry(3),
-                tex_entry(4),
-                tex_entry(5),
-                tex_entry(6),
-                sampler_entry(7),
-                tex_entry(8),
-                // 9: every object's transform (the vertex stage's instance
-                // transforms, by slot; the draw list's slots arrive as an
-                // instance-rate vertex attribute).
-                storage_entry(9),
-            ],
-        });
-        let lightmap_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("lightmap"),
-            entries: &[
-                // The atlas's composite (the weighted sum of its layers).
-                tex_entry(0),
-                // The mask is read per vertex by Gouraud shading.
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: vf,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 2,
-                    visibility: vf,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
-                // The Mixed light of each mask channel, per texel.
-                wgpu::BindGroupLayoutEntry {
-                    binding: 3,
-                    visibility: vf,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Uint,
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-            ],
-        });
+        let frame_layout = frame_layout(device);
+        let object_layout = object_layout(device);
+        let lightmap_layout = lightmap_layout(device);
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("forward"),
             bind_group_layouts: &[
@@ -210,6 +85,167 @@ impl Layouts {
             pipeline: pipeline_layout,
         }
     }
+}
+
+/// The vertex and fragment stages (what Gouraud and per-fragment shading
+/// both read).
+const VF: wgpu::ShaderStages = wgpu::ShaderStages::VERTEX_FRAGMENT;
+
+/// A uniform buffer at `binding`, seen by the `visibility` stages.
+fn uniform_entry(binding: u32, visibility: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+/// A filterable 2D float texture at `binding`, for the fragment stage.
+fn tex_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable: true },
+            view_dimension: wgpu::TextureViewDimension::D2,
+            multisampled: false,
+        },
+        count: None,
+    }
+}
+
+/// A filtering sampler at `binding`, for the fragment stage.
+fn sampler_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+        count: None,
+    }
+}
+
+/// A read-only storage buffer at `binding`, for the vertex stage.
+fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::VERTEX,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: true },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+/// Group 0, the frame: the view, the lights, the light clusters and the
+/// Mixed lights' slots.
+fn frame_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("frame"),
+        entries: &[
+            uniform_entry(0, VF),
+            uniform_entry(1, VF), // lights: read per vertex by Gouraud shading
+            // The light clusters (per-fragment Phong only).
+            wgpu::BindGroupLayoutEntry {
+                binding: 2,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Storage { read_only: true },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            },
+            // Each of the bake's Mixed lights' slot in this view's
+            // light block (lightmapped objects only).
+            uniform_entry(3, VF),
+        ],
+    })
+}
+
+/// Group 1, an object: its material (a dynamic offset into the material
+/// buffer), its maps and samplers, and every object's transform.
+fn object_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("object"),
+        entries: &[
+            // The draw's material in the material buffer: a dynamic
+            // offset per draw (phong_render::objects).
+            wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: VF,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: true,
+                    min_binding_size: std::num::NonZeroU64::new(std::mem::size_of::<
+                        phong_core::gpu_data::MaterialUniform,
+                    >() as u64),
+                },
+                count: None,
+            },
+            // 1, 2, 3: diffuse, specular and emission samplers;
+            // 4, 5, 6: the three maps; 7, 8: the ambient map's
+            // sampler and map.
+            sampler_entry(1),
+            sampler_entry(2),
+            sampler_entry(3),
+            tex_entry(4),
+            tex_entry(5),
+            tex_entry(6),
+            sampler_entry(7),
+            tex_entry(8),
+            // 9: every object's transform (the vertex stage's instance
+            // transforms, by slot; the draw list's slots arrive as an
+            // instance-rate vertex attribute).
+            storage_entry(9),
+        ],
+    })
+}
+
+/// Group 2, a lightmap atlas: its composite, its mask, their sampler and
+/// each mask channel's Mixed light.
+fn lightmap_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("lightmap"),
+        entries: &[
+            // The atlas's composite (the weighted sum of its layers).
+            tex_entry(0),
+            // The mask is read per vertex by Gouraud shading.
+            wgpu::BindGroupLayoutEntry {
+                binding: 1,
+                visibility: VF,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            },
+            wgpu::BindGroupLayoutEntry {
+                binding: 2,
+                visibility: VF,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                count: None,
+            },
+            // The Mixed light of each mask channel, per texel.
+            wgpu::BindGroupLayoutEntry {
+                binding: 3,
+                visibility: VF,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Uint,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            },
+        ],
+    })
 }
 
 /// The shader modules and pipelines built so far.
@@ -336,46 +372,8 @@ impl Pipelines {
         key: PipelineKey,
         module: &wgpu::ShaderModule,
     ) -> Result<wgpu::RenderPipeline, GpuError> {
-        let attr = |location, format| wgpu::VertexAttribute {
-            format,
-            offset: 0,
-            shader_location: location,
-        };
-        let attrs = [
-            [attr(0, wgpu::VertexFormat::Float32x3)],
-            [attr(1, wgpu::VertexFormat::Float32x3)],
-            [attr(2, wgpu::VertexFormat::Float32x2)],
-            [attr(3, wgpu::VertexFormat::Float32x2)],
-            [attr(4, wgpu::VertexFormat::Float32x4)],
-            [attr(5, wgpu::VertexFormat::Float32x2)],
-        ];
-        let strides = [12, 12, 8, 8, 16, 8];
-        // Slots 0-3 always, 4 with vertex colours, 5 with a lightmap.
-        let used = [
-            true,
-            true,
-            true,
-            true,
-            key.shader.vertex_colors,
-            key.shader.lightmap,
-        ];
-        // Slot 6: the draw list's object slots, one per instance (the
-        // vertex stage reads each instance's transform from that slot).
-        let instance_slot = [attr(6, wgpu::VertexFormat::Uint32)];
-        let mut buffers: Vec<_> = (0..6)
-            .map(|i| {
-                used[i].then(|| wgpu::VertexBufferLayout {
-                    array_stride: strides[i],
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &attrs[i],
-                })
-            })
-            .collect();
-        buffers.push(Some(wgpu::VertexBufferLayout {
-            array_stride: 4,
-            step_mode: wgpu::VertexStepMode::Instance,
-            attributes: &instance_slot,
-        }));
+        let attributes = VertexAttributes::new();
+        let buffers = attributes.buffers(&key);
         let blend = key.shader.alpha_blend;
         let device = &ctx.device;
         let layout = &self.layout;
@@ -389,28 +387,8 @@ impl Pipelines {
                     compilation_options: Default::default(),
                     buffers: &buffers,
                 },
-                primitive: wgpu::PrimitiveState {
-                    topology: wgpu::PrimitiveTopology::TriangleList,
-                    front_face: if key.mirrored {
-                        wgpu::FrontFace::Cw
-                    } else {
-                        wgpu::FrontFace::Ccw
-                    },
-                    cull_mode: if key.shader.two_sided {
-                        None
-                    } else {
-                        Some(wgpu::Face::Back)
-                    },
-                    ..Default::default()
-                },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(!blend),
-                    // Reversed Z: nearer is greater.
-                    depth_compare: Some(wgpu::CompareFunction::Greater),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
+                primitive: primitive(&key),
+                depth_stencil: Some(depth_stencil(blend)),
                 multisample: wgpu::MultisampleState {
                     count: key.samples,
                     ..Default::default()
@@ -431,5 +409,100 @@ impl Pipelines {
             })
         })?;
         Ok(pipeline)
+    }
+}
+
+/// The vertex attributes of the forward pipelines, one per vertex buffer
+/// slot (each stream of a mesh in its own buffer), built for each pipeline
+/// and borrowed by its buffer layouts ([`VertexAttributes::buffers`]).
+struct VertexAttributes {
+    /// Slots 0-5: position, normal, the two UV sets, colour and lightmap
+    /// UV.
+    mesh: [[wgpu::VertexAttribute; 1]; 6],
+    /// Slot 6: the draw list's object slots, one per instance (the vertex
+    /// stage reads each instance's transform from that slot).
+    instance_slot: [wgpu::VertexAttribute; 1],
+}
+
+impl VertexAttributes {
+    fn new() -> Self {
+        let attr = |location, format| wgpu::VertexAttribute {
+            format,
+            offset: 0,
+            shader_location: location,
+        };
+        let attrs = [
+            [attr(0, wgpu::VertexFormat::Float32x3)],
+            [attr(1, wgpu::VertexFormat::Float32x3)],
+            [attr(2, wgpu::VertexFormat::Float32x2)],
+            [attr(3, wgpu::VertexFormat::Float32x2)],
+            [attr(4, wgpu::VertexFormat::Float32x4)],
+            [attr(5, wgpu::VertexFormat::Float32x2)],
+        ];
+        Self {
+            mesh: attrs,
+            instance_slot: [attr(6, wgpu::VertexFormat::Uint32)],
+        }
+    }
+
+    /// The vertex buffer layouts of a pipeline for `key`: a mesh slot the
+    /// permutation does not read is `None`, the instance slot last.
+    fn buffers(&self, key: &PipelineKey) -> Vec<Option<wgpu::VertexBufferLayout<'_>>> {
+        let strides = [12, 12, 8, 8, 16, 8];
+        // Slots 0-3 always, 4 with vertex colours, 5 with a lightmap.
+        let used = [
+            true,
+            true,
+            true,
+            true,
+            key.shader.vertex_colors,
+            key.shader.lightmap,
+        ];
+        let mut buffers: Vec<_> = (0..6)
+            .map(|i| {
+                used[i].then(|| wgpu::VertexBufferLayout {
+                    array_stride: strides[i],
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &self.mesh[i],
+                })
+            })
+            .collect();
+        buffers.push(Some(wgpu::VertexBufferLayout {
+            array_stride: 4,
+            step_mode: wgpu::VertexStepMode::Instance,
+            attributes: &self.instance_slot,
+        }));
+        buffers
+    }
+}
+
+/// Triangles, front faces clockwise for a mirrored object, back faces
+/// culled unless two-sided.
+fn primitive(key: &PipelineKey) -> wgpu::PrimitiveState {
+    wgpu::PrimitiveState {
+        topology: wgpu::PrimitiveTopology::TriangleList,
+        front_face: if key.mirrored {
+            wgpu::FrontFace::Cw
+        } else {
+            wgpu::FrontFace::Ccw
+        },
+        cull_mode: if key.shader.two_sided {
+            None
+        } else {
+            Some(wgpu::Face::Back)
+        },
+        ..Default::default()
+    }
+}
+
+/// Reversed-Z depth testing, writing depth unless the pipeline `blend`s.
+fn depth_stencil(blend: bool) -> wgpu::DepthStencilState {
+    wgpu::DepthStencilState {
+        format: DEPTH_FORMAT,
+        depth_write_enabled: Some(!blend),
+        // Reversed Z: nearer is greater.
+        depth_compare: Some(wgpu::CompareFunction::Greater),
+        stencil: Default::default(),
+        bias: Default::default(),
     }
 }
