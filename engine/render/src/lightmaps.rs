@@ -406,74 +406,52 @@ impl Lightmaps {
         (mask, mask_lights): (Option<&[u8]>, Option<&[u8]>),
         uploader: &mut Uploader,
     ) -> GpuAtlas {
-        let (device, queue) = (&ctx.device, &ctx.queue);
-        let extent = |layers| wgpu::Extent3d {
-            width: size[0],
-            height: size[1],
-            depth_or_array_layers: layers,
-        };
-        let layers = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("lightmap layers"),
-            size: extent(slices.len() as u32),
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            ..empty_descriptor()
-        });
-        for (i, bytes) in slices.iter().enumerate() {
-            uploader.write_texture_layer(queue, &layers, i as u32, size, 8, bytes);
-        }
+        let device = &ctx.device;
+        let layers = upload_layers(ctx, uploader, size, slices);
         let composite_texture = device.create_texture(&wgpu::TextureDescriptor {
             label: Some("lightmap composite"),
-            size: extent(1),
+            size: extent(size, 1),
             usage: wgpu::TextureUsages::TEXTURE_BINDING
                 | wgpu::TextureUsages::RENDER_ATTACHMENT
                 | wgpu::TextureUsages::COPY_SRC,
             ..empty_descriptor()
         });
-        let mask_size = if mask.is_some() { size } else { [1, 1] };
-        let mask_texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("shadow mask"),
-            size: wgpu::Extent3d {
-                width: mask_size[0],
-                height: mask_size[1],
-                depth_or_array_layers: 1,
-            },
-            format: wgpu::TextureFormat::Rgba8Unorm,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            ..empty_descriptor()
-        });
-        // No mask: no Mixed light reaches the atlas (the shader skips them all).
-        let none_visible = [0u8; 4];
-        uploader.write_texture_layer(
-            queue,
-            &mask_texture,
-            0,
-            mask_size,
-            4,
-            mask.unwrap_or(&none_visible),
+        let mask_texture = upload_mask(ctx, uploader, size, mask);
+        let ids_texture = upload_mask_lights(ctx, uploader, size, mask_lights);
+        let (weights, composite_group) = self.composite_inputs(device, &layers);
+        let composite = composite_texture.create_view(&Default::default());
+        let group = lightmap_bind_group(
+            device,
+            &self.layout,
+            [
+                &composite,
+                &mask_texture.create_view(&Default::default()),
+                &ids_texture.create_view(&Default::default()),
+            ],
+            &self.sampler,
         );
-        // The Mixed light of each channel per texel (nearest: indices do
-        // not filter); 1 x 1 of none without a mask.
-        let ids_size = if mask_lights.is_some() { size } else { [1, 1] };
-        let ids_texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("mask lights"),
-            size: wgpu::Extent3d {
-                width: ids_size[0],
-                height: ids_size[1],
-                depth_or_array_layers: 1,
-            },
-            format: wgpu::TextureFormat::Rgba16Uint,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            ..empty_descriptor()
-        });
-        let no_ids = [0u8; 8];
-        uploader.write_texture_layer(
-            queue,
-            &ids_texture,
-            0,
-            ids_size,
-            8,
-            mask_lights.unwrap_or(&no_ids),
-        );
+        GpuAtlas {
+            size,
+            composite_texture,
+            composite,
+            slice_layers,
+            slice_tiles: Vec::new(),
+            pending_tiles: Vec::new(),
+            pending_whole: false,
+            weights,
+            composite_group,
+            group,
+        }
+    }
+
+    /// The composite pass's inputs for an atlas's `layers`: its weight
+    /// uniform (written when the weights change) and the bind group of the
+    /// layers and weights.
+    fn composite_inputs(
+        &self,
+        device: &wgpu::Device,
+        layers: &wgpu::Texture,
+    ) -> (wgpu::Buffer, wgpu::BindGroup) {
         let weights = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("lightmap composite weights"),
             size: std::mem::size_of::<CompositeUniform>() as u64,
@@ -498,29 +476,7 @@ impl Lightmaps {
                 },
             ],
         });
-        let composite = composite_texture.create_view(&Default::default());
-        let group = lightmap_bind_group(
-            device,
-            &self.layout,
-            [
-                &composite,
-                &mask_texture.create_view(&Default::default()),
-                &ids_texture.create_view(&Default::default()),
-            ],
-            &self.sampler,
-        );
-        GpuAtlas {
-            size,
-            composite_texture,
-            composite,
-            slice_layers,
-            slice_tiles: Vec::new(),
-            pending_tiles: Vec::new(),
-            pending_whole: false,
-            weights,
-            composite_group,
-            group,
-        }
+        (weights, composite_group)
     }
 }
 
@@ -568,6 +524,104 @@ fn tile_rects(tiles: &[bool], size: [u32; 2]) -> Vec<[u32; 4]> {
         }
     }
     out
+}
+
+/// The extent of an atlas of `size` texels with `layers` layers.
+fn extent(size: [u32; 2], layers: u32) -> wgpu::Extent3d {
+    wgpu::Extent3d {
+        width: size[0],
+        height: size[1],
+        depth_or_array_layers: layers,
+    }
+}
+
+/// The atlas's layers as one RGBA16F array texture, each of `slices`
+/// (one layer's bytes) uploaded.
+fn upload_layers(
+    ctx: &GpuContext,
+    uploader: &mut Uploader,
+    size: [u32; 2],
+    slices: &[&[u8]],
+) -> wgpu::Texture {
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let layers = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("lightmap layers"),
+        size: extent(size, slices.len() as u32),
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        ..empty_descriptor()
+    });
+    for (i, bytes) in slices.iter().enumerate() {
+        uploader.write_texture_layer(queue, &layers, i as u32, size, 8, bytes);
+    }
+    layers
+}
+
+/// The atlas's shadow mask (RGBA8), uploaded; 1 x 1 of none visible
+/// without a mask.
+fn upload_mask(
+    ctx: &GpuContext,
+    uploader: &mut Uploader,
+    size: [u32; 2],
+    mask: Option<&[u8]>,
+) -> wgpu::Texture {
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let mask_size = if mask.is_some() { size } else { [1, 1] };
+    let mask_texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("shadow mask"),
+        size: wgpu::Extent3d {
+            width: mask_size[0],
+            height: mask_size[1],
+            depth_or_array_layers: 1,
+        },
+        format: wgpu::TextureFormat::Rgba8Unorm,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        ..empty_descriptor()
+    });
+    // No mask: no Mixed light reaches the atlas (the shader skips them all).
+    let none_visible = [0u8; 4];
+    uploader.write_texture_layer(
+        queue,
+        &mask_texture,
+        0,
+        mask_size,
+        4,
+        mask.unwrap_or(&none_visible),
+    );
+    mask_texture
+}
+
+/// The Mixed light of each mask channel per texel (RGBA16 unsigned,
+/// nearest: indices do not filter), uploaded; 1 x 1 of none without a
+/// mask.
+fn upload_mask_lights(
+    ctx: &GpuContext,
+    uploader: &mut Uploader,
+    size: [u32; 2],
+    mask_lights: Option<&[u8]>,
+) -> wgpu::Texture {
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let ids_size = if mask_lights.is_some() { size } else { [1, 1] };
+    let ids_texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("mask lights"),
+        size: wgpu::Extent3d {
+            width: ids_size[0],
+            height: ids_size[1],
+            depth_or_array_layers: 1,
+        },
+        format: wgpu::TextureFormat::Rgba16Uint,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        ..empty_descriptor()
+    });
+    let no_ids = [0u8; 8];
+    uploader.write_texture_layer(
+        queue,
+        &ids_texture,
+        0,
+        ids_size,
+        8,
+        mask_lights.unwrap_or(&no_ids),
+    );
+    ids_texture
 }
 
 /// A 1x1 RGBA16F texture binding only: the base the atlas textures change.
