@@ -16,7 +16,7 @@ use phong_core::view::View;
 use crate::context::{GpuContext, GpuError};
 use crate::lightmaps::Lightmaps;
 use crate::lights::FrameUniforms;
-use crate::meshes::Meshes;
+use crate::meshes::{GpuMesh, Meshes};
 use crate::objects::{DrawSlots, Objects};
 use crate::pipelines::{DEPTH_FORMAT, PipelineKey, Pipelines};
 use crate::shader::ShaderKey;
@@ -100,48 +100,7 @@ impl DrawList {
         }
         match order {
             OpaqueOrder::PipelineFrontToBack => {
-                // Within a pipeline, objects that can share an instanced
-                // draw (same mesh, maps and material) sit together, the
-                // groups in the order of their nearest member and each front
-                // to back: objects that share nothing stay front to back.
-                // A group is known by its nearest depth and its first
-                // entity (not by the hash, which holds addresses: the order
-                // is the same in every run). Pipelines ranked by their key
-                // (few distinct ones), depths as totally ordered integers:
-                // one sort of plain integer tuples.
-                let distinct: std::collections::HashSet<(ShaderKey, bool)> =
-                    opaque.iter().map(|o| o.0).collect();
-                let mut pipelines: Vec<(ShaderKey, bool)> = distinct.into_iter().collect();
-                pipelines.sort_unstable();
-                let rank: HashMap<(ShaderKey, bool), u32> = pipelines
-                    .iter()
-                    .enumerate()
-                    .map(|(r, k)| (*k, r as u32))
-                    .collect();
-                let mut groups: HashMap<(u32, u64), (f64, Entity)> = HashMap::new();
-                let ranked: Vec<(u32, u64)> = opaque
-                    .iter()
-                    .map(|(k, _, e)| (rank[k], objects.get(*e).expect("listed").batch))
-                    .collect();
-                for ((_, d, e), g) in opaque.iter().zip(&ranked) {
-                    let g = groups.entry(*g).or_insert((*d, *e));
-                    g.0 = g.0.min(*d);
-                    g.1 = g.1.min(*e);
-                }
-                // (pipeline rank, group's nearest depth, group's first
-                // entity, depth, entity) and the draw's index.
-                type SortKey = (u32, u64, Entity, u64, Entity);
-                let mut keyed: Vec<(SortKey, u32)> = opaque
-                    .iter()
-                    .zip(&ranked)
-                    .enumerate()
-                    .map(|(i, ((_, d, e), g))| {
-                        let (gd, ge) = groups[g];
-                        ((g.0, depth_bits(gd), ge, depth_bits(*d), *e), i as u32)
-                    })
-                    .collect();
-                keyed.sort_unstable();
-                opaque = keyed.iter().map(|(_, i)| opaque[*i as usize]).collect();
+                opaque = pipeline_front_to_back(&opaque, objects);
             }
             OpaqueOrder::Entity => opaque.sort_by_key(|o| o.2),
             OpaqueOrder::BackToFront => {
@@ -154,6 +113,56 @@ impl DrawList {
         draws.blend = blend.into_iter().map(|(_, e)| e).collect();
         draws
     }
+}
+
+/// An opaque draw as [`DrawList::build`] sorts it: its pipeline (shader
+/// key and winding), depth and entity.
+type OpaqueDraw = ((ShaderKey, bool), f64, Entity);
+
+/// `opaque` in [`OpaqueOrder::PipelineFrontToBack`] order.
+fn pipeline_front_to_back(opaque: &[OpaqueDraw], objects: &Objects) -> Vec<OpaqueDraw> {
+    // Within a pipeline, objects that can share an instanced
+    // draw (same mesh, maps and material) sit together, the
+    // groups in the order of their nearest member and each front
+    // to back: objects that share nothing stay front to back.
+    // A group is known by its nearest depth and its first
+    // entity (not by the hash, which holds addresses: the order
+    // is the same in every run). Pipelines ranked by their key
+    // (few distinct ones), depths as totally ordered integers:
+    // one sort of plain integer tuples.
+    let distinct: std::collections::HashSet<(ShaderKey, bool)> =
+        opaque.iter().map(|o| o.0).collect();
+    let mut pipelines: Vec<(ShaderKey, bool)> = distinct.into_iter().collect();
+    pipelines.sort_unstable();
+    let rank: HashMap<(ShaderKey, bool), u32> = pipelines
+        .iter()
+        .enumerate()
+        .map(|(r, k)| (*k, r as u32))
+        .collect();
+    let mut groups: HashMap<(u32, u64), (f64, Entity)> = HashMap::new();
+    let ranked: Vec<(u32, u64)> = opaque
+        .iter()
+        .map(|(k, _, e)| (rank[k], objects.get(*e).expect("listed").batch))
+        .collect();
+    for ((_, d, e), g) in opaque.iter().zip(&ranked) {
+        let g = groups.entry(*g).or_insert((*d, *e));
+        g.0 = g.0.min(*d);
+        g.1 = g.1.min(*e);
+    }
+    // (pipeline rank, group's nearest depth, group's first
+    // entity, depth, entity) and the draw's index.
+    type SortKey = (u32, u64, Entity, u64, Entity);
+    let mut keyed: Vec<(SortKey, u32)> = opaque
+        .iter()
+        .zip(&ranked)
+        .enumerate()
+        .map(|(i, ((_, d, e), g))| {
+            let (gd, ge) = groups[g];
+            ((g.0, depth_bits(gd), ge, depth_bits(*d), *e), i as u32)
+        })
+        .collect();
+    keyed.sort_unstable();
+    keyed.iter().map(|(_, i)| opaque[*i as usize]).collect()
 }
 
 /// A depth as an integer of the same order as `f64::total_cmp`.
@@ -235,6 +244,72 @@ struct Targets {
     /// The frame (count of [`ForwardPass::end_frame`] calls) it was last
     /// used in.
     used: u64,
+}
+
+/// What a recorded pass has bound so far: state already set is not set
+/// again ([`Bound::draw`]).
+#[derive(Default)]
+struct Bound {
+    pipeline: Option<PipelineKey>,
+    /// The object group's texture set and material slot.
+    group: Option<(u32, u32)>,
+    atlas: Option<Option<u32>>,
+    mesh: Option<usize>,
+}
+
+impl Bound {
+    /// Records run `o` with pipeline `key`, setting only the state that
+    /// differs from the last draw's.
+    fn draw(
+        &mut self,
+        pass: &mut wgpu::RenderPass<'_>,
+        inputs: &PassInputs<'_>,
+        key: PipelineKey,
+        o: &Run,
+    ) {
+        if self.pipeline != Some(key) {
+            pass.set_pipeline(inputs.pipelines.get(&key));
+            self.pipeline = Some(key);
+            // Another pipeline may read other vertex buffers.
+            self.mesh = None;
+        }
+        if self.group != Some((o.textures, o.material)) {
+            let (bind_group, offset) = inputs.objects.binding(o.textures, o.material);
+            pass.set_bind_group(1, bind_group, &[offset]);
+            self.group = Some((o.textures, o.material));
+        }
+        if self.atlas != Some(o.atlas) {
+            pass.set_bind_group(2, inputs.lightmaps.group(o.atlas), &[]);
+            self.atlas = Some(o.atlas);
+        }
+        let m = inputs.meshes.get(o.mesh);
+        if self.mesh != Some(o.mesh) {
+            set_mesh(pass, m, o);
+            self.mesh = Some(o.mesh);
+        }
+        pass.draw_indexed(0..m.index_count, 0, o.instances.clone());
+    }
+}
+
+/// Binds mesh `m`'s vertex and index buffers for run `o` (its colours and
+/// lightmap UVs only where its permutation reads them).
+fn set_mesh(pass: &mut wgpu::RenderPass<'_>, m: &GpuMesh, o: &Run) {
+    pass.set_vertex_buffer(0, m.positions.slice(..));
+    pass.set_vertex_buffer(1, m.normals.slice(..));
+    pass.set_vertex_buffer(2, m.uv0.slice(..));
+    // A mesh without uv1 reads uv0 for maps on UV set 1.
+    pass.set_vertex_buffer(3, m.uv1.as_ref().unwrap_or(&m.uv0).slice(..));
+    if o.key.vertex_colors
+        && let Some(c) = &m.colors
+    {
+        pass.set_vertex_buffer(4, c.slice(..));
+    }
+    if o.key.lightmap
+        && let Some(uv) = &m.lightmap_uv
+    {
+        pass.set_vertex_buffer(5, uv.slice(..));
+    }
+    pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
 }
 
 /// What recording one view reads.
@@ -367,6 +442,46 @@ impl ForwardPass {
         viewport: Option<Viewport>,
         inputs: PassInputs<'_>,
     ) {
+        let timestamps = inputs.timestamps.clone();
+        let mut pass = self.begin(encoder, target, format, size, viewport, timestamps);
+        if let Some(v) = viewport {
+            self.clear_viewport(&mut pass, v, format);
+        }
+        pass.set_bind_group(0, &inputs.frame.bind_group, &[]);
+        // The draw list's slots, bound once: a draw's instances are its run
+        // of the list (instance k of the frame reads slot k).
+        pass.set_vertex_buffer(6, inputs.slots.buffer().slice(..));
+        // State already set is not set again: consecutive draws of one mesh,
+        // pipeline and material (one draw per object with batching off) cost
+        // a draw each.
+        let mut bound = Bound::default();
+        for o in inputs.runs {
+            let key = PipelineKey {
+                shader: ShaderKey {
+                    lights: inputs.frame.features,
+                    debug: inputs.frame.debug,
+                    ..o.key
+                },
+                mirrored: o.mirrored,
+                samples: self.samples,
+                format,
+            };
+            bound.draw(&mut pass, &inputs, key, o);
+        }
+    }
+
+    /// Begins the pass into `target` (through the multisampled target
+    /// when MSAA is on), the depth cleared, the colour cleared to the
+    /// background unless a `viewport` is drawn (which keeps the rest).
+    fn begin<'e>(
+        &self,
+        encoder: &'e mut wgpu::CommandEncoder,
+        target: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+        size: (u32, u32),
+        viewport: Option<Viewport>,
+        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> wgpu::RenderPass<'e> {
         let targets = &self.targets[&(size, self.samples, format)];
         let (view, resolve) = match &targets.msaa {
             Some(msaa) => (msaa, Some(target)),
@@ -376,7 +491,7 @@ impl ForwardPass {
             Some(_) => wgpu::LoadOp::Load,
             None => wgpu::LoadOp::Clear(self.background),
         };
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("forward"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
                 view,
@@ -395,77 +510,25 @@ impl ForwardPass {
                 }),
                 stencil_ops: None,
             }),
-            timestamp_writes: inputs.timestamps.clone(),
+            timestamp_writes: timestamps,
             occlusion_query_set: None,
             multiview_mask: None,
-        });
-        if let Some(v) = viewport {
-            let (x, y, w, h) = (v.x as f32, v.y as f32, v.width as f32, v.height as f32);
-            pass.set_viewport(x, y, w, h, 0.0, 1.0);
-            pass.set_scissor_rect(v.x, v.y, v.width, v.height);
-            pass.set_pipeline(&self.backgrounds[&(format, self.samples)]);
-            pass.set_blend_constant(self.background);
-            pass.draw(0..3, 0..1);
-        }
-        pass.set_bind_group(0, &inputs.frame.bind_group, &[]);
-        // The draw list's slots, bound once: a draw's instances are its run
-        // of the list (instance k of the frame reads slot k).
-        pass.set_vertex_buffer(6, inputs.slots.buffer().slice(..));
-        // State already set is not set again: consecutive draws of one mesh,
-        // pipeline and material (one draw per object with batching off) cost
-        // a draw each.
-        let mut pipeline = None;
-        let mut group = None;
-        let mut atlas = None;
-        let mut mesh = None;
-        for o in inputs.runs {
-            let key = PipelineKey {
-                shader: ShaderKey {
-                    lights: inputs.frame.features,
-                    debug: inputs.frame.debug,
-                    ..o.key
-                },
-                mirrored: o.mirrored,
-                samples: self.samples,
-                format,
-            };
-            if pipeline != Some(key) {
-                pass.set_pipeline(inputs.pipelines.get(&key));
-                pipeline = Some(key);
-                // Another pipeline may read other vertex buffers.
-                mesh = None;
-            }
-            if group != Some((o.textures, o.material)) {
-                let (bind_group, offset) = inputs.objects.binding(o.textures, o.material);
-                pass.set_bind_group(1, bind_group, &[offset]);
-                group = Some((o.textures, o.material));
-            }
-            if atlas != Some(o.atlas) {
-                pass.set_bind_group(2, inputs.lightmaps.group(o.atlas), &[]);
-                atlas = Some(o.atlas);
-            }
-            let m = inputs.meshes.get(o.mesh);
-            if mesh != Some(o.mesh) {
-                pass.set_vertex_buffer(0, m.positions.slice(..));
-                pass.set_vertex_buffer(1, m.normals.slice(..));
-                pass.set_vertex_buffer(2, m.uv0.slice(..));
-                // A mesh without uv1 reads uv0 for maps on UV set 1.
-                pass.set_vertex_buffer(3, m.uv1.as_ref().unwrap_or(&m.uv0).slice(..));
-                if o.key.vertex_colors
-                    && let Some(c) = &m.colors
-                {
-                    pass.set_vertex_buffer(4, c.slice(..));
-                }
-                if o.key.lightmap
-                    && let Some(uv) = &m.lightmap_uv
-                {
-                    pass.set_vertex_buffer(5, uv.slice(..));
-                }
-                pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
-                mesh = Some(o.mesh);
-            }
-            pass.draw_indexed(0..m.index_count, 0, o.instances.clone());
-        }
+        })
+    }
+
+    /// Clears viewport `v` (and only it: the scissor) to the background.
+    fn clear_viewport(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        v: Viewport,
+        format: wgpu::TextureFormat,
+    ) {
+        let (x, y, w, h) = (v.x as f32, v.y as f32, v.width as f32, v.height as f32);
+        pass.set_viewport(x, y, w, h, 0.0, 1.0);
+        pass.set_scissor_rect(v.x, v.y, v.width, v.height);
+        pass.set_pipeline(&self.backgrounds[&(format, self.samples)]);
+        pass.set_blend_constant(self.background);
+        pass.draw(0..3, 0..1);
     }
 }
 
