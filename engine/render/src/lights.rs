@@ -178,6 +178,22 @@ pub(crate) struct FrameUniforms {
     pub(crate) debug: crate::shader::DebugView,
 }
 
+/// What the clusters are built from: the ranged live lights' range in the
+/// block, and each one's position, range and range mode (the clusters are
+/// built again only when these or the view change).
+fn cluster_inputs(gathered: &GatheredLights, ranged_live: &std::ops::Range<u32>) -> Vec<u32> {
+    let mut inputs = vec![ranged_live.start, ranged_live.end];
+    for l in gathered
+        .lights
+        .get(ranged_live.start as usize..ranged_live.end as usize)
+        .unwrap_or(&[])
+    {
+        inputs.extend(l.position.map(f32::to_bits));
+        inputs.extend([l.range.to_bits(), l.range_mode]);
+    }
+    inputs
+}
+
 fn frame_bind_group(
     device: &wgpu::Device,
     layout: &wgpu::BindGroupLayout,
@@ -416,26 +432,10 @@ impl FrameUniforms {
         gathered: &GatheredLights,
         view: Option<&View>,
     ) {
-        let block_changed = gathered.version != self.light_version;
-        let every_frame =
-            self.upload != LightUpload::Changed && self.light_layout == LightLayout::ArrayOfStructs;
-        if block_changed || every_frame {
-            self.upload_lights(ctx, up, gathered);
-        }
-        if block_changed {
-            self.light_version = gathered.version;
-            self.block_features = LightFeatures::of(&gathered.lights, gathered.header.mixed_count);
-        }
+        let block_changed = self.write_block(ctx, up, gathered);
         let h = &gathered.header;
         let ranged_live = h.unranged_count..h.dynamic_count;
-        // Culling pays from CULL_FROM ranged live lights; below, the full
-        // loop is faster.
-        let cull = view.is_some()
-            && match self.culling {
-                LightCulling::Auto => ranged_live.len() >= CULL_FROM as usize,
-                LightCulling::Always => !ranged_live.is_empty(),
-                LightCulling::Off => false,
-            };
+        let cull = view.is_some() && self.culls(&ranged_live);
         self.features = LightFeatures {
             clustered: false,
             mixed_by_texel: self.mixed_lights == MixedLights::PerTexel,
@@ -453,15 +453,7 @@ impl FrameUniforms {
             self.features.clustered = self.clusters_used;
             return;
         }
-        let mut inputs = vec![ranged_live.start, ranged_live.end];
-        for l in gathered
-            .lights
-            .get(ranged_live.start as usize..ranged_live.end as usize)
-            .unwrap_or(&[])
-        {
-            inputs.extend(l.position.map(f32::to_bits));
-            inputs.extend([l.range.to_bits(), l.range_mode]);
-        }
+        let inputs = cluster_inputs(gathered, &ranged_live);
         if self
             .clusters_for
             .as_ref()
@@ -475,18 +467,64 @@ impl FrameUniforms {
             &gathered.lights,
             ranged_live.start as usize..ranged_live.end as usize,
         );
-        let mut stats = crate::clusters::ClusterStats::of(&data);
+        self.judge_clusters(&data, ranged_live.len(), inputs, view);
+        if !self.clusters_used {
+            return;
+        }
+        self.write_clusters(ctx, up, &data);
+    }
+
+    /// Writes the light block when its version moved (or every frame, as
+    /// [`LightUpload`] says) and notes which light kinds it holds; returns
+    /// whether the block changed.
+    fn write_block(
+        &mut self,
+        ctx: &GpuContext,
+        up: &mut Uploader,
+        gathered: &GatheredLights,
+    ) -> bool {
+        let block_changed = gathered.version != self.light_version;
+        let every_frame =
+            self.upload != LightUpload::Changed && self.light_layout == LightLayout::ArrayOfStructs;
+        if block_changed || every_frame {
+            self.upload_lights(ctx, up, gathered);
+        }
+        if block_changed {
+            self.light_version = gathered.version;
+            self.block_features = LightFeatures::of(&gathered.lights, gathered.header.mixed_count);
+        }
+        block_changed
+    }
+
+    /// Whether to cull the `ranged_live` lights of the block per cluster:
+    /// culling pays from CULL_FROM ranged live lights; below, the full
+    /// loop is faster.
+    fn culls(&self, ranged_live: &std::ops::Range<u32>) -> bool {
+        match self.culling {
+            LightCulling::Auto => ranged_live.len() >= CULL_FROM as usize,
+            LightCulling::Always => !ranged_live.is_empty(),
+            LightCulling::Off => false,
+        }
+    }
+
+    /// Whether the clusters `data` (of `ranged_live` lights) are used: they
+    /// are when culling is forced or they cut enough; their statistics and
+    /// what they were built from (`inputs`, `view`) are kept.
+    fn judge_clusters(&mut self, data: &[u32], ranged_live: usize, inputs: Vec<u32>, view: &View) {
+        let mut stats = crate::clusters::ClusterStats::of(data);
         self.clusters_used = self.culling == LightCulling::Always
             || stats.entries as f64
-                <= CLUSTERS_PAY_BELOW * stats.occupied as f64 * ranged_live.len() as f64;
+                <= CLUSTERS_PAY_BELOW * stats.occupied as f64 * ranged_live as f64;
         stats.used = self.clusters_used;
         self.cluster_stats = Some(stats);
         self.clusters_for = Some((inputs, *view));
         self.features.clustered = self.clusters_used;
-        if !self.clusters_used {
-            return;
-        }
-        let bytes: &[u8] = bytemuck::cast_slice(&data);
+    }
+
+    /// Writes the clusters `data`, the cluster buffer grown (and the frame
+    /// bind group made again) when they do not fit.
+    fn write_clusters(&mut self, ctx: &GpuContext, up: &mut Uploader, data: &[u32]) {
+        let bytes: &[u8] = bytemuck::cast_slice(data);
         if bytes.len() as u64 > self.cluster_buffer.size() {
             let size = (bytes.len() as u64).next_power_of_two();
             self.cluster_buffer = cluster_buffer(&ctx.device, size);
