@@ -25,6 +25,7 @@ use winit::window::{CursorGrabMode, Window, WindowId};
 use crate::controls::{Action, Held, Move, SCRIPT_FRAME_SECONDS, Script};
 use crate::demo::Demo;
 use crate::hud::{HostStats, Hud};
+use crate::walk::WalkInput;
 
 /// How to start the window.
 #[derive(Clone, Debug)]
@@ -72,6 +73,42 @@ impl Gpu {
             None => Ok(()),
             Some(e) => Err(anyhow!("the window's surface cannot be configured: {e}")),
         }
+    }
+
+    /// The surface's next frame; `None` when there is none to draw this
+    /// time (timed out, occluded, or lost and configured again; the next
+    /// redraw asked for). `lost_since` is when the surface could not be
+    /// configured.
+    fn acquire(
+        &self,
+        lost_since: &mut Option<Instant>,
+        now: Instant,
+    ) -> Result<Option<wgpu::SurfaceTexture>> {
+        use wgpu::CurrentSurfaceTexture as S;
+        let frame = match self.surface.get_current_texture() {
+            S::Success(f) | S::Suboptimal(f) => f,
+            S::Timeout | S::Occluded => {
+                self.window.request_redraw();
+                return Ok(None);
+            }
+            _ => {
+                // Lost or outdated: configure again and try the next frame.
+                // A surface that cannot be configured is given two seconds
+                // for the window's own end (a destroyed window reports
+                // Destroyed after its last redraw) before it is an error.
+                if let Err(e) = self.configure() {
+                    let since = *lost_since.get_or_insert(now);
+                    if now.duration_since(since).as_secs_f64() > 2.0 {
+                        return Err(e);
+                    }
+                } else {
+                    *lost_since = None;
+                }
+                self.window.request_redraw();
+                return Ok(None);
+            }
+        };
+        Ok(Some(frame))
     }
 }
 
@@ -284,11 +321,11 @@ impl App {
         }
     }
 
-    fn redraw(&mut self, el: &ActiveEventLoop) -> Result<()> {
-        let now = Instant::now();
-        self.watch_shaders(now);
-        let measured = self.last.map_or(0.0, |t| (now - t).as_secs_f64());
-        self.last = Some(now);
+    /// This frame's walk input and duration: the held keys and the mouse
+    /// (while grabbed) over the measured time, or the script's frame (its
+    /// key presses acted on) at its fixed frame time; `None` once the
+    /// script has ended (the event loop told to exit).
+    fn frame_input(&mut self, el: &ActiveEventLoop, measured: f64) -> Option<(WalkInput, f64)> {
         let look = std::mem::take(&mut self.look);
         let look = if self.grabbed { look } else { DVec2::ZERO };
         let mut input = self.held.input(look);
@@ -303,9 +340,20 @@ impl App {
             }
             if done {
                 el.exit();
-                return Ok(());
+                return None;
             }
         }
+        Some((input, dt))
+    }
+
+    fn redraw(&mut self, el: &ActiveEventLoop) -> Result<()> {
+        let now = Instant::now();
+        self.watch_shaders(now);
+        let measured = self.last.map_or(0.0, |t| (now - t).as_secs_f64());
+        self.last = Some(now);
+        let Some((input, dt)) = self.frame_input(el, measured) else {
+            return Ok(());
+        };
         self.frame += 1;
         let (Some(g), Some(demo)) = (self.gpu.as_mut(), self.demo.as_mut()) else {
             return Ok(());
@@ -314,29 +362,8 @@ impl App {
             return Ok(()); // minimised: nothing to draw until restored
         }
         demo.update(&input, dt);
-        use wgpu::CurrentSurfaceTexture as S;
-        let frame = match g.surface.get_current_texture() {
-            S::Success(f) | S::Suboptimal(f) => f,
-            S::Timeout | S::Occluded => {
-                g.window.request_redraw();
-                return Ok(());
-            }
-            _ => {
-                // Lost or outdated: configure again and try the next frame.
-                // A surface that cannot be configured is given two seconds
-                // for the window's own end (a destroyed window reports
-                // Destroyed after its last redraw) before it is an error.
-                if let Err(e) = g.configure() {
-                    let since = *self.lost_since.get_or_insert(now);
-                    if now.duration_since(since).as_secs_f64() > 2.0 {
-                        return Err(e);
-                    }
-                } else {
-                    self.lost_since = None;
-                }
-                g.window.request_redraw();
-                return Ok(());
-            }
+        let Some(frame) = g.acquire(&mut self.lost_since, now)? else {
+            return Ok(());
         };
         let view = frame.texture.create_view(&Default::default());
         let mut encoder = g.ctx.device.create_command_encoder(&Default::default());
@@ -364,42 +391,22 @@ impl App {
                 render_scale: self.render_scale,
                 shader_error: self.shader_error.clone(),
             };
-            // winit panics reading the size of a window destroyed under it
-            // (an X client killing it): that ends the demo, cleanly.
-            let window = &g.window;
-            let Ok(raw) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                input.take_egui_input(window)
-            })) else {
-                eprintln!("the window is gone: exiting");
+            if !paint_hud(hud, input, &host, g, demo, &mut encoder, &view) {
                 el.exit();
                 return Ok(());
-            };
-            let mut out = hud.run(raw, demo, &host);
-            input.handle_platform_output(&g.window, std::mem::take(&mut out.platform_output));
-            hud.paint(&g.ctx, &mut encoder, &view, size, out);
+            }
         }
         g.ctx.queue.submit([encoder.finish()]);
         if shot {
             self.shots += 1;
-            let path = self
-                .options
-                .screenshots
-                .join(format!("screenshot-{:03}.png", self.shots));
-            let source = if readback.is_some() {
-                "the presented frame"
-            } else {
-                "rendered offscreen: the surface cannot be copied"
-            };
-            let saved = std::fs::create_dir_all(&self.options.screenshots)
-                .map_err(anyhow::Error::from)
-                .and_then(|()| match readback {
-                    Some(r) => r.save(&g.ctx, g.config.format, &path),
-                    None => crate::headless::capture(&g.ctx, demo, size, &path),
-                });
-            match saved {
-                Ok(()) => println!("screenshot: {} ({source})", path.display()),
-                Err(e) => eprintln!("screenshot failed: {e:#}"),
-            }
+            save_screenshot(
+                &self.options.screenshots,
+                self.shots,
+                g,
+                demo,
+                size,
+                readback,
+            );
         }
         g.window.pre_present_notify();
         g.ctx.queue.present(frame);
@@ -418,6 +425,62 @@ impl App {
         }
         g.window.request_redraw();
         Ok(())
+    }
+}
+
+/// Runs and paints the HUD over the frame in `view` (after the scene);
+/// false when the window is gone under it (winit panics reading the size
+/// of a window destroyed under it, an X client killing it: that ends the
+/// demo, cleanly).
+fn paint_hud(
+    hud: &mut Hud,
+    input: &mut egui_winit::State,
+    host: &HostStats,
+    g: &Gpu,
+    demo: &mut Demo,
+    encoder: &mut wgpu::CommandEncoder,
+    view: &wgpu::TextureView,
+) -> bool {
+    let size = (g.config.width, g.config.height);
+    let window = &g.window;
+    let Ok(raw) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        input.take_egui_input(window)
+    })) else {
+        eprintln!("the window is gone: exiting");
+        return false;
+    };
+    let mut out = hud.run(raw, demo, host);
+    input.handle_platform_output(&g.window, std::mem::take(&mut out.platform_output));
+    hud.paint(&g.ctx, encoder, view, size, out);
+    true
+}
+
+/// Saves screenshot number `n` into `dir`: the presented frame copied by
+/// `readback`, or (a surface that cannot be copied) the scene rendered
+/// offscreen; the outcome is printed.
+fn save_screenshot(
+    dir: &Path,
+    n: u32,
+    g: &Gpu,
+    demo: &mut Demo,
+    size: (u32, u32),
+    readback: Option<Readback>,
+) {
+    let path = dir.join(format!("screenshot-{n:03}.png"));
+    let source = if readback.is_some() {
+        "the presented frame"
+    } else {
+        "rendered offscreen: the surface cannot be copied"
+    };
+    let saved = std::fs::create_dir_all(dir)
+        .map_err(anyhow::Error::from)
+        .and_then(|()| match readback {
+            Some(r) => r.save(&g.ctx, g.config.format, &path),
+            None => crate::headless::capture(&g.ctx, demo, size, &path),
+        });
+    match saved {
+        Ok(()) => println!("screenshot: {} ({source})", path.display()),
+        Err(e) => eprintln!("screenshot failed: {e:#}"),
     }
 }
 
