@@ -454,31 +454,47 @@ struct Lamp {
 /// The halls' centreline (x, z), entrance first.
 const CENTRELINE: [[f64; 2]; 4] = [[0.0, 0.0], [0.0, -31.5], [15.0, -31.5], [15.0, -6.0]];
 
+/// The level's static lamps: the halls' first, then the rooms' and the
+/// alcoves'.
 fn lamps() -> Vec<Lamp> {
-    const WARM: [f64; 3] = [1.9, 1.7, 1.4];
-    const COOL: [f64; 3] = [1.45, 1.6, 1.9];
-    const AMBER: [f64; 3] = [1.95, 1.4, 0.8];
     let mut out = Vec::new();
+    hall_lamps(&mut out);
+    room_lamps(&mut out);
+    out
+}
+
+/// Lamp colours (i_d).
+const WARM: [f64; 3] = [1.9, 1.7, 1.4];
+const COOL: [f64; 3] = [1.45, 1.6, 1.9];
+const AMBER: [f64; 3] = [1.95, 1.4, 0.8];
+
+/// The point `s` metres along the [`CENTRELINE`] (x, z), or `None` past
+/// its end.
+fn along_centreline(s: f64) -> Option<[f64; 2]> {
+    let mut left = s;
+    let mut at = None;
+    for w in CENTRELINE.windows(2) {
+        let len = (w[1][0] - w[0][0]).abs() + (w[1][1] - w[0][1]).abs();
+        if left <= len {
+            let t = left / len;
+            at = Some([
+                w[0][0] + (w[1][0] - w[0][0]) * t,
+                w[0][1] + (w[1][1] - w[0][1]) * t,
+            ]);
+            break;
+        }
+        left -= len;
+    }
+    at
+}
+
+/// Appends the halls' lamps.
+fn hall_lamps(out: &mut Vec<Lamp>) {
     // Halls: one every 4 m of centreline from 2 m, every third Mixed, one
     // in the last hall flickering.
     let mut s = 2.0;
     let mut k = 0;
-    loop {
-        let mut left = s;
-        let mut at = None;
-        for w in CENTRELINE.windows(2) {
-            let len = (w[1][0] - w[0][0]).abs() + (w[1][1] - w[0][1]).abs();
-            if left <= len {
-                let t = left / len;
-                at = Some([
-                    w[0][0] + (w[1][0] - w[0][0]) * t,
-                    w[0][1] + (w[1][1] - w[0][1]) * t,
-                ]);
-                break;
-            }
-            left -= len;
-        }
-        let Some(at) = at else { break };
+    while let Some(at) = along_centreline(s) {
         out.push(Lamp {
             at,
             y: LAMP_Y,
@@ -489,6 +505,10 @@ fn lamps() -> Vec<Lamp> {
         s += 4.0;
         k += 1;
     }
+}
+
+/// Appends the rooms' lamps (lounge, court, store room) and the alcoves'.
+fn room_lamps(out: &mut Vec<Lamp>) {
     // One lamp of each room is Mixed; the court's are the switchable bank.
     let mut room = |at: &[[f64; 2]], layer: &'static str, mixed: usize, colour| {
         for (n, &at) in at.iter().enumerate() {
@@ -548,7 +568,6 @@ fn lamps() -> Vec<Lamp> {
             colour: AMBER,
         });
     }
-    out
 }
 
 fn lights(lamps: &[Lamp]) -> Vec<CorridorLight> {
