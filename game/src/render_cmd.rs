@@ -2,11 +2,11 @@
 //! would show it) rendered to a PNG on the GPU or by the f64 CPU
 //! reference, one frame or `--frames N` timed.
 //!
-//! Data comes from the command line ([`RenderOptions`](super::RenderOptions),
-//! the lightmap arguments), the scene or glTF file and the lightmap cache
-//! (or a bake, [`super::bake_cmd`]); it goes to the PNG file, and to stdout
-//! and stderr: the lightmaps' line, the automatic choice's picks, the
-//! frame times and memory.
+//! Data comes from the command line ([`RenderOptions`], the lightmap
+//! arguments), the scene or glTF file and the lightmap cache (or a bake,
+//! [`super::bake_cmd`]); it goes to the PNG file, and to stdout and
+//! stderr: the lightmaps' line, the automatic choice's picks, the frame
+//! times and memory.
 
 use std::path::Path;
 use std::time::Instant;
