@@ -412,16 +412,7 @@ impl App {
         g.ctx.queue.present(frame);
         if now.duration_since(self.title_at).as_secs_f64() >= 0.5 {
             self.title_at = now;
-            let ms = self
-                .hud
-                .as_ref()
-                .map_or(measured as f32 * 1e3, |h| h.median_ms());
-            g.window.set_title(&format!(
-                "phong: {ms:.1} ms | {:?} | {}x{}",
-                demo.method(),
-                size.0,
-                size.1
-            ));
+            set_title(g, self.hud.as_ref(), measured, demo, size);
         }
         g.window.request_redraw();
         Ok(())
@@ -482,6 +473,18 @@ fn save_screenshot(
         Ok(()) => println!("screenshot: {} ({source})", path.display()),
         Err(e) => eprintln!("screenshot failed: {e:#}"),
     }
+}
+
+/// The window title: frame time (the HUD's median, else this frame's),
+/// shading method and size.
+fn set_title(g: &Gpu, hud: Option<&Hud>, measured: f64, demo: &Demo, size: (u32, u32)) {
+    let ms = hud.map_or(measured as f32 * 1e3, |h| h.median_ms());
+    g.window.set_title(&format!(
+        "phong: {ms:.1} ms | {:?} | {}x{}",
+        demo.method(),
+        size.0,
+        size.1
+    ));
 }
 
 impl ApplicationHandler for App {
