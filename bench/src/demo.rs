@@ -117,6 +117,29 @@ pub fn run(ctx: &GpuContext, scene: &std::path::Path, args: &DemoArgs) -> Result
             }
         }
     }
+    let (rows, baked_phong) = report_rows(size, &configs, &mut times);
+    let anchor = match &args.anchor {
+        Some(path) => anchor_row(path, baked_phong)?,
+        None => Value::Null,
+    };
+    Ok(json!({
+        "scene": scene.display().to_string(),
+        "width": size.0,
+        "height": size.1,
+        "frames": args.frames,
+        "flashlight": true,
+        "configurations": rows,
+        "anchor": anchor,
+    }))
+}
+
+/// The configurations' medians, printed and as report rows, with the baked
+/// Phong frame's median (what the anchor is held against).
+fn report_rows(
+    size: (u32, u32),
+    configs: &[(ShadingMethod, bool)],
+    times: &mut [Vec<f64>],
+) -> (Vec<Value>, f64) {
     let mut rows = Vec::new();
     let mut baked_phong = 0.0;
     for ((method, baked), t) in configs.iter().zip(times.iter_mut()) {
@@ -132,24 +155,17 @@ pub fn run(ctx: &GpuContext, scene: &std::path::Path, args: &DemoArgs) -> Result
         );
         rows.push(json!({"method": format!("{method:?}"), "baked": baked, "median_ms": m}));
     }
-    let anchor = match &args.anchor {
-        Some(path) => {
-            let (lm, lm4) = anchor_case3(path, 60)?;
-            println!(
-                "anchor case 3: lightmap only {lm:.2} ms, lightmap + 4 dyn {lm4:.2} ms; baked Phong / anchor lightmap + 4 dyn = {:.2}x (goal <= 1.5x)",
-                baked_phong / lm4
-            );
-            json!({"lightmap_only_ms": lm, "lightmap_4_dynamic_ms": lm4, "baked_phong_over_anchor": baked_phong / lm4})
-        }
-        None => Value::Null,
-    };
-    Ok(json!({
-        "scene": scene.display().to_string(),
-        "width": size.0,
-        "height": size.1,
-        "frames": args.frames,
-        "flashlight": true,
-        "configurations": rows,
-        "anchor": anchor,
-    }))
+    (rows, baked_phong)
+}
+
+/// The hand-written renderer's case 3 beside the baked Phong frame.
+fn anchor_row(path: &std::path::Path, baked_phong: f64) -> Result<Value> {
+    let (lm, lm4) = anchor_case3(path, 60)?;
+    println!(
+        "anchor case 3: lightmap only {lm:.2} ms, lightmap + 4 dyn {lm4:.2} ms; baked Phong / anchor lightmap + 4 dyn = {:.2}x (goal <= 1.5x)",
+        baked_phong / lm4
+    );
+    Ok(
+        json!({"lightmap_only_ms": lm, "lightmap_4_dynamic_ms": lm4, "baked_phong_over_anchor": baked_phong / lm4}),
+    )
 }

@@ -76,20 +76,7 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
     let (camera, movers) = spawn_grid(&mut world, n, tenth);
     // Resident memory (current, peak) at each stage, MiB: where it grows.
     let mut stages = serde_json::Map::new();
-    let mut stage = |name: &str| {
-        if let Some(m) = phong_tools::memory::resident() {
-            let heap = phong_tools::memory::rust_heap();
-            stages.insert(
-                name.into(),
-                json!([
-                    m.current as f64 / 1048576.0,
-                    m.peak as f64 / 1048576.0,
-                    heap.current as f64 / 1048576.0,
-                    heap.peak as f64 / 1048576.0
-                ]),
-            );
-        }
-    };
+    let mut stage = |name: &str| memory_stage(&mut stages, name);
     stage("spawned");
     let target = OffscreenTarget::new(ctx, SIZE, format);
     // (schedule, record + submit, GPU wait) in ms.
@@ -147,6 +134,23 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
         "unbatched": {"draw_calls": unbatched_calls, "record_submit_ms": median(rec)},
         "resident_mib_current_peak": Value::Object(stages),
     }))
+}
+
+/// Resident memory and the Rust heap (current, peak) at the stage `name`,
+/// MiB, where the platform reports them: where memory grows.
+fn memory_stage(stages: &mut serde_json::Map<String, Value>, name: &str) {
+    if let Some(m) = phong_tools::memory::resident() {
+        let heap = phong_tools::memory::rust_heap();
+        stages.insert(
+            name.into(),
+            json!([
+                m.current as f64 / 1048576.0,
+                m.peak as f64 / 1048576.0,
+                heap.current as f64 / 1048576.0,
+                heap.peak as f64 / 1048576.0
+            ]),
+        );
+    }
 }
 
 /// The camera (over the whole grid, or straight down over a tenth of it),
