@@ -11,7 +11,6 @@
 //! another test's allocations would otherwise move the numbers.
 
 use std::sync::Mutex;
-use std::sync::atomic::AtomicBool;
 
 use bevy_ecs::prelude::*;
 use glam::{DVec3, Vec3};
@@ -211,15 +210,12 @@ fn lit_room(width: u32, height: u32) -> (Scene, Vec<Entity>) {
         ),
     ];
     s.update();
-    phong_engine::bake::world::bake_world(
+    phong_engine::bake::world::bake_world_now(
         &mut s.world,
         &BakeSettings {
             texels_per_metre: 8.0,
             ..Default::default()
         },
-        None,
-        &|_, _| {},
-        &AtomicBool::new(false),
     )
     .expect("bake");
     (s, movers)
@@ -276,14 +272,8 @@ fn baking_fifty_times_holds_memory_flat() {
     let target = OffscreenTarget::new(&s.ctx, s.size, SRGB);
     let mut texels = Vec::new();
     soak("bake", 50, 5, |_| {
-        let report = phong_engine::bake::world::bake_world(
-            &mut s.world,
-            &settings,
-            None,
-            &|_, _| {},
-            &AtomicBool::new(false),
-        )
-        .expect("bake");
+        let report =
+            phong_engine::bake::world::bake_world_now(&mut s.world, &settings).expect("bake");
         texels.push(report.stats.texels);
         // As a host would: the new lightmaps are uploaded and drawn (wgpu
         // frees the replaced atlases once the queue has moved on).

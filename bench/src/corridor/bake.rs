@@ -6,7 +6,6 @@
 //! report (`bake` in the JSON) goes back to `main`.
 
 use std::path::Path;
-use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use anyhow::Result;
@@ -27,13 +26,7 @@ pub(crate) fn bench_bake(scene: &Path, runs: usize) -> Result<Value> {
         let (mut world, _, loaded) = load(scene, None, (64, 64))?;
         let settings = bake_settings(&loaded);
         let start = Instant::now();
-        let report = phong_engine::bake::world::bake_world(
-            &mut world,
-            &settings,
-            None,
-            &|_, _| {},
-            &AtomicBool::new(false),
-        )?;
+        let report = phong_engine::bake::world::bake_world_now(&mut world, &settings)?;
         let total = start.elapsed().as_secs_f64();
         let s = &report.stats;
         eprintln!(

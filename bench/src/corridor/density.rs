@@ -8,7 +8,6 @@
 //! report's `density`.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -45,13 +44,7 @@ fn density_point(ctx: &GpuContext, scene: &Path, density: f64, size: (u32, u32))
         ..bake_settings(&loaded)
     };
     let start = Instant::now();
-    let report = phong_engine::bake::world::bake_world(
-        &mut timed,
-        &shadowed,
-        None,
-        &|_, _| {},
-        &AtomicBool::new(false),
-    )?;
+    let report = phong_engine::bake::world::bake_world_now(&mut timed, &shadowed)?;
     let bake_seconds = start.elapsed().as_secs_f64();
     let lm = timed.resource::<Lightmaps>();
     let memory: u64 = lm.memory_per_layer().iter().map(|(_, b)| b).sum();
@@ -64,13 +57,7 @@ fn density_point(ctx: &GpuContext, scene: &Path, density: f64, size: (u32, u32))
         force_visible: true,
         ..shadowed
     };
-    phong_engine::bake::world::bake_world(
-        &mut world,
-        &settings,
-        None,
-        &|_, _| {},
-        &AtomicBool::new(false),
-    )?;
+    phong_engine::bake::world::bake_world_now(&mut world, &settings)?;
     schedule.run(&mut world);
     let target = OffscreenTarget::new(ctx, size, wgpu::TextureFormat::Rgba8UnormSrgb);
     world

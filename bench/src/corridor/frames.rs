@@ -8,7 +8,6 @@
 //! medians and their ratios go back to `main` as the report's `frames`.
 
 use std::path::Path;
-use std::sync::atomic::AtomicBool;
 
 use anyhow::Result;
 use bevy_ecs::entity::Entity;
@@ -100,10 +99,9 @@ fn configurations(
     scene: &Path,
     args: &FrameArgs,
 ) -> Result<([Frames; 7], usize, usize)> {
-    let cancel = AtomicBool::new(false);
     // 1. Static lights baked, dynamic lights per fragment.
     let (mut baked, settings) = Frames::new(ctx, scene, args)?;
-    phong_engine::bake::world::bake_world(&mut baked.world, &settings, None, &|_, _| {}, &cancel)?;
+    phong_engine::bake::world::bake_world_now(&mut baked.world, &settings)?;
     let count = |w: &mut World, stat: bool| {
         w.query::<&Light>()
             .iter(w)
@@ -118,11 +116,11 @@ fn configurations(
     let dynamic = dynamic_only(ctx, scene, args)?;
     // 4. Baked, with the Mixed lamps baked as Baked (no per-fragment
     // specular): the cost of the lightmap path itself.
-    let all_baked = mixed_as_baked(ctx, scene, args, &settings, &cancel)?;
+    let all_baked = mixed_as_baked(ctx, scene, args, &settings)?;
     // A baked configuration with one renderer setting changed.
     let baked_with = |configure: &dyn Fn(&mut Renderer)| -> Result<Frames> {
         let (mut f, _) = Frames::new(ctx, scene, args)?;
-        phong_engine::bake::world::bake_world(&mut f.world, &settings, None, &|_, _| {}, &cancel)?;
+        phong_engine::bake::world::bake_world_now(&mut f.world, &settings)?;
         configure(&mut f.world.resource_mut::<Renderer>());
         Ok(f)
     };
@@ -172,7 +170,6 @@ fn mixed_as_baked(
     scene: &Path,
     args: &FrameArgs,
     settings: &BakeSettings,
-    cancel: &AtomicBool,
 ) -> Result<Frames> {
     let (mut all_baked, _) = Frames::new(ctx, scene, args)?;
     for mut l in all_baked
@@ -185,13 +182,7 @@ fn mixed_as_baked(
         }
     }
     all_baked.schedule.run(&mut all_baked.world);
-    phong_engine::bake::world::bake_world(
-        &mut all_baked.world,
-        settings,
-        None,
-        &|_, _| {},
-        cancel,
-    )?;
+    phong_engine::bake::world::bake_world_now(&mut all_baked.world, settings)?;
     Ok(all_baked)
 }
 

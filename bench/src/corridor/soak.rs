@@ -7,7 +7,6 @@
 //! the chart ([`super::soak_chart`](mod@super::soak_chart)).
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
@@ -68,13 +67,7 @@ fn soak_run(ctx: &GpuContext, scene: &Path, args: &SoakArgs) -> Result<(Frames, 
         frames: args.frames,
     };
     let (mut run, settings) = Frames::new(ctx, scene, &frame_args)?;
-    phong_engine::bake::world::bake_world(
-        &mut run.world,
-        &settings,
-        None,
-        &|_, _| {},
-        &AtomicBool::new(false),
-    )?;
+    phong_engine::bake::world::bake_world_now(&mut run.world, &settings)?;
     let flashlight = run
         .world
         .query::<(Entity, &Name, &Light)>()

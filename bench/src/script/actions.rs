@@ -337,16 +337,9 @@ impl Run {
         self.world
             .run_system_once(phong_engine::transform::propagate_transforms)
             .map_err(|e| anyhow!("events[{k}]: propagating transforms: {e}"))?;
-        let cancel = std::sync::atomic::AtomicBool::new(false);
         let start = Instant::now();
-        let report = phong_engine::bake::world::bake_world(
-            &mut self.world,
-            &settings,
-            None,
-            &|_, _| {},
-            &cancel,
-        )
-        .with_context(|| format!("events[{k}]: baking"))?;
+        let report = phong_engine::bake::world::bake_world_now(&mut self.world, &settings)
+            .with_context(|| format!("events[{k}]: baking"))?;
         let seconds = start.elapsed().as_secs_f64();
         let lm = self.world.resource::<phong_engine::lightmap::Lightmaps>();
         let memory: u64 = lm.memory_per_layer().iter().map(|(_, b)| b).sum();
@@ -365,14 +358,8 @@ impl Run {
                 force_visible: true,
                 ..settings
             };
-            phong_engine::bake::world::bake_world(
-                &mut self.world,
-                &visible,
-                None,
-                &|_, _| {},
-                &cancel,
-            )
-            .with_context(|| format!("events[{k}]: baking"))?;
+            phong_engine::bake::world::bake_world_now(&mut self.world, &visible)
+                .with_context(|| format!("events[{k}]: baking"))?;
         }
         self.lightmap_error = force_visible;
         Ok(())

@@ -123,14 +123,7 @@ impl Run {
         let objects = named::<phong_engine::components::Mesh>(&mut world);
         schedule.run(&mut world);
         if script.bake {
-            let cancel = std::sync::atomic::AtomicBool::new(false);
-            phong_engine::bake::world::bake_world(
-                &mut world,
-                &loaded.bake,
-                None,
-                &|_, _| {},
-                &cancel,
-            )?;
+            phong_engine::bake::world::bake_world_now(&mut world, &loaded.bake)?;
         }
         let target = OffscreenTarget::new(ctx, size, wgpu::TextureFormat::Rgba8UnormSrgb);
         Ok(Self {

@@ -413,6 +413,12 @@ pub struct BakeReport {
     pub applied: ApplyReport,
 }
 
+/// [`bake_world`] with the default run: no cache, no progress report, never
+/// cancelled (tools, tests and benchmarks that bake what they measure).
+pub fn bake_world_now(world: &mut World, settings: &BakeSettings) -> Result<BakeReport, BakeError> {
+    bake_world(world, settings, None, &|_, _| {}, &AtomicBool::new(false))
+}
+
 /// Bakes on demand: collects the inputs, loads the bake from `cache` when
 /// its key is there (a corrupted entry is discarded and rebaked), otherwise
 /// bakes (parallel, cancellable) and stores it atomically; then applies it.

@@ -54,7 +54,7 @@ pub mod plugin;
 /// components, the renderer and its context, the loaders and the bake.
 pub mod prelude {
     pub use crate::plugin::{EngineSet, PhongPlugin};
-    pub use phong_bake::world::{BakeReport, bake_world};
+    pub use phong_bake::world::{BakeReport, bake_world, bake_world_now};
     pub use phong_core::components::*;
     pub use phong_core::gather::{GatheredLights, LightCutoff, LightSwitching};
     pub use phong_core::lightmap::{BakeSettings, LayerWeight, LightClock, LightLayers, Lightmaps};

@@ -23,14 +23,8 @@ const H: u32 = 120;
 
 fn bake(scene: &mut Scene, settings: &BakeSettings) -> BakeReport {
     scene.update();
-    let report = phong_engine::bake::world::bake_world(
-        &mut scene.world,
-        settings,
-        None,
-        &|_, _| {},
-        &AtomicBool::new(false),
-    )
-    .expect("bake");
+    let report =
+        phong_engine::bake::world::bake_world_now(&mut scene.world, settings).expect("bake");
     scene.update();
     report
 }
