@@ -678,3 +678,86 @@ fn no_crate_has_an_import_circle_between_its_modules() {
         circles.join("\n")
     );
 }
+
+/// The house stays one a newcomer can hold: no source file of the
+/// libraries, binaries and tools holds over 800 lines of code (non-blank,
+/// non-comment lines before its test module) and no function outside
+/// tests runs over 80 lines. Test code (`tests/`, `tests.rs`, a
+/// `#[cfg(test)] mod`) is not counted.
+#[test]
+fn no_file_over_800_code_lines_and_no_function_over_80() {
+    let root = root();
+    let mut files = Vec::new();
+    let mut stack: Vec<PathBuf> = ["engine", "game/src", "bench/src", "tools", "shaders"]
+        .iter()
+        .map(|d| root.join(d))
+        .collect();
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            if p.is_dir() {
+                if name != "tests" && name != "target" {
+                    stack.push(p);
+                }
+            } else if name.ends_with(".rs") && name != "tests.rs" {
+                files.push(p);
+            }
+        }
+    }
+    let mut problems = Vec::new();
+    for p in &files {
+        let text = std::fs::read_to_string(p).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        let end = (0..lines.len())
+            .find(|&i| {
+                lines[i].trim() == "#[cfg(test)]"
+                    && lines
+                        .get(i + 1)
+                        .is_some_and(|l| l.trim_start().starts_with("mod "))
+            })
+            .unwrap_or(lines.len());
+        let code = lines[..end]
+            .iter()
+            .filter(|l| !l.trim().is_empty() && !l.trim_start().starts_with("//"))
+            .count();
+        let rel = p.strip_prefix(&root).unwrap().display().to_string();
+        if code > 800 {
+            problems.push(format!("{rel}: {code} lines of code"));
+        }
+        // Functions: from the `fn` line to the line closing its body.
+        let mut i = 0;
+        while i < end {
+            let t = lines[i].trim_start();
+            let is_fn = t.split_whitespace().take(4).any(|w| w == "fn")
+                && !t.starts_with("//")
+                && !t.starts_with("let ");
+            if is_fn {
+                let (mut depth, mut opened, mut j) = (0i32, false, i);
+                while j < end {
+                    for c in lines[j].chars() {
+                        match c {
+                            '{' => (depth, opened) = (depth + 1, true),
+                            '}' => depth -= 1,
+                            _ => {}
+                        }
+                    }
+                    if (opened && depth <= 0) || (!opened && lines[j].trim_end().ends_with(';')) {
+                        break;
+                    }
+                    j += 1;
+                }
+                if j + 1 - i > 80 {
+                    problems.push(format!(
+                        "{rel}:{}: a function of {} lines",
+                        i + 1,
+                        j + 1 - i
+                    ));
+                }
+            }
+            i += 1;
+        }
+    }
+    assert!(files.len() > 100, "only {} files found", files.len());
+    assert!(problems.is_empty(), "\n{}", problems.join("\n"));
+}

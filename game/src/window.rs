@@ -1,5 +1,5 @@
 //! The demo in a window: winit's event loop, a wgpu surface, keyboard and
-//! mouse input turned into [`WalkInput`](crate::walk::WalkInput) and toggles of the [`Demo`].
+//! mouse input turned into [`WalkInput`] and toggles of the [`Demo`].
 //!
 //! Data comes from winit (key state, raw mouse motion, resizes, the
 //! surface's frames); it goes to the [`Demo`] (one `update` per frame with
