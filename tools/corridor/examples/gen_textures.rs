@@ -16,6 +16,7 @@ use std::path::Path;
 
 use image::ImageEncoder;
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+use phong_corridor::textures::{hash, largest_step, mix, render, smoothstep};
 
 /// A texel generator: (x, y) -> RGBA in 0..=255.
 type Generator = fn(u32, u32) -> [f64; 4];
@@ -23,25 +24,6 @@ type Generator = fn(u32, u32) -> [f64; 4];
 const N: u32 = 64;
 /// Largest allowed difference between neighbouring texels, per channel.
 const MAX_STEP: i32 = 31;
-
-fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
-    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
-    t * t * (3.0 - 2.0 * t)
-}
-
-fn mix(a: [f64; 4], b: [f64; 4], t: f64) -> [f64; 4] {
-    [0, 1, 2, 3].map(|k| a[k] + (b[k] - a[k]) * t)
-}
-
-/// Deterministic lattice hash in [0, 1).
-fn hash(x: i64, y: i64) -> f64 {
-    let mut h = (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ (y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
-    h ^= h >> 31;
-    h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    h ^= h >> 29;
-    (h >> 11) as f64 / (1u64 << 53) as f64
-}
 
 /// Smooth value noise in [0, 1) with a lattice of `cell` texels, periodic
 /// over the texture (N must be a multiple of `cell`).
@@ -135,33 +117,10 @@ fn checker_smooth(x: u32, y: u32) -> [f64; 4] {
     )
 }
 
-fn render(f: Generator) -> Vec<u8> {
-    let mut out = Vec::with_capacity((N * N * 4) as usize);
-    for y in 0..N {
-        for x in 0..N {
-            for c in f(x, y) {
-                out.push(c.round().clamp(0.0, 255.0) as u8);
-            }
-        }
-    }
-    out
-}
-
 /// Panics (this is a generator, run by hand) if two neighbouring texels,
 /// wrapping around, differ by more than [`MAX_STEP`] in any channel.
 fn check_smooth(name: &str, px: &[u8]) {
-    let at = |x: u32, y: u32, c: u32| px[(((y % N) * N + (x % N)) * 4 + c) as usize] as i32;
-    let mut worst = 0;
-    for y in 0..N {
-        for x in 0..N {
-            for c in 0..4 {
-                let v = at(x, y, c);
-                worst = worst
-                    .max((v - at(x + 1, y, c)).abs())
-                    .max((v - at(x, y + 1, c)).abs());
-            }
-        }
-    }
+    let worst = largest_step(px, N, 4);
     assert!(
         worst <= MAX_STEP,
         "{name}: neighbouring texels differ by {worst} > {MAX_STEP}"
@@ -180,7 +139,7 @@ fn main() {
         ("checker_smooth.png", checker_smooth),
     ];
     for (name, f) in textures {
-        let px = render(f);
+        let px = render(f, N);
         check_smooth(name, &px);
         let mut png = Vec::new();
         PngEncoder::new_with_quality(&mut png, CompressionType::Best, FilterType::Adaptive)

@@ -35,7 +35,7 @@ pub mod level;
 mod geometry;
 mod gltf;
 mod lights;
-mod textures;
+pub mod textures;
 mod uv;
 
 pub(crate) use geometry::Rect;

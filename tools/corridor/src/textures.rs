@@ -17,17 +17,19 @@ use crate::{MAX_STEP, TEX};
 /// A texel generator: (x, y) -> RGB in 0..=255.
 pub(crate) type Generator = fn(u32, u32) -> [f64; 3];
 
-pub(crate) fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
+/// Hermite step from 0 at `e0` to 1 at `e1`.
+pub fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
     let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
 }
 
-pub(crate) fn mix(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
-    [0, 1, 2].map(|k| a[k] + (b[k] - a[k]) * t)
+/// `a` to `b` by `t`, channel by channel (RGB or RGBA).
+pub fn mix<const C: usize>(a: [f64; C], b: [f64; C], t: f64) -> [f64; C] {
+    std::array::from_fn(|k| a[k] + (b[k] - a[k]) * t)
 }
 
-/// Deterministic lattice hash in [0, 1).
-pub(crate) fn hash(x: i64, y: i64) -> f64 {
+/// Deterministic lattice hash in `[0, 1)`.
+pub fn hash(x: i64, y: i64) -> f64 {
     let mut h = (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
         ^ (y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
     h ^= h >> 31;
@@ -134,8 +136,10 @@ pub(super) const GENERATORS: [Generator; 6] = [
     ceiling_specular,
 ];
 
-fn render(f: Generator, tex: u32) -> Vec<u8> {
-    let mut out = Vec::with_capacity((tex * tex * 3) as usize);
+/// The texels of `f` over a `tex`² texture, rounded to 8 bits, row by row
+/// (C channels a texel: RGB or RGBA).
+pub fn render<const C: usize>(f: fn(u32, u32) -> [f64; C], tex: u32) -> Vec<u8> {
+    let mut out = Vec::with_capacity((tex * tex) as usize * C);
     for y in 0..tex {
         for x in 0..tex {
             for c in f(x, y) {
@@ -147,13 +151,14 @@ fn render(f: Generator, tex: u32) -> Vec<u8> {
 }
 
 /// Largest difference between neighbouring texels (wrapping around) in any
-/// channel.
-fn largest_step(px: &[u8], tex: u32) -> i32 {
-    let at = |x: u32, y: u32, c: u32| px[(((y % tex) * tex + (x % tex)) * 3 + c) as usize] as i32;
+/// of the `channels` of a `tex`² texture from [`render`].
+pub fn largest_step(px: &[u8], tex: u32, channels: u32) -> i32 {
+    let at =
+        |x: u32, y: u32, c: u32| px[(((y % tex) * tex + (x % tex)) * channels + c) as usize] as i32;
     let mut worst = 0;
     for y in 0..tex {
         for x in 0..tex {
-            for c in 0..3 {
+            for c in 0..channels {
                 let v = at(x, y, c);
                 worst = worst
                     .max((v - at(x + 1, y, c)).abs())
@@ -172,7 +177,7 @@ pub(super) fn png(name: &str, f: Generator) -> io::Result<Vec<u8>> {
 /// `max_step` (a generator that aliases).
 pub(crate) fn png_in(name: &str, f: Generator, tex: u32, max_step: i32) -> io::Result<Vec<u8>> {
     let px = render(f, tex);
-    let step = largest_step(&px, tex);
+    let step = largest_step(&px, tex, 3);
     if step > max_step {
         return Err(io::Error::new(
             io::ErrorKind::InvalidData,
