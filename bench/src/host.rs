@@ -8,7 +8,6 @@
 //! fill quad ([`crate::fill`]).
 
 use std::path::Path;
-use std::time::Instant;
 
 use anyhow::{Result, bail};
 use bevy_ecs::entity::Entity;
@@ -16,7 +15,7 @@ use bevy_ecs::query::With;
 use bevy_ecs::schedule::Schedule;
 use bevy_ecs::world::World;
 use phong_engine::components::{RenderSettings, StaticGeometry};
-use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
+use phong_engine::gpu::{GpuContext, OffscreenTarget};
 
 /// The scene spawned into a fresh World at `size` (MSAA off), the engine
 /// installed (the renderer with `ctx`); the schedule has not run yet.
@@ -58,21 +57,21 @@ pub(crate) fn require_static_geometry(world: &mut World, scene: &Path) -> Result
     Ok(())
 }
 
-/// One host frame, timed: the schedule, the engine's pass recorded and
-/// submitted into `target`, the wait for the queue. Seconds.
+/// One host frame, timed ([`phong_engine::frame::render_frame`]: the
+/// schedule, the engine's pass into `target`, the trackers cleared, the
+/// wait for the queue). Seconds.
 pub(crate) fn host_frame(
-    ctx: &GpuContext,
+    _ctx: &GpuContext,
     world: &mut World,
     schedule: &mut Schedule,
     target: &OffscreenTarget,
 ) -> Result<f64> {
-    let start = Instant::now();
-    schedule.run(world);
-    world
-        .resource_mut::<Renderer>()
-        .render(&target.view, target.format, target.size)?;
-    ctx.device
-        .poll(wgpu::PollType::wait_indefinitely())
-        .map_err(|e| anyhow::anyhow!("device poll: {e}"))?;
-    Ok(start.elapsed().as_secs_f64())
+    let t = phong_engine::frame::render_frame(
+        world,
+        schedule,
+        &target.view,
+        target.format,
+        target.size,
+    )?;
+    Ok(t.total().as_secs_f64())
 }

@@ -14,7 +14,6 @@
 //! stdout and a JSON report.
 
 use std::path::PathBuf;
-use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow, bail};
 use bevy_ecs::entity::Entity;
@@ -81,18 +80,9 @@ fn measure(ctx: &GpuContext, n: usize, tenth: bool, frames: usize) -> Result<Val
     let target = OffscreenTarget::new(ctx, SIZE, format);
     // (schedule, record + submit, GPU wait) in ms.
     let frame = |world: &mut World, schedule: &mut Schedule| -> Result<(f64, f64, f64)> {
-        let t0 = Instant::now();
-        schedule.run(world);
-        let t1 = Instant::now();
-        world
-            .resource_mut::<Renderer>()
-            .render(&target.view, format, SIZE)
+        let t = phong_engine::frame::render_frame(world, schedule, &target.view, format, SIZE)
             .map_err(|e| anyhow!("render: {e}"))?;
-        let t2 = Instant::now();
-        ctx.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
-        Ok((ms(t1 - t0), ms(t2 - t1), ms(t2.elapsed())))
+        Ok((ms(t.schedule), ms(t.record_submit), ms(t.gpu_wait)))
     };
     for _ in 0..3 {
         frame(&mut world, &mut schedule)?;

@@ -9,9 +9,8 @@
 //! times and memory.
 
 use std::path::Path;
-use std::time::Instant;
 
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Result, bail};
 use bevy_ecs::query::With;
 use bevy_ecs::schedule::Schedule;
 use bevy_ecs::world::World;
@@ -311,18 +310,15 @@ fn render_frames(
 ) -> Result<()> {
     let mut times = Vec::with_capacity(frames as usize);
     let start_memory = phong_tools::memory::resident();
-    for k in 0..frames {
-        let start = Instant::now();
-        if k > 0 {
-            schedule.run(world);
-        }
-        world
-            .resource_mut::<Renderer>()
-            .render(&target.view, target.format, target.size)?;
-        ctx.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
-        times.push(start.elapsed().as_secs_f64() * 1e3);
+    for _ in 0..frames {
+        let t = phong_engine::frame::render_frame(
+            world,
+            schedule,
+            &target.view,
+            target.format,
+            target.size,
+        )?;
+        times.push(t.total().as_secs_f64() * 1e3);
     }
     let first = times[0];
     let mut rest = times[1..].to_vec();

@@ -48,11 +48,13 @@ pub use phong_reference as reference;
 pub use phong_render as gpu;
 pub use phong_render::{driver, shader};
 
+pub mod frame;
 pub mod plugin;
 
 /// What a host needs in scope: the plugin and its system sets, the
 /// components, the renderer and its context, the loaders and the bake.
 pub mod prelude {
+    pub use crate::frame::{FrameTimes, render_frame};
     pub use crate::plugin::{EngineSet, PhongPlugin};
     pub use phong_bake::world::{BakeReport, bake_world, bake_world_now};
     pub use phong_core::components::*;
