@@ -89,22 +89,8 @@ impl Overlay {
                 })
             })
             .collect();
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("overlay"),
-            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: target,
-                depth_slice: None,
-                resolve_target: None,
-                ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Load,
-                    store: wgpu::StoreOp::Store,
-                },
-            })],
-            depth_stencil_attachment: None,
-            timestamp_writes: None,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
+        let mut pass =
+            phong_engine::gpu::begin_color_pass(encoder, "overlay", target, wgpu::LoadOp::Load);
         pass.set_pipeline(&self.pipeline);
         for g in &groups {
             pass.set_bind_group(0, g, &[]);

@@ -4,6 +4,9 @@
 //! background and the hosts' own passes (the demo's upscaler, the tools'
 //! overlay).
 //!
+//! [`begin_color_pass`] begins such a pass on one colour target, for the
+//! same users.
+//!
 //! Data comes from the caller's shader module (entry points `vs`, which
 //! makes the triangle from `@builtin(vertex_index)`, and `fs`) and target
 //! description; it goes to the caller as a render pipeline.
@@ -53,4 +56,31 @@ impl FullscreenPipeline<'_> {
             cache: None,
         })
     }
+}
+
+/// Begins a pass over one colour target, as full-screen passes use it: no
+/// depth, the target `load`ed (cleared or kept) and stored. The caller sets
+/// its pipeline, bind groups and scissor, and draws.
+pub fn begin_color_pass<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    label: &str,
+    view: &wgpu::TextureView,
+    load: wgpu::LoadOp<wgpu::Color>,
+) -> wgpu::RenderPass<'e> {
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some(label),
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view,
+            depth_slice: None,
+            resolve_target: None,
+            ops: wgpu::Operations {
+                load,
+                store: wgpu::StoreOp::Store,
+            },
+        })],
+        depth_stencil_attachment: None,
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    })
 }

@@ -40,7 +40,7 @@ mod upload;
 
 pub use clusters::ClusterStats;
 pub use context::{GpuContext, GpuError};
-pub use fullscreen::FullscreenPipeline;
+pub use fullscreen::{FullscreenPipeline, begin_color_pass};
 pub use lights::{LightCulling, LightLayout, LightUpload, MERGE_GAP, MixedLights, soa_bytes};
 pub use pass::{DrawList, OpaqueOrder, Viewport};
 pub use pipelines::DEPTH_FORMAT;

@@ -291,26 +291,13 @@ impl Lightmaps {
             let Some(Some(atlas)) = self.atlases.get(p.atlas) else {
                 continue;
             };
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("lightmap composite"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &atlas.composite,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: if p.whole {
-                            wgpu::LoadOp::Clear(wgpu::Color::BLACK)
-                        } else {
-                            wgpu::LoadOp::Load
-                        },
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: None,
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+            let load = if p.whole {
+                wgpu::LoadOp::Clear(wgpu::Color::BLACK)
+            } else {
+                wgpu::LoadOp::Load
+            };
+            let mut pass =
+                crate::begin_color_pass(encoder, "lightmap composite", &atlas.composite, load);
             pass.set_pipeline(&self.composite_pipeline);
             pass.set_bind_group(0, &atlas.composite_group, &[]);
             for &[x0, y0, x1, y1] in &p.rects {
