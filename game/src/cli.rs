@@ -7,8 +7,8 @@
 
 use std::path::PathBuf;
 
+use crate::demo::ShadingMode;
 use clap::{Parser, Subcommand};
-use phong_engine::components::ShadingMethod;
 
 /// Where baked lightmaps are cached unless `--cache` says otherwise
 /// (relative to the current directory).
@@ -86,31 +86,6 @@ pub fn parse_scale(s: &str) -> Result<f32, String> {
         Ok(v)
     } else {
         Err(format!("{v} must be within 0.25..=1"))
-    }
-}
-
-/// Shading methods on the command line.
-#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Method {
-    /// Flat: the face normal, per fragment.
-    Flat,
-    /// Gouraud: lights at the vertices, interpolated.
-    Gouraud,
-    /// Phong: lights per fragment.
-    Phong,
-    /// The automatic choice per object (the scene's budget, or the default).
-    Auto,
-}
-
-impl Method {
-    /// The fixed method, `None` for the automatic choice.
-    pub fn fixed(self) -> Option<ShadingMethod> {
-        match self {
-            Method::Flat => Some(ShadingMethod::Flat),
-            Method::Gouraud => Some(ShadingMethod::Gouraud),
-            Method::Phong => Some(ShadingMethod::Phong),
-            Method::Auto => None,
-        }
     }
 }
 
@@ -210,7 +185,7 @@ pub enum Command {
         /// lets the automatic choice pick per object and prints what it
         /// chose.
         #[arg(long, value_enum)]
-        shading: Option<Method>,
+        shading: Option<ShadingMode>,
         /// Exposure (overrides the scene's; for a glTF file, the rule of
         /// docs/gltf.md picks one for the file's own lights).
         #[arg(long, value_parser = parse_exposure)]

@@ -513,11 +513,7 @@ pub fn shading_line(
             "shading: automatic: Gouraud {:.0}% of pixels ({} objects), Phong {:.0}% ({})",
             100.0 * c.gouraud_share(),
             c.gouraud_objects,
-            if c.gouraud_objects + c.phong_objects == 0 {
-                0.0
-            } else {
-                100.0 * (1.0 - c.gouraud_share())
-            },
+            100.0 * c.phong_share(),
             c.phong_objects
         ),
         None => format!("shading: {mode:?}"),

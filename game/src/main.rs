@@ -25,7 +25,8 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::Parser;
 use phong_engine::gpu::GpuContext;
-use phong_game::cli::{Cli, Command, DemoArgs, Guard, Method};
+use phong_game::cli::{Cli, Command, DemoArgs, Guard};
+use phong_game::demo::ShadingMode;
 
 use bake_cmd::bake;
 use render_cmd::render;
@@ -228,7 +229,7 @@ struct RenderOptions {
     width: Option<u32>,
     height: Option<u32>,
     msaa: Option<u32>,
-    shading: Option<Method>,
+    shading: Option<ShadingMode>,
     /// Exposure override.
     exposure: Option<f32>,
     /// Frames to render (1: a single frame, no timing report).

@@ -17,7 +17,8 @@ use bevy_ecs::world::World;
 use phong_engine::bake::cache::BakeCache;
 use phong_engine::components::{RenderSettings, SceneSettings, Shading};
 use phong_engine::gpu::{GpuContext, OffscreenTarget, Renderer};
-use phong_game::cli::{Guard, LightmapArgs, Method};
+use phong_game::cli::{Guard, LightmapArgs};
+use phong_game::demo::ShadingMode;
 
 use super::bake_cmd::{bake_lightmaps, bake_settings, has_static_geometry, one_line, propagate};
 use super::{RenderOptions, save};
@@ -66,7 +67,7 @@ pub(super) fn render(
     )?;
     spawn(&loaded, &mut world, width, height, exposure);
     override_settings(&mut world, width, height, msaa, shading, exposure)?;
-    if shading == Some(Method::Auto) {
+    if shading == Some(ShadingMode::Auto) {
         automatic_everywhere(&mut world);
     }
     if ctx.is_some() && inlining_guard != Guard::Auto {
@@ -156,7 +157,7 @@ fn override_settings(
     width: Option<u32>,
     height: Option<u32>,
     msaa: Option<u32>,
-    shading: Option<Method>,
+    shading: Option<ShadingMode>,
     exposure: Option<f32>,
 ) -> Result<()> {
     if let Some(e) = exposure {
@@ -176,7 +177,7 @@ fn override_settings(
         s.msaa = m;
     }
     if let Some(m) = shading {
-        s.shading_override = m.fixed();
+        s.shading_override = m.method();
     }
     if s.width == 0 || s.height == 0 || s.width > 16384 || s.height > 16384 {
         bail!("size {}x{} must be within 1..=16384", s.width, s.height);
@@ -283,11 +284,7 @@ fn print_auto_choices(world: &mut World) {
         summary.gouraud_objects,
         summary.phong_objects,
         100.0 * summary.gouraud_share(),
-        if rows.is_empty() {
-            0.0
-        } else {
-            100.0 * (1.0 - summary.gouraud_share())
-        },
+        100.0 * summary.phong_share(),
     );
     for (name, a) in rows {
         println!(

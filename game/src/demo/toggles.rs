@@ -16,8 +16,8 @@ use phong_engine::lightmap::{LayerWeight, LightLayers};
 use super::{Demo, DemoLevel};
 
 /// What the `M` key cycles through: one method for every object, or the
-/// automatic choice per object.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// automatic choice per object; also `phong render --shading`'s values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum ShadingMode {
     /// Every object flat.
     Flat,

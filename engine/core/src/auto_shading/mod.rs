@@ -204,6 +204,17 @@ impl ChoiceSummary {
             0.0
         }
     }
+
+    /// The fraction of the chosen objects' pixels shaded with Phong (0
+    /// when they cover none).
+    pub fn phong_share(&self) -> f64 {
+        let all = self.gouraud_pixels + self.phong_pixels;
+        if all > 0.0 {
+            self.phong_pixels / all
+        } else {
+            0.0
+        }
+    }
 }
 
 #[cfg(test)]
